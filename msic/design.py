@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from msic.errors import DesignError, IllConditionedError, check_positive
-from msic.modal import check_modes, modal_state, step_terms, step_terms_dw
+from msic.modal import check_modes, modal_state, residual_amplitude
 from msic.profile import Profile, steps_profile
 
 FloatArray = NDArray[np.float64]
@@ -43,6 +43,11 @@ COND_LIMIT = 1e12
 
 RESIDUAL_LIMIT = 1e-9
 """A solved design whose normalized residual exceeds this is refused, never returned."""
+
+GAIN_LIMIT = 1e3
+"""Refuse steps whose sum |A_k| dtau exceeds this many times v_f: the end velocity
+would be what is left after cancelling 1e3 times itself, and double precision
+no longer pins it (or the distance) to 1e-12."""
 
 
 @dataclass(frozen=True)
@@ -107,20 +112,29 @@ def system_matrix(dm: DesignModes, tau_a: ArrayLike) -> FloatArray:
 
     Row order per frequency i: S, D (Eq. 7a, 7b), then for ZVD frequencies
     dS, dD (Eq. 13's third and fourth rows, scaled by w); last row Eq. 7c / m.
+    The terms are those of :func:`msic.modal.step_terms` (all ``s >= 0`` here),
+    computed from one complex exponential per entry.
     """
     taus = np.asarray(tau_a, dtype=float)
     m = dm.m
     k = np.arange(m)
-    s = taus[..., None] * (1.0 - k / m)                     # tau_a - tau_k, shape (..., m)
-    w = dm.omegas[:, None]
+    s = (taus[..., None] * (1.0 - k / m))[..., None, :]      # tau_a - tau_k, (..., 1, m)
     z = dm.zetas[:, None]
-    S, D = step_terms(w, z, s[..., None, :])                # (..., F, m)
-    blocks = [np.stack((S, D), axis=-2).reshape(*taus.shape, 2 * dm.omegas.size, m)]
+    beta = np.sqrt(1.0 - z**2)
+    mu = -z + 1j * beta
+    ws = dm.omegas[:, None] * s                              # (..., F, m)
+    E = np.exp(mu * ws)
+    S = 1.0 - E.real - (z / beta) * E.imag
+    D = E.imag / beta
+    shape = (*taus.shape, -1, m)
+    blocks = [np.stack((S, D), axis=-2).reshape(shape)]
     if dm.zvd.any():
-        dS, dD = step_terms_dw(w[dm.zvd], z[dm.zvd], s[..., None, :])
-        blocks.append(np.stack((dS, dD), axis=-2).reshape(*taus.shape, 2 * int(dm.zvd.sum()), m))
-    vel = np.broadcast_to((m - k) / m, (*taus.shape, 1, m))
-    return np.concatenate(blocks + [vel], axis=-2)
+        dE = (mu * ws * E)[..., dm.zvd, :]
+        zz, bb = z[dm.zvd], beta[dm.zvd]
+        blocks.append(np.stack((-(dE.real + zz / bb * dE.imag), dE.imag / bb),
+                               axis=-2).reshape(shape))
+    blocks.append(np.broadcast_to((m - k) / m, (*taus.shape, 1, m)))
+    return np.concatenate(blocks, axis=-2)
 
 
 def _rhs(m: int, v_f: float, tau_a: ArrayLike) -> FloatArray:
@@ -213,16 +227,29 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
     tau_a = check_positive("tau_a", tau_a, "s")
     v_f = check_positive("v_f", v_f, "m/s")
     M = system_matrix(dm, tau_a)
-    cond = float(np.linalg.cond(M))
+    sv = np.linalg.svd(M, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
     if not np.isfinite(cond) or cond > COND_LIMIT:
         raise IllConditionedError(
             "tau_a", tau_a, "a command length where the step system is solvable",
             _neighbourhood_hint(dm, tau_a, cond))
-    c = np.linalg.solve(M, _rhs(dm.m, v_f, tau_a))
-    cmd = StepCommand(np.cumsum(c), tau_a, v_f, dm, cond)
-    st = cmd.residual_state()
-    worst = float(np.max(st.amplitude * dm.omegas / v_f))
-    v_err = abs(cmd.profile.v_end - v_f) / v_f
+    b = _rhs(dm.m, v_f, tau_a)
+    c = np.linalg.solve(M, b)
+    amps = np.cumsum(c)
+    cmd = StepCommand(amps, tau_a, v_f, dm, cond)
+    # what the solve left: rows 2i, 2i+1 are w^2 q_i and w q_i' at tau_a (msic.modal), the
+    # last the end velocity; refuse rather than return a command that is not at rest
+    r = M @ c - b
+    nf = dm.omegas.size
+    q, qd = r[0:2 * nf:2] / dm.omegas**2, r[1:2 * nf:2] / dm.omegas
+    worst = float(np.max(residual_amplitude(q, qd, dm.omegas, dm.zetas) * dm.omegas / v_f))
+    v_err = abs(float(np.sum(amps)) * cmd.dtau - v_f) / v_f
+    gain = float(np.sum(np.abs(amps))) * cmd.dtau / v_f
+    if gain > GAIN_LIMIT:
+        raise IllConditionedError(
+            "tau_a", tau_a, "a command length whose steps do not cancel each other",
+            f"the steps sum to {gain:.3g} times v_f in absolute value (limit {GAIN_LIMIT:g}): "
+            "a longer tau_a is needed; " + _neighbourhood_hint(dm, tau_a, cond))
     if not (worst <= RESIDUAL_LIMIT and v_err <= 1e-12):
         raise IllConditionedError(
             "tau_a", tau_a, "a command length where the step system is solvable",

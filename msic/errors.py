@@ -41,10 +41,11 @@ def _fmt(value: Any) -> str:
 
 def check_positive(name: str, value: float, unit: str = "") -> float:
     """``value`` as a float if it is finite and > 0, else a DesignError naming ``name``."""
+    where = f" in {unit}" if unit else ""
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise DesignError(name, value, f"a positive number{(' in ' + unit) if unit else ''}") from None
+        raise DesignError(name, value, f"a positive number{where}") from None
     if not (x > 0 and x < float("inf")):
-        raise DesignError(name, value, f"a positive, finite number{(' in ' + unit) if unit else ''}")
+        raise DesignError(name, value, f"a positive, finite number{where}")
     return x

@@ -120,14 +120,24 @@ def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: Arr
                t: float) -> tuple[FloatArray, FloatArray]:
     """q(t), q'(t) (p = 1) for acceleration jumps ``sizes`` at ``times``.
 
-    Broadcasts ``omegas``/``zetas`` (any shape) against the jumps on a new last axis.
+    Broadcasts ``omegas``/``zetas`` (any shape) against the jumps on a new last
+    axis.  One complex exponential per (frequency, jump): with
+    Z = sum_j c_j exp((-zeta + i beta) w s_j), sum_j c_j S_j = sum c - Re Z - zeta/beta Im Z
+    and sum_j c_j D_j = Im Z / beta (jumps after ``t`` are dropped: Heaviside).
     """
-    w = np.asarray(omegas, dtype=float)[..., None]
-    z = np.asarray(zetas, dtype=float)[..., None]
-    tj = np.asarray(times, dtype=float)
-    cj = np.asarray(sizes, dtype=float)
-    S, D = step_terms(w, z, t - tj)
-    return (S @ cj) / w[..., 0] ** 2, (D @ cj) / w[..., 0]
+    w = np.asarray(omegas, dtype=float)
+    z = np.asarray(zetas, dtype=float)
+    s = t - np.asarray(times, dtype=float)
+    c = np.where(s >= 0, np.asarray(sizes, dtype=float), 0.0)
+    s = np.maximum(s, 0.0)
+    beta = np.sqrt(1.0 - z**2)
+    lam = (-z + 1j * beta) * w
+    if np.any(z):
+        Z = np.exp(lam[..., None] * s) @ c
+    else:                                   # undamped: skip the real part of the exponent
+        Z = np.exp(1j * (w[..., None] * s)) @ c
+    q = (c.sum() - Z.real - (z / beta) * Z.imag) / w**2
+    return q, Z.imag / (beta * w)
 
 
 def modal_state(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = None,

@@ -30,6 +30,9 @@ class Profile:
     a: FloatArray
     v0: float = 0.0
     x0: float = 0.0
+    h: FloatArray | None = None
+    """Interval lengths, if known more exactly than ``diff(t)`` (kept by :meth:`then`, so a
+    negated copy of a stage cancels its velocity to the last bit)."""
     _v_edges: FloatArray = field(init=False, repr=False, compare=False)
     _x_edges: FloatArray = field(init=False, repr=False, compare=False)
 
@@ -43,9 +46,17 @@ class Profile:
             raise DesignError("profile", "non-finite entry", "finite times and accelerations")
         if np.any(np.diff(t) < 0):
             raise DesignError("profile.t", "decreasing breakpoints", "non-decreasing times")
-        h = np.diff(t)
-        v_edges = self.v0 + np.concatenate(([0.0], np.cumsum(a * h)))
-        x_edges = self.x0 + np.concatenate(([0.0], np.cumsum(v_edges[:-1] * h + 0.5 * a * h**2)))
+        # accumulate in extended precision: steps of a large command cancel to a small
+        # velocity, and the end velocity / distance must still be exact to ~1e-15
+        h = np.diff(t) if self.h is None else np.asarray(self.h, dtype=float)
+        if h.shape != a.shape:
+            raise DesignError("profile.h", f"{h.size} lengths", f"{a.size} interval lengths")
+        object.__setattr__(self, "h", h)
+        h = h.astype(np.longdouble)
+        al = a.astype(np.longdouble)
+        vl = self.v0 + np.concatenate(([0.0], np.cumsum(al * h)))
+        xl = self.x0 + np.concatenate(([0.0], np.cumsum(vl[:-1] * h + 0.5 * al * h**2)))
+        v_edges, x_edges = vl.astype(float), xl.astype(float)
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "_v_edges", v_edges)
@@ -108,13 +119,14 @@ class Profile:
         """This profile followed by ``other`` (shifted to start where this one ends)."""
         shift = self.t[-1] - other.t[0]
         return Profile(np.concatenate((self.t, other.t[1:] + shift)),
-                       np.concatenate((self.a, other.a)), self.v0, self.x0)
+                       np.concatenate((self.a, other.a)), self.v0, self.x0,
+                       np.concatenate((self.h, other.h)))
 
 
 def steps_profile(amplitudes: ArrayLike, dtau: float, t0: float = 0.0) -> Profile:
     """Equidistant steps of length ``dtau`` (the MSIC of Eq. 2, tau_k = (k-1) dtau)."""
     amps = np.asarray(amplitudes, dtype=float)
-    return Profile(t0 + dtau * np.arange(amps.size + 1), amps)
+    return Profile(t0 + dtau * np.arange(amps.size + 1), amps, h=np.full(amps.size, float(dtau)))
 
 
 def cruise_profile(duration: float) -> Profile:

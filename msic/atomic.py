@@ -1,0 +1,50 @@
+"""Atomic file output: a temp file beside the target, then ``os.replace``.
+
+A reader never sees a half-written file, and a failure leaves none behind.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from msic.errors import DesignError
+
+
+def check_output_path(path: str | os.PathLike[str], name: str = "output") -> Path:
+    """The target as a Path, or a DesignError if its folder does not exist."""
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise DesignError(name, str(path), "a path in an existing folder "
+                          f"({folder} does not exist)")
+    if p.is_dir():
+        raise DesignError(name, str(path), "a file path, not a folder")
+    return p
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None],
+                 name: str = "output") -> Path:
+    """Call ``write(tmp_path)`` and move the result onto ``path`` only if it succeeded."""
+    p = check_output_path(path, name)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=p.parent or ".")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str, name: str = "output") -> Path:
+    def _w(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    return atomic_write(path, _w, name)

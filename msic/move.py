@@ -1,0 +1,140 @@
+"""The full rest-to-rest move of section 2.2: accelerate, cruise, decelerate.
+
+The deceleration stage is the acceleration stage negated (u''_d = -u''_a),
+so it leaves every designed mode at rest on its own, damped or not; then
+``s_d = v tau_a - s_a`` (``= s_a`` when the steps are symmetric, as they are
+for zeta = 0), the cruise covers ``s_c = d - s_a - s_d = d - v tau_a`` in
+``tau_c = s_c / v`` and ``T = 2 tau_a + tau_c = tau_a + d / v``.
+
+A distance too short to cruise at ``v_max`` (``d < v_max tau_a``) is moved at
+a lower cruise velocity: the one, over all stage lengths, that minimizes T
+with ``tau_c >= 0`` and |A_k| <= a_max.  The move reports which limit set
+the cruise velocity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import minimize_scalar
+
+from msic.design import DesignModes, StepCommand, amplitudes_batch, design_modes, design_steps
+from msic.errors import DesignError, InfeasibleError, check_positive
+from msic.fastest import fastest_tau_a
+from msic.modal import ModalState, modal_state
+from msic.profile import Profile, cruise_profile, steps_profile
+
+
+@dataclass(frozen=True)
+class Move:
+    """A rest-to-rest move built from one acceleration stage."""
+
+    stage: StepCommand
+    distance: float
+    v_max: float
+    limited_by: str
+    """What set the cruise velocity: 'v_max', or 'distance' (too short to reach v_max)."""
+
+    @property
+    def v_cruise(self) -> float:
+        return self.stage.v_f
+
+    @property
+    def tau_a(self) -> float:
+        return self.stage.tau_a
+
+    @property
+    def s_a(self) -> float:
+        return self.stage.s_a
+
+    @property
+    def s_d(self) -> float:
+        return self.v_cruise * self.tau_a - self.s_a
+
+    @property
+    def tau_c(self) -> float:
+        return max(self.distance - self.v_cruise * self.tau_a, 0.0) / self.v_cruise
+
+    @property
+    def T(self) -> float:
+        return 2 * self.tau_a + self.tau_c
+
+    @cached_property
+    def profile(self) -> Profile:
+        up = self.stage.profile
+        down = steps_profile(-self.stage.amplitudes, self.stage.dtau)
+        return up.then(cruise_profile(self.tau_c)).then(down)
+
+    def state_after(self, omegas: ArrayLike, zetas: ArrayLike | None = None,
+                    stage: str = "move") -> ModalState:
+        """Modal state (p = 1) at the end of the 'accel' stage or of the whole 'move'."""
+        prof = self.stage.profile if stage == "accel" else self.profile
+        return modal_state(prof, omegas, zetas)
+
+
+def move_from_stage(stage: StepCommand, distance: float, v_max: float | None = None,
+                    limited_by: str = "v_max") -> Move:
+    """The move over ``distance`` with this acceleration stage (no search)."""
+    d = check_positive("distance", distance, "m")
+    if d < stage.v_f * stage.tau_a * (1 - 1e-12):
+        raise DesignError("distance", d, f"at least v_cruise*tau_a = "
+                          f"{stage.v_f * stage.tau_a:.6g} m for this stage")
+    return Move(stage, d, stage.v_f if v_max is None else v_max, limited_by)
+
+
+def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float = 0.4,
+              distance: float = 1.5, zetas: ArrayLike | None = None,
+              tau_a: float | None = None, zvd_modes: ArrayLike | str | None = None,
+              virtual: ArrayLike | None = None) -> Move:
+    """The MSIC move: the fastest stage at ``v_max`` (or the given ``tau_a``), then cruise.
+
+    A given ``tau_a`` that breaks ``a_max`` raises :class:`InfeasibleError`
+    naming the smallest feasible length.
+    """
+    dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
+                                                                      virtual)
+    a_max = check_positive("a_max", a_max, "m/s^2")
+    v_max = check_positive("v_max", v_max, "m/s")
+    d = check_positive("distance", distance, "m")
+    if tau_a is not None:
+        tau_a = check_positive("tau_a", tau_a, "s")
+        v = min(v_max, d / tau_a)
+        stage = design_steps(dm, tau_a, v)
+        if stage.a_peak > a_max * (1 + 1e-12):
+            fast = fastest_tau_a(dm, a_max, v)
+            raise InfeasibleError(
+                "tau_a", tau_a, f"a length whose steps stay within a_max={a_max:g} m/s^2",
+                f"step {stage.binding_step} needs {stage.a_peak:.4g} m/s^2; the smallest "
+                f"feasible tau_a is {fast.tau_a:.6f} s")
+        return Move(stage, d, v_max, "v_max" if v == v_max else "distance")
+    fast = fastest_tau_a(dm, a_max, v_max)
+    if d >= v_max * fast.tau_a:
+        return Move(fast.command, d, v_max, "v_max")
+    return _short_move(dm, a_max, v_max, d, fast.tau_a)
+
+
+def _short_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_fast: float) -> Move:
+    """Minimize T = tau + d / v(tau), v = min(v_max, a_max / g_unit(tau), d / tau)."""
+
+    def v_of(taus: np.ndarray) -> np.ndarray:
+        g = np.max(np.abs(amplitudes_batch(dm, taus, 1.0)), axis=-1)
+        g = np.where(np.isfinite(g) & (g > 0), g, np.inf)
+        # v > 0 always, so T = tau + d / v below stays finite
+        return np.maximum(np.minimum(np.minimum(v_max, a_max / g), d / taus), 1e-300)
+
+    # any feasible T is at most the fastest stage at the distance-limited speed (2 tau_fast)
+    taus = np.linspace(tau_fast * 1e-3, tau_fast, 2048)
+    T = taus + d / v_of(taus)
+    i = int(np.argmin(T))
+    lo, hi = taus[max(i - 1, 0)], taus[min(i + 1, taus.size - 1)]
+    res = minimize_scalar(lambda x: x + d / v_of(np.array([x]))[0], bounds=(lo, hi),
+                          method="bounded", options={"xatol": 1e-10})
+    tau = float(res.x) if res.fun <= T[i] else float(taus[i])
+    v = float(v_of(np.array([tau]))[0]) * (1 - 1e-12)
+    stage = design_steps(dm, tau, v)
+    if stage.a_peak > a_max * (1 + 1e-9):
+        raise InfeasibleError("distance", d, "a distance an MSIC can cover within a_max")
+    return Move(stage, d, v_max, "distance")

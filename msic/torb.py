@@ -1,0 +1,52 @@
+"""TORB: the time-optimal rigid-body bang-coast-bang command (section 4.1).
+
+Full acceleration ``a_max`` until ``v_max``, cruise, full deceleration; the
+unshaped baseline every shaped command is measured against.  A distance too
+short to reach ``v_max`` gives the bang-bang triangle with peak velocity
+``sqrt(d a_max)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from msic.errors import check_positive
+from msic.profile import Profile
+
+
+@dataclass(frozen=True)
+class Torb:
+    a_max: float
+    v_max: float
+    distance: float
+
+    @property
+    def v_cruise(self) -> float:
+        return min(self.v_max, float(np.sqrt(self.distance * self.a_max)))
+
+    @property
+    def tau_a(self) -> float:
+        return self.v_cruise / self.a_max
+
+    @property
+    def tau_c(self) -> float:
+        return self.distance / self.v_cruise - self.tau_a
+
+    @property
+    def T(self) -> float:
+        return 2 * self.tau_a + self.tau_c
+
+    @cached_property
+    def profile(self) -> Profile:
+        ta, tc = self.tau_a, max(self.tau_c, 0.0)
+        return Profile(np.array([0.0, ta, ta + tc, 2 * ta + tc]),
+                       np.array([self.a_max, 0.0, -self.a_max]))
+
+
+def torb(a_max: float = 1.0, v_max: float = 0.4, distance: float = 1.5) -> Torb:
+    """The bang-coast-bang move; T = v_max/a_max + d/v_max when v_max is reached."""
+    return Torb(check_positive("a_max", a_max, "m/s^2"), check_positive("v_max", v_max, "m/s"),
+                check_positive("distance", distance, "m"))
