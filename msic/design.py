@@ -63,7 +63,7 @@ class DesignModes:
     zvd: NDArray[np.bool_]
     n_modes: int
 
-    @property
+    @cached_property
     def m(self) -> int:
         """Number of steps: 2 per frequency, 2 per ZVD frequency, 1 for the velocity."""
         return 2 * self.omegas.size + 2 * int(self.zvd.sum()) + 1

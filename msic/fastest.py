@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import brentq, minimize_scalar
 
 from msic.design import (
     DesignModes,
@@ -55,6 +54,8 @@ def fastest_tau_a(omegas: ArrayLike | DesignModes, a_max: float, v_f: float,
                   zetas: ArrayLike | None = None, zvd_modes: ArrayLike | str | None = None,
                   virtual: ArrayLike | None = None, tol: float = 1e-9) -> FastestResult:
     """Smallest ``tau_a`` whose MSIC keeps |A_k| <= ``a_max`` while reaching ``v_f``."""
+    from scipy.optimize import brentq, minimize_scalar  # lazy: keeps CLI start-up short
+
     dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
                                                                       virtual)
     a_max = check_positive("a_max", a_max, "m/s^2")

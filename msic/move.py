@@ -19,7 +19,6 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import minimize_scalar
 
 from msic.design import DesignModes, StepCommand, amplitudes_batch, design_modes, design_steps
 from msic.errors import DesignError, InfeasibleError, check_positive
@@ -118,6 +117,7 @@ def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float 
 
 def _short_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_fast: float) -> Move:
     """Minimize T = tau + d / v(tau), v = min(v_max, a_max / g_unit(tau), d / tau)."""
+    from scipy.optimize import minimize_scalar
 
     def v_of(taus: np.ndarray) -> np.ndarray:
         g = np.max(np.abs(amplitudes_batch(dm, taus, 1.0)), axis=-1)

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
 from msic.errors import DesignError, check_positive
 from msic.modal import jump_state, residual_amplitude
@@ -106,6 +105,7 @@ def insensitive_range(profile: Profile, omega: float, tol: float = 0.05,
                       zeta: float = 0.0, v_ref: float | None = None,
                       r_min: float = 0.05, r_max: float = 5.0, n: int = 4001) -> InsensitiveRange:
     """Interval around ratio 1 where the curve of ``omega`` is <= ``tol``, edges to 1e-9."""
+    from scipy.optimize import brentq
     tol = check_positive("tol", tol)
 
     def f(r: float) -> float:

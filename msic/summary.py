@@ -16,6 +16,8 @@ def design_summary(move: Move, robust: str, a_max: float, tol: float = 0.05) -> 
 
     ``residual`` is per physical mode at the end of the move, normalized by the
     residual of an unshaped velocity step (amplitude * w / v_cruise, see msic.modal).
+    ``residual_q``/``residual_qdot`` and Eq. 11's ``amp_eq11`` are per unit
+    participation factor (p_i = 1), in m and m/s.
     """
     st = move.stage
     dm = st.modes
@@ -35,6 +37,10 @@ def design_summary(move: Move, robust: str, a_max: float, tol: float = 0.05) -> 
         "residual": (end.amplitude * w / move.v_cruise).tolist(),
         "residual_accel_stage": (acc.amplitude * w / move.v_cruise).tolist(),
         "residual_amplitude": end.amplitude.tolist(),
+        "residual_q": end.q.tolist(),
+        "residual_qdot": end.qdot.tolist(),
+        "amp_eq11": float(np.sum(end.amplitude)),
+        "amp_eq11_accel_stage": float(np.sum(acc.amplitude)),
         "freqs": w.tolist(),
         "zeta": z.tolist(),
         "virtual_freqs": dm.omegas[dm.n_modes:].tolist(),
