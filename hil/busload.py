@@ -1,0 +1,84 @@
+"""Bits a classic CAN frame occupies on the wire, stuff bits included.
+
+The frame is built bit by bit (SOF, arbitration, control, data, CRC-15), the
+stuff bits counted exactly (after five equal bits the transmitter inserts the
+complement, which counts towards the next run), then the fixed-form tail:
+CRC delimiter, ACK slot and delimiter, 7 EOF bits and the 3-bit intermission.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+
+import can
+
+TAIL_BITS = 1 + 1 + 1 + 7 + 3
+CRC15_POLY = 0x4599
+
+
+def _bits(value: int, n: int) -> str:
+    return format(value, f"0{n}b")
+
+
+def _crc_table() -> list[int]:
+    table = []
+    for byte in range(256):
+        crc = byte << 7
+        for _ in range(8):
+            crc = ((crc << 1) ^ CRC15_POLY) if crc & 0x4000 else crc << 1
+            crc &= 0x7FFF
+        table.append(crc)
+    return table
+
+
+_CRC_TABLE = _crc_table()
+
+
+def crc15(bits: str) -> int:
+    """CAN's CRC-15 of a bit string (init 0, so leading zero padding changes nothing)."""
+    padded = "0" * (-len(bits) % 8) + bits
+    crc = 0
+    for i in range(0, len(padded), 8):
+        crc = ((crc << 8) & 0x7FFF) ^ _CRC_TABLE[((crc >> 7) ^ int(padded[i:i + 8], 2)) & 0xFF]
+    return crc
+
+
+_RUNS = re.compile(r"0+|1+")
+
+
+def stuff_count(bits: str) -> int:
+    """Stuff bits a transmitter inserts into ``bits``.
+
+    In a run of equal bits one goes in after every 5; when a run ends exactly on
+    a stuff bit, that (complement) bit starts the next run, which is one longer.
+    """
+    count, carry = 0, 0
+    for m in _RUNS.finditer(bits):
+        eff = m.end() - m.start() + carry
+        count += eff // 5
+        carry = 1 if eff % 5 == 0 else 0
+    return count
+
+
+def frame_bits(msg: can.Message) -> int:
+    """Wire bits of ``msg`` (classic CAN, data or remote), intermission included."""
+    if msg.is_fd:
+        raise ValueError("CAN FD frames are not modelled")
+    dlc = msg.dlc
+    data = b"" if msg.is_remote_frame else bytes(msg.data)[:dlc]
+    rtr = 1 if msg.is_remote_frame else 0
+    if msg.is_extended_id:
+        aid = msg.arbitration_id
+        head = "0" + _bits(aid >> 18, 11) + "11" + _bits(aid & 0x3FFFF, 18) + f"{rtr}00"
+    else:
+        head = "0" + _bits(msg.arbitration_id, 11) + f"{rtr}00"
+    body = head + _bits(dlc, 4) + "".join(_bits(byte, 8) for byte in data)
+    stuffed = body + _bits(crc15(body), 15)
+    return len(stuffed) + stuff_count(stuffed) + TAIL_BITS
+
+
+def bus_load(frames: Iterable[can.Message], duration_s: float, bitrate: float) -> float:
+    """Fraction of ``duration_s`` at ``bitrate`` the frames occupy."""
+    total = sum(frame_bits(m) for m in frames)
+    return total / (duration_s * bitrate) if duration_s > 0 else float("nan")

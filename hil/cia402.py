@@ -1,0 +1,158 @@
+"""The CiA 402 drive state machine, pure: controlword in, state and statusword out.
+
+States and bits follow CiA 402 (IEC 61800-7-201).  The drive reaches
+operation enabled only by shutdown -> switch on -> enable operation, and only
+in cyclic synchronous position mode (8).  Quick stop (option code 2) and the
+fault reaction both decelerate on the quick-stop ramp; the drive leaves them
+when the axis is at rest, for switch on disabled or fault respectively.  A
+fault is left only by a rising edge of the fault-reset bit.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+MODE_CSP = 8
+
+
+class State(Enum):
+    NOT_READY_TO_SWITCH_ON = "not ready to switch on"
+    SWITCH_ON_DISABLED = "switch on disabled"
+    READY_TO_SWITCH_ON = "ready to switch on"
+    SWITCHED_ON = "switched on"
+    OPERATION_ENABLED = "operation enabled"
+    QUICK_STOP_ACTIVE = "quick stop active"
+    FAULT_REACTION_ACTIVE = "fault reaction active"
+    FAULT = "fault"
+
+
+# controlword bits
+CW_SWITCH_ON = 1 << 0
+CW_ENABLE_VOLTAGE = 1 << 1
+CW_QUICK_STOP = 1 << 2        # active low: 0 requests a quick stop
+CW_ENABLE_OPERATION = 1 << 3
+CW_FAULT_RESET = 1 << 7
+CW_HALT = 1 << 8
+
+# the device-control commands (CiA 402 table 31), as controlword values
+SHUTDOWN = 0x06
+SWITCH_ON = 0x07
+ENABLE_OPERATION = 0x0F
+DISABLE_VOLTAGE = 0x00
+QUICK_STOP = 0x02
+DISABLE_OPERATION = 0x07
+FAULT_RESET = 0x80
+
+# statusword bits
+SW_TARGET_REACHED = 1 << 10
+SW_FOLLOWS_COMMAND = 1 << 12  # CSP: drive follows the command value
+SW_FOLLOWING_ERROR = 1 << 13
+SW_REMOTE = 1 << 9
+
+_STATE_BITS = {
+    State.NOT_READY_TO_SWITCH_ON: 0x00,
+    State.SWITCH_ON_DISABLED: 0x40,
+    State.READY_TO_SWITCH_ON: 0x31,
+    State.SWITCHED_ON: 0x33,
+    State.OPERATION_ENABLED: 0x37,
+    State.QUICK_STOP_ACTIVE: 0x17,
+    State.FAULT_REACTION_ACTIVE: 0x1F,
+    State.FAULT: 0x08,
+}
+_STATE_MASKS = (  # (mask, value, state) in decode order (CiA 402 table 30)
+    (0x4F, 0x00, State.NOT_READY_TO_SWITCH_ON),
+    (0x4F, 0x40, State.SWITCH_ON_DISABLED),
+    (0x6F, 0x21, State.READY_TO_SWITCH_ON),
+    (0x6F, 0x23, State.SWITCHED_ON),
+    (0x6F, 0x27, State.OPERATION_ENABLED),
+    (0x6F, 0x07, State.QUICK_STOP_ACTIVE),
+    (0x4F, 0x0F, State.FAULT_REACTION_ACTIVE),
+    (0x4F, 0x08, State.FAULT),
+)
+RAMPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+
+
+def statusword(state: State, target_reached: bool = False, following: bool = False,
+               following_error: bool = False) -> int:
+    sw = _STATE_BITS[state] | SW_REMOTE
+    if target_reached:
+        sw |= SW_TARGET_REACHED
+    if following:
+        sw |= SW_FOLLOWS_COMMAND
+    if following_error:
+        sw |= SW_FOLLOWING_ERROR
+    return sw
+
+
+def state_of(sw: int) -> State:
+    """The state a statusword reports."""
+    for mask, value, state in _STATE_MASKS:
+        if sw & mask == value:
+            return state
+    raise ValueError(f"statusword 0x{sw:04x} names no CiA 402 state")
+
+
+def command_of(cw: int) -> str:
+    """The device-control command a controlword encodes (fault reset checked by the caller)."""
+    if not cw & CW_ENABLE_VOLTAGE:
+        return "disable voltage"
+    if not cw & CW_QUICK_STOP:
+        return "quick stop"
+    if not cw & CW_SWITCH_ON:
+        return "shutdown"
+    if not cw & CW_ENABLE_OPERATION:
+        return "switch on"
+    return "enable operation"
+
+
+def transition(state: State, cw: int, prev_cw: int, mode: int = MODE_CSP) -> State:
+    """The state after one cycle with controlword ``cw`` (``prev_cw`` for the reset edge).
+
+    Ramps (quick stop, fault reaction) are left by :func:`ramp_done`, not here.
+    """
+    if state is State.NOT_READY_TO_SWITCH_ON:
+        return State.SWITCH_ON_DISABLED
+    if state is State.FAULT:
+        if cw & CW_FAULT_RESET and not prev_cw & CW_FAULT_RESET:
+            return State.SWITCH_ON_DISABLED
+        return state
+    if state in RAMPING:
+        return state
+    cmd = command_of(cw)
+    if state is State.SWITCH_ON_DISABLED:
+        return State.READY_TO_SWITCH_ON if cmd == "shutdown" else state
+    if state is State.READY_TO_SWITCH_ON:
+        if cmd in ("disable voltage", "quick stop"):
+            return State.SWITCH_ON_DISABLED
+        if cmd == "switch on":
+            return State.SWITCHED_ON
+        if cmd == "enable operation":  # 3 + 4 in one step, as CiA 402 allows
+            return State.OPERATION_ENABLED if mode == MODE_CSP else State.SWITCHED_ON
+        return state
+    if state is State.SWITCHED_ON:
+        if cmd in ("disable voltage", "quick stop"):
+            return State.SWITCH_ON_DISABLED
+        if cmd == "shutdown":
+            return State.READY_TO_SWITCH_ON
+        if cmd == "enable operation" and mode == MODE_CSP:
+            return State.OPERATION_ENABLED
+        return state
+    # operation enabled
+    if cmd == "quick stop":
+        return State.QUICK_STOP_ACTIVE
+    if cmd == "disable voltage":
+        return State.SWITCH_ON_DISABLED
+    if cmd == "shutdown":
+        return State.READY_TO_SWITCH_ON
+    if cmd == "switch on":
+        return State.SWITCHED_ON
+    return state
+
+
+def ramp_done(state: State) -> State:
+    """Where a ramp ends once the axis is at rest."""
+    if state is State.QUICK_STOP_ACTIVE:
+        return State.SWITCH_ON_DISABLED
+    if state is State.FAULT_REACTION_ACTIVE:
+        return State.FAULT
+    return state

@@ -1,0 +1,119 @@
+"""``msic-drive``: the virtual CiA 402 drive as a CAN node on any python-can bus."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+from types import FrameType
+
+import can
+import click
+
+from msic.errors import DesignError
+
+from .busopen import choose_bus
+from .cia402 import State
+from .drive import DriveConfig, DriveNode, run_drive
+from .plant_config import config_from_options, plant_options
+
+ONCE_QUIET_S = 1.0
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--interface", default=None,
+              help="python-can interface, e.g. socketcan. Default: python-can's configuration.")
+@click.option("--channel", default=None, help="Channel, e.g. vcan0.")
+@click.option("--bitrate", type=int, default=None, help="Bus bitrate (bit/s), if it needs one.")
+@click.option("--node", type=int, default=1, show_default=True, help="CANopen node ID.")
+@click.option("--rate", type=float, default=1000.0, show_default=True,
+              help="Drive cycle rate, Hz: one SYNC advances the crane by 1/rate s.")
+@click.option("--counts-per-m", type=float, default=DriveConfig.counts_per_m, show_default=True,
+              help="Position scale of the targets.")
+@click.option("--a-max", type=float, default=DriveConfig.a_max, show_default=True,
+              help="Drive acceleration limit, m/s^2 (also the quick-stop deceleration).")
+@click.option("--v-max", type=float, default=DriveConfig.v_max, show_default=True,
+              help="Drive velocity limit, m/s.")
+@click.option("--watchdog", type=int, default=DriveConfig.watchdog_cycles, show_default=True,
+              help="Cycles without a valid setpoint before the drive quick-stops.")
+@click.option("--bandwidth", type=float, default=None,
+              help="Position-loop bandwidth, rad/s [ideal following].")
+@click.option("--sync-timeout", type=float, default=0.1, show_default=True,
+              help="Seconds without SYNC after which a moving drive runs on its own clock.")
+@click.option("--once", is_flag=True,
+              help="Exit when the drive is disabled (or in fault) after having been enabled.")
+@click.option("--timeout", type=float, default=None, help="Exit after this many seconds.")
+@click.option("--json", "as_json", is_flag=True, help="Print the final state as JSON on exit.")
+@plant_options
+def main(interface: str | None, channel: str | None, bitrate: int | None, node: int,
+         rate: float, counts_per_m: float, a_max: float, v_max: float, watchdog: int,
+         bandwidth: float | None, sync_timeout: float, once: bool, timeout: float | None,
+         as_json: bool, crane: tuple[str, ...], n_slosh: int, zeta: str | None,
+         freqs: str | None) -> None:
+    """Run a virtual drive whose axis moves the simulated crane.
+
+    Follows the target of each cycle in cyclic synchronous position mode and
+    advances the crane one drive period per SYNC (virtual time), answering
+    each with FEEDBACK, FEEDBACK_SWING and FEEDBACK_SLOSH frames.  Stop it with
+    Ctrl-C.
+    """
+    try:
+        cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m, a_max=a_max,
+                          v_max=v_max, watchdog_cycles=watchdog, bandwidth=bandwidth)
+        plant = config_from_options(crane, n_slosh, zeta, freqs).build()
+        choice = choose_bus(interface, channel, bitrate)
+        if choice.embedded and choice.interface != "virtual":
+            raise DesignError("interface", interface, "a python-can interface (e.g. "
+                              "--interface socketcan --channel vcan0) or python-can's "
+                              "configuration naming one")
+    except DesignError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    node_ = DriveNode(cfg, plant)
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        bus = choice.open()
+    except (can.CanError, OSError, ValueError) as exc:
+        click.echo(f"error: cannot open {choice.description}: {exc}", err=True)
+        sys.exit(1)
+    click.echo(f"msic-drive node {node} on {choice.description} ({plant.source} plant, "
+               f"{plant.omegas.size} modes)", err=True)
+    worker = threading.Thread(target=run_drive, args=(bus, node_, stop, sync_timeout),
+                              daemon=True)
+    worker.start()
+    t_end = None if timeout is None else time.monotonic() + timeout
+    was_enabled = False
+    quiet_since, seen = time.monotonic(), -1
+    try:
+        while worker.is_alive() and not stop.is_set():
+            time.sleep(0.02)
+            now = time.monotonic()
+            if node_.stats.frames_received != seen:
+                seen, quiet_since = node_.stats.frames_received, now
+            was_enabled |= node_.state is State.OPERATION_ENABLED
+            done = was_enabled and node_.state in (State.SWITCH_ON_DISABLED, State.FAULT)
+            # --once: still answer the cycles the bridge sent before it saw us disabled
+            if once and done and now - quiet_since > ONCE_QUIET_S:
+                break
+            if t_end is not None and now > t_end:
+                break
+    finally:
+        stop.set()
+        worker.join(timeout=2)
+        bus.shutdown()
+    summary = node_.summary()
+    if as_json:
+        click.echo(json.dumps(summary))
+    else:
+        click.echo(f"drive {node}: {summary['state']} at {summary['position_counts']:.0f} "
+                   f"counts after {summary['cycles']} cycles; rejected "
+                   f"{summary['frames_rejected']}, lost {summary['frames_lost']}, fault "
+                   f"{summary['fault_reason'].lower()}", err=True)

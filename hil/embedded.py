@@ -1,0 +1,60 @@
+"""The virtual drive in this process, on its own end of a python-can ``virtual`` bus.
+
+The drive thread steps on each SYNC it receives, so the run is deterministic:
+the bridge's timing changes when frames go out, never what the drive computes.
+"""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from collections.abc import Callable
+from types import TracebackType
+
+import can
+
+from .drive import DriveConfig, DriveNode, run_drive
+from .plant_stepper import ModalPlant
+
+
+class EmbeddedDrive:
+    """Context manager: ``with EmbeddedDrive(cfg, plant) as bus:`` gives the bridge's bus end."""
+
+    def __init__(self, cfg: DriveConfig, plant: ModalPlant, channel: str | None = None,
+                 wrap_drive_bus: Callable[[can.BusABC], can.BusABC] | None = None,
+                 sync_timeout: float = 0.5) -> None:
+        self.channel = channel or f"msic-hil-{uuid.uuid4().hex[:8]}"
+        self.node = DriveNode(cfg, plant)
+        self._wrap = wrap_drive_bus
+        self._stop = threading.Event()
+        self._sync_timeout = sync_timeout
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+        self.drive_bus: can.BusABC | None = None
+        self.bridge_bus: can.BusABC | None = None
+
+    def __enter__(self) -> can.BusABC:
+        drive_bus: can.BusABC = can.Bus(interface="virtual", channel=self.channel)
+        self.drive_bus = self._wrap(drive_bus) if self._wrap else drive_bus
+        self.bridge_bus = can.Bus(interface="virtual", channel=self.channel)
+        self._thread = threading.Thread(target=self._serve, name="msic-drive", daemon=True)
+        self._thread.start()
+        return self.bridge_bus
+
+    def _serve(self) -> None:
+        assert self.drive_bus is not None
+        try:
+            run_drive(self.drive_bus, self.node, self._stop, self._sync_timeout)
+        except BaseException as exc:  # surfaced by __exit__
+            self.error = exc
+
+    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        for bus in (self.bridge_bus, self.drive_bus):
+            if bus is not None:
+                bus.shutdown()
+        if self.error is not None and et is None:
+            raise RuntimeError(f"virtual drive failed: {self.error!r}") from self.error

@@ -1,0 +1,186 @@
+"""The link's frames, from ``msic.dbc``: encode and check them with cantools.
+
+The DBC is the one definition of every frame.  End-to-end protection is
+AUTOSAR E2E profile 2: the DBC names the profile and the 16 data IDs of each
+frame (attributes ``E2EProfile`` / ``E2EDataIDs``); cantools reads those only
+from ARXML, so they are attached here to each message's ``autosar.e2e``, and
+the CRC itself is cantools' ``apply_profile2_crc`` / ``check_profile2_crc``.
+
+Node ``n`` uses the DBC's (node 1) IDs plus ``n - 1``, as CANopen COB-IDs do;
+SYNC is shared.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from enum import IntEnum
+from pathlib import Path
+from typing import Any
+
+import can
+import cantools
+from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
+from cantools.database.can.formats.arxml.end_to_end_properties import AutosarEnd2EndProperties
+from cantools.database.can.formats.arxml.message_specifics import AutosarMessageSpecifics
+from cantools.database.can.message import Message
+
+from msic.errors import DesignError
+
+COUNTER_MOD = 16
+MAX_DELTA_COUNTER = 8
+"""A counter jump of 2..8 reads as lost frames; a larger one as an old frame replayed."""
+
+SYNC = "SYNC"
+SETPOINT = "SETPOINT"
+SETPOINT_FF = "SETPOINT_FF"
+FEEDBACK = "FEEDBACK"
+SWING = "FEEDBACK_SWING"
+SLOSH = "FEEDBACK_SLOSH"
+DIAG = "DIAG"
+DOWNLINK = (SYNC, SETPOINT, SETPOINT_FF)
+UPLINK = (FEEDBACK, SWING, SLOSH, DIAG)
+
+
+class Check(IntEnum):
+    """Outcome of receiving one frame (values double as drive fault reasons)."""
+
+    OK = 0
+    CRC = 1
+    LOST = 2
+    REPLAYED = 3
+    LENGTH = 4
+
+
+def dbc_path() -> Path:
+    return Path(__file__).with_name("msic.dbc")   # package data, installed beside this file
+
+
+@functools.lru_cache(maxsize=8)
+def load_database(path: str | Path | None = None) -> cantools.database.can.Database:
+    """The DBC with each message's E2E profile 2 properties attached for cantools.
+
+    Cached: codecs only read the database, so every node end can share it.
+    """
+    db = cantools.database.load_file(str(path or dbc_path()), strict=True)
+    for msg in db.messages:
+        attrs = msg.dbc.attributes if msg.dbc else {}
+        if "E2EProfile" not in attrs or attrs["E2EProfile"].value != "Profile2":
+            continue
+        ids = [int(x) for x in attrs["E2EDataIDs"].value.split(",")]
+        if len(ids) != COUNTER_MOD:
+            raise DesignError(f"{msg.name}.E2EDataIDs", ids, "16 data IDs (one per counter)")
+        e2e = AutosarEnd2EndProperties()
+        e2e.category = "Profile2"
+        e2e.data_ids = ids
+        e2e.payload_length = msg.length
+        spec = AutosarMessageSpecifics()
+        spec.e2e = e2e
+        msg.autosar = spec
+    return db
+
+
+@dataclass(frozen=True)
+class Received:
+    """A frame off the bus: its name, decoded values (if it passed) and the check result."""
+
+    name: str
+    check: Check
+    values: dict[str, Any] = field(default_factory=dict)
+    lost: int = 0
+    """Frames missing before this one (counter gap), for Check.LOST."""
+
+    @property
+    def ok(self) -> bool:
+        return self.check == Check.OK
+
+
+class Codec:
+    """Encode with a running E2E counter per frame; decode with a counter check per frame.
+
+    One Codec per node end: its transmit counters and receive expectations are state.
+    """
+
+    def __init__(self, node: int = 1, db: cantools.database.can.Database | None = None) -> None:
+        if not 1 <= node <= 127:
+            raise DesignError("node", node, "a CANopen node ID from 1 to 127")
+        self.node = node
+        self.db = db or load_database()
+        self._by_name: dict[str, Message] = {m.name: m for m in self.db.messages}
+        self._id_of = {n: self._frame_id(m) for n, m in self._by_name.items()}
+        self._name_of = {i: n for n, i in self._id_of.items()}
+        self._tx_counter: dict[str, int] = {}
+        self._rx_counter: dict[str, int | None] = {}
+
+    def _frame_id(self, msg: Message) -> int:
+        return msg.frame_id if msg.name == SYNC else msg.frame_id + self.node - 1
+
+    def frame_id(self, name: str) -> int:
+        return self._id_of[name]
+
+    def name_of(self, arbitration_id: int) -> str | None:
+        return self._name_of.get(arbitration_id)
+
+    def message(self, name: str) -> Message:
+        return self._by_name[name]
+
+    def encode(self, name: str, **values: Any) -> can.Message:
+        """The protected frame ``name`` with the next counter and its CRC."""
+        msg = self._by_name[name]
+        ctr = self._tx_counter.get(name, 0)
+        self._tx_counter[name] = (ctr + 1) % COUNTER_MOD
+        sig = {s.name: 0 for s in msg.signals}
+        sig.update(values)
+        sig["Counter"] = ctr
+        sig["CRC"] = 0
+        raw = msg.encode(_saturate(msg, sig), scaling=True, strict=False)  # saturated above
+        data = apply_profile2_crc(raw, msg)
+        assert data is not None
+        return can.Message(arbitration_id=self._id_of[name], data=bytes(data),
+                           is_extended_id=False)
+
+    def reset_rx(self, name: str | None = None) -> None:
+        """Forget the expected counter (the next frame is accepted as the start of a stream)."""
+        for n in [name] if name else list(self._rx_counter):
+            self._rx_counter[n] = None
+
+    def decode(self, frame: can.Message) -> Received | None:
+        """Check length, CRC and counter; None for a frame that is not ours."""
+        name = self._name_of.get(frame.arbitration_id)
+        if name is None or frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame:
+            return None
+        msg = self._by_name[name]
+        data = bytes(frame.data)
+        if len(data) != msg.length or frame.dlc != msg.length:
+            return Received(name, Check.LENGTH)
+        if not check_profile2_crc(data, msg):
+            return Received(name, Check.CRC)
+        ctr = data[1] & 0x0F
+        last = self._rx_counter.get(name)
+        if last is not None:
+            delta = (ctr - last) % COUNTER_MOD
+            if delta == 0 or delta > MAX_DELTA_COUNTER:
+                return Received(name, Check.REPLAYED)     # expectation unchanged
+            if delta > 1:
+                self._rx_counter[name] = ctr              # resync after the gap
+                return Received(name, Check.LOST, _decode(msg, data), lost=delta - 1)
+        self._rx_counter[name] = ctr
+        return Received(name, Check.OK, _decode(msg, data))
+
+
+def _decode(msg: Message, data: bytes) -> dict[str, Any]:
+    return dict(msg.decode(data, decode_choices=False, scaling=True))
+
+
+def _saturate(msg: Message, values: dict[str, Any]) -> dict[str, Any]:
+    """Clip each signal to its DBC range: a sensor beyond range saturates, not raises."""
+    out = {}
+    for s in msg.signals:
+        v = values[s.name]
+        lo, hi = s.minimum, s.maximum
+        if lo is not None and v < lo:
+            v = lo
+        elif hi is not None and v > hi:
+            v = hi
+        out[s.name] = int(round(v)) if s.scale == 1 and s.offset == 0 else float(v)
+    return out

@@ -1,0 +1,96 @@
+"""The crane, advanced one drive period at a time: exact zero-order-hold modal stepping.
+
+Each mode obeys ``q'' + 2 zeta w q' + w^2 q = p a`` with the jib acceleration
+``a`` constant over the tick, so one period is exactly ``x+ = Phi x + Gamma a``
+with ``[Phi Gamma] = expm([[A, B], [0, 0]] T)`` (computed once).  Stepping
+with the acceleration the axis really had reproduces the closed form of
+``msic.modal`` to rounding, whatever the host's timing: time here is virtual.
+
+Swing angle and wall elevation are linear in the modal coordinates:
+``y = c . q + d . q'``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
+
+from msic.errors import check_positive
+from msic.modal import check_modes
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ModalPlant:
+    """Modes (rad/s, damping, participation p) and the two outputs' coefficients."""
+
+    omegas: FloatArray
+    zetas: FloatArray
+    p: FloatArray
+    c_theta: FloatArray
+    c_eta: FloatArray
+    d_theta: FloatArray
+    d_eta: FloatArray
+    source: str = "freqs"
+
+    @staticmethod
+    def from_freqs(freqs: ArrayLike, zetas: ArrayLike | None = None) -> ModalPlant:
+        """Stand-in crane from bare modes: p = 1, swing = mode 1, elevation = the others.
+
+        Used until (or unless) the crane simulator provides participation factors.
+        """
+        w, z = check_modes(freqs, zetas)
+        ones = np.ones_like(w)
+        first = np.zeros_like(w)
+        first[0] = 1.0
+        rest = ones - first if w.size > 1 else first.copy()
+        zero = np.zeros_like(w)
+        return ModalPlant(w, z, ones, first, rest, zero, zero.copy(), "freqs")
+
+    def outputs(self, q: FloatArray, qd: FloatArray) -> tuple[float, float]:
+        theta = float(self.c_theta @ q + self.d_theta @ qd)
+        eta = float(self.c_eta @ q + self.d_eta @ qd)
+        return theta, eta
+
+
+def zoh_matrices(plant: ModalPlant, period: float) -> tuple[FloatArray, FloatArray]:
+    """Phi (m, 2, 2) and Gamma (m, 2) of every mode over one period."""
+    T = check_positive("period", period, "s")
+    m = plant.omegas.size
+    phi = np.empty((m, 2, 2))
+    gam = np.empty((m, 2))
+    for i, (w, z, p) in enumerate(zip(plant.omegas, plant.zetas, plant.p, strict=True)):
+        aug = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, p], [0.0, 0.0, 0.0]])
+        e = expm(aug * T)
+        phi[i] = e[:2, :2]
+        gam[i] = e[:2, 2]
+    return phi, gam
+
+
+class PlantStepper:
+    """The modal state, stepped one period per call with that period's acceleration."""
+
+    def __init__(self, plant: ModalPlant, period: float) -> None:
+        self.plant = plant
+        self.period = period
+        phi, gam = zoh_matrices(plant, period)
+        # rows as separate vectors: four multiply-adds per mode per step
+        self._f00, self._f01 = phi[:, 0, 0].copy(), phi[:, 0, 1].copy()
+        self._f10, self._f11 = phi[:, 1, 0].copy(), phi[:, 1, 1].copy()
+        self._g0, self._g1 = gam[:, 0].copy(), gam[:, 1].copy()
+        self.q = np.zeros_like(plant.omegas)
+        self.qd = np.zeros_like(plant.omegas)
+        self.steps = 0
+
+    def step(self, accel: float) -> None:
+        q, qd = self.q, self.qd
+        self.q = self._f00 * q + self._f01 * qd + self._g0 * accel
+        self.qd = self._f10 * q + self._f11 * qd + self._g1 * accel
+        self.steps += 1
+
+    def outputs(self) -> tuple[float, float]:
+        return self.plant.outputs(self.q, self.qd)

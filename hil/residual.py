@@ -1,0 +1,90 @@
+"""Residual swing and sloshing: one definition for the sensor frames and the prediction.
+
+The axis follows the streamed targets x_k (counts).  Over the tick ending at
+cycle k it has the constant acceleration the targets imply,
+``A_k = (x_k - 2 x_{k-1} + x_{k-2}) / (T^2 counts_per_m)`` (the targets before
+the stream are the start position): the velocity over a tick is then exactly
+``(x_k - x_{k-1}) / T`` and the axis comes to rest at the last target.  The
+drive steps the crane with these A_k; the prediction here feeds the same
+piecewise-constant acceleration to the crane simulator's closed form.
+
+Residual = max |y(t_k)| over the settle window k = K+1 .. K+S: the samples
+after the last move tick K, when the axis is at rest and the crane swings
+freely.  Measured and predicted use the same ticks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from msic.profile import Profile
+from msic.simulate import modal_response
+
+from .plant_stepper import ModalPlant
+
+FloatArray = NDArray[np.float64]
+
+
+def axis_accel(counts: ArrayLike, counts_per_m: float, rate: float) -> FloatArray:
+    """A_k (m/s^2) on [t_{k-1}, t_k), k = 0..N-1, from the targets (rest before k = 0)."""
+    x = np.asarray(counts, dtype=float)
+    padded = np.concatenate(([x[0], x[0]], x))
+    return np.diff(padded, 2) * (rate * rate / counts_per_m)
+
+
+def axis_profile(counts: ArrayLike, counts_per_m: float, rate: float) -> Profile:
+    """The axis' motion as a Profile with tick k's interval [(k-1)/rate, k/rate)."""
+    a = axis_accel(counts, counts_per_m, rate)
+    t = (np.arange(a.size + 1) - 1.0) / rate
+    return Profile(t, a, 0.0, float(np.asarray(counts)[0]) / counts_per_m)
+
+
+def predicted_outputs(plant: ModalPlant, counts: ArrayLike, counts_per_m: float, rate: float,
+                      ticks: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Closed-form swing angle and wall elevation at ``ticks`` (times k / rate)."""
+    prof = axis_profile(counts, counts_per_m, rate)
+    t = np.asarray(ticks, dtype=float) / rate
+    q, qd = modal_response(prof, plant.omegas, plant.zetas, plant.p, t)
+    theta = plant.c_theta @ q + plant.d_theta @ qd
+    eta = plant.c_eta @ q + plant.d_eta @ qd
+    return theta, eta
+
+
+@dataclass(frozen=True)
+class Residual:
+    theta: float
+    eta: float
+    samples: int
+
+    @staticmethod
+    def of(theta: ArrayLike, eta: ArrayLike) -> Residual:
+        th, et = np.asarray(theta, float), np.asarray(eta, float)
+        if th.size == 0:
+            return Residual(float("nan"), float("nan"), 0)
+        return Residual(float(np.max(np.abs(th))), float(np.max(np.abs(et))), int(th.size))
+
+
+def settle_window(last_move_tick: int, settle_ticks: int) -> NDArray[np.int64]:
+    return np.arange(last_move_tick + 1, last_move_tick + 1 + settle_ticks, dtype=np.int64)
+
+
+def predict_residual(plant: ModalPlant, move_counts: ArrayLike, counts_per_m: float,
+                     rate: float, settle_ticks: int) -> Residual:
+    """The residual a drive following ``move_counts`` (then holding) should report."""
+    x = np.asarray(move_counts)
+    window = settle_window(x.size - 1, settle_ticks)
+    held = np.concatenate((x, np.full(settle_ticks, x[-1])))
+    theta, eta = predicted_outputs(plant, held, counts_per_m, rate, window)
+    return Residual.of(theta, eta)
+
+
+def profile_residual(plant: ModalPlant, profile: Profile, rate: float, last_move_tick: int,
+                     settle_ticks: int) -> Residual:
+    """The same window's residual for an ideal profile (e.g. the table's own tick-held
+    acceleration, before its positions were rounded to counts)."""
+    t = settle_window(last_move_tick, settle_ticks) / rate
+    q, qd = modal_response(profile, plant.omegas, plant.zetas, plant.p, t)
+    return Residual.of(plant.c_theta @ q + plant.d_theta @ qd, plant.c_eta @ q + plant.d_eta @ qd)

@@ -1,0 +1,93 @@
+"""What the bridge streams: a drive table's per-tick targets in counts.
+
+Read from a generated ``drive_table.h`` with the code generator's validating
+reader (``codegen.reader.read_header``), or built from a profile (tests,
+benchmarks).  Target k is the playback's ``position_counts[k]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from msic.errors import DesignError, check_positive
+from msic.profile import Profile
+
+INT32 = (-(2**31), 2**31 - 1)
+
+
+@dataclass(frozen=True)
+class StreamTable:
+    rate: float
+    counts_per_m: float
+    position_counts: NDArray[np.int64]
+    a_max: float | None = None
+    v_max: float | None = None
+    freqs: tuple[float, ...] | None = None
+    source: str = ""
+    profile: Profile | None = None
+    """The table's own tick-held acceleration (before rounding to counts), if known."""
+
+    def __post_init__(self) -> None:
+        check_positive("rate", self.rate, "Hz")
+        check_positive("counts_per_m", self.counts_per_m, "counts/m")
+        c = np.asarray(self.position_counts)
+        if c.ndim != 1 or c.size < 1:
+            raise DesignError("position_counts", c.shape, "a non-empty 1-D array")
+        if c.min() < INT32[0] or c.max() > INT32[1]:
+            raise DesignError("position_counts", int(np.max(np.abs(c))),
+                              "targets that fit the setpoint frame's int32")
+        object.__setattr__(self, "position_counts", c.astype(np.int64))
+
+    @property
+    def ticks_total(self) -> int:
+        """Index of the last tick (the table has ticks_total + 1 targets)."""
+        return int(self.position_counts.size - 1)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate
+
+
+def table_from_profile(profile: Profile, rate: float = 1000.0, counts_per_m: float = 1e6,
+                       a_max: float | None = None, v_max: float | None = None,
+                       source: str = "profile") -> StreamTable:
+    """Targets round(x(k / rate) * counts_per_m), k = 0 .. ceil(duration * rate)."""
+    n = int(np.ceil(profile.duration * rate - 1e-9))
+    t = profile.t[0] + np.arange(n + 1) / rate
+    counts = np.rint(profile.position(t) * counts_per_m).astype(np.int64)
+    return StreamTable(rate, counts_per_m, counts, a_max, v_max, None, source, profile)
+
+
+def load_table(path: str | Path) -> StreamTable:
+    """The table in a header written by ``msic-codegen`` (read by its validating reader)."""
+    p = Path(path)
+    if not p.is_file():
+        raise DesignError("table", str(p), "an existing drive_table.h written by msic-codegen")
+    try:
+        from codegen.reader import read_header
+    except ImportError as exc:   # the code generator is a sibling package of this project
+        raise DesignError("table", str(p), "a header the codegen reader can read",
+                          f"codegen.reader is not importable: {exc}") from None
+    try:
+        dt = read_header(p)
+    except ValueError as exc:      # codegen.reader.TableError: says what is wrong
+        raise DesignError("table", str(p), "a complete, unmodified msic-codegen header",
+                          str(exc)) from None
+    pb = dt.playback()
+    cpm = float(getattr(dt, "counts_per_m", None) or 0.0)
+    if not cpm > 0:
+        raise DesignError("counts_per_m", cpm, "a positive position scale in the header")
+    freqs = getattr(dt, "freqs", None)
+    return StreamTable(float(dt.rate), cpm, np.asarray(pb.position_counts, dtype=np.int64),
+                       _opt_float(getattr(dt, "a_max", None)),
+                       _opt_float(getattr(dt, "v_max", None)),
+                       None if freqs is None else tuple(float(f) for f in freqs), str(p),
+                       pb.profile())
+
+
+def _opt_float(v: object) -> float | None:
+    return None if v is None else float(v)  # type: ignore[arg-type]

@@ -1,0 +1,115 @@
+"""Helpers for tests and benchmarks: small tables, default headers, embedded runs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import can
+
+from msic.move import plan_move
+from msic.spec import NOMINAL_A_MAX, NOMINAL_FREQS, NOMINAL_V_MAX
+
+from .bridge import Bridge, BridgeOptions, Summary
+from .drive import DriveConfig, DriveNode
+from .embedded import EmbeddedDrive
+from .faultbus import Fault, FaultBus
+from .plant_config import PlantConfig
+from .plant_stepper import ModalPlant
+from .table import StreamTable, table_from_profile
+
+
+def move_table(distance: float = 0.3, rate: float = 1000.0, counts_per_m: float = 1e6,
+               freqs: Sequence[float] = NOMINAL_FREQS) -> StreamTable:
+    """An MSIC move for the nominal modes, sampled to counts at ``rate``."""
+    mv = plan_move(tuple(freqs), NOMINAL_A_MAX, NOMINAL_V_MAX, distance)
+    return table_from_profile(mv.profile, rate, counts_per_m, NOMINAL_A_MAX, NOMINAL_V_MAX,
+                              f"msic move {distance:g} m")
+
+
+def write_default_header(path: Path) -> Path:
+    """What ``msic-codegen --rate 1000 -o path`` writes (through its CLI when present)."""
+    cmd = [sys.executable, "-m", "codegen", "--rate", "1000", "-o", str(path)]
+    try:
+        from codegen import cli  # noqa: F401
+    except ImportError:
+        return _header_from_api(path)
+    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=120)
+    return path
+
+
+def _header_from_api(path: Path) -> Path:
+    from codegen.quantize import quantize_exact
+    from codegen.render import render_header
+    from codegen.table import build_table
+    from msic.design import design_modes
+
+    qd = quantize_exact(design_modes(NOMINAL_FREQS), 1000, NOMINAL_A_MAX, NOMINAL_V_MAX, 1.5)
+    path.write_text(render_header(build_table(qd)), encoding="utf-8")
+    return path
+
+
+_PLANT: dict[PlantConfig, ModalPlant] = {}
+
+
+def default_plant(cfg: PlantConfig | None = None) -> ModalPlant:
+    key = cfg or PlantConfig()
+    if key not in _PLANT:
+        _PLANT[key] = key.build()
+    return _PLANT[key]
+
+
+@dataclass
+class Run:
+    summary: Summary
+    bridge: Bridge
+    drive: DriveNode
+    drive_faults: FaultBus | None
+    bridge_faults: FaultBus | None
+
+
+def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
+                 uplink: Sequence[Fault] = (), options: BridgeOptions | None = None,
+                 drive: DriveConfig | None = None, plant: ModalPlant | None = None,
+                 logger: can.Listener | None = None,
+                 on_cycle: Callable[[int], None] | None = None,
+                 before: Callable[[Bridge], None] | None = None) -> Run:
+    """Bridge and virtual drive in this process; faults on the way down or up."""
+    pl = plant or default_plant()
+    cfg = drive or DriveConfig(rate=table.rate, counts_per_m=table.counts_per_m,
+                               a_max=table.a_max or DriveConfig.a_max,
+                               v_max=table.v_max or DriveConfig.v_max)
+    opts = options or BridgeOptions(settle_s=0.3)
+    holder: dict[str, FaultBus] = {}
+
+    def wrap(bus: can.BusABC) -> can.BusABC:
+        holder["up"] = FaultBus(bus, list(uplink), armed=False)
+        return holder["up"]
+
+    emb = EmbeddedDrive(cfg, pl, wrap_drive_bus=wrap)
+    with emb as bus:
+        down = FaultBus(bus, list(downlink), armed=False)
+
+        def tick(k: int) -> None:
+            if k == 0:          # fault indices count stream ticks, not handshake cycles
+                down.arm()
+                holder["up"].arm()
+            if on_cycle is not None:
+                on_cycle(k)
+
+        bridge = Bridge(down, table, pl, opts, logger, tick)
+        if before is not None:
+            before(bridge)
+        try:
+            summary = bridge.run()
+        finally:
+            down.shutdown()
+    return Run(summary, bridge, emb.node, holder.get("up"), down)
+
+
+def fast(options: BridgeOptions | None = None, **changes: object) -> BridgeOptions:
+    """Options that stream as fast as flow control allows (tests: virtual time is exact)."""
+    return replace(options or BridgeOptions(settle_s=0.3), speedup=float("inf"), **changes)

@@ -1,0 +1,152 @@
+"""CiA 402 state machine, the ZOH crane stepper and the drive node, without a bus."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hil import cia402
+from hil.cia402 import State
+from hil.drive import DriveConfig, DriveNode, Reason
+from hil.frames import FEEDBACK, SETPOINT, SWING, SYNC, Codec
+from hil.plant_stepper import ModalPlant, PlantStepper
+from hil.residual import axis_profile, predicted_outputs
+from hil.testing import default_plant
+from msic.simulate import modal_response
+
+
+def test_state_machine_enable_sequence_and_statusword_round_trip() -> None:
+    s = cia402.transition(State.NOT_READY_TO_SWITCH_ON, 0, 0)
+    assert s is State.SWITCH_ON_DISABLED
+    for cw, want in ((cia402.SWITCH_ON, State.SWITCH_ON_DISABLED),   # needs shutdown first
+                     (cia402.SHUTDOWN, State.READY_TO_SWITCH_ON),
+                     (cia402.SWITCH_ON, State.SWITCHED_ON),
+                     (cia402.ENABLE_OPERATION, State.OPERATION_ENABLED),
+                     (cia402.QUICK_STOP, State.QUICK_STOP_ACTIVE)):
+        s = cia402.transition(s, cw, 0)
+        assert s is want
+    assert cia402.ramp_done(s) is State.SWITCH_ON_DISABLED
+    assert cia402.ramp_done(State.FAULT_REACTION_ACTIVE) is State.FAULT
+    for st in State:
+        assert cia402.state_of(cia402.statusword(st, True, True)) is st
+
+
+def test_fault_needs_a_reset_edge_and_mode_csp() -> None:
+    assert cia402.transition(State.FAULT, cia402.ENABLE_OPERATION, 0) is State.FAULT
+    assert cia402.transition(State.FAULT, cia402.FAULT_RESET, cia402.FAULT_RESET) is State.FAULT
+    assert cia402.transition(State.FAULT, cia402.FAULT_RESET, 0) is State.SWITCH_ON_DISABLED
+    assert cia402.transition(State.SWITCHED_ON, cia402.ENABLE_OPERATION, 0, mode=1) \
+        is State.SWITCHED_ON
+
+
+def test_zoh_stepper_equals_the_closed_form() -> None:
+    plant = default_plant()
+    damped = ModalPlant(plant.omegas, np.full_like(plant.omegas, 0.02), plant.p,
+                        plant.c_theta, plant.c_eta, plant.d_theta, plant.d_eta)
+    rng = np.random.default_rng(3)
+    rate = 1000.0
+    counts = np.concatenate(([0, 0], np.cumsum(np.cumsum(rng.integers(-3, 4, 3000)))))
+    for pl in (plant, damped):
+        st = PlantStepper(pl, 1 / rate)
+        prof = axis_profile(counts, 1e6, rate)
+        th = []
+        for a in prof.a:
+            st.step(a)
+            th.append(st.outputs()[0])
+        ticks = np.arange(counts.size)
+        ref_th, _ = predicted_outputs(pl, counts, 1e6, rate, ticks)
+        q, _ = modal_response(prof, pl.omegas, pl.zetas, pl.p, ticks / rate)
+        np.testing.assert_allclose(st.q, q[:, -1], rtol=0, atol=1e-12 * np.abs(q).max())
+        np.testing.assert_allclose(th, ref_th, rtol=0, atol=1e-12)
+
+
+class Master:
+    """Drives a DriveNode frame by frame, as the bridge would."""
+
+    def __init__(self, node: DriveNode) -> None:
+        self.node, self.codec, self.n = node, Codec(node.cfg.node), 0
+        self.feedback: list[dict[str, float]] = []
+
+    def cycle(self, cw: int, target: int | None, send_setpoint: bool = True) -> None:
+        out = []
+        if send_setpoint:
+            out += self.node.receive(self.codec.encode(
+                SETPOINT, ControlWord=cw, TargetPosition=target or 0, ModesOfOperation=8))
+        out += self.node.receive(self.codec.encode(SYNC, Cycle=self.n))
+        self.n += 1
+        for f in out:
+            rec = self.codec.decode(f)
+            if rec is not None and rec.name == FEEDBACK:
+                self.feedback.append(rec.values)
+            assert rec is None or rec.ok or rec.name == SWING
+
+    @property
+    def state(self) -> State:
+        return cia402.state_of(int(self.feedback[-1]["StatusWord"]))
+
+    def enable(self) -> None:
+        for cw in (0, cia402.SHUTDOWN, cia402.SWITCH_ON, cia402.ENABLE_OPERATION):
+            self.cycle(cw, 0)
+        assert self.state is State.OPERATION_ENABLED
+
+
+def _node(**kw: object) -> DriveNode:
+    return DriveNode(DriveConfig(**kw), default_plant())  # type: ignore[arg-type]
+
+
+def _ramp_checks(node: DriveNode, a_max: float) -> None:
+    x = np.array([p for _, _, p in node.trace])
+    d2 = np.abs(np.diff(x, 2)) / 1e6 * 1e6          # counts per tick^2 -> m/s^2 at 1 kHz
+    assert d2.max() <= a_max + 2e-6                   # never jumps
+    assert x[-1] == x[-2]                             # at rest
+
+
+def test_ideal_following_and_a_target_step_beyond_v_max_quick_stops() -> None:
+    node = _node()
+    m = Master(node)
+    m.enable()
+    x = 0
+    for k in range(200):                               # 0.3 m/s: 300 counts per tick
+        x += k
+        m.cycle(cia402.ENABLE_OPERATION, x)
+        assert m.feedback[-1]["PositionActual"] == x
+    m.cycle(cia402.ENABLE_OPERATION, x + 5000)       # 5 m/s step
+    for _ in range(600):
+        m.cycle(cia402.ENABLE_OPERATION, x + 5000)
+    assert node.state is State.FAULT and node.fault_reason is Reason.V_MAX
+    assert node.fault_cycle == 4 + 200           # after 4 enable cycles and 200 moving
+    _ramp_checks(node, 1.0)
+    # in fault: enabling is refused until a reset edge
+    for cw in (cia402.SHUTDOWN, cia402.SWITCH_ON, cia402.ENABLE_OPERATION):
+        m.cycle(cw, 0)
+    assert m.state is State.FAULT
+    m.cycle(cia402.FAULT_RESET, 0)
+    assert m.state is State.SWITCH_ON_DISABLED and node.fault_reason is Reason.NONE
+
+
+def test_watchdog_counts_cycles_without_setpoint() -> None:
+    node = _node(watchdog_cycles=3)
+    m = Master(node)
+    m.enable()
+    x = 0
+    for k in range(100):
+        x += k
+        m.cycle(cia402.ENABLE_OPERATION, x)
+    m.cycle(0, None, send_setpoint=False)
+    m.cycle(0, None, send_setpoint=False)
+    assert node.state is State.OPERATION_ENABLED          # 2 missing: still following
+    m.cycle(0, None, send_setpoint=False)
+    assert node.state is State.FAULT_REACTION_ACTIVE and node.fault_reason is Reason.WATCHDOG
+    for _ in range(300):
+        m.cycle(0, None, send_setpoint=False)
+    assert node.state is State.FAULT
+    _ramp_checks(node, 1.0)
+
+
+def test_bad_config_is_a_design_error() -> None:
+    from msic.errors import DesignError
+
+    with pytest.raises(DesignError, match="a_max"):
+        DriveConfig(a_max=-1)
+    with pytest.raises(DesignError, match="node"):
+        Codec(0)

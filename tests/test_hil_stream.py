@@ -1,0 +1,250 @@
+"""End to end on python-can's virtual bus: the default table, faults, Ctrl-C, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import can
+import cantools
+import numpy as np
+import pytest
+
+from hil import cia402
+from hil.bridge import Bridge, BridgeOptions
+from hil.cia402 import State
+from hil.drive import DriveConfig
+from hil.embedded import EmbeddedDrive
+from hil.faultbus import Fault
+from hil.frames import SETPOINT, SYNC, Codec, dbc_path
+from hil.table import load_table
+from hil.testing import default_plant, fast, move_table, run_embedded, write_default_header
+
+IDS = Codec()
+SP = IDS.frame_id(SETPOINT)
+
+
+@pytest.fixture(scope="module")
+def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_default_header(tmp_path_factory.mktemp("hil") / "drive_table.h")
+
+
+@pytest.fixture(scope="module")
+def short() -> object:
+    return move_table(0.3)
+
+
+def test_default_table_end_to_end_matches_the_offline_prediction(header: Path) -> None:
+    tab = load_table(header)
+    run = run_embedded(tab, options=fast(BridgeOptions()))
+    s = run.summary
+    assert s.stop_reason is None and s.stopped_at_tick is None
+    assert s.frames_lost == 0 and s.frames_rejected == 0
+    assert s.final_position_counts == s.target_position_counts == tab.position_counts[-1]
+    assert s.final_position_error_counts == 0 and s.final_following_error_counts == 0
+    assert s.residual_samples == s.settle_ticks > 0
+    assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
+    assert abs(s.residual_eta - s.predicted_residual_eta) <= 1e-9
+    assert s.residual_theta > 1e-6          # a real swing is measured, not zeros
+    # every target went out once, in order, and the drive followed each exactly
+    follow = [p for _, st, p in run.drive.trace if st == State.OPERATION_ENABLED.value]
+    assert follow[-(tab.ticks_total + 1 + s.settle_ticks):][:tab.ticks_total + 1] \
+        == list(tab.position_counts.astype(float))
+
+
+def test_dropped_burst_trips_the_watchdog_and_the_drive_quick_stops(short: object) -> None:
+    run = run_embedded(short, downlink=[Fault("drop", SP, 300, 5)], options=fast())
+    s, node = run.summary, run.drive
+    assert s.drive_fault_reason == "watchdog" and s.drive_fault_tick == 302   # 3rd missing
+    assert s.stopped_at_tick is not None and s.stopped_at_tick >= 302
+    assert "watchdog" in s.stop_reason
+    assert s.drive_state == State.FAULT.value and node.state is State.FAULT
+    x = np.array([p for _, _, p in node.trace])
+    assert np.abs(np.diff(x, 2)).max() <= 1.0 + 2      # 1 m/s^2 = 1 count/tick^2, + rounding
+    assert x[-1] == x[-2]                              # at rest
+    assert s.frames_lost == 5 and s.residual_theta is None
+
+
+@pytest.mark.parametrize("fault,check", [
+    (Fault("corrupt", SP, 250, bit=40), "crc"),
+    (Fault("replay", SP, 250, lag=3), "replayed"),
+    (Fault("replay", SP, 250, lag=0), "replayed"),
+    (Fault("truncate", SP, 250), "length"),
+])
+def test_bad_frames_are_rejected_counted_and_stop_the_drive(short: object, fault: Fault,
+                                                            check: str) -> None:
+    s = run_embedded(short, downlink=[fault], options=fast()).summary
+    assert s.drive_rejected == 1 and s.frames_rejected == 1
+    assert s.drive_fault_tick == 250
+    assert s.drive_fault_reason in ("bad_crc", "replayed_frame", "wrong_length")
+    assert s.stopped_at_tick is not None and s.drive_state == State.FAULT.value
+
+
+def test_bad_feedback_is_rejected_and_counted_by_the_bridge(short: object) -> None:
+    swing = IDS.frame_id("FEEDBACK_SWING")
+    s = run_embedded(short, uplink=[Fault("corrupt", swing, 100)], options=fast()).summary
+    assert s.stop_reason is None and s.bridge_rejected == 1 and s.frames_rejected == 1
+    assert s.frames_lost == 1                          # the next one shows the counter gap
+    assert s.final_position_error_counts == 0
+
+
+def test_a_late_setpoint_is_bridged_by_extrapolation(short: object) -> None:
+    run = run_embedded(short, downlink=[Fault("delay", SP, 200, lag=1)], options=fast())
+    assert run.summary.stop_reason is None and run.drive.stats.missing_setpoints == 1
+    assert run.summary.final_position_error_counts == 0
+
+
+def test_drive_in_fault_refuses_to_stream_until_reset(short: object) -> None:
+    plant = default_plant()
+    cfg = DriveConfig(a_max=1.0, v_max=0.4)
+    with EmbeddedDrive(cfg, plant) as bus:
+        from hil.faultbus import FaultBus
+
+        faulty = FaultBus(bus, [Fault("drop", SP, 150, 4)], armed=False)
+        first = Bridge(faulty, short, plant, fast(),
+                       on_cycle=lambda k: faulty.arm() if k == 0 else None)
+        assert first.run().drive_state == State.FAULT.value
+        refused = Bridge(bus, short, plant, fast()).run()
+        assert "refuses to stream until reset" in refused.stop_reason
+        assert refused.ticks_streamed == 0 and refused.stopped_at_tick == -1
+        again = Bridge(bus, short, plant, fast(reset_fault=True, relative=True)).run()
+        assert again.stop_reason is None and again.final_position_error_counts == 0
+        faulty.shutdown()
+
+
+def test_ctrl_c_mid_stream_quick_stops_and_leaves_a_complete_log(short: object,
+                                                                 tmp_path: Path) -> None:
+    def interrupt(k: int) -> None:
+        if k == 400:
+            raise KeyboardInterrupt
+
+    for suffix in (".blf", ".asc", ".log"):
+        path = tmp_path / f"run{suffix}"
+        logger = can.Logger(str(path))
+        try:
+            run = run_embedded(short, options=fast(), logger=logger, on_cycle=interrupt)
+        finally:
+            logger.stop()
+        s = run.summary
+        assert s.stopped_at_tick == 399 and "Ctrl-C" in s.stop_reason
+        assert run.drive.state is State.SWITCH_ON_DISABLED
+        assert run.drive.fault_reason.name == "QUICK_STOP"
+        frames = list(can.LogReader(str(path)))
+        assert len(frames) == s.frames_sent + s.frames_received
+        db = cantools.database.load_file(str(dbc_path()))
+        cws = [db.decode_message(f.arbitration_id, f.data)["ControlWord"] for f in frames
+               if f.arbitration_id == SP]
+        assert cia402.QUICK_STOP in cws and cws[-1] == cia402.DISABLE_VOLTAGE
+        last_fb = [f for f in frames if f.arbitration_id == IDS.frame_id("FEEDBACK")][-1]
+        sw = db.decode_message(last_fb.arbitration_id, last_fb.data)["StatusWord"]
+        assert cia402.state_of(sw) is State.SWITCH_ON_DISABLED
+        x = np.array([p for _, _, p in run.drive.trace])
+        assert np.abs(np.diff(x, 2)).max() <= 1.0 + 2 and x[-1] == x[-2]
+
+
+def _cli(*args: str, **kw: object) -> subprocess.Popen[str]:
+    env = dict(os.environ)
+    env.pop("CAN_INTERFACE", None)
+    return subprocess.Popen([sys.executable, "-c", "from hil.cli import main; main()", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env, **kw)
+
+
+def test_cli_streams_the_default_header_and_prints_json(header: Path, tmp_path: Path) -> None:
+    log = tmp_path / "run.log"
+    plot = tmp_path / "run.png"
+    p = _cli("stream", str(header), "--json", "--log", str(log), "--plot", str(plot),
+             "--settle", "0.5")
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    s = json.loads(out)
+    for key in ("frames_sent", "frames_lost", "frames_rejected", "jitter_p99_s",
+                "missed_deadlines", "final_position_error_counts", "residual_theta",
+                "residual_eta", "predicted_residual_theta", "predicted_residual_eta",
+                "stopped_at_tick"):
+        assert key in s
+    assert s["stopped_at_tick"] is None and s["frames_lost"] == 0
+    assert s["final_position_error_counts"] == 0
+    assert abs(s["residual_theta"] - s["predicted_residual_theta"]) <= 1e-9
+    assert plot.stat().st_size > 0
+    # the candump-format log decodes with the cantools CLI and the DBC
+    dec = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line",
+                          str(dbc_path())], input=log.read_text(), capture_output=True,
+                         text=True, timeout=120)
+    assert dec.returncode == 0 and "SETPOINT(" in dec.stdout and "FEEDBACK_SWING(" in dec.stdout
+
+
+def test_cli_sigint_stops_at_a_tick_and_closes_the_log(header: Path, tmp_path: Path) -> None:
+    log = tmp_path / "run.blf"
+    p = _cli("stream", str(header), "--json", "--log", str(log))
+    assert p.stderr is not None
+    line = p.stderr.readline()          # printed once the bus is up, before the handshake
+    assert "streaming" in line
+    import time
+
+    time.sleep(1.5)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    s = json.loads(out)
+    assert isinstance(s["stopped_at_tick"], int) and "Ctrl-C" in s["stop_reason"]
+    frames = list(can.LogReader(str(log)))
+    assert len(frames) == s["frames_sent"] + s["frames_received"]
+    assert frames[-1].arbitration_id in (IDS.frame_id(n) for n in
+                                         ("FEEDBACK", "FEEDBACK_SWING", "FEEDBACK_SLOSH",
+                                          "DIAG", SETPOINT, SYNC))
+
+
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    bad = tmp_path / "drive_table.h"
+    bad.write_text("#define NOT_A_TABLE 1\n")
+    p = _cli("stream", str(bad))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and err.startswith("error: table=") and "Traceback" not in err
+    p = _cli("stream", str(tmp_path / "missing.h"), "--log", "x.txt")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "error: log=x.txt" in err
+
+
+@pytest.mark.parametrize("ff", [False, True])
+def test_position_loop_with_and_without_feed_forward(short: object, ff: bool) -> None:
+    cfg = DriveConfig(a_max=1.0, v_max=0.4, bandwidth=60.0)
+    run = run_embedded(short, drive=cfg, options=fast(velocity_ff=ff, settle_s=0.5))
+    s = run.summary
+    assert s.stop_reason is None and s.final_position_error_counts == 0
+    moving = [abs(d - p) for (_, st, p), d in zip(run.drive.trace, _demands(run), strict=True)
+              if st == State.OPERATION_ENABLED.value]
+    lag = max(moving)
+    if ff:
+        assert lag < 1.0                 # feed-forward removes the lag of a first-order loop
+    else:
+        assert lag > 1000                # v / bandwidth: 0.4 / 60 m = 6667 counts
+
+
+def _demands(run: object) -> list[float]:
+    # the ideal follower's position is the target; rebuild the targets per traced cycle
+    tab = run.bridge.table  # type: ignore[attr-defined]
+    c0 = run.bridge._stream_cycle0  # type: ignore[attr-defined]
+    counts = tab.position_counts
+    out = []
+    for cyc, _, p in run.drive.trace:  # type: ignore[attr-defined]
+        k = cyc - c0
+        out.append(float(counts[min(max(k, 0), counts.size - 1)]) if k >= 0 else p)
+    return out
+
+
+def test_int32_counts_table_streams_exactly_too(tmp_path: Path) -> None:
+    path = tmp_path / "counts.h"
+    subprocess.run([sys.executable, "-m", "codegen", "--rate", "1000", "--units", "counts",
+                    "--distance", "0.4", "-o", str(path)], check=True, capture_output=True,
+                   timeout=120)
+    tab = load_table(path)
+    s = run_embedded(tab, options=fast(BridgeOptions(settle_s=0.5))).summary
+    assert s.stop_reason is None and s.frames_lost == 0 and s.frames_rejected == 0
+    assert s.final_position_error_counts == 0
+    assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
+    assert abs(s.residual_eta - s.predicted_residual_eta) <= 1e-9

@@ -1,0 +1,92 @@
+"""Two processes on a real SocketCAN bus: msic-drive and msic-hil stream over vcan0.
+
+Run inside ``../shared/vcan-vm/run`` where this machine's kernel has no
+SocketCAN (see .ci/vcan_tests.sh).  No wall-clock assertions: the guest is
+emulated and slow; the drive steps in virtual time, so the end state must
+equal the in-process run exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hil.bridge import BridgeOptions
+from hil.table import load_table
+from hil.testing import fast, run_embedded, write_default_header
+
+CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
+
+
+def _vcan_reason() -> str | None:
+    if not hasattr(socket, "AF_CAN"):
+        return "this Python has no AF_CAN socket support"
+    if not Path(f"/sys/class/net/{CHANNEL}").exists():
+        return (f"no {CHANNEL} here (modprobe vcan; ip link add dev {CHANNEL} type vcan; "
+                f"ip link set up {CHANNEL}), or run .ci/vcan_tests.sh, which uses the "
+                "../shared/vcan-vm guest")
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        s.bind((CHANNEL,))
+        s.close()
+    except OSError as exc:
+        return f"cannot open {CHANNEL}: {exc}"
+    return None
+
+
+pytestmark = [pytest.mark.vcan,
+              pytest.mark.skipif(_vcan_reason() is not None, reason=str(_vcan_reason()))]
+
+
+def _cmd(script: str, module: str) -> list[str]:
+    exe = Path(sys.executable).parent / script
+    return [str(exe)] if exe.exists() else [sys.executable, "-c",
+                                            f"from {module} import main; main()"]
+
+
+def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
+    header = write_default_header(tmp_path / "drive_table.h")
+    log = tmp_path / "run.blf"
+    drive = subprocess.Popen(
+        _cmd("msic-drive", "hil.drive_cli") + ["--interface", "socketcan", "--channel", CHANNEL,
+                                               "--node", "1", "--once", "--json",
+                                               "--sync-timeout", "60", "--timeout", "800"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert drive.stderr is not None
+        ready = drive.stderr.readline()           # printed once its bus is open
+        assert "msic-drive node 1" in ready, ready + drive.stderr.read()
+        bridge = subprocess.run(
+            _cmd("msic-hil", "hil.cli") + ["stream", str(header), "--interface", "socketcan",
+                                           "--channel", CHANNEL, "--json", "--log", str(log),
+                                           "--response-timeout", "60", "--settle", "0.5"],
+            capture_output=True, text=True, timeout=800)
+        assert bridge.returncode == 0, bridge.stderr
+        d_out, d_err = drive.communicate(timeout=120)
+    finally:
+        if drive.poll() is None:
+            drive.kill()
+    assert drive.returncode == 0, d_err
+    s = json.loads(bridge.stdout)
+    d = json.loads(d_out)
+    # the same table in this process, on the virtual bus
+    ref = run_embedded(load_table(header), options=fast(BridgeOptions(settle_s=0.5))).summary
+    assert s["stopped_at_tick"] is None, s
+    assert s["frames_lost"] == 0 and s["frames_rejected"] == 0, (s, d)
+    for key in ("final_position_counts", "final_position_error_counts", "residual_theta",
+                "residual_eta", "predicted_residual_theta", "predicted_residual_eta",
+                "residual_samples", "drive_state"):
+        assert s[key] == getattr(ref, key), key
+    assert abs(s["residual_theta"] - s["predicted_residual_theta"]) <= 1e-9
+    assert d["state"] == "switch on disabled" and d["frames_rejected"] == 0
+    assert d["frames_lost"] == 0 and d["position_counts"] == s["target_position_counts"]
+    import can
+
+    frames = list(can.LogReader(str(log)))
+    assert len(frames) == s["frames_sent"] + s["frames_received"]
