@@ -23,6 +23,7 @@ fair measure of how much of double precision a design keeps.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -235,6 +236,7 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
             _neighbourhood_hint(dm, tau_a, cond))
     b = _rhs(dm.m, v_f, tau_a)
     c = np.linalg.solve(M, b)
+    c += np.linalg.solve(M, b - M @ c)      # one step of iterative refinement
     amps = np.cumsum(c)
     cmd = StepCommand(amps, tau_a, v_f, dm, cond)
     # what the solve left: rows 2i, 2i+1 are w^2 q_i and w q_i' at tau_a (msic.modal), the
@@ -243,7 +245,7 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
     nf = dm.omegas.size
     q, qd = r[0:2 * nf:2] / dm.omegas**2, r[1:2 * nf:2] / dm.omegas
     worst = float(np.max(residual_amplitude(q, qd, dm.omegas, dm.zetas) * dm.omegas / v_f))
-    v_err = abs(float(np.sum(amps)) * cmd.dtau - v_f) / v_f
+    v_err = abs(math.fsum(amps) * cmd.dtau - v_f) / v_f
     gain = float(np.sum(np.abs(amps))) * cmd.dtau / v_f
     if gain > GAIN_LIMIT:
         raise IllConditionedError(

@@ -125,8 +125,12 @@ def _short_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_fast:
         # v > 0 always, so T = tau + d / v below stays finite
         return np.maximum(np.minimum(np.minimum(v_max, a_max / g), d / taus), 1e-300)
 
-    # any feasible T is at most the fastest stage at the distance-limited speed (2 tau_fast)
-    taus = np.linspace(tau_fast * 1e-3, tau_fast, 2048)
+    # T >= 2 tau, and the fastest stage at v_max, run at d / tau_fast, takes 2 tau_fast: the
+    # optimum lies below tau_fast.  g_unit varies on the scale of the shortest period, so the
+    # grid is that fine (capped; beyond the cap a coarser grid can miss the best tau)
+    period_min = 2 * np.pi / float(dm.omegas.max())
+    n = int(min(max(2048, 16 * tau_fast / period_min), 65536))
+    taus = np.linspace(tau_fast * 1e-3, tau_fast, n)
     T = taus + d / v_of(taus)
     i = int(np.argmin(T))
     lo, hi = taus[max(i - 1, 0)], taus[min(i + 1, taus.size - 1)]

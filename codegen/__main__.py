@@ -1,0 +1,5 @@
+"""``python -m codegen``: the same entry point as the ``msic-codegen`` script."""
+
+from codegen.cli import main
+
+main()

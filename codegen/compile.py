@@ -1,0 +1,162 @@
+"""``validate --compile``: build the header into a small C harness, run it, compare.
+
+The harness (``templates/harness.c.j2``) prints the header's CRC as the C code
+computes it, then every setpoint of the C playback (and of the per-tick
+tables).  Each is compared with :meth:`codegen.table.DriveTable.playback`:
+int32 tables must agree exactly; float tables are compiled without FMA
+contraction, so they agree to the bit too (the figure reports the largest
+difference, should a toolchain differ).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from codegen.render import render_harness
+from codegen.table import DriveTable
+from msic.errors import DesignError
+
+C_FLAGS = ("-std=c99", "-O1", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
+           "-Wconversion", "-Werror")
+FLOAT_REL_TOL = 1e-12
+
+
+def find_compiler() -> str:
+    """``$CC``, else ``cc`` or ``gcc`` from PATH; a DesignError (usage) if there is none."""
+    cc = os.environ.get("CC")
+    if cc:
+        path = shutil.which(cc.split()[0])
+        if path:
+            return path
+    for name in ("cc", "gcc"):
+        path = shutil.which(name)
+        if path:
+            return path
+    raise DesignError("--compile", "cc", "a C compiler on PATH (cc or gcc), or set CC")
+
+
+@dataclass
+class CompileResult:
+    """What the compiled harness printed, compared with the Python playback."""
+
+    ok: bool
+    compiler: str
+    command: list[str]
+    reason: str = ""
+    crc_declared: int | None = None
+    crc_c: int | None = None
+    ticks_compared: int = 0
+    steps_identical: bool | None = None
+    samples_identical: bool | None = None
+    max_diff: float = 0.0
+    first_mismatch: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def _compare(c: np.ndarray, py: list[np.ndarray], exact: bool) -> tuple[bool, float, int | None]:
+    """(ok, largest difference, first differing tick) of C columns against Python arrays."""
+    ref = np.column_stack([np.asarray(a, dtype=float) if not exact else np.asarray(a)
+                           for a in py])
+    if c.shape != ref.shape:
+        return False, float("inf"), min(c.shape[0], ref.shape[0])
+    if exact:
+        bad = np.flatnonzero(np.any(c != ref, axis=1))
+        diff = float(np.max(np.abs(c - ref))) if c.size else 0.0
+        return bad.size == 0, diff, int(bad[0]) if bad.size else None
+    d = np.abs(c - ref)
+    scale = np.maximum(np.max(np.abs(ref), axis=0), 1e-300)
+    rel = d / scale
+    bad = np.flatnonzero(np.any(rel > FLOAT_REL_TOL, axis=1))
+    return bad.size == 0, float(np.max(d)) if d.size else 0.0, int(bad[0]) if bad.size else None
+
+
+def compile_check(header: str | Path, tab: DriveTable, timeout: float = 120.0) -> CompileResult:
+    """Compile ``header`` into the harness with the system compiler, run it, compare."""
+    cc = find_compiler()
+    hdr = Path(header).resolve()
+    with tempfile.TemporaryDirectory(prefix="msic-codegen-") as tmp:
+        src = Path(tmp) / "harness.c"
+        exe = Path(tmp) / "harness"
+        src.write_text(render_harness(tab, str(hdr)), encoding="utf-8")
+        cmd = [cc, *C_FLAGS, str(src), "-o", str(exe)]
+        res = CompileResult(False, cc, cmd)
+        try:
+            comp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            res.reason = f"the compiler did not run: {exc}"
+            return res
+        if comp.returncode != 0:
+            res.reason = "the header does not compile: " + " ".join(
+                comp.stderr.strip().splitlines()[:6])
+            return res
+        try:
+            run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            res.reason = f"the harness did not run: {exc}"
+            return res
+        if run.returncode != 0:
+            res.reason = f"the harness exited with status {run.returncode}"
+            return res
+    return _check_output(run.stdout, tab, res)
+
+
+def _check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResult:
+    lines = out.splitlines()
+    if not lines or not lines[0].startswith("crc "):
+        res.reason = "the harness printed no CRC line"
+        return res
+    _, declared, computed = lines[0].split()
+    res.crc_declared, res.crc_c = int(declared, 16), int(computed, 16)
+    reasons = []
+    if res.crc_c != tab.crc32():
+        reasons.append(f"the C CRC 0x{res.crc_c:08X} differs from the Python CRC "
+                       f"0x{tab.crc32():08X}")
+    exact = tab.dtype == "int32"
+    n = tab.ticks_total + 1
+
+    def rows(tag: str) -> np.ndarray:
+        body = [ln[2:] for ln in lines[1:] if ln.startswith(tag + " ")]
+        if not body:
+            return np.zeros((0, 3))
+        flat = " ".join(body).split()
+        arr = np.array([int(x) for x in flat], dtype=np.int64) if exact else np.array(
+            flat, dtype=float)
+        return arr.reshape(-1, 3)
+
+    pb = tab.playback()
+    if tab.format in ("steps", "both"):
+        c = rows("s")
+        if exact:
+            py = [pb.position_counts, pb.raw_velocity, pb.raw_accel]
+        else:
+            py = [pb.raw_position, pb.raw_velocity, pb.raw_accel]
+        ok, diff, first = _compare(c, py, exact)
+        res.steps_identical = bool(ok and (exact or diff == 0.0))
+        res.max_diff = max(res.max_diff, diff)
+        res.ticks_compared = int(c.shape[0])
+        if c.shape[0] != n:
+            reasons.append(f"the C player gave {c.shape[0]} setpoints, expected {n}")
+        elif not ok:
+            res.first_mismatch = first
+            reasons.append(f"the C player differs from the Python playback from tick {first} "
+                           f"(largest difference {diff:.3g})")
+    if tab.samples is not None:
+        c = rows("t")
+        s = tab.samples
+        ok, diff, first = _compare(c, [s.pos, s.vel, s.acc], True)
+        res.samples_identical = bool(ok)
+        res.ticks_compared = max(res.ticks_compared, int(c.shape[0]))
+        if not ok:
+            res.first_mismatch = first if res.first_mismatch is None else res.first_mismatch
+            reasons.append(f"the C per-tick tables differ from the header's values from tick "
+                           f"{first}")
+    res.ok = not reasons
+    res.reason = "; ".join(reasons)
+    return res

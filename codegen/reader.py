@@ -1,0 +1,223 @@
+"""Read a generated header back, without a compiler, and verify it.
+
+The header's macros and ``static const`` arrays are parsed with regular
+expressions (the generator writes one construct per line, floats as exact
+``repr`` literals), rebuilt into a :class:`codegen.table.DriveTable`, and
+checked: the end marker (truncation), the CRC-32 of the table data against
+``<P>_CRC32``, and that the tick counts agree with each other.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from codegen.quantize import MAX_PLAYBACK_TICKS
+from codegen.render import END_MARKER
+from codegen.table import (
+    DTYPES,
+    FORMATS,
+    QUANTIZE,
+    ROBUST,
+    UNITS,
+    DriveTable,
+    SampleTables,
+    replace_table,
+)
+
+
+class TableError(ValueError):
+    """A header that is not a complete, unmodified msic-codegen drive table."""
+
+
+_GEN = re.compile(r'^#define (\w+)_GENERATOR "msic-codegen ([^"]*)"', re.M)
+
+
+def _macro_re(P: str) -> re.Pattern[str]:
+    return re.compile(rf"^#define {P}_(\w+) (.*?)\s*(?:/\*.*\*/)?\s*$", re.M)
+
+
+def _array_re(P: str) -> re.Pattern[str]:
+    return re.compile(rf"^static const (\w+) {P}_(\w+)\[[^\]]*\] = \{{(.*?)\}};", re.M | re.S)
+
+
+def _int(name: str, text: str) -> int:
+    t = text.strip()
+    while t.startswith("(") and t.endswith(")"):
+        t = t[1:-1].strip()
+    m = re.fullmatch(r"INT64_C\((.*)\)", t)
+    if m:
+        t = m.group(1).strip()
+    try:
+        if re.fullmatch(r"0[xX][0-9a-fA-F]+[uU]?", t):
+            return int(t.rstrip("uU"), 16)
+        return int(t)
+    except ValueError:
+        raise TableError(f"macro {name} = {text!r} is not an integer") from None
+
+
+def _float(name: str, text: str) -> float:
+    t = text.strip()
+    while t.startswith("(") and t.endswith(")"):
+        t = t[1:-1].strip()
+    try:
+        return float(t)
+    except ValueError:
+        raise TableError(f"macro {name} = {text!r} is not a number") from None
+
+
+def _str(name: str, text: str, allowed: tuple[str, ...]) -> str:
+    m = re.fullmatch(r'"([^"]*)"', text.strip())
+    if not m or m.group(1) not in allowed:
+        raise TableError(f"macro {name} = {text.strip()} is not one of {', '.join(allowed)}")
+    return m.group(1)
+
+
+def _values(name: str, body: str, kind: str) -> np.ndarray:
+    parts = [s for s in (x.strip() for x in body.split(",")) if s]
+    try:
+        if kind == "int":
+            return np.array([int(s) for s in parts], dtype=np.int64)
+        return np.array([float(s) for s in parts], dtype=np.float64)
+    except ValueError:
+        raise TableError(f"array {name} has a value that is not a number") from None
+
+
+def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
+    """(table, the CRC the header declares, problems found).
+
+    Raises :class:`TableError` where the text cannot be a drive table at all
+    (truncated, a macro or array missing or malformed); returns the softer
+    problems (CRC mismatch, tick counts that disagree) for the validator to report.
+    """
+    if END_MARKER not in text[-200:]:
+        raise TableError("the file is truncated: it does not end with the end-of-table "
+                         f"marker {END_MARKER!r} (incomplete copy, or not an msic-codegen header)")
+    g = _GEN.search(text)
+    if not g:
+        raise TableError("no <PREFIX>_GENERATOR \"msic-codegen ...\" line: not an msic-codegen "
+                         "header")
+    P, version = g.group(1), g.group(2)
+    macros = {m.group(1): m.group(2) for m in _macro_re(P).finditer(text)}
+    arrays = {m.group(2): (m.group(1), m.group(3)) for m in _array_re(P).finditer(text)}
+
+    def mac(name: str) -> str:
+        if name not in macros:
+            raise TableError(f"macro {P}_{name} is missing")
+        return macros[name]
+
+    def arr(name: str, ctype: str) -> np.ndarray:
+        if name not in arrays:
+            raise TableError(f"array {P}_{name} is missing")
+        t, body = arrays[name]
+        if t != ctype:
+            raise TableError(f"array {P}_{name} is {t}, expected {ctype}")
+        return _values(f"{P}_{name}", body, "int" if ctype == "int32_t" else "float")
+
+    units = _str("UNITS", mac("UNITS"), UNITS)
+    dtype = _str("TYPE", mac("TYPE"), DTYPES)
+    fmt = _str("FORMAT", mac("FORMAT"), FORMATS)
+    quantize = _str("QUANTIZE", mac("QUANTIZE"), QUANTIZE)
+    robust = _str("ROBUST", mac("ROBUST"), ROBUST)
+    ints = {k: _int(k, mac(k)) for k in ("RATE_HZ", "M", "N_MODES", "N_FREQS", "STEP_TICKS",
+                                         "TICKS_ACCEL", "TICKS_CRUISE", "TICKS_TOTAL")}
+    flts = {k: _float(k, mac(k)) for k in ("TICK_S", "TAU_A_S", "T_S", "A_MAX", "V_MAX",
+                                           "DISTANCE", "V_CRUISE", "COUNTS_PER_M")}
+    declared = _int("CRC32", mac("CRC32"))
+    is_int = dtype == "int32"
+    freqs = arr("FREQS", "double")
+    zetas = arr("ZETAS", "double")
+    lengths = arr("STEP_LEN", "int32_t")
+    acc = arr("ACCEL_Q", "int32_t") if is_int else arr("ACCEL", "double")
+    nm, nf, m = ints["N_MODES"], ints["N_FREQS"], ints["M"]
+    if freqs.size != nf or zetas.size != nf or not 1 <= nm <= nf:
+        raise TableError(f"FREQS/ZETAS hold {freqs.size}/{zetas.size} values, N_FREQS={nf}, "
+                         f"N_MODES={nm}: the arrays were cut or edited")
+    if lengths.size != m or acc.size != m:
+        raise TableError(f"STEP_LEN/{'ACCEL_Q' if is_int else 'ACCEL'} hold {lengths.size}/"
+                         f"{acc.size} values for M={m} steps: the arrays were cut or edited")
+    if ints["RATE_HZ"] < 1 or np.any(lengths < 0) or ints["TICKS_CRUISE"] < 0:
+        raise TableError("RATE_HZ, STEP_LEN or TICKS_CRUISE is not a non-negative whole number")
+    total = 2 * int(lengths.sum()) + ints["TICKS_CRUISE"]
+    if total > MAX_PLAYBACK_TICKS:
+        raise TableError(f"the steps and cruise add up to {total} ticks, more than any table "
+                         f"msic-codegen writes ({MAX_PLAYBACK_TICKS})")
+    kw: dict[str, Any] = {}
+    if is_int:
+        kw["q_scale"] = _int("Q_SCALE", mac("Q_SCALE"))
+        kw["target_counts"] = _int("TARGET_COUNTS", mac("TARGET_COUNTS"))
+        if kw["q_scale"] < 1:
+            raise TableError(f"Q_SCALE = {kw['q_scale']} is not a positive integer")
+    tab = DriveTable(
+        P.lower(), ints["RATE_HZ"], units, flts["COUNTS_PER_M"], dtype, fmt, quantize, robust,
+        tuple(freqs[:nm].tolist()), tuple(zetas[:nm].tolist()), tuple(freqs[nm:].tolist()),
+        tuple(zetas[nm:].tolist()), flts["A_MAX"], flts["V_MAX"], flts["DISTANCE"],
+        flts["V_CRUISE"], tuple(int(x) for x in lengths), ints["TICKS_CRUISE"],
+        tuple(int(x) for x in acc) if is_int else tuple(float(x) for x in acc),
+        version=version, **kw)
+    if not is_int:
+        kw["target_counts"] = int(round(tab.distance * tab.counts_per_m))
+        tab = replace_table(tab, target_counts=kw["target_counts"])
+    if fmt in ("samples", "both"):
+        n = tab.ticks_total + 1
+        ct = "int32_t" if is_int else "double"
+        pos, vel, ac = arr("POS", ct), arr("VEL", ct), arr("ACC", ct)
+        if not pos.size == vel.size == ac.size == n:
+            raise TableError(f"POS/VEL/ACC hold {pos.size}/{vel.size}/{ac.size} setpoints, the "
+                             f"steps and cruise {n}: the tables were cut or edited")
+        divs = ((_int("VEL_DIV", mac("VEL_DIV")), _int("ACC_DIV", mac("ACC_DIV")))
+                if is_int else (1, 1))
+        tab = replace_table(tab, samples=SampleTables(pos, vel, ac, *divs))
+    problems: list[str] = []
+    actual = tab.crc32()
+    if actual != declared:
+        problems.append(f"CRC mismatch: {P}_CRC32 says 0x{declared:08X} but the table data "
+                        f"hashes to 0x{actual:08X}: a table value or the CRC line was edited "
+                        "after generation")
+    problems += _consistency(tab, ints, flts, P)
+    return tab, declared, problems
+
+
+def _consistency(tab: DriveTable, ints: dict[str, int], flts: dict[str, float],
+                 P: str) -> list[str]:
+    """Tick counts and times that must agree (all whole ticks on the same grid)."""
+    out = []
+    if ints["TICKS_ACCEL"] != tab.ticks_accel:
+        out.append(f"{P}_TICKS_ACCEL = {ints['TICKS_ACCEL']} but the steps add up to "
+                   f"{tab.ticks_accel} ticks")
+    if ints["TICKS_TOTAL"] != tab.ticks_total:
+        out.append(f"{P}_TICKS_TOTAL = {ints['TICKS_TOTAL']} but 2 x {tab.ticks_accel} + "
+                   f"{tab.ticks_cruise} = {tab.ticks_total}")
+    if ints["STEP_TICKS"] != tab.step_ticks:
+        out.append(f"{P}_STEP_TICKS = {ints['STEP_TICKS']} disagrees with STEP_LEN")
+    for name, ticks in (("TAU_A_S", tab.ticks_accel), ("T_S", tab.ticks_total)):
+        if abs(flts[name] * tab.rate - ticks) > 1e-9 * max(ticks, 1):
+            out.append(f"{P}_{name} = {flts[name]!r} s is not {ticks} whole ticks at "
+                       f"{tab.rate} Hz")
+    if flts["TICK_S"] != 1.0 / tab.rate:
+        out.append(f"{P}_TICK_S = {flts['TICK_S']!r} is not 1 / {tab.rate} s")
+    return out
+
+
+def read_header(path: str | Path) -> DriveTable:
+    """The drive table in a generated header, verified (CRC, completeness, tick counts).
+
+    Raises :class:`TableError` with what is wrong for a tampered, truncated or
+    foreign file (and for one that cannot be read).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TableError(f"{p}: cannot read it ({getattr(exc, 'strerror', None) or exc})"
+                         ) from None
+    try:
+        tab, _declared, problems = parse_header(text)
+    except TableError as exc:
+        raise TableError(f"{p}: {exc}") from None
+    if problems:
+        raise TableError(f"{p}: " + "; ".join(problems))
+    return tab

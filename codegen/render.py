@@ -1,0 +1,250 @@
+"""The drive table as a C header, from the jinja2 templates in ``templates/``.
+
+Floats are written with Python's ``repr`` (shortest text that reads back as the
+same double), so a C compiler and :mod:`codegen.reader` both recover every bit;
+nothing time- or machine-dependent goes in, so the same inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+
+from codegen.table import DriveTable
+from codegen.version import __version__
+
+END_MARKER = "/* end of msic drive table */"
+
+
+def template_text(name: str) -> str:
+    """A template's source: the installed package data, else the source tree's folder."""
+    try:
+        from importlib.resources import files
+
+        res = files("codegen.templates").joinpath(name)
+        if res.is_file():
+            return res.read_text(encoding="utf-8")
+    except (ModuleNotFoundError, FileNotFoundError, NotADirectoryError, TypeError):
+        pass
+    path = Path(__file__).resolve().parent.parent / "templates" / name
+    return path.read_text(encoding="utf-8")
+
+
+@cache
+def _template(name: str) -> jinja2.Template:
+    env = jinja2.Environment(loader=jinja2.FunctionLoader(lambda n: template_text(n)),
+                             undefined=jinja2.StrictUndefined, autoescape=False,
+                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    return env.get_template(name)
+
+
+def c_double(x: float) -> str:
+    """Exact double literal (repr round-trips; always has '.' or 'e')."""
+    s = repr(float(x))
+    if s in ("inf", "-inf", "nan"):
+        raise ValueError(f"non-finite value {s} in a drive table")
+    return f"({s})" if s.startswith("-") else s
+
+
+def c_int(x: int) -> str:
+    return f"({int(x)})" if int(x) < 0 else str(int(x))
+
+
+def _lines(values: list[str], per_line: int) -> list[str]:
+    return [", ".join(values[i:i + per_line]) + ","
+            for i in range(0, len(values), per_line)] or ["0"]
+
+
+def _float_list(a: Any) -> list[str]:
+    return [repr(v) for v in np.asarray(a, dtype=float).tolist()]
+
+
+def _int_list(a: Any) -> list[str]:
+    return [str(v) for v in np.asarray(a, dtype=np.int64).tolist()]
+
+
+def _units_text(tab: DriveTable) -> dict[str, str]:
+    if tab.units == "counts":
+        return {"pos_unit": "counts", "vel_unit": "counts/s", "acc_unit": "counts/s^2"}
+    return {"pos_unit": "m", "vel_unit": "m/s", "acc_unit": "m/s^2"}
+
+
+def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
+    """Everything the template needs; macro and array names match :meth:`DriveTable.crc_items`."""
+    P, p = tab.prefix.upper(), tab.prefix.lower()
+    u = _units_text(tab)
+    is_int = tab.dtype == "int32"
+    macros: list[dict[str, str]] = [
+        {"name": "GENERATOR", "value": f'"msic-codegen {tab.version}"', "comment": ""},
+        {"name": "UNITS", "value": f'"{tab.units}"',
+         "comment": "si: m, m/s, m/s^2; counts: drive counts (COUNTS_PER_M per metre)"},
+        {"name": "TYPE", "value": f'"{tab.dtype}"', "comment": ""},
+        {"name": "FORMAT", "value": f'"{tab.format}"', "comment": ""},
+        {"name": "QUANTIZE", "value": f'"{tab.quantize}"',
+         "comment": "exact: steps solved on whole ticks; round: continuous steps rounded"},
+        {"name": "ROBUST", "value": f'"{tab.robust}"', "comment": ""},
+        {"name": "RATE_HZ", "value": c_int(tab.rate), "comment": "drive sample rate, Hz"},
+        {"name": "TICK_S", "value": c_double(1.0 / tab.rate), "comment": "1 / RATE_HZ, s"},
+        {"name": "M", "value": c_int(tab.m), "comment": "number of steps"},
+        {"name": "N_MODES", "value": c_int(len(tab.freqs)),
+         "comment": "modes of the system (the first N_MODES of FREQS)"},
+        {"name": "N_FREQS", "value": c_int(len(tab.all_freqs)),
+         "comment": "design frequencies (modes, then EI's virtual ones)"},
+        {"name": "STEP_TICKS", "value": c_int(tab.step_ticks),
+         "comment": "ticks per step (0: unequal steps, see STEP_LEN)"},
+        {"name": "TICKS_ACCEL", "value": c_int(tab.ticks_accel),
+         "comment": "acceleration stage (and deceleration stage), ticks"},
+        {"name": "TICKS_CRUISE", "value": c_int(tab.ticks_cruise), "comment": "cruise, ticks"},
+        {"name": "TICKS_TOTAL", "value": c_int(tab.ticks_total),
+         "comment": "whole move, ticks; setpoints k = 0..TICKS_TOTAL"},
+        {"name": "TAU_A_S", "value": c_double(tab.tau_a), "comment": "TICKS_ACCEL / RATE_HZ, s"},
+        {"name": "T_S", "value": c_double(tab.T), "comment": "TICKS_TOTAL / RATE_HZ, s"},
+        {"name": "A_MAX", "value": c_double(tab.a_max), "comment": "acceleration limit, m/s^2"},
+        {"name": "V_MAX", "value": c_double(tab.v_max), "comment": "velocity limit, m/s"},
+        {"name": "DISTANCE", "value": c_double(tab.distance), "comment": "move distance, m"},
+        {"name": "V_CRUISE", "value": c_double(tab.v_cruise), "comment": "cruise velocity, m/s"},
+        {"name": "COUNTS_PER_M", "value": c_double(tab.counts_per_m),
+         "comment": "drive counts per metre"},
+    ]
+    if is_int:
+        macros += [
+            {"name": "Q_SCALE", "value": f"INT64_C({tab.q_scale})",
+             "comment": "Q: ACCEL_Q in 1/Q count/tick^2, velocity 1/Q count/tick"},
+            {"name": "TARGET_COUNTS", "value": c_int(tab.target_counts),
+             "comment": "final position setpoint, counts"},
+        ]
+    if tab.samples is not None and is_int:
+        macros += [
+            {"name": "VEL_DIV", "value": c_int(tab.samples.vel_div),
+             "comment": "VEL[k] / VEL_DIV = velocity feed-forward, count/s"},
+            {"name": "ACC_DIV", "value": c_int(tab.samples.acc_div),
+             "comment": "ACC[k] / ACC_DIV = acceleration feed-forward, count/s^2"},
+        ]
+    macros.append({"name": "CRC32", "value": f"0x{tab.crc32():08X}u",
+                   "comment": "CRC-32 of the table data; check with "
+                              f"{p}_table_crc32() at boot"})
+
+    arrays = [
+        {"ctype": "double", "name": "FREQS", "size": f"{P}_N_FREQS",
+         "comment": "design frequencies, rad/s", "lines": _lines(_float_list(tab.all_freqs), 4)},
+        {"ctype": "double", "name": "ZETAS", "size": f"{P}_N_FREQS",
+         "comment": "their damping ratios", "lines": _lines(_float_list(tab.all_zetas), 4)},
+        {"ctype": "int32_t", "name": "STEP_LEN", "size": f"{P}_M",
+         "comment": "ticks per step", "lines": _lines(_int_list(tab.step_lengths), 8)},
+    ]
+    if is_int:
+        arrays.append({"ctype": "int32_t", "name": "ACCEL_Q", "size": f"{P}_M",
+                       "comment": "step accelerations, 1/Q_SCALE count/tick^2 (Eq. 2's A_k)",
+                       "lines": _lines(_int_list(tab.accel_table), 4)})
+    else:
+        arrays.append({"ctype": "double", "name": "ACCEL", "size": f"{P}_M",
+                       "comment": f"step accelerations, {u['acc_unit']} (Eq. 2's A_k)",
+                       "lines": _lines(_float_list(tab.accel_table), 4)})
+    if tab.samples is not None:
+        n = f"({P}_TICKS_TOTAL + 1)"
+        if is_int:
+            specs = [("POS", "position setpoints, counts", tab.samples.pos),
+                     ("VEL", "velocity feed-forward, 1/VEL_DIV count/s", tab.samples.vel),
+                     ("ACC", "acceleration feed-forward, 1/ACC_DIV count/s^2", tab.samples.acc)]
+            for name, com, arr in specs:
+                arrays.append({"ctype": "int32_t", "name": name, "size": n, "comment": com,
+                               "lines": _lines(_int_list(arr), 10)})
+        else:
+            specs = [("POS", f"position setpoints, {u['pos_unit']}", tab.samples.pos),
+                     ("VEL", f"velocity feed-forward, {u['vel_unit']}", tab.samples.vel),
+                     ("ACC", f"acceleration (held over the tick), {u['acc_unit']}",
+                      tab.samples.acc)]
+            for name, com, arr in specs:
+                arrays.append({"ctype": "double", "name": name, "size": n, "comment": com,
+                               "lines": _lines(_float_list(arr), 4)})
+    for m in macros:
+        head = f"#define {P}_{m['name']} {m['value']}"
+        m["line"] = f"{head:<44} /* {m['comment']} */" if m["comment"] else head
+    sizes = {a["name"]: a["size"] for a in arrays}
+    crc_items = [{"kind": k, "name": name, "size": sizes.get(name, "")}
+                 for k, name, _ in tab.crc_items()]
+    return {
+        "P": P, "p": p, "guard": f"{P}_DRIVE_TABLE_H", "version": tab.version,
+        "comment_lines": comment_lines, "macros": macros, "arrays": arrays,
+        "crc_items": crc_items, "dtype": tab.dtype, "quantize": tab.quantize,
+        "has_steps": tab.format in ("steps", "both"),
+        "has_samples": tab.samples is not None,
+        "accel_name": "ACCEL_Q" if is_int else "ACCEL",
+        "acc_ctype": "int32_t" if is_int else "double",
+        "acc_zero": "0" if is_int else "0.0",
+        "sample_ctype": "int32_t" if is_int else "double",
+        "units_text": f"positions in {u['pos_unit']}",
+        **u,
+    }
+
+
+def render_header(tab: DriveTable, comment_lines: list[str] | None = None) -> str:
+    """The header text (deterministic: same table and comments, same bytes)."""
+    return _template("drive_table.h.j2").render(header_context(tab, comment_lines or []))
+
+
+def render_harness(tab: DriveTable, header_path: str) -> str:
+    """A C program that prints the header's CRC and every setpoint, for --compile."""
+    ctx = header_context(tab, [])
+    ctx["header_path"] = header_path.replace("\\", "/").replace('"', '\\"')
+    return _template("harness.c.j2").render(ctx)
+
+
+def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
+    """The human-readable design record written at the top of the header.
+
+    ``record``: figures beyond the table itself (continuous design, residuals,
+    quantization cost), as :func:`codegen.cli` computes them.
+    """
+    f = ", ".join(f"{w:.10g}" for w in tab.freqs)
+    z = ", ".join(f"{x:.6g}" for x in tab.zetas)
+    lines = [
+        "Design inputs",
+        f"  modes (rad/s)        {f}",
+        f"  damping ratios       {z}",
+    ]
+    if tab.virtual:
+        lines.append("  EI virtual (rad/s)   " + ", ".join(f"{w:.10g}" for w in tab.virtual))
+    lines += [
+        f"  robust variant       MSIC-{tab.robust.upper()} ({tab.m} steps)",
+        f"  a_max, v_max         {tab.a_max:.10g} m/s^2, {tab.v_max:.10g} m/s",
+        f"  distance             {tab.distance:.10g} m"
+        + (f" ({tab.target_counts} counts at {tab.counts_per_m:.10g} counts/m)"
+           if tab.units == "counts" or tab.dtype == "int32" else ""),
+        f"  drive rate           {tab.rate} Hz; units {tab.units}, type {tab.dtype}, "
+        f"format {tab.format}, quantize {tab.quantize}",
+        "",
+        "Design results",
+        f"  steps                {tab.m} x {tab.step_ticks} ticks" if tab.step_ticks else
+        "  steps                " + ", ".join(str(x) for x in tab.step_lengths) + " ticks",
+        f"  tau_a                {tab.tau_a:.10g} s ({tab.ticks_accel} ticks)",
+        f"  cruise               {tab.ticks_cruise / tab.rate:.10g} s ({tab.ticks_cruise} "
+        f"ticks) at v_cruise = {tab.v_cruise:.12g} m/s",
+        f"  T                    {tab.T:.10g} s ({tab.ticks_total} ticks)",
+    ]
+    amps = [f"{a:.9f}" for a in tab.accel]
+    for i in range(0, len(amps), 5):
+        lines.append(("  A_k (m/s^2)          " if i == 0 else " " * 23)
+                     + ", ".join(amps[i:i + 5]) + ("," if i + 5 < len(amps) else ""))
+    if "tau_a_continuous" in record:
+        lines += [
+            f"  continuous design    tau_a = {record['tau_a_continuous']:.10g} s, "
+            f"T = {record['T_continuous']:.10g} s",
+            f"  grid cost            {record['cost_ticks']:.4f} ticks "
+            f"(bound: {tab.m} steps -> at most ceil(T rate) + {tab.m})",
+        ]
+    if "residual" in record:
+        lines += ["", "Predicted residual per mode after the move (amplitude * w / v_cruise: the",
+                  "fraction of an unshaped velocity step's; modal model at the table's rate)",
+                  "  w (rad/s)        this table     " + (f"{record['alt_name']} version"
+                                                         if "residual_alt" in record else "")]
+        rr = record.get("residual_alt") or [None] * len(tab.freqs)
+        for w, r, r2 in zip(tab.freqs, record["residual"], rr, strict=True):
+            lines.append(f"  {w:<14.8g}  {r:.3e}      " + ("" if r2 is None else f"{r2:.3e}"))
+    lines += record.get("notes", [])
+    lines += ["", f"Generator: msic-codegen {__version__} (Alshaya et al., MSIC, Eq. 2-8)"]
+    return lines

@@ -1,0 +1,201 @@
+"""Tick-exact quantization (codegen.quantize): whole ticks, smallest, zero-vibration, exact end."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from codegen.quantize import (
+    check_nyquist,
+    check_rate,
+    check_resolution,
+    encode_counts,
+    quantize_exact,
+    quantize_round,
+    smallest_step_ticks,
+    target_counts,
+)
+from codegen.table import build_table
+from msic.design import amplitudes_batch, design_modes
+from msic.errors import DesignError
+from msic.modal import modal_state
+from msic.move import plan_move
+
+NOMINAL = (4.707, 6.275, 10.98)
+
+
+def residual(profile, w, z, v):
+    w = np.asarray(w, float)
+    return modal_state(profile, w, z).amplitude * w / v
+
+
+def infeasible_below(dm, rate, n, a_max, v):
+    """True if n - 1 ticks per step cannot keep |A_k| <= a_max (or is singular)."""
+    if n == 1:
+        return True
+    g = np.max(np.abs(amplitudes_batch(dm, [dm.m * (n - 1) / rate], v)))
+    return not (np.isfinite(g) and g <= a_max)
+
+
+@pytest.mark.parametrize("rate", [1000, 100])
+def test_nominal_exact_design(rate):
+    dm = design_modes(NOMINAL)
+    ref = plan_move(dm, 1.0, 0.4, 1.5)
+    qd = quantize_exact(dm, rate, 1.0, 0.4, 1.5, reference=ref)
+    assert qd.step_ticks >= 1 and set(qd.step_lengths) == {qd.step_ticks}
+    assert np.max(np.abs(qd.amplitudes)) <= 1.0
+    assert infeasible_below(dm, rate, qd.step_ticks, 1.0, qd.v_cruise)
+    assert qd.v_cruise <= 0.4
+    # the move covers d exactly: d = v (tau_a + tau_c) with whole ticks
+    n_move = qd.ticks_accel + qd.ticks_cruise
+    assert qd.v_cruise * n_move / rate == pytest.approx(1.5, rel=1e-13)
+    prof = qd.profile
+    assert np.allclose(prof.t * rate, np.rint(prof.t * rate), rtol=0, atol=1e-9)
+    assert prof.x_end == pytest.approx(1.5, rel=1e-12)
+    assert abs(prof.v_end) < 1e-14
+    r = residual(prof, dm.omegas, dm.zetas, qd.v_cruise)
+    assert np.all(r <= 1e-9)
+    # the nominal cruise is already whole ticks (d / v_max = 3.75 s), so the grid costs < m ticks
+    assert 0 <= qd.cost_ticks <= qd.m
+    rd = quantize_round(ref, rate, 1.0)
+    rr = residual(rd.profile, dm.omegas, dm.zetas, rd.v_cruise)
+    assert np.all(rr > 1e3 * np.maximum(r, 1e-15))
+    assert np.max(rr) > 1e-4
+
+
+def test_cost_bound_is_the_step_rounding_plus_the_cruise_rounding():
+    dm = design_modes(NOMINAL)
+    qd = quantize_exact(dm, 1000, 1.0, 0.4, 1.4567)    # d / v_max not whole ticks
+    assert qd.ticks_total <= math.ceil(qd.T_continuous * 1000) + qd.m
+    assert qd.v_cruise < 0.4
+    assert qd.profile.x_end == pytest.approx(1.4567, rel=1e-12)
+
+
+def test_short_move_is_distance_limited_and_still_exact():
+    dm = design_modes(NOMINAL)
+    qd = quantize_exact(dm, 500, 1.0, 0.4, 0.05)
+    assert qd.limited_by == "distance"
+    assert qd.v_cruise < 0.4 and np.max(np.abs(qd.amplitudes)) <= 1.0
+    assert qd.profile.x_end == pytest.approx(0.05, rel=1e-12)
+    assert np.all(residual(qd.profile, dm.omegas, dm.zetas, qd.v_cruise) <= 1e-9)
+    assert qd.ticks_total <= math.ceil(qd.T_continuous * 500) + 2 * qd.m == qd.cost_bound_ticks
+
+
+def test_round_mode_rounds_the_continuous_step_times():
+    dm = design_modes(NOMINAL)
+    ref = plan_move(dm)
+    rd = quantize_round(ref, 100, 1.0)
+    edges = np.concatenate(([0], np.cumsum(rd.step_lengths)))
+    assert np.array_equal(edges, np.rint(np.arange(8) * ref.stage.dtau * 100))
+    assert np.array_equal(rd.amplitudes, ref.stage.amplitudes)
+    assert rd.step_ticks == 0           # unequal steps
+
+
+@pytest.mark.parametrize("bad", [0, -5, 1.5, "abc", "10.5", True, 2_000_000, float("nan"), None])
+def test_rate_must_be_a_positive_whole_number(bad):
+    with pytest.raises(DesignError, match="rate=.*positive whole number"):
+        check_rate(bad)
+
+
+def test_rate_accepts_whole_numbers_given_as_text_or_float():
+    assert check_rate("1000") == 1000 and check_rate(100.0) == 100
+
+
+def test_nyquist_refusal_names_the_frequency_and_the_rate_needed():
+    w = np.array(NOMINAL)
+    with pytest.raises(DesignError) as exc:
+        check_nyquist(3, w)
+    msg = str(exc.value)
+    assert "rate=3" in msg and "at least 4 Hz" in msg and "10.98" in msg and "Nyquist" in msg
+    check_nyquist(4, w)
+
+
+def test_counts_encoding_ends_exactly_on_the_target_count():
+    dm = design_modes(NOMINAL)
+    c = 2e5
+    p = target_counts(1.5, c)
+    qd = quantize_exact(dm, 1000, 1.0, 0.4, p / c)
+    enc = encode_counts(qd, c)
+    n_move = qd.ticks_accel + qd.ticks_cruise
+    # n sum(alpha) = P Q / N: the identity the exact end rests on
+    assert qd.step_ticks * sum(enc.accel_q) * n_move == p * enc.q_scale
+    assert max(abs(a) for a in enc.accel_q) < 2**31 - 1
+    assert np.all(np.abs(enc.accel_si(1000)) <= 1.0)
+    assert np.allclose(enc.accel_si(1000), qd.amplitudes, rtol=0, atol=1e-8)
+    tab = build_table(qd, units="counts", dtype="int32", encoding=enc, counts_per_m=c)
+    pb = tab.playback()
+    assert pb.position_counts.dtype == np.int64
+    assert pb.position_counts[-1] == p and pb.raw_velocity[-1] == 0
+    assert pb.raw_position[-1] == 2 * enc.q_scale * p
+
+
+def test_vectorized_integer_playback_equals_a_tick_loop():
+    dm = design_modes((3.0, 7.5))
+    c = 1e5
+    qd = quantize_exact(dm, 100, 0.8, 0.3, target_counts(1.2, c) / c)
+    tab = build_table(qd, units="counts", dtype="int32", encoding=encode_counts(qd, c),
+                      counts_per_m=c)
+    pb = tab.playback()
+    q = tab.q_scale
+    x2 = v = 0
+    acc = tab.tick_accel().tolist() + [0]
+    for k, a in enumerate(acc):        # the C routine, one tick at a time (Python ints)
+        assert pb.position_counts[k] == (x2 + q) // (2 * q)
+        assert pb.raw_velocity[k] == v and pb.raw_accel[k] == a
+        x2 += 2 * v + a
+        v += a
+
+
+def test_counts_too_coarse_says_by_how_much():
+    with pytest.raises(DesignError) as exc:
+        check_resolution(100.0, np.array(NOMINAL), 0.4)
+    msg = str(exc.value)
+    assert "counts_per_m=100" in msg and "at least 1373 counts/m" in msg
+    assert "13.7 %" in msg and "13.7 times" in msg
+    assert check_resolution(1e5, np.array(NOMINAL), 0.4) < 0.01
+
+
+def test_target_count_limits():
+    with pytest.raises(DesignError, match="less than one count"):
+        target_counts(1.5, 0.2)
+    with pytest.raises(DesignError, match="int32"):
+        target_counts(1.5, 2e9)
+
+
+@st.composite
+def designs(draw):
+    n = draw(st.integers(1, 4))
+    w0 = draw(st.floats(2.0, 8.0))
+    ratios = draw(st.lists(st.floats(1.25, 2.0), min_size=n - 1, max_size=n - 1))
+    w = [w0]
+    for r in ratios:
+        w.append(w[-1] * r)
+    rate = draw(st.integers(100, 10_000))
+    a_max = draw(st.floats(0.5, 3.0))
+    v_max = draw(st.floats(0.2, 1.0))
+    d = draw(st.floats(0.3, 4.0))
+    return tuple(w), rate, a_max, v_max, d
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(designs())
+def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
+    w, rate, a_max, v_max, d = case
+    dm = design_modes(w)
+    qd = quantize_exact(dm, rate, a_max, v_max, d)
+    assert np.max(np.abs(qd.amplitudes)) <= a_max and qd.v_cruise <= v_max * (1 + 1e-12)
+    assert np.all(residual(qd.profile, dm.omegas, dm.zetas, qd.v_cruise) <= 1e-9)
+    assert qd.profile.x_end == pytest.approx(d, rel=1e-11)
+    if qd.limited_by == "v_max":       # (a short move can cost more: see cost_bound_ticks)
+        if qd.ticks_total > qd.cost_bound_ticks:
+            # only when the feasible window the continuous tau_a opens is narrower than m
+            # ticks, so the first whole-tick length after it is not feasible
+            n0 = math.ceil(qd.tau_a_continuous * rate / dm.m)
+            assert n0 < qd.step_ticks and infeasible_below(dm, rate, n0 + 1, a_max, qd.v_cruise)
+        n, _ = smallest_step_ticks(dm, rate, a_max, qd.v_cruise)
+        assert n == qd.step_ticks
+        assert infeasible_below(dm, rate, qd.step_ticks, a_max, qd.v_cruise)

@@ -1,0 +1,52 @@
+"""The full move: rest to rest over d, within the limits, short distances included."""
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from msic.design import design_modes
+from msic.errors import IllConditionedError
+from msic.move import plan_move
+from msic.torb import torb
+
+
+@st.composite
+def cases(draw):
+    n = draw(st.integers(1, 4))
+    w = [draw(st.floats(2.0, 8.0))]
+    for _ in range(n - 1):
+        w.append(w[-1] * draw(st.floats(1.2, 2.0)))
+    d = draw(st.one_of(st.floats(0.02, 0.5), st.floats(0.5, 4.0)))
+    return (tuple(w), draw(st.sampled_from([None, "all"])), draw(st.floats(0.5, 3.0)),
+            draw(st.floats(0.2, 1.0)), d)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases())
+def test_every_move_is_rest_to_rest_within_limits(case):
+    w, zvd, a_max, v_max, d = case
+    dm = design_modes(w, zvd_modes=zvd)
+    try:
+        move = plan_move(dm, a_max, v_max, d)
+    except IllConditionedError:
+        return
+    assert move.tau_c >= 0 and move.v_cruise <= v_max * (1 + 1e-12)
+    assert move.stage.a_peak <= a_max * (1 + 1e-9)
+    assert move.profile.x_end == pytest.approx(d, rel=1e-11)
+    assert abs(move.profile.v_end) <= 1e-12 * v_max
+    assert move.T == pytest.approx(move.tau_a + d / move.v_cruise, rel=1e-12)
+    assert max(move.state_after(dm.omegas).amplitude * dm.omegas / move.v_cruise) < 1e-9
+    assert move.limited_by == ("v_max" if move.v_cruise == v_max else "distance")
+    # no shaped move beats the rigid-body optimum
+    assert move.T >= torb(a_max, v_max, d).T - 1e-12
+
+
+def test_short_move_beats_the_slowed_fastest_stage():
+    """Too short to reach v_max: the planner's T is no worse than the fastest stage slowed."""
+    w = (4.707, 6.275, 10.98)
+    long = plan_move(w, 1.0, 0.4, 1.5)
+    d = 0.3
+    short = plan_move(w, 1.0, 0.4, d)
+    assert short.limited_by == "distance" and short.v_cruise < 0.4
+    # the fastest-at-v_max stage scaled down to reach d with no cruise takes 2 tau_a
+    assert short.T <= 2 * long.tau_a + 1e-9
