@@ -17,14 +17,13 @@ from __future__ import annotations
 import json
 import re
 import sys
-from collections.abc import Callable
-from functools import wraps
 from pathlib import Path
 from typing import Any
 
 import click
 
 from codegen.version import __version__
+from msic.clitools import usage_errors
 from msic.errors import DesignError
 from msic.spec import (
     NOMINAL_A_MAX,
@@ -36,20 +35,6 @@ from msic.spec import (
     parse_floats,
     parse_ints,
 )
-
-
-def usage_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """A DesignError (bad input) becomes one line on stderr and exit code 2."""
-
-    @wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except DesignError as exc:
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(2)
-
-    return wrapper
 
 
 def _warn(msg: str) -> None:

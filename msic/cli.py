@@ -9,13 +9,12 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import json
-import sys
 from collections.abc import Callable
-from functools import wraps
 from typing import Any
 
 import click
 
+from msic.clitools import usage_errors
 from msic.errors import DesignError
 from msic.spec import (
     NOMINAL_A_MAX,
@@ -28,20 +27,6 @@ from msic.spec import (
     parse_floats,
     parse_ints,
 )
-
-
-def usage_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn a DesignError into a one-line message and exit code 2."""
-
-    @wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except DesignError as exc:
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(2)
-
-    return wrapper
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

@@ -20,7 +20,6 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import wraps
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +27,7 @@ import click
 import numpy as np
 from numpy.typing import NDArray
 
+from msic.clitools import usage_errors
 from msic.errors import DesignError
 from msic.merit import Merit, merit_of, sweep_vib_amp
 from msic.plant import CraneParams
@@ -213,20 +213,6 @@ def format_table2(rows: Sequence[Table2Row]) -> str:
 
 
 # ---------------------------------------------------------------------------- helpers
-
-
-def cli_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """DesignError -> ``error: <message>`` on stderr, exit code 2 (never a traceback)."""
-
-    @wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except DesignError as exc:
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(2)
-
-    return wrapper
 
 
 def _floats(name: str, text: str | None) -> list[float] | None:
@@ -417,7 +403,7 @@ def plant_options(fn: Callable[..., Any]) -> Callable[..., Any]:
 @click.option("--nonlinear", is_flag=True, help="Also integrate the large-angle model.")
 @click.option("--table2", is_flag=True, help="Recompute the paper's Table 2 on this plant.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@cli_errors
+@usage_errors
 def simulate_cmd(command: str, h: float, l_link: float, n_slosh: int, zeta: str | None,
                  design_modes: int, a_max: float, v_max: float, distance: float,
                  tau_a: float | None, t_end: float, dt: float, csv_path: str | None,
@@ -507,7 +493,7 @@ def sweep_commands(nominal: ModalModel, param: str, spread: float, design_modes:
               help="Write a PNG of Eq. 14 against the parameter.")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False), default=None)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@cli_errors
+@usage_errors
 def sweep_cmd(param: str, spread: float, n_points: int, h: float, l_link: float, n_slosh: int,
               zeta: str | None, design_modes: int, a_max: float, v_max: float, distance: float,
               tau_extra: str, zvd: bool, ei: bool, plot: str | None, csv_path: str | None,
@@ -600,7 +586,7 @@ def _plot_sweep(path: str, param: str, values: FloatArray, nominal: float,
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
               help="Write the JSON (for msic design --from).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@cli_errors
+@usage_errors
 def identify_cmd(record: str, signals: tuple[str, ...], t_start: float | None,
                  n_modes: int | None, fmin: float | None, fmax: float | None,
                  out_path: str | None, as_json: bool) -> None:
