@@ -123,29 +123,12 @@ def sparse_frequencies(rate: int, omegas: FloatArray) -> list[tuple[float, float
             if b < MIN_SAMPLES_PER_PERIOD]
 
 
-@dataclass(frozen=True)
-class QuantizedDesign:
-    """A rest-to-rest move on a tick grid: accelerate, cruise, decelerate (negated steps).
-
-    ``amplitudes``: A_k in m/s^2, step k held ``step_lengths[k]`` ticks; the
-    cruise is ``ticks_cruise`` ticks at ``v_cruise``; then the steps negated.
-    ``tau_a_continuous``/``T_continuous``: the continuous design it is measured
-    against (:func:`msic.move.plan_move`'s, by :mod:`codegen.continuous`; same limits).
-    """
+class TickTiming:
+    """Phase lengths in ticks, from ``rate``, ``step_lengths`` and ``ticks_cruise``."""
 
     rate: int
-    modes: DesignModes
-    amplitudes: FloatArray
     step_lengths: tuple[int, ...]
     ticks_cruise: int
-    v_cruise: float
-    a_max: float
-    v_max: float
-    distance: float
-    quantize: str
-    limited_by: str
-    tau_a_continuous: float
-    T_continuous: float
 
     @property
     def m(self) -> int:
@@ -171,6 +154,31 @@ class QuantizedDesign:
     @property
     def T(self) -> float:
         return self.ticks_total / self.rate
+
+
+@dataclass(frozen=True)
+class QuantizedDesign(TickTiming):
+    """A rest-to-rest move on a tick grid: accelerate, cruise, decelerate (negated steps).
+
+    ``amplitudes``: A_k in m/s^2, step k held ``step_lengths[k]`` ticks; the
+    cruise is ``ticks_cruise`` ticks at ``v_cruise``; then the steps negated.
+    ``tau_a_continuous``/``T_continuous``: the continuous design it is measured
+    against (:func:`msic.move.plan_move`'s, by :mod:`codegen.continuous`; same limits).
+    """
+
+    rate: int
+    modes: DesignModes
+    amplitudes: FloatArray
+    step_lengths: tuple[int, ...]
+    ticks_cruise: int
+    v_cruise: float
+    a_max: float
+    v_max: float
+    distance: float
+    quantize: str
+    limited_by: str
+    tau_a_continuous: float
+    T_continuous: float
 
     @property
     def cost_ticks(self) -> float:

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from codegen.quantize import MAX_PLAYBACK_TICKS, CountsEncoding, QuantizedDesign
+from codegen.quantize import MAX_PLAYBACK_TICKS, CountsEncoding, QuantizedDesign, TickTiming
 from codegen.version import __version__
 from msic.design import DesignModes, design_modes
 from msic.errors import DesignError
@@ -99,7 +99,7 @@ class SampleTables:
 
 
 @dataclass(frozen=True, eq=False)
-class DriveTable:
+class DriveTable(TickTiming):
     """A drive table as written to (and read from) the header.
 
     ``freqs``/``zetas``: the system's modes (rad/s); ``virtual``: EI's extra
@@ -136,30 +136,6 @@ class DriveTable:
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     # ---------------------------------------------------------------- derived figures
-    @property
-    def m(self) -> int:
-        return len(self.step_lengths)
-
-    @property
-    def step_ticks(self) -> int:
-        return self.step_lengths[0] if len(set(self.step_lengths)) == 1 else 0
-
-    @property
-    def ticks_accel(self) -> int:
-        return int(sum(self.step_lengths))
-
-    @property
-    def ticks_total(self) -> int:
-        return 2 * self.ticks_accel + self.ticks_cruise
-
-    @property
-    def tau_a(self) -> float:
-        return self.ticks_accel / self.rate
-
-    @property
-    def T(self) -> float:
-        return self.ticks_total / self.rate
-
     @property
     def scale(self) -> float:
         """Table position units per metre: counts_per_m for counts, 1 for si."""
