@@ -1,0 +1,269 @@
+"""The comparison: every row, the paper's section 4.3 ordering, playback, the S-curve, the CLI."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from msic.cli import main
+from msic.compare import CompareSpec, compare
+from msic.errors import DesignError
+from msic.modal import normalized_residual
+from msic.plant import CraneParams
+from msic.playback import sampled_profile
+from msic.profile import Profile
+from msic.scurve import jerk_from_first_mode, scurve
+from msic.slosh_model import modal_model
+from msic.torb import torb
+
+W3 = (4.707, 6.275, 10.98)
+RATE = 1000.0
+FAST_ROWS = ("TORB", "ZV", "ZVD", "EI", "MMZV", "TOZV", "S-curve", "MSIC-ZV", "MSIC-ZVD",
+             "optimal")
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return modal_model(CraneParams.from_ratios(0.1, 3.0), 6)
+
+
+@pytest.fixture(scope="module")
+def nominal(plant):
+    """The paper's nominal case (its FFT frequencies, v_f = 0.4, d = 1.5) on our plant."""
+    return compare(CompareSpec(W3, a_max=1.0, v_max=0.4, distance=1.5, rate=RATE, model=plant,
+                               rows=FAST_ROWS))
+
+
+def test_every_row_is_a_rest_to_rest_move(nominal):
+    assert [r.name for r in nominal.rows] == list(FAST_ROWS)
+    for r in nominal.rows:
+        assert r.ok, r.error
+        assert r.profile.x_end == pytest.approx(1.5, abs=1e-9), r.name
+        assert abs(r.profile.v_end) < 1e-9, r.name
+        assert r.a_peak <= 1.0 + 1e-12, r.name
+        if r.v_peak > 0.4 * (1 + 1e-9):          # said in the notes, never hidden
+            assert "passes v_max" in r.note, r.name
+        if r.name != "MSIC-ZVD":                   # the designer checks a_max, not v_max
+            assert r.v_peak <= 0.4 * (1 + 1e-3), r.name
+        assert r.penalty == pytest.approx(r.T / nominal.T_torb - 1.0)
+        assert r.T >= nominal.T_torb - 1e-12               # TORB is the rigid-body optimum
+        assert len(r.residual) == len(r.residual_sampled) == 3
+        assert r.theta_rms > 0 and r.eta_rms > 0 and r.eta_peak >= r.eta_rms
+        assert r.design_time_s >= 0
+
+
+def test_zero_vibration_flag_is_earned(nominal):
+    for r in nominal.rows:
+        if r.zero_vibration:
+            assert max(r.residual) <= 1e-9, r.name
+        else:
+            assert r.name in ("TORB", "EI", "S-curve")
+            assert max(r.residual) > 1e-6, r.name
+
+
+def test_optimal_is_the_shortest_zero_vibration_command_at_the_rate(nominal):
+    opt = nominal.row("optimal")
+    tick = 1.0 / RATE
+    # sample-exact: after playback at 1 kHz the residual is below 1e-9 of v_f / w_i
+    assert max(opt.residual_sampled) <= 1e-9
+    assert opt.T_sampled == pytest.approx(opt.T, abs=1e-12)
+    for r in nominal.rows:
+        if not r.zero_vibration or r.name == "optimal":
+            continue
+        # every other command leaves vibration after playback (its switches are off-grid)
+        assert max(r.residual_sampled) > 1e-9, r.name
+        if r.name == "TOZV":
+            # the continuous time-optimal stage: the grid costs the optimal at most a tick
+            # of stage and a tick of cruise
+            assert opt.tau_a <= np.ceil(r.tau_a * RATE - 1e-9) * tick + 1e-12
+            assert opt.T <= r.T + 2 * tick
+            assert opt.T <= r.T_sampled + tick + 1e-12
+        else:
+            assert opt.T <= r.T, r.name
+    msic = nominal.row("MSIC-ZV")
+    assert opt.tau_a <= 0.95 * msic.tau_a
+
+
+def test_insensitive_ranges_are_reported(nominal):
+    zvd, zv = nominal.row("MSIC-ZVD"), nominal.row("MSIC-ZV")
+    for (lo_d, hi_d), (lo, hi) in zip(zvd.insensitive, zv.insensitive, strict=True):
+        assert lo_d <= lo and hi_d >= hi          # the derivative rows widen every range
+    assert nominal.row("S-curve").insensitive is None
+
+
+def test_json_rows_have_the_contract_keys(nominal):
+    rows = json.loads(json.dumps([r.to_dict() for r in nominal.rows]))
+    for d in rows:
+        for key in ("name", "T", "tau_a", "zero_vibration", "residual_sampled", "eta_rms",
+                    "design_time_s"):
+            assert key in d
+        assert "profile" not in d
+
+
+@pytest.mark.parametrize("name", ["MMZV", "TOZV"])
+def test_switch_counts(nominal, name):
+    r = nominal.row(name)
+    assert r.n_switches >= 4 and r.min_interval > 0
+
+
+def test_section_4_3_ordering_on_our_plant(plant):
+    """v_f = 1.4 m/s, d = 4 m, four modes as the paper: T(TOZV) < T(MSIC) < T(MMZV)."""
+    w4 = tuple(plant.omegas[:4])
+    c = compare(CompareSpec(w4, a_max=1.0, v_max=1.4, distance=4.0, rate=RATE, model=plant,
+                            rows=("TORB", "MMZV", "TOZV", "MSIC-ZV", "optimal")))
+    tozv, msic, mmzv = c.row("TOZV"), c.row("MSIC-ZV"), c.row("MMZV")
+    assert tozv.T < msic.T < mmzv.T
+    # MMZV does not use the full acceleration: it is at a_max for a small part of its stages,
+    # TOZV for all of them
+    assert mmzv.t_at_a_max < 0.2 * 2 * mmzv.tau_a
+    assert tozv.t_at_a_max == pytest.approx(2 * tozv.tau_a, rel=1e-6)
+    # all three and the optimal command cut the sloshing against TORB
+    for r in (tozv, msic, mmzv, c.row("optimal")):
+        assert r.eta_rms < 0.5 * c.row("TORB").eta_rms
+
+
+def test_default_rows_and_the_optional_ones():
+    assert "optimal-ZVD" not in CompareSpec(W3).wanted()
+    assert "optimal-whole" not in CompareSpec(W3).wanted()
+    both = CompareSpec(W3, optimal_zvd=True, whole_move=True).wanted()
+    assert both[-2:] == ("optimal-ZVD", "optimal-whole")
+
+
+def test_optimal_zvd_row_is_at_least_as_robust_as_msic_zvd():
+    c = compare(CompareSpec(W3, rate=200.0, rows=("MSIC-ZVD", "optimal-ZVD")))
+    ref, mine = c.row("MSIC-ZVD"), c.row("optimal-ZVD")
+    assert mine.tau_a <= ref.tau_a
+    for (lo_r, hi_r), (lo, hi) in zip(ref.insensitive, mine.insensitive, strict=True):
+        assert lo <= lo_r + 1e-9 and hi >= min(hi_r, 1.0) - 1e-9
+    assert max(mine.residual_sampled) <= 1e-9
+
+
+def test_failed_rows_are_reported_not_replaced():
+    c = compare(CompareSpec(W3, v_max=1.4, distance=1.0, rows=("TOZV", "MSIC-ZV")))
+    tz = c.row("TOZV")
+    assert not tz.ok and "distance" in tz.error and tz.T is None
+    assert c.row("MSIC-ZV").ok
+
+
+def test_bad_spec():
+    with pytest.raises(DesignError, match="rows"):
+        CompareSpec(W3, rows=("nope",))
+    with pytest.raises(DesignError, match="a_max"):
+        CompareSpec(W3, a_max=-1.0)
+
+
+# ------------------------------------------------------------------ playback
+
+def test_playback_is_exact_on_the_grid():
+    rng = np.random.default_rng(4)
+    a = rng.uniform(-1, 1, 300)
+    prof = Profile(np.arange(301) / 200.0, a)
+    played = sampled_profile(prof, 200.0)
+    np.testing.assert_allclose(played.a, a, atol=1e-12)
+    np.testing.assert_allclose(played.t, prof.t, atol=1e-15)
+
+
+def test_playback_off_grid_keeps_velocity_at_every_tick():
+    prof = torb(1.0, 0.4, 1.5).profile.then(Profile(np.array([0.0, 0.0123]),
+                                                     np.array([0.0])))
+    shifted = Profile(prof.t + 0.00037, prof.a, x0=0.0)
+    rate = 1000.0
+    played = sampled_profile(shifted, rate)
+    edges = played.t
+    np.testing.assert_allclose(played.velocity(edges), shifted.velocity(edges), atol=1e-12)
+    # positions: at most |jump| T_s^2 / 8 per switch off the grid
+    t, c = shifted.jumps()
+    bound = np.sum(np.abs(c)) / rate**2 / 8
+    assert np.max(np.abs(played.position(edges) - shifted.position(edges))) <= bound + 1e-15
+    assert played.duration >= shifted.duration
+
+
+# ------------------------------------------------------------------ S-curve
+
+def test_scurve_rise_time_is_one_period_when_a_max_is_reached():
+    w1 = W3[0]
+    j = jerk_from_first_mode(1.0, w1)
+    sc = scurve(1.0, 1.4, 4.0, j)
+    assert sc.durations[0] == pytest.approx(2 * np.pi / w1, rel=1e-9)
+    prof = sc.profile
+    assert prof.x_end == pytest.approx(4.0, abs=1e-9)
+    assert abs(prof.v_end) < 1e-12 and sc.v_peak <= 1.4 * (1 + 1e-12)
+    res = normalized_residual(prof, W3, None, 1.4)
+    assert res[0] < 1e-6                      # a one-period ramp notches the first mode
+    assert res[1] > 1e-3                      # and only it: "smooth it and hope"
+    # the 10 kHz representation has converged: a finer grid changes nothing that matters
+    fine = normalized_residual(scurve(1.0, 1.4, 4.0, j, 40_000.0).profile, W3, None, 1.4)
+    np.testing.assert_allclose(fine, res, rtol=1e-5, atol=1e-9)
+
+
+def test_scurve_without_reaching_a_max_leaves_the_first_mode_ringing():
+    sc = scurve(1.0, 0.4, 1.5, jerk_from_first_mode(1.0, W3[0]))
+    assert sc.a_peak < 1.0
+    assert normalized_residual(sc.profile, W3, None, 0.4)[0] > 0.1
+
+
+# ------------------------------------------------------------------ CLI
+
+ROWS = "TORB,MSIC-ZV,optimal"
+
+
+def test_cli_json():
+    res = CliRunner().invoke(main, ["compare", "--rows", ROWS, "--json"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.output)
+    assert [r["name"] for r in rows] == ROWS.split(",")
+    assert rows[2]["zero_vibration"] and max(rows[2]["residual_sampled"]) <= 1e-9
+    assert rows[0]["eta_rms"] > rows[1]["eta_rms"]
+
+
+def test_cli_table_and_plot(tmp_path):
+    out = tmp_path / "cmp.png"
+    res = CliRunner().invoke(main, ["compare", "--rows", ROWS, "--plot", str(out),
+                                    "--v-max", "1.4", "--distance", "4"])
+    assert res.exit_code == 0, res.output
+    for name in ROWS.split(","):
+        assert name in res.output
+    assert "T_TORB=4.2571" in res.output
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert os.listdir(tmp_path) == ["cmp.png"]           # written atomically, no temp left
+
+
+def test_cli_freqs_without_simulation():
+    res = CliRunner().invoke(main, ["compare", "--freqs", "4.707,6.275,10.98", "--no-sim",
+                                    "--rows", "MSIC-ZV", "--json"])
+    assert res.exit_code == 0, res.output
+    row = json.loads(res.output)[0]
+    assert row["eta_rms"] is None and row["tau_a"] == pytest.approx(1.3848, abs=1e-4)
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--a-max", "-1"], "a_max"),
+    (["--freqs", "4,abc"], "freqs"),
+    (["--design-modes", "99"], "design_modes"),
+    (["--rows", "TORB,nope"], "rows"),
+    (["--rate", "0"], "rate"),
+    (["--plot", "/nonexistent/dir/x.png"], "plot"),
+])
+def test_cli_bad_input(args, msg):
+    res = CliRunner().invoke(main, ["compare", "--rows", "TORB", *args])
+    assert res.exit_code == 2
+    assert res.output.startswith("error:") and msg in res.output
+
+
+def test_cli_row_failure_is_said_and_strict_exits():
+    args = ["compare", "--rows", "TOZV,MSIC-ZV", "--v-max", "1.4", "--distance", "1",
+            "--no-sim"]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0
+    assert "warning: TOZV: distance=1" in res.output and "not built" in res.output
+    res = CliRunner().invoke(main, [*args, "--strict"])
+    assert res.exit_code == 2 and "error: TOZV" in res.output
+
+
+def test_cli_time_limit_is_said():
+    res = CliRunner().invoke(main, ["compare", "--rows", "optimal", "--rate", "50000",
+                                    "--time-limit", "0.001", "--no-sim", "--strict"])
+    assert res.exit_code == 2
+    assert "time_limit" in res.output and "raise --time-limit" in res.output

@@ -1,0 +1,204 @@
+"""The optimal digital command: sample-exact, shortest on its grid, and its options."""
+
+import time
+
+import numpy as np
+import pytest
+
+from msic.compare import CompareSpec, spec_band
+from msic.errors import DesignError
+from msic.fastest import fastest_tau_a
+from msic.modal import jump_state, normalized_residual, residual_amplitude
+from msic.move import plan_move
+from msic.optimal import (
+    OptimalOptions,
+    SolverTimeLimitError,
+    _build_lp,
+    _Search,
+    _solve,
+    optimal_move,
+    optimal_stage,
+    tick_profile,
+)
+from msic.playback import sampled_profile
+from msic.robust import insensitive_range, sensitivity_curve
+from msic.torb import torb
+from msic.tozv import tozv_stage
+
+W3 = np.array([4.707, 6.275, 10.98])
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return optimal_stage(W3, 1.0, 0.4, 1000.0)
+
+
+def test_sample_exact_at_1khz(nominal):
+    cmd = nominal
+    prof = cmd.profile
+    played = sampled_profile(prof, 1000.0)
+    assert played.duration == pytest.approx(prof.duration, abs=1e-12)
+    np.testing.assert_allclose(played.a, prof.a, atol=1e-12)
+    # residual after playback at 1 kHz below 1e-9 of v_f / w_i, every mode
+    assert np.max(normalized_residual(played, W3, None, 0.4)) <= 1e-9
+    assert prof.v_end == pytest.approx(0.4, abs=1e-12)
+    assert np.max(np.abs(cmd.a)) <= 1.0 + 1e-12
+    v = prof.velocity(prof.t)
+    # within [v_f - v_max, v_max] = [0, 0.4]: the negated stage (the deceleration) keeps it too
+    assert np.max(v) <= 0.4 * (1 + 1e-9) and np.min(v) >= -1e-9
+
+
+def test_fewest_ticks(nominal):
+    """n - 1 ticks are infeasible (the LP says so), n are: the bisection's answer is the edge."""
+    n = nominal.n
+    assert nominal.n_lo == n - 1
+    s = _Search(W3, np.zeros(3), 1.0, 0.4, 0.4, 1000.0, OptimalOptions())
+    assert s.feasible(n) is not None
+    assert s.feasible(n - 1) is None
+
+
+def test_shorter_than_fastest_msic_and_bounded_by_tozv(nominal):
+    msic = fastest_tau_a(W3, 1.0, 0.4).tau_a
+    assert nominal.duration <= 0.95 * msic              # >= 5 % shorter than the fastest MSIC
+    # no digital command beats the continuous time-optimal bang-bang stage
+    tz = tozv_stage(W3, 1.0, 0.4, starts=16, seed_profile=nominal.profile)
+    assert tz.tau_a <= nominal.duration + 1e-12
+    assert nominal.duration <= np.ceil(tz.tau_a * 1000.0 - 1e-9) / 1000.0 + 1e-12
+
+
+def test_rest_rows_are_the_closed_form(nominal):
+    """Independent check: Duhamel's sum over every tick's jump, not the LP's rows."""
+    prof = nominal.profile
+    t, c = prof.jumps()
+    q, qd = jump_state(t, c, W3, np.zeros(3), float(prof.t[-1]))
+    assert np.max(residual_amplitude(q, qd, W3, np.zeros(3)) * W3 / 0.4) <= 1e-9
+
+
+def test_damped_modes():
+    z = np.array([0.05, 0.02, 0.1])
+    cmd = optimal_stage(W3, 1.0, 0.4, 500.0, z)
+    assert np.max(cmd.residual()) <= 1e-9
+    assert np.max(normalized_residual(cmd.profile, W3, z, 0.4)) <= 1e-9
+
+
+def test_move_is_on_the_grid_and_exact():
+    mv = optimal_move(W3, 1.0, 0.4, 1.5, 1000.0)
+    prof = mv.profile
+    assert mv.n == round(mv.T * 1000.0)
+    assert prof.x_end == pytest.approx(1.5, abs=1e-12)
+    assert abs(prof.v_end) < 1e-12
+    assert mv.v_cruise <= 0.4
+    assert np.max(np.abs(prof.velocity(prof.t))) <= 0.4 * (1 + 1e-9)
+    played = sampled_profile(prof, 1000.0)
+    assert np.max(normalized_residual(played, W3, None, 0.4)) <= 1e-9
+    assert mv.T <= plan_move(W3, 1.0, 0.4, 1.5).T
+
+
+def test_jerk_limit():
+    rate = 500.0
+    j = 8.0
+    cmd = optimal_stage(W3, 1.0, 0.4, rate, options=OptimalOptions(j_max=j))
+    a = np.concatenate(([0.0], cmd.a, [0.0]))
+    assert np.max(np.abs(np.diff(a))) <= j / rate * (1 + 1e-9)
+    assert np.max(cmd.residual()) <= 1e-9
+    assert cmd.n >= optimal_stage(W3, 1.0, 0.4, rate).n
+
+
+def test_robustness_band():
+    rate = 250.0
+    band = (-0.1, 0.1)
+    cmd = optimal_stage(W3, 1.0, 0.4, rate, options=OptimalOptions(band=band))
+    assert np.max(cmd.residual()) <= 1e-9
+    ratios = 1 + np.linspace(*band, 201)
+    curve = sensitivity_curve(cmd.profile, W3, ratios, None, 0.4)
+    assert np.max(curve.residual) <= 0.05 * (1 + 1e-6)
+    for w in W3:
+        r = insensitive_range(cmd.profile, w, 0.05)
+        assert r.lo <= band[0] + 1e-9 and r.hi >= band[1] - 1e-9
+
+
+def test_zvd_rows_flatten_the_residual():
+    cmd = optimal_stage(W3, 1.0, 0.4, 200.0, options=OptimalOptions(zvd=True))
+    h = 1e-5
+    for w in W3:
+        curve = sensitivity_curve(cmd.profile, [w], [1 - h, 1 + h], None, 0.4).residual[0]
+        assert np.max(curve) < 1e-6          # zero value and zero slope: second order in h
+
+
+def test_zvd_with_msic_zvd_band_is_at_least_as_robust_and_not_longer():
+    rate = 200.0
+    spec = CompareSpec(tuple(W3))
+    band = spec_band(spec)
+    msic_zvd = plan_move(W3, 1.0, 0.4, 1.5, zvd_modes="all")
+    cmd = optimal_stage(W3, 1.0, 0.4, rate, options=OptimalOptions(zvd=True, band=band))
+    assert cmd.duration <= msic_zvd.tau_a
+    v = cmd.profile.velocity(cmd.profile.t)
+    assert np.max(v) <= 0.4 * (1 + 1e-9) and np.min(v) >= -1e-9
+    for w, (lo, hi) in zip(W3, band, strict=True):
+        mine = insensitive_range(cmd.profile, w, 0.05)
+        ref = insensitive_range(msic_zvd.stage.profile, w, 0.05)
+        assert (lo, hi) == pytest.approx((ref.lo, ref.hi))
+        assert mine.lo <= ref.lo + 1e-9 and mine.hi >= ref.hi - 1e-9
+
+
+def test_whole_move_variant():
+    rate = 200.0
+    mv = optimal_move(W3, 1.0, 0.4, 1.5, rate, whole=True)
+    prof = mv.profile
+    assert prof.x_end == pytest.approx(1.5, abs=1e-9)
+    assert abs(prof.v_end) <= 1e-9
+    assert np.max(np.abs(prof.velocity(prof.t))) <= 0.4 * (1 + 1e-9)
+    assert np.max(np.abs(prof.a)) <= 1.0 + 1e-12
+    assert np.max(normalized_residual(prof, W3, None, 0.4)) <= 1e-9
+    stage_variant = optimal_move(W3, 1.0, 0.4, 1.5, rate)
+    assert torb(1.0, 0.4, 1.5).T <= mv.T <= stage_variant.T
+
+
+def test_time_limit_is_reported(monkeypatch):
+    # a feasible 30 000-tick LP (3 s at 10 kHz) that HiGHS cannot finish in 0.1 ms
+    lp = _build_lp(W3, np.zeros(3), 30000, 1e-4, 1.0, 0.4, 0.4, OptimalOptions(zvd=True))
+    with pytest.raises(SolverTimeLimitError, match="HiGHS stopped at 30000 ticks"):
+        _solve(lp, time.perf_counter() + 1e-4)
+    # the bisection's budget spent before the next LP
+    with pytest.raises(SolverTimeLimitError, match="ran out before the LP at 30000 ticks"):
+        _solve(lp, time.perf_counter() - 1.0)
+    # whatever the machine's speed: HiGHS's time-limit status is always reported
+    import msic.optimal as mod
+
+    class Stopped:
+        status = 1
+        message = "Time limit reached."
+
+    monkeypatch.setattr(mod, "linprog", lambda *a, **k: Stopped())
+    with pytest.raises(SolverTimeLimitError, match="Time limit reached"):
+        _solve(lp, time.perf_counter() + 10.0, 10.0)
+    monkeypatch.undo()
+    # and through the public function
+    with pytest.raises(SolverTimeLimitError):
+        optimal_stage(W3, 1.0, 0.4, 20000.0, options=OptimalOptions(zvd=True, time_limit=1e-3))
+
+
+def test_distance_too_short_for_the_stage():
+    with pytest.raises(DesignError, match="distance"):
+        optimal_move(W3, 1.0, 1.4, 1.0, 1000.0)
+
+
+@pytest.mark.parametrize("kw", [dict(band=(0.1, 0.2)), dict(band=(-0.1, 0.1), band_samples=1),
+                                dict(j_max=-1.0), dict(time_limit=0.0), dict(v_max=0.0),
+                                dict(band=((-0.1, 0.1),) * 2)])
+def test_bad_options(kw):
+    with pytest.raises(DesignError):
+        optimal_stage(W3, 1.0, 0.4, 100.0, options=OptimalOptions(**kw))
+
+
+def test_bad_limits():
+    with pytest.raises(DesignError, match="a_max"):
+        optimal_stage(W3, 0.0, 0.4)
+    with pytest.raises(DesignError, match="rate"):
+        optimal_stage(W3, 1.0, 0.4, rate=-5.0)
+
+
+def test_tick_profile_lengths_are_exact():
+    p = tick_profile(np.ones(1000), 1000.0)
+    assert p.v_end == 1.0
+    assert p.duration == pytest.approx(1.0, abs=1e-15)
