@@ -10,7 +10,9 @@ precision of the solve, not to the size of a tick.
 - :func:`quantize_exact`: the smallest ``n`` whose solved steps keep
   ``|A_k| <= a_max`` (section 2.2's criterion, over whole ticks), then a cruise
   of whole ticks with the cruise velocity lowered (never raised) so the move
-  still covers ``d`` exactly: the deceleration stage is the acceleration stage
+  still covers ``d`` exactly; where that stage's velocity would overshoot
+  ``v_max`` (ZVD stages do) or the move is too short to cruise, the step length
+  with the fewest ticks in all, with |A_k| <= a_max and |velocity| <= v_max: the deceleration stage is the acceleration stage
   negated (:mod:`msic.move`), so ``d = v (tau_a + tau_c)`` and with
   ``N = (tau_a + tau_c) rate`` whole, ``v = d rate / N``.
 - :func:`quantize_round`: the continuous design's step times rounded to the
@@ -211,9 +213,22 @@ class QuantizedDesign(TickTiming):
 
 def _peaks(dm: DesignModes, ns: NDArray[np.int64], rate: int, v: float) -> FloatArray:
     """max_k |A_k| at tau_a = m n / rate for many n (inf where singular)."""
+    return _peaks_and_overshoot(dm, ns, rate, v)[0]
+
+
+def _peaks_and_overshoot(dm: DesignModes, ns: NDArray[np.int64], rate: int,
+                         v: float) -> tuple[FloatArray, FloatArray]:
+    """max_k |A_k| and max |velocity| / v over the stage, for many n (inf where singular)."""
     amps = amplitudes_batch(dm, (dm.m * ns) / rate, v)
     g = np.max(np.abs(amps), axis=-1)
-    return np.where(np.isfinite(g), g, np.inf)
+    r = np.max(np.abs(np.cumsum(amps, axis=-1)), axis=-1) * (ns / rate) / v
+    ok = np.isfinite(g)
+    return np.where(ok, g, np.inf), np.where(ok, np.maximum(r, 1.0), np.inf)
+
+
+def _overshoot(stage: StepCommand) -> float:
+    """The stage's peak |velocity| over its end velocity (>= 1; ZVD stages overshoot)."""
+    return max(float(np.max(np.abs(stage.profile._v_edges))) / stage.v_f, 1.0)
 
 
 def _solve(dm: DesignModes, n: int, rate: int, v: float, a_max: float) -> StepCommand | None:
@@ -264,6 +279,9 @@ def quantize_exact(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: flo
                    distance: float = 1.5, reference: Move | None = None) -> QuantizedDesign:
     """The tick-exact MSIC move (module docstring): whole-tick steps and cruise, ends at d.
 
+    Of all whole step lengths, the one whose move takes the fewest ticks, with
+    |A_k| <= a_max and |velocity| <= v_max throughout (a ZVD stage's velocity
+    overshoots its end value, so its cruise is lowered until the peak is v_max).
     ``reference``: the continuous move to report the cost against (computed if
     not given, with :func:`msic.move.plan_move`).
     """
@@ -286,17 +304,25 @@ def quantize_exact(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: flo
     n_move = math.ceil(D * (1 - REL_TOL))
     v0 = min(v_max, distance * rate / n_move)
     n_cap = MAX_PLAYBACK_TICKS // (2 * m)
+    # the smallest step length at the full cruise velocity bounds the search below
+    n_up = n_cap
     try:
         n, stage = smallest_step_ticks(dm, rate, a_max, v0, n_max=n_cap)
+        if m * n <= n_move and stage.v_f * _overshoot(stage) <= v_max * (1 + 1e-12):
+            return QuantizedDesign(rate, dm, stage.amplitudes, (n,) * m, n_move - m * n,
+                                   stage.v_f, a_max, v_max, distance, "exact", "v_max",
+                                   ref.tau_a, ref.T)
+        n_up = min(n_cap, n)
     except InfeasibleError:
         if m * n_cap <= n_move:
             raise DesignError("rate", rate, f"a rate, distance and a_max for which the move "
                               f"fits {MAX_PLAYBACK_TICKS} ticks") from None
-        n = n_cap + 1                     # nothing reaches v_max in time: a short move
-    limited_by = "v_max"
-    if m * n > n_move:
-        n, n_move, stage = _short_move(dm, rate, a_max, v_max, distance, min(n, n_cap))
-        limited_by = "distance"
+    # overshoot or too short to cruise at v_max: every step length up to the bound, fewest ticks
+    n_far = max(n_up, math.ceil(_peak_free_ticks(dm, rate, v_max, distance, n_up, n_cap)))
+    n, n_move, stage = _fewest_ticks(dm, rate, a_max, v_max, distance, min(n_far, n_cap))
+    limited_by = ("v_max" if stage.v_f >= v_max * (1 - 1e-12) else
+                  "v_peak" if stage.v_f * _overshoot(stage) >= v_max * (1 - 1e-9) else
+                  "distance")
     if n_move + m * n > MAX_PLAYBACK_TICKS:
         raise DesignError("rate", rate, f"a rate, distance and a_max for which the move fits "
                           f"{MAX_PLAYBACK_TICKS} ticks", f"this one takes {n_move + m * n}")
@@ -304,19 +330,31 @@ def quantize_exact(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: flo
                            a_max, v_max, distance, "exact", limited_by, ref.tau_a, ref.T)
 
 
-def _short_move(dm: DesignModes, rate: int, a_max: float, v_max: float, distance: float,
-                n_fast: int) -> tuple[int, int, StepCommand]:
-    """Too short to cruise at v_max: minimize the ticks ``m n + N`` over n <= n_fast.
+def _peak_free_ticks(dm: DesignModes, rate: int, v_max: float, distance: float, n: int,
+                     n_cap: int) -> float:
+    """A step length worth searching up to: past it, even an overshoot-free stage at v_max
+    takes more ticks than the smallest step length slowed to keep its peak (T >= tau + d/v)."""
+    g, r = _peaks_and_overshoot(dm, np.array([n], dtype=np.int64), rate, 1.0)
+    if not np.isfinite(r[0]):
+        return n
+    total = dm.m * n + distance * rate * float(r[0]) / v_max
+    return min(n_cap, (total - distance * rate / v_max) / dm.m + 1)
 
-    For each n the fastest allowed velocity is ``min(v_max, a_max / g(n))`` (Eq. 6
-    is linear in v_f, g = peak per unit velocity), so ``N = max(m n, ceil(d rate / v))``.
+
+def _fewest_ticks(dm: DesignModes, rate: int, a_max: float, v_max: float, distance: float,
+                  n_fast: int) -> tuple[int, int, StepCommand]:
+    """Minimize the ticks ``m n + N`` over step lengths n <= n_fast.
+
+    For each n the fastest allowed velocity is ``min(v_max, v_max / r(n), a_max / g(n))``
+    (Eq. 6 is linear in v_f; g = peak |A_k|, r = peak |velocity| per unit end
+    velocity), so ``N = max(m n, ceil(d rate / v))``.
     """
     m = dm.m
 
     def ticks(ns: NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
-        g = _peaks(dm, ns, rate, 1.0)
+        g, r = _peaks_and_overshoot(dm, ns, rate, 1.0)
         with np.errstate(divide="ignore", over="ignore"):
-            v_ok = np.minimum(v_max, np.where(g > 0, a_max / g, 0.0))
+            v_ok = np.minimum(np.minimum(v_max, v_max / r), np.where(g > 0, a_max / g, 0.0))
             need = np.where(v_ok > 0, distance * rate / v_ok, np.inf)
         nm = np.maximum(m * ns, np.ceil(np.minimum(need, 4.0 * MAX_TICKS) * (1 - REL_TOL)))
         return nm, m * ns + nm

@@ -31,6 +31,10 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None],
     p = check_output_path(path, name)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=p.parent or ".")
     os.close(fd)
+    # mkstemp makes 0600; give the file the mode an ordinary open() would (0666 & ~umask)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         write(tmp)
         os.replace(tmp, p)

@@ -6,10 +6,12 @@ so it leaves every designed mode at rest on its own, damped or not; then
 for zeta = 0), the cruise covers ``s_c = d - s_a - s_d = d - v tau_a`` in
 ``tau_c = s_c / v`` and ``T = 2 tau_a + tau_c = tau_a + d / v``.
 
-A distance too short to cruise at ``v_max`` (``d < v_max tau_a``) is moved at
-a lower cruise velocity: the one, over all stage lengths, that minimizes T
-with ``tau_c >= 0`` and |A_k| <= a_max.  The move reports which limit set
-the cruise velocity.
+The velocity during the stage may overshoot its end value (ZVD commands do,
+by a few per cent): the whole move keeps |u'| <= v_max, so the cruise is then
+lower than ``v_max``.  A distance too short to cruise at ``v_max`` (``d < v_max
+tau_a``) is moved at a lower cruise velocity too.  In both cases the planner
+takes the stage length that minimizes T with ``tau_c >= 0``, |A_k| <= a_max and
+|u'| <= v_max, and the move reports which limit set the cruise velocity.
 """
 
 from __future__ import annotations
@@ -35,7 +37,9 @@ class Move:
     distance: float
     v_max: float
     limited_by: str
-    """What set the cruise velocity: 'v_max', or 'distance' (too short to reach v_max)."""
+    """What set the cruise velocity: 'v_max'; 'distance' (too short to reach v_max); or
+    'v_peak' (the stage's velocity overshoots its end value, so the cruise is lowered until
+    that peak is v_max)."""
 
     @property
     def v_cruise(self) -> float:
@@ -100,45 +104,77 @@ def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float 
     d = check_positive("distance", distance, "m")
     if tau_a is not None:
         tau_a = check_positive("tau_a", tau_a, "s")
-        v = min(v_max, d / tau_a)
-        stage = design_steps(dm, tau_a, v)
+        unit = design_steps(dm, tau_a, 1.0)
+        v, limited_by = _cruise_velocity(v_max, d / tau_a, _v_peak(unit))
+        stage = unit.scaled(v)
         if stage.a_peak > a_max * (1 + 1e-12):
-            fast = fastest_tau_a(dm, a_max, v)
+            fast = fastest_tau_a(dm, a_max, v_max)
             raise InfeasibleError(
                 "tau_a", tau_a, f"a length whose steps stay within a_max={a_max:g} m/s^2",
-                f"step {stage.binding_step} needs {stage.a_peak:.4g} m/s^2; the smallest "
-                f"feasible tau_a is {fast.tau_a:.6f} s")
-        return Move(stage, d, v_max, "v_max" if v == v_max else "distance")
+                f"step {stage.binding_step} needs {stage.a_peak:.4g} m/s^2 at "
+                f"{v:.4g} m/s; the smallest feasible tau_a reaching v_max={v_max:g} m/s "
+                f"is {fast.tau_a:.6f} s")
+        return Move(stage, d, v_max, limited_by)
     fast = fastest_tau_a(dm, a_max, v_max)
-    if d >= v_max * fast.tau_a:
+    r = _v_peak(fast.command) / v_max
+    if d >= v_max * fast.tau_a and r <= 1 + 1e-12:
         return Move(fast.command, d, v_max, "v_max")
-    return _short_move(dm, a_max, v_max, d, fast.tau_a)
+    # a feasible move: the fastest stage slowed to keep its peak and the distance
+    v0 = min(v_max / max(r, 1.0), d / fast.tau_a)
+    return _best_move(dm, a_max, v_max, d, fast.tau_a + d / v0 - d / v_max)
 
 
-def _short_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_fast: float) -> Move:
-    """Minimize T = tau + d / v(tau), v = min(v_max, a_max / g_unit(tau), d / tau)."""
+def _v_peak(stage: StepCommand) -> float:
+    """max |u'(t)| over the stage (at step edges: the velocity is piecewise linear)."""
+    return float(np.max(np.abs(stage.profile._v_edges)))
+
+
+def _cruise_velocity(v_max: float, v_dist: float, peak_ratio: float) -> tuple[float, str]:
+    """The largest cruise velocity a stage may reach, and which limit sets it."""
+    v_peak_lim = v_max / max(peak_ratio, 1.0)
+    v = min(v_max, v_dist, v_peak_lim)
+    if v >= v_max:
+        return v_max, "v_max"
+    return v, ("distance" if v_dist <= v_peak_lim else "v_peak")
+
+
+def _best_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_hi: float) -> Move:
+    """Minimize T = tau + d / v(tau) over tau <= tau_hi, with the largest v a stage allows:
+
+    v(tau) = min(v_max, a_max / g(tau), d / tau, v_max / r(tau)), where g is the
+    peak |A_k| and r the peak |velocity| of the unit-velocity stage (Eq. 6 is linear
+    in v_f); every term keeps the move within the limits and tau_c >= 0.
+    """
     from scipy.optimize import minimize_scalar
 
     def v_of(taus: np.ndarray) -> np.ndarray:
-        g = np.max(np.abs(amplitudes_batch(dm, taus, 1.0)), axis=-1)
-        g = np.where(np.isfinite(g) & (g > 0), g, np.inf)
-        # v > 0 always, so T = tau + d / v below stays finite
-        return np.maximum(np.minimum(np.minimum(v_max, a_max / g), d / taus), 1e-300)
+        amps = amplitudes_batch(dm, taus, 1.0)
+        g = np.max(np.abs(amps), axis=-1)
+        r = np.max(np.abs(np.cumsum(amps, axis=-1)), axis=-1) * taus / dm.m
+        ok = np.isfinite(g) & (g > 0)
+        g, r = np.where(ok, g, np.inf), np.where(ok, np.maximum(r, 1.0), np.inf)
+        v = np.minimum(np.minimum(v_max, a_max / g), np.minimum(d / taus, v_max / r))
+        return np.maximum(v, 1e-300)            # v > 0, so T below stays finite
 
-    # T >= 2 tau, and the fastest stage at v_max, run at d / tau_fast, takes 2 tau_fast: the
-    # optimum lies below tau_fast.  g_unit varies on the scale of the shortest period, so the
-    # grid is that fine (capped; beyond the cap a coarser grid can miss the best tau)
+    # T >= tau + d / v_max, and a feasible move takes tau_hi + d / v_max: the optimum lies
+    # below tau_hi.  g and r vary on the scale of the shortest period: the grid is that fine
+    # (capped; beyond the cap a coarser grid can miss the best tau)
     period_min = 2 * np.pi / float(dm.omegas.max())
-    n = int(min(max(2048, 16 * tau_fast / period_min), 65536))
-    taus = np.linspace(tau_fast * 1e-3, tau_fast, n)
+    n = int(min(max(2048, 16 * tau_hi / period_min), 65536))
+    taus = np.linspace(tau_hi * 1e-3, tau_hi, n)
     T = taus + d / v_of(taus)
     i = int(np.argmin(T))
     lo, hi = taus[max(i - 1, 0)], taus[min(i + 1, taus.size - 1)]
     res = minimize_scalar(lambda x: x + d / v_of(np.array([x]))[0], bounds=(lo, hi),
                           method="bounded", options={"xatol": 1e-10})
     tau = float(res.x) if res.fun <= T[i] else float(taus[i])
-    v = float(v_of(np.array([tau]))[0]) * (1 - 1e-12)
-    stage = design_steps(dm, tau, v)
+    unit = design_steps(dm, tau, 1.0)
+    v, limited_by = _cruise_velocity(v_max, d / tau, _v_peak(unit))
+    if a_max / unit.a_peak < v:
+        v, limited_by = a_max / unit.a_peak, "distance" if limited_by == "v_max" else limited_by
+    if v < v_max:
+        v *= 1 - 1e-12        # keep a_max, tau_c >= 0 and the peak on the safe side of rounding
+    stage = unit.scaled(v)
     if stage.a_peak > a_max * (1 + 1e-9):
         raise InfeasibleError("distance", d, "a distance an MSIC can cover within a_max")
-    return Move(stage, d, v_max, "distance")
+    return Move(stage, d, v_max, limited_by)

@@ -16,7 +16,6 @@ from codegen.quantize import (
     encode_counts,
     quantize_exact,
     quantize_round,
-    smallest_step_ticks,
     target_counts,
 )
 from codegen.table import build_table
@@ -196,6 +195,13 @@ def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
             # ticks, so the first whole-tick length after it is not feasible
             n0 = math.ceil(qd.tau_a_continuous * rate / dm.m)
             assert n0 < qd.step_ticks and infeasible_below(dm, rate, n0 + 1, a_max, qd.v_cruise)
-        n, _ = smallest_step_ticks(dm, rate, a_max, qd.v_cruise)
-        assert n == qd.step_ticks
-        assert infeasible_below(dm, rate, qd.step_ticks, a_max, qd.v_cruise)
+        # no shorter step length reaches v_max within a_max with its velocity peak within
+        # v_max (a stage whose velocity overshoots is slowed, so it cannot be faster)
+        ns = np.arange(1, qd.step_ticks)
+        amps = amplitudes_batch(dm, dm.m * ns / rate, qd.v_cruise)
+        g = np.max(np.abs(amps), axis=-1)
+        peak = np.max(np.abs(np.cumsum(amps, axis=-1)), axis=-1) * ns / rate
+        ok = np.isfinite(g) & (g <= a_max) & (peak <= v_max * (1 + 1e-12))
+        assert not ok.any()
+    # the velocity limit holds through the stages too
+    assert np.max(np.abs(qd.profile._v_edges)) <= v_max * (1 + 1e-12)
