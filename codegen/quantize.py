@@ -12,9 +12,10 @@ precision of the solve, not to the size of a tick.
   of whole ticks with the cruise velocity lowered (never raised) so the move
   still covers ``d`` exactly; where that stage's velocity would overshoot
   ``v_max`` (ZVD stages do) or the move is too short to cruise, the step length
-  with the fewest ticks in all, with |A_k| <= a_max and |velocity| <= v_max: the deceleration stage is the acceleration stage
-  negated (:mod:`msic.move`), so ``d = v (tau_a + tau_c)`` and with
-  ``N = (tau_a + tau_c) rate`` whole, ``v = d rate / N``.
+  with the fewest ticks in all, with |A_k| <= a_max and |velocity| <= v_max.
+  The deceleration stage is the acceleration stage negated (:mod:`msic.move`),
+  so ``d = v (tau_a + tau_c)`` and with ``N = (tau_a + tau_c) rate`` whole,
+  ``v = d rate / N``.
 - :func:`quantize_round`: the continuous design's step times rounded to the
   nearest tick, amplitudes unchanged: what other firmware does, for comparison.
 - :func:`encode_counts`: the same command as integers for a drive in counts:

@@ -31,7 +31,8 @@ def test_bad_limits(kw):
 
 
 def test_tau_a_that_breaks_a_max_names_the_smallest_feasible():
-    with pytest.raises(InfeasibleError, match=r"smallest feasible tau_a reaching v_max=0.4 m/s is 1\.38") as exc:
+    msg = r"smallest feasible tau_a reaching v_max=0.4 m/s is 1\.38"
+    with pytest.raises(InfeasibleError, match=msg) as exc:
         plan_move([4.707, 6.275, 10.98], 1.0, 0.4, 1.5, tau_a=1.2)
     assert exc.value.parameter == "tau_a"
 
