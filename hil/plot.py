@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from msic.atomic import atomic_write
+
 from .bridge import Bridge
 from .residual import predicted_outputs
 
@@ -45,5 +47,5 @@ def plot_run(bridge: Bridge, path: str | Path) -> None:
         ax.legend(loc="best", fontsize="small")
         ax.grid(True, lw=0.3)
     fig.tight_layout()
-    fig.savefig(str(path), dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), name="plot")
     plt.close(fig)
