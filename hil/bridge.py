@@ -91,6 +91,11 @@ class Summary:
                 for k, v in asdict(self).items()}
 
 
+SPIN_S = 3e-4
+"""The last part of each wait is polled, not slept: about 30 % of a core at 1 kHz buys a
+p99 jitter several times lower than a blocking wait's on a loaded host."""
+
+
 @dataclass(frozen=True)
 class BridgeOptions:
     node: int = 1
@@ -221,13 +226,21 @@ class Bridge:
         self.fb.take(self.codec, frame, self.n - 1)
 
     def _receive_until(self, deadline: float) -> None:
+        # block in recv until SPIN_S before the deadline, then poll: a blocking wait's wake-up
+        # is late by the host's scheduler jitter, a short poll is not
         while True:
             rem = deadline - self.clock()
-            frame = self.bus.recv(timeout=max(rem, 0.0))
+            if rem <= SPIN_S:
+                break
+            frame = self.bus.recv(timeout=rem - SPIN_S)
             if frame is not None:
                 self._take(frame)
-            elif rem <= 0:
-                return
+        while self.clock() < deadline:
+            frame = self.bus.recv(timeout=0.0)
+            if frame is not None:
+                self._take(frame)
+            else:
+                time.sleep(0)        # let the drive thread (same process) have the GIL
 
     def _wait_feedback(self, cycle: int, timeout: float) -> None:
         """Block until feedback of ``cycle`` arrived (flow control / end of stream)."""
