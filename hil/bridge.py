@@ -235,10 +235,12 @@ class Bridge:
             frame = self.bus.recv(timeout=rem - SPIN_S)
             if frame is not None:
                 self._take(frame)
-        while self.clock() < deadline:
+        while True:
             frame = self.bus.recv(timeout=0.0)
             if frame is not None:
                 self._take(frame)
+            elif self.clock() >= deadline:
+                return               # past the deadline with nothing pending
             else:
                 time.sleep(0)        # let the drive thread (same process) have the GIL
 
