@@ -14,40 +14,17 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Callable
-from functools import wraps
-from typing import Any
 
 import click
 import numpy as np
 
+from msic.clitools import usage_errors
 from msic.compare import ROW_NAMES, CompareRow, CompareSpec, Comparison, compare
 from msic.errors import DesignError
+from msic.spec import parse_floats
 
 PLOT_ROWS = ("TORB", "MSIC-ZV", "MMZV", "TOZV", "optimal", "optimal-whole")
 """The paper's Figure 10 compares MSIC, MMZV and TOZV; TORB and ours are added."""
-
-
-def _errors(fn: Callable[..., Any]) -> Callable[..., Any]:
-    @wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except DesignError as exc:
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(2)
-
-    return wrapper
-
-
-def _floats(name: str, text: str) -> list[float]:
-    try:
-        vals = [float(x) for x in text.replace(" ", "").split(",") if x]
-    except ValueError:
-        raise DesignError(name, text, "comma-separated numbers") from None
-    if not vals:
-        raise DesignError(name, text, "at least one number")
-    return vals
 
 
 def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: float,
@@ -61,12 +38,12 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
 
     model = None
     if simulate or freqs is None:
-        z = None if zeta is None else _floats("zeta", zeta)
+        z = None if zeta is None else parse_floats("zeta", zeta)
         model = modal_model(CraneParams(h=h, l=l_link), n_slosh,
                             None if z is None else (z[0] if len(z) == 1 else z))
     if freqs is not None:
-        w = _floats("freqs", freqs)
-        zz = None if design_zeta is None else _floats("design_zeta", design_zeta)
+        w = parse_floats("freqs", freqs)
+        zz = None if design_zeta is None else parse_floats("design_zeta", design_zeta)
     else:
         assert model is not None
         if not (isinstance(design_modes, int) and 1 <= design_modes <= model.n_modes):
@@ -222,7 +199,7 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = PLOT_RO
               help="Write a PNG like the paper's Figure 10.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list of rows.")
 @click.option("--strict", is_flag=True, help="Exit 2 if any command could not be built.")
-@_errors
+@usage_errors
 def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: float,
                 n_slosh: int, zeta: str | None, design_modes: int, a_max: float, v_max: float,
                 distance: float, rate: float, rows: str | None, optimal_zvd: bool,

@@ -34,6 +34,7 @@ from msic.plant import CraneParams
 from msic.profile import Profile, cruise_profile
 from msic.simulate import Response, record_times, simulate, simulate_nonlinear
 from msic.slosh_model import ModalModel, modal_model
+from msic.spec import parse_floats
 
 FloatArray = NDArray[np.float64]
 
@@ -216,15 +217,7 @@ def format_table2(rows: Sequence[Table2Row]) -> str:
 
 
 def _floats(name: str, text: str | None) -> list[float] | None:
-    if text is None:
-        return None
-    try:
-        vals = [float(x) for x in text.replace(" ", "").split(",") if x]
-    except ValueError:
-        raise DesignError(name, text, "comma-separated numbers") from None
-    if not vals:
-        raise DesignError(name, text, "at least one number")
-    return vals
+    return None if text is None else list(parse_floats(name, text))
 
 
 def _plant(h: float, l_link: float, zeta: str | None, n_slosh: int) -> ModalModel:
