@@ -16,6 +16,8 @@ disables it and reports the last tick streamed; the caller closes the log.
 from __future__ import annotations
 
 import gc
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -181,7 +183,8 @@ class Bridge:
                  options: BridgeOptions | None = None,
                  logger: can.Listener | None = None,
                  on_cycle: Callable[[int], None] | None = None,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+                 clock: Callable[[], float] = time.perf_counter,
+                 interrupt: threading.Event | None = None) -> None:
         self.bus = bus
         self.table = table
         self.plant = plant
@@ -198,6 +201,10 @@ class Bridge:
         self._send_times: list[float] = []
         self._lateness: list[float] = []
         self._window_frames: list[can.Message] = []   # bus load: bits counted afterwards
+        # a Ctrl-C waiting for a clean point (see run); the CLI passes its own, set by a
+        # SIGINT handler it installs before the stream starts
+        self._own_interrupt = interrupt is None
+        self.interrupt = interrupt or threading.Event()
         self._bits_window = (0, 0)      # the cycles they span
         self._counting = False
         self.frames_sent = 0
@@ -225,10 +232,17 @@ class Bridge:
             self.logger(frame)
         self.fb.take(self.codec, frame, self.n - 1)
 
+    def _check_interrupt(self) -> None:
+        """Raise a deferred Ctrl-C here, between frames, never inside a count-and-log."""
+        if self.interrupt.is_set():
+            self.interrupt.clear()
+            raise KeyboardInterrupt
+
     def _receive_until(self, deadline: float) -> None:
         # block in recv until SPIN_S before the deadline, then poll: a blocking wait's wake-up
         # is late by the host's scheduler jitter, a short poll is not
         while True:
+            self._check_interrupt()
             rem = deadline - self.clock()
             if rem <= SPIN_S:
                 break
@@ -248,6 +262,7 @@ class Bridge:
         """Block until feedback of ``cycle`` arrived (flow control / end of stream)."""
         end = time.monotonic() + timeout
         while self.fb.last_cycle < cycle:
+            self._check_interrupt()
             if time.monotonic() > end:
                 raise StreamStopped(f"no feedback from drive {self.opt.node} for "
                                     f"{timeout:g} s (cycle {cycle})")
@@ -257,6 +272,7 @@ class Bridge:
 
     def cycle(self, controlword: int, target: int, ff: float | None = None) -> None:
         """One cycle at its absolute deadline: SETPOINT (+FF), then SYNC."""
+        self._check_interrupt()
         if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
             self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
         if self._t0 is None:
@@ -369,6 +385,11 @@ class Bridge:
         # frames make no reference cycles, so collection waits until the end
         gc_on = gc.isenabled()
         gc.disable()
+        # Ctrl-C sets a flag that the stream raises at its next clean point, so every frame
+        # counted is also logged (a KeyboardInterrupt between the two would lose one)
+        previous = None
+        if self._own_interrupt and threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGINT, lambda *_: self.interrupt.set())
         try:
             self.enable()
             self.stream()
@@ -383,6 +404,8 @@ class Bridge:
             raise
         finally:
             self._counting = False
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
             if gc_on:
                 gc.enable()
         self._drain()
@@ -401,8 +424,9 @@ class Bridge:
 
     def _safe_stop(self, reason: str, faulted: bool) -> None:
         try:
+            self.interrupt.clear()
             self.stop_drive(faulted)
-        except (StreamStopped, can.CanError, OSError):
+        except (StreamStopped, can.CanError, OSError, KeyboardInterrupt):
             pass   # the summary still says where the stream stopped
 
     def summary(self, stop_reason: str | None = None) -> Summary:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 import can
@@ -90,6 +92,10 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     except DesignError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_USAGE)
+    # from here on Ctrl-C only sets a flag: the bridge stops at a clean point, says at which
+    # tick, and the log holds every frame counted
+    interrupt = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupt.set())
     click.echo(f"streaming {tab.ticks_total + 1} ticks at {tab.rate:g} Hz over "
                f"{choice.description}", err=True)   # stderr: --json output stays one object
     logger = can.Logger(log_path) if log_path else None
@@ -97,12 +103,12 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     try:
         if choice.embedded:
             with EmbeddedDrive(drive_cfg, plant, channel=choice.channel) as bus:
-                bridge = Bridge(bus, tab, plant, opts, logger)
+                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt)
                 summary = bridge.run()
         else:
             bus = choice.open()
             try:
-                bridge = Bridge(bus, tab, plant, opts, logger)
+                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt)
                 summary = bridge.run()
             finally:
                 bus.shutdown()
@@ -110,6 +116,7 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         click.echo(f"error: bus {choice.description}: {exc}", err=True)
         sys.exit(EXIT_STOPPED)
     finally:
+        signal.signal(signal.SIGINT, previous)
         if logger is not None:
             logger.stop()   # flushed and closed on every path
     summary.log = log_path

@@ -23,7 +23,8 @@ class EmbeddedDrive:
     def __init__(self, cfg: DriveConfig, plant: ModalPlant, channel: str | None = None,
                  wrap_drive_bus: Callable[[can.BusABC], can.BusABC] | None = None,
                  sync_timeout: float = 0.5) -> None:
-        self.channel = channel or f"msic-hil-{uuid.uuid4().hex[:8]}"
+        # no trailing digits: log writers read those as a channel number (BLF: < 65536)
+        self.channel = channel or f"msic-hil-{uuid.uuid4().hex[:8]}-virtual"
         self.node = DriveNode(cfg, plant)
         self._wrap = wrap_drive_bus
         self._stop = threading.Event()

@@ -65,9 +65,12 @@ class FaultBus(can.BusABC):
         key = (direction, msg.arbitration_id)
         idx = self._seen.get(key, 0)
         self._seen[key] = idx + 1
-        hist = self._history.setdefault(key, [])
-        hist.append(_copy(msg))
-        del hist[:-32]
+        hist = self._history.get(key)
+        if hist is None:
+            hist = self._history[key] = []
+        hist.append(msg)            # frames are not changed once sent/received; copied on replay
+        if len(hist) > 32:
+            del hist[0]
         out = [msg]
         for f in self.faults if self.armed else ():
             if f.direction != direction or f.arbitration_id != msg.arbitration_id \

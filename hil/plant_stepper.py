@@ -78,19 +78,53 @@ class PlantStepper:
         self.plant = plant
         self.period = period
         phi, gam = zoh_matrices(plant, period)
-        # rows as separate vectors: four multiply-adds per mode per step
-        self._f00, self._f01 = phi[:, 0, 0].copy(), phi[:, 0, 1].copy()
-        self._f10, self._f11 = phi[:, 1, 0].copy(), phi[:, 1, 1].copy()
-        self._g0, self._g1 = gam[:, 0].copy(), gam[:, 1].copy()
-        self.q = np.zeros_like(plant.omegas)
-        self.qd = np.zeros_like(plant.omegas)
+        # per mode (f00, f01, f10, f11, g0, g1) as Python floats: for a handful of modes a
+        # plain loop is several times cheaper than numpy's per-call overhead, and does the same
+        # multiply-adds in the same order as the vector form (bitwise the same state)
+        self._rows = [tuple(float(v) for v in r) for r in zip(
+            phi[:, 0, 0], phi[:, 0, 1], phi[:, 1, 0], phi[:, 1, 1], gam[:, 0], gam[:, 1],
+            strict=True)]
+        self._q = [0.0] * plant.omegas.size
+        self._qd = [0.0] * plant.omegas.size
+        self._arrays: tuple[FloatArray, FloatArray] | None = None
         self.steps = 0
 
+    @property
+    def q(self) -> FloatArray:
+        """Modal coordinates (a new array after each step, as before)."""
+        return self._state()[0]
+
+    @q.setter
+    def q(self, value: ArrayLike) -> None:
+        self._q = [float(v) for v in np.asarray(value, dtype=float)]
+        self._arrays = None
+
+    @property
+    def qd(self) -> FloatArray:
+        return self._state()[1]
+
+    @qd.setter
+    def qd(self, value: ArrayLike) -> None:
+        self._qd = [float(v) for v in np.asarray(value, dtype=float)]
+        self._arrays = None
+
+    def _state(self) -> tuple[FloatArray, FloatArray]:
+        if self._arrays is None:
+            self._arrays = (np.array(self._q), np.array(self._qd))
+        return self._arrays
+
     def step(self, accel: float) -> None:
-        q, qd = self.q, self.qd
-        self.q = self._f00 * q + self._f01 * qd + self._g0 * accel
-        self.qd = self._f10 * q + self._f11 * qd + self._g1 * accel
+        accel = float(accel)
+        q: list[float] = []
+        qd: list[float] = []
+        for (f00, f01, f10, f11, g0, g1), x, v in zip(self._rows, self._q, self._qd,
+                                                      strict=True):
+            q.append(f00 * x + f01 * v + g0 * accel)
+            qd.append(f10 * x + f11 * v + g1 * accel)
+        self._q, self._qd, self._arrays = q, qd, None
         self.steps += 1
 
     def outputs(self) -> tuple[float, float]:
-        return self.plant.outputs(self.q, self.qd)
+        q, qd = self._state()
+        pl = self.plant
+        return (float(pl.c_theta @ q + pl.d_theta @ qd), float(pl.c_eta @ q + pl.d_eta @ qd))

@@ -248,3 +248,18 @@ def test_int32_counts_table_streams_exactly_too(tmp_path: Path) -> None:
     assert s.final_position_error_counts == 0
     assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
     assert abs(s.residual_eta - s.predicted_residual_eta) <= 1e-9
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log"])
+def test_every_log_format_takes_the_embedded_buses_frames(tmp_path: Path, suffix: str) -> None:
+    """Frames received on the embedded bus carry its channel name; a name ending in digits
+    reads as a channel number, and BLF's writer fails past 16 bits (the log would be cut)."""
+    channels = [EmbeddedDrive(DriveConfig(), default_plant()).channel for _ in range(20)]
+    assert all(can.util.channel2int(c) is None for c in channels)
+    log = tmp_path / f"run{suffix}"
+    logger = can.Logger(str(log))
+    for i, c in enumerate(channels):
+        logger(can.Message(arbitration_id=0x100 + i, data=b"\x01", is_extended_id=False,
+                           channel=c))
+    logger.stop()
+    assert [m.arbitration_id for m in can.LogReader(str(log))] == [0x100 + i for i in range(20)]
