@@ -26,7 +26,7 @@ from msic.design import DesignModes, StepCommand, amplitudes_batch, design_modes
 from msic.errors import DesignError, InfeasibleError, check_positive
 from msic.fastest import fastest_tau_a
 from msic.modal import ModalState, modal_state
-from msic.profile import Profile, cruise_profile, steps_profile
+from msic.profile import Profile, cruise_profile
 
 
 @dataclass(frozen=True)
@@ -67,15 +67,24 @@ class Move:
 
     @cached_property
     def profile(self) -> Profile:
-        up = self.stage.profile
-        down = steps_profile(-self.stage.amplitudes, self.stage.dtau)
-        return up.then(cruise_profile(self.tau_c)).then(down)
+        return rest_to_rest(self.stage.profile, self.distance)
 
     def state_after(self, omegas: ArrayLike, zetas: ArrayLike | None = None,
                     stage: str = "move") -> ModalState:
         """Modal state (p = 1) at the end of the 'accel' stage or of the whole 'move'."""
         prof = self.stage.profile if stage == "accel" else self.profile
         return modal_state(prof, omegas, zetas)
+
+
+def rest_to_rest(stage: Profile, distance: float) -> Profile:
+    """The stage, a cruise at its end velocity, the stage negated: covers ``distance``.
+
+    Shared by every command built from one acceleration stage (MSIC, TOZV, TORB).
+    """
+    v = stage.v_end
+    tau_c = max(distance - v * stage.duration, 0.0) / v
+    down = Profile(stage.t, -stage.a, h=stage.h)
+    return stage.then(cruise_profile(tau_c)).then(down)
 
 
 def move_from_stage(stage: StepCommand, distance: float, v_max: float | None = None,

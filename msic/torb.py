@@ -41,9 +41,10 @@ class Torb:
 
     @cached_property
     def profile(self) -> Profile:
-        ta, tc = self.tau_a, max(self.tau_c, 0.0)
-        return Profile(np.array([0.0, ta, ta + tc, 2 * ta + tc]),
-                       np.array([self.a_max, 0.0, -self.a_max]))
+        from msic.move import rest_to_rest
+
+        return rest_to_rest(Profile(np.array([0.0, self.tau_a]), np.array([self.a_max])),
+                            self.distance)
 
 
 def torb(a_max: float = 1.0, v_max: float = 0.4, distance: float = 1.5) -> Torb:

@@ -50,7 +50,8 @@ from scipy.optimize import least_squares, minimize, root
 
 from msic.errors import DesignError, InfeasibleError, check_positive
 from msic.modal import check_modes
-from msic.profile import Profile, cruise_profile
+from msic.move import rest_to_rest
+from msic.profile import Profile
 
 FloatArray = NDArray[np.float64]
 
@@ -324,9 +325,7 @@ class TozvMove:
 
     @cached_property
     def profile(self) -> Profile:
-        up = self.stage.profile
-        down = Profile(up.t, -up.a)
-        return up.then(cruise_profile(self.tau_c)).then(down)
+        return rest_to_rest(self.stage.profile, self.distance)
 
 
 def tozv_move(omegas: ArrayLike, a_max: float, v_max: float, distance: float,
