@@ -125,17 +125,17 @@ def system_matrix(dm: DesignModes, tau_a: ArrayLike) -> FloatArray:
     mu = -z + 1j * beta
     ws = dm.omegas[:, None] * s                              # (..., F, m)
     E = np.exp(mu * ws)
-    S = 1.0 - E.real - (z / beta) * E.imag
-    D = E.imag / beta
-    shape = (*taus.shape, -1, m)
-    blocks = [np.stack((S, D), axis=-2).reshape(shape)]
-    if dm.zvd.any():
+    nf, nz = dm.omegas.size, int(dm.zvd.sum())
+    M = np.empty((*taus.shape, m, m))
+    M[..., 0:2 * nf:2, :] = 1.0 - E.real - (z / beta) * E.imag
+    M[..., 1:2 * nf:2, :] = E.imag / beta
+    if nz:
         dE = (mu * ws * E)[..., dm.zvd, :]
         zz, bb = z[dm.zvd], beta[dm.zvd]
-        blocks.append(np.stack((-(dE.real + zz / bb * dE.imag), dE.imag / bb),
-                               axis=-2).reshape(shape))
-    blocks.append(np.broadcast_to((m - k) / m, (*taus.shape, 1, m)))
-    return np.concatenate(blocks, axis=-2)
+        M[..., 2 * nf:2 * (nf + nz):2, :] = -(dE.real + zz / bb * dE.imag)
+        M[..., 2 * nf + 1:2 * (nf + nz):2, :] = dE.imag / bb
+    M[..., -1, :] = (m - k) / m
+    return M
 
 
 def _rhs(m: int, v_f: float, tau_a: ArrayLike) -> FloatArray:
