@@ -29,8 +29,26 @@ from msic.modal import ModalState, modal_state
 from msic.profile import Profile, cruise_profile
 
 
+class RestToRestTiming:
+    """Cruise time and move time of a stage-cruise-negated-stage move (section 2.2):
+    ``tau_c = (d - v tau_a) / v`` (never negative) and ``T = 2 tau_a + tau_c``, from
+    ``distance``, ``v_cruise`` and ``tau_a``."""
+
+    distance: float
+    v_cruise: float
+    tau_a: float
+
+    @property
+    def tau_c(self) -> float:
+        return max(self.distance - self.v_cruise * self.tau_a, 0.0) / self.v_cruise
+
+    @property
+    def T(self) -> float:
+        return 2 * self.tau_a + self.tau_c
+
+
 @dataclass(frozen=True)
-class Move:
+class Move(RestToRestTiming):
     """A rest-to-rest move built from one acceleration stage."""
 
     stage: StepCommand
@@ -56,14 +74,6 @@ class Move:
     @property
     def s_d(self) -> float:
         return self.v_cruise * self.tau_a - self.s_a
-
-    @property
-    def tau_c(self) -> float:
-        return max(self.distance - self.v_cruise * self.tau_a, 0.0) / self.v_cruise
-
-    @property
-    def T(self) -> float:
-        return 2 * self.tau_a + self.tau_c
 
     @cached_property
     def profile(self) -> Profile:

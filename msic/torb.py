@@ -14,11 +14,12 @@ from functools import cached_property
 import numpy as np
 
 from msic.errors import check_positive
+from msic.move import RestToRestTiming, rest_to_rest
 from msic.profile import Profile
 
 
 @dataclass(frozen=True)
-class Torb:
+class Torb(RestToRestTiming):
     a_max: float
     v_max: float
     distance: float
@@ -31,18 +32,8 @@ class Torb:
     def tau_a(self) -> float:
         return self.v_cruise / self.a_max
 
-    @property
-    def tau_c(self) -> float:
-        return self.distance / self.v_cruise - self.tau_a
-
-    @property
-    def T(self) -> float:
-        return 2 * self.tau_a + self.tau_c
-
     @cached_property
     def profile(self) -> Profile:
-        from msic.move import rest_to_rest
-
         return rest_to_rest(Profile(np.array([0.0, self.tau_a]), np.array([self.a_max])),
                             self.distance)
 

@@ -50,7 +50,7 @@ from scipy.optimize import least_squares, minimize, root
 
 from msic.errors import DesignError, InfeasibleError, check_positive
 from msic.modal import check_modes
-from msic.move import rest_to_rest
+from msic.move import RestToRestTiming, rest_to_rest
 from msic.profile import Profile
 
 FloatArray = NDArray[np.float64]
@@ -301,7 +301,7 @@ def _seeded(pb: _Problem, d0: FloatArray) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class TozvMove:
+class TozvMove(RestToRestTiming):
     """Stage, cruise, negated stage (as :class:`msic.move.Move`)."""
 
     stage: TozvStage
@@ -314,14 +314,6 @@ class TozvMove:
     @property
     def tau_a(self) -> float:
         return self.stage.tau_a
-
-    @property
-    def tau_c(self) -> float:
-        return self.distance / self.v_cruise - self.tau_a
-
-    @property
-    def T(self) -> float:
-        return 2 * self.tau_a + self.tau_c
 
     @cached_property
     def profile(self) -> Profile:
