@@ -193,7 +193,11 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
     """Design, quantize and render; returns the JSON summary plus the header text ('_text')."""
     import numpy as np
 
-    from codegen.quantize import (
+    from codegen.render import comment_block, render_header
+    from codegen.table import build_table
+    from msic.errors import check_positive
+    from msic.move import plan_move
+    from msic.quantize import (
         check_nyquist,
         check_rate,
         check_resolution,
@@ -203,10 +207,6 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
         sparse_frequencies,
         target_counts,
     )
-    from codegen.render import comment_block, render_header
-    from codegen.table import build_table
-    from msic.errors import check_positive
-    from msic.move import plan_move
 
     r = check_rate(rate)
     _check_prefix(prefix)

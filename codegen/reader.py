@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from codegen.quantize import MAX_PLAYBACK_TICKS
 from codegen.render import END_MARKER
 from codegen.table import (
     DTYPES,
@@ -27,6 +26,7 @@ from codegen.table import (
     SampleTables,
     replace_table,
 )
+from msic.quantize import MAX_PLAYBACK_TICKS
 
 
 class TableError(ValueError):

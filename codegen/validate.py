@@ -31,7 +31,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from codegen.quantize import (
+from codegen.table import DriveTable, build_table
+from msic.errors import DesignError
+from msic.modal import RESIDUAL_LIMIT, check_modes, modal_state
+from msic.move import Move, plan_move
+from msic.profile import Profile
+from msic.quantize import (
     REL_TOL,
     QuantizedDesign,
     check_nyquist,
@@ -39,11 +44,6 @@ from codegen.quantize import (
     quantize_round,
     samples_per_period,
 )
-from codegen.table import RESIDUAL_LIMIT, DriveTable, build_table
-from msic.errors import DesignError
-from msic.modal import check_modes, modal_state
-from msic.move import Move, plan_move
-from msic.profile import Profile
 
 FloatArray = NDArray[np.float64]
 

@@ -42,10 +42,10 @@ def write_default_header(path: Path) -> Path:
 
 
 def _header_from_api(path: Path) -> Path:
-    from codegen.quantize import quantize_exact
     from codegen.render import render_header
     from codegen.table import build_table
     from msic.design import design_modes
+    from msic.quantize import quantize_exact
 
     qd = quantize_exact(design_modes(NOMINAL_FREQS), 1000, NOMINAL_A_MAX, NOMINAL_V_MAX, 1.5)
     path.write_text(render_header(build_table(qd)), encoding="utf-8")

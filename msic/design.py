@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from msic.errors import DesignError, IllConditionedError, check_positive
-from msic.modal import check_modes, modal_state, residual_amplitude
+from msic.modal import RESIDUAL_LIMIT, check_modes, modal_state, residual_amplitude
 from msic.profile import Profile, steps_profile
 
 FloatArray = NDArray[np.float64]
@@ -41,9 +41,6 @@ MAX_STEPS = 49
 
 COND_LIMIT = 1e12
 """A scaled condition number above this is refused as ill-conditioned."""
-
-RESIDUAL_LIMIT = 1e-9
-"""A solved design whose normalized residual exceeds this is refused, never returned."""
 
 GAIN_LIMIT = 1e3
 """Refuse steps whose sum |A_k| dtau exceeds this many times v_f: the end velocity

@@ -35,6 +35,10 @@ from numpy.typing import ArrayLike, NDArray
 from msic.errors import DesignError
 from msic.profile import Profile
 
+RESIDUAL_LIMIT = 1e-9
+"""A mode counts as at rest when its normalized residual is at most this (of v / w):
+the bar every zero-vibration design here must meet, in continuous time or on the grid."""
+
 FloatArray = NDArray[np.float64]
 
 

@@ -63,14 +63,12 @@ from scipy.optimize import linprog
 from msic.design import design_modes, design_steps
 from msic.errors import DesignError, InfeasibleError, check_positive
 from msic.fastest import fastest_tau_a
-from msic.modal import check_modes, modal_state
+from msic.modal import RESIDUAL_LIMIT, check_modes, modal_state
 from msic.profile import Profile
 from msic.torb import torb
 
 FloatArray = NDArray[np.float64]
 
-RESIDUAL_LIMIT = 1e-9
-"""A command whose normalized residual (any constrained mode) exceeds this is not accepted."""
 MAX_TICKS = 2_000_000
 BAND_MARGIN = 1e-3
 """The band's rows impose tol (1 - BAND_MARGIN) and a command passes with |Z| <= tol

@@ -15,11 +15,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from codegen.compile import compile_check
-from codegen.quantize import encode_counts, quantize_exact, quantize_round, target_counts
 from codegen.render import comment_block, render_header
 from codegen.table import build_table
 from msic.design import design_modes
 from msic.move import plan_move
+from msic.quantize import encode_counts, quantize_exact, quantize_round, target_counts
 
 NOMINAL = (4.707, 6.275, 10.98)
 GCC, GXX = shutil.which("gcc"), shutil.which("g++")

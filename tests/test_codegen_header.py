@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.quantize import encode_counts, quantize_exact, quantize_round, target_counts
 from codegen.reader import TableError, parse_header, read_header
 from codegen.render import comment_block, render_header, template_text
 from codegen.table import build_table
 from msic.design import design_modes
 from msic.move import plan_move
+from msic.quantize import encode_counts, quantize_exact, quantize_round, target_counts
 
 NOMINAL = (4.707, 6.275, 10.98)
 

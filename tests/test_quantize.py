@@ -1,4 +1,4 @@
-"""Tick-exact quantization (codegen.quantize): whole ticks, smallest, zero-vibration, exact end."""
+"""Tick-exact quantization (msic.quantize): whole ticks, smallest, zero-vibration, exact end."""
 
 from __future__ import annotations
 
@@ -9,7 +9,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from codegen.quantize import (
+from codegen.table import build_table
+from msic.design import amplitudes_batch, design_modes
+from msic.errors import DesignError
+from msic.modal import modal_state
+from msic.move import plan_move
+from msic.quantize import (
     check_nyquist,
     check_rate,
     check_resolution,
@@ -18,11 +23,6 @@ from codegen.quantize import (
     quantize_round,
     target_counts,
 )
-from codegen.table import build_table
-from msic.design import amplitudes_batch, design_modes
-from msic.errors import DesignError
-from msic.modal import modal_state
-from msic.move import plan_move
 
 NOMINAL = (4.707, 6.275, 10.98)
 

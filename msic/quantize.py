@@ -166,7 +166,7 @@ class QuantizedDesign(TickTiming):
     ``amplitudes``: A_k in m/s^2, step k held ``step_lengths[k]`` ticks; the
     cruise is ``ticks_cruise`` ticks at ``v_cruise``; then the steps negated.
     ``tau_a_continuous``/``T_continuous``: the continuous design it is measured
-    against (:func:`msic.move.plan_move`'s, by :mod:`codegen.continuous`; same limits).
+    against (:func:`msic.move.plan_move`, same limits).
     """
 
     rate: int
