@@ -18,10 +18,12 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from msic.design import design_modes
 from msic.fastest import fastest_tau_a
 from msic.mmzv import mmzv
 from msic.move import plan_move
 from msic.optimal import OptimalOptions, optimal_move, optimal_stage
+from msic.quantize import quantize_exact
 from msic.scurve import jerk_from_first_mode, scurve
 from msic.shapers import multimode, shaped_torb
 from msic.tozv import tozv_stage
@@ -54,6 +56,8 @@ def main() -> None:
         "MSIC-ZV, fastest tau_a (Eq. 6-7)": best(lambda: fastest_tau_a(W3, A, V), 20),
         "MSIC-ZV move (plan_move)": best(lambda: plan_move(W3, A, V, D), 20),
         "MSIC-ZVD move (13 steps)": best(lambda: plan_move(W3, A, V, D, zvd_modes="all"), 10),
+        "MSIC-ZV tick-exact move, 1 kHz (msic.quantize)":
+            best(lambda: quantize_exact(design_modes(W3), int(RATE), A, V, D), 10),
         "optimal digital stage, 1 kHz": best(lambda: optimal_stage(W3, A, V, RATE), 3),
         "optimal digital move, 1 kHz": best(lambda: optimal_move(W3, A, V, D, RATE), 3),
         "optimal digital ZVD stage, 1 kHz":
@@ -61,9 +65,9 @@ def main() -> None:
         "optimal digital whole move, 1 kHz":
             best(lambda: optimal_move(W3, A, V, D, RATE, whole=True), 1),
     }
-    print(f"{'design':48s} {'time':>12s}")
+    print(f"{'design':50s} {'time':>12s}")
     for name, t in times.items():
-        print(f"{name:48s} {t * 1e3:10.2f}ms")
+        print(f"{name:50s} {t * 1e3:10.2f}ms")
     msic = times["MSIC-ZV, fastest tau_a (Eq. 6-7)"]
     targets = [
         ("MMZV design / MSIC design", times["MMZV, Eq. 9 (64 starts)"] / msic, 100.0),
@@ -71,10 +75,10 @@ def main() -> None:
         ("optimal digital, 1 kHz, 3 modes (s)", times["optimal digital stage, 1 kHz"], 2.0),
     ]
     print()
-    print(f"{'target':48s} {'measured':>10s} {'target':>8s} {'ratio':>7s}")
+    print(f"{'target':50s} {'measured':>10s} {'target':>8s} {'ratio':>7s}")
     for name, got, target in targets:
         ratio = got / target if "/" in name else target / got
-        print(f"{name:48s} {got:10.3f} {target:8.1f} {ratio:7.2f}")
+        print(f"{name:50s} {got:10.3f} {target:8.1f} {ratio:7.2f}")
 
 
 if __name__ == "__main__":

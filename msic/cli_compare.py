@@ -76,19 +76,20 @@ def format_table(cmp: Comparison) -> str:
     head = (f"{len(sp.omegas)} modes (rad/s): " + ", ".join(f"{w:.4f}" for w in sp.omegas)
             + f"   a_max={sp.a_max:g} m/s^2  v_max={sp.v_max:g} m/s  d={sp.distance:g} m  "
             f"rate={sp.rate:g} Hz   T_TORB={cmp.T_torb:.4f} s")
-    cols = (f"{'command':<14}{'ZV':>3}{'T (s)':>9}{'+T %':>7}{'tau_a':>8}{'a_pk':>6}"
+    cols = (f"{'command':<14}{'ZV':>3}{'@r':>3}{'T (s)':>9}{'+T %':>7}{'tau_a':>8}{'a_pk':>6}"
             f"{'res':>9}{'res@rate':>9}{'th_rms':>8}{'eta_rms':>8}{'|eta|pk':>8}"
             f"{'res_eta':>8}{'sw':>5}{'min gap':>9}{'design':>9}")
-    units = (f"{'':<14}{'':>3}{'':>9}{'':>7}{'(s)':>8}{'':>6}{'max':>9}{'max':>9}"
+    units = (f"{'':<14}{'':>3}{'':>3}{'':>9}{'':>7}{'(s)':>8}{'':>6}{'max':>9}{'max':>9}"
              f"{'(deg)':>8}{'(mm)':>8}{'(mm)':>8}{'(mm)':>8}{'':>5}{'(ms)':>9}{'(ms)':>9}")
     lines = [head, "", cols, units]
     for r in cmp.rows:
         if not r.ok:
-            lines.append(f"{r.name:<14}{'y' if r.zero_vibration else 'n':>3}   "
+            lines.append(f"{r.name:<14}{'y' if r.zero_vibration else 'n':>3}{'':>3}   "
                          f"not built: {r.error}")
             continue
         lines.append(
-            f"{r.name:<14}{'y' if r.zero_vibration else 'n':>3}{_f(r.T, '9.4f')}"
+            f"{r.name:<14}{'y' if r.zero_vibration else 'n':>3}"
+            f"{'y' if r.zero_vibration_sampled else 'n':>3}{_f(r.T, '9.4f')}"
             f"{_f(r.penalty, '7.1f', 100)}{_f(r.tau_a, '8.4f')}{_f(r.a_peak, '6.3f')}"
             f"{_f(max(r.residual or [np.nan]), '9.1e')}"
             f"{_f(max(r.residual_sampled or [np.nan]), '9.1e')}"
@@ -96,6 +97,8 @@ def format_table(cmp: Comparison) -> str:
             f"{_f(r.eta_peak, '8.3f', 1e3)}{_f(r.residual_eta, '8.4f', 1e3)}"
             f"{r.n_switches:>5d} {_f(r.min_interval, '8.4g', 1e3)}"
             f"{_f(r.design_time_s, '9.1f', 1e3)}")
+    lines += ["", "ZV: designed to leave the modes at rest; @r: at rest (<= 1e-9) as played at "
+              "the rate", *shortest_at_rate(cmp)]
     lines += ["", "residual per mode (amplitude w / v_max; 1 = unshaped step): "
               "continuous | after playback at the rate"]
     for r in cmp.rows:
@@ -113,6 +116,23 @@ def format_table(cmp: Comparison) -> str:
     if notes:
         lines += ["", "notes:", *notes]
     return "\n".join(lines)
+
+
+def shortest_at_rate(cmp: Comparison) -> list[str]:
+    """The shortest command at rest as played, and the continuous ones shorter than it."""
+    at_rate = [r for r in cmp.rows if r.ok and r.zero_vibration_sampled]
+    if not at_rate:
+        return []
+    best = min(at_rate, key=lambda r: r.T or np.inf)
+    tick = 1e3 / cmp.spec.rate
+    lines = [f"shortest at rest at {cmp.spec.rate:g} Hz: {best.name}, T = {best.T:.4f} s"]
+    for r in cmp.rows:
+        if r.ok and r.zero_vibration and not r.zero_vibration_sampled and r.T < best.T:
+            gap = 1e3 * (best.T - r.T)
+            lines.append(f"  {r.name} (continuous) is {gap:.3g} ms ({gap / tick:.2g} tick) "
+                         f"shorter but leaves {max(r.residual_sampled or [0]):.1e} "
+                         f"as played: its switching instants fall between ticks")
+    return lines
 
 
 def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = PLOT_ROWS) -> None:

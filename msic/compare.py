@@ -12,6 +12,8 @@ simulator are shared):
 - ``TOZV``: the bang-bang stage of Eq. 10 (:mod:`msic.tozv`);
 - ``S-curve``: ruckig, jerk from the first mode (:mod:`msic.scurve`);
 - ``MSIC-ZV``, ``MSIC-ZVD``: the paper's command (Eq. 6-7, 12-13), fastest;
+- ``MSIC-ZV@rate``, ``MSIC-ZVD@rate``: the same solved again at a whole number
+  of ticks per step (:mod:`msic.quantize`): what ``msic-codegen`` emits;
 - ``optimal``: the optimal digital command at ``rate`` (:mod:`msic.optimal`);
 - ``optimal-ZVD`` (optional): the same with ZVD rows and a robustness band
   equal to MSIC-ZVD's insensitive ranges, capped at +100 % (so it is at least
@@ -25,6 +27,12 @@ Vocabulary of a row:
   length (``T - d / v_max`` for a command without one);
 - ``zero_vibration``: the command is designed to leave every modelled mode at
   rest (EI, TORB and the S-curve are not);
+- ``zero_vibration_sampled``: it does so as the drive plays it, at ``rate``:
+  every ``residual_sampled`` is at most ``RESIDUAL_LIMIT`` (1e-9).  A
+  continuous design whose switching instants fall between ticks does not (its
+  playback moves them by up to a tick: residuals of ~1e-6 at 1 kHz); the
+  commands designed on the grid (``@rate``, ``optimal*``) do.  The optimal
+  digital command is the shortest of these by construction (:mod:`msic.optimal`);
 - ``residual``: per modelled mode at the end of the move, normalized
   (amplitude w / v_max, :mod:`msic.modal`; 1 = an unshaped velocity step);
   ``residual_sampled``: the same after playback at ``rate``
@@ -55,7 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msic.errors import DesignError, check_positive
-from msic.modal import check_modes, normalized_residual
+from msic.modal import RESIDUAL_LIMIT, check_modes, normalized_residual
 from msic.playback import sampled_profile
 from msic.profile import Profile
 from msic.robust import insensitive_range
@@ -65,7 +73,7 @@ from msic.torb import torb
 FloatArray = NDArray[np.float64]
 
 ROW_NAMES = ("TORB", "ZV", "ZVD", "EI", "MMZV", "TOZV", "S-curve", "MSIC-ZV", "MSIC-ZVD",
-             "optimal", "optimal-ZVD", "optimal-whole")
+             "MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal", "optimal-ZVD", "optimal-whole")
 SWITCH_TOL = 1e-9
 """Relative size (of a_max) below which an acceleration change is not a switch."""
 
@@ -141,6 +149,7 @@ class CompareRow:
 
     name: str
     zero_vibration: bool
+    zero_vibration_sampled: bool | None = None
     T: float | None = None
     T_sampled: float | None = None
     penalty: float | None = None
@@ -264,6 +273,21 @@ def _msic(zvd: bool) -> Callable[[CompareSpec], Built]:
     return build
 
 
+def _msic_at_rate(zvd: bool) -> Callable[[CompareSpec], Built]:
+    def build(spec: CompareSpec) -> Built:
+        from msic.design import design_modes
+        from msic.quantize import quantize_exact
+
+        dm = design_modes(spec.w, spec.z, zvd_modes="all" if zvd else None)
+        qd = quantize_exact(dm, spec.rate, spec.a_max, spec.v_max, spec.distance)
+        stage = Profile(qd.profile.t[:qd.m + 1], qd.amplitudes)
+        note = (f"{qd.m} steps of {qd.step_ticks} ticks; {qd.cost_ticks:+.1f} ticks on the "
+                f"continuous MSIC" + (f"; cruise limited by {qd.limited_by}"
+                                      if qd.limited_by != "v_max" else ""))
+        return Built(qd.profile, qd.T, qd.tau_a, True, stage, note=note)
+    return build
+
+
 def _optimal(variant: str) -> Callable[[CompareSpec], Built]:
     def build(spec: CompareSpec) -> Built:
         from msic.optimal import OptimalOptions, optimal_move
@@ -304,7 +328,8 @@ def spec_band(spec: CompareSpec) -> tuple[tuple[float, float], ...]:
 BUILDERS: dict[str, Callable[[CompareSpec], Built]] = {
     "TORB": _torb, "ZV": _shaper("zv"), "ZVD": _shaper("zvd"), "EI": _shaper("ei"),
     "MMZV": _mmzv, "TOZV": _tozv, "S-curve": _scurve, "MSIC-ZV": _msic(False),
-    "MSIC-ZVD": _msic(True), "optimal": _optimal("zv"), "optimal-ZVD": _optimal("zvd"),
+    "MSIC-ZVD": _msic(True), "MSIC-ZV@rate": _msic_at_rate(False),
+    "MSIC-ZVD@rate": _msic_at_rate(True), "optimal": _optimal("zv"), "optimal-ZVD": _optimal("zvd"),
     "optimal-whole": _optimal("whole"),
 }
 
@@ -357,13 +382,15 @@ def measure(name: str, b: Built, spec: CompareSpec, T_torb: float, design_time: 
     note = b.note
     if v_peak > spec.v_max * (1 + 1e-9):
         note += f"{'; ' if note else ''}passes v_max: peak {v_peak:.6g} m/s"
+    res_sampled = normalized_residual(played, w, z, spec.v_max)
     return CompareRow(
-        name=name, zero_vibration=b.zero_vibration, T=float(b.T),
+        name=name, zero_vibration=b.zero_vibration,
+        zero_vibration_sampled=bool(np.max(res_sampled) <= RESIDUAL_LIMIT), T=float(b.T),
         T_sampled=played.duration, penalty=float(b.T / T_torb - 1.0),
         tau_a=None if b.tau_a is None else float(b.tau_a), a_peak=prof.a_peak,
         t_at_a_max=float(np.sum(np.diff(prof.t)[at_max])), v_peak=v_peak,
         residual=normalized_residual(prof, w, z, spec.v_max).tolist(),
-        residual_sampled=normalized_residual(played, w, z, spec.v_max).tolist(),
+        residual_sampled=res_sampled.tolist(),
         n_switches=int(sw.size),
         min_interval=float(gaps.min()) if gaps.size else None,
         insensitive=ins, design_time_s=design_time, note=note, profile=prof,

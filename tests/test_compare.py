@@ -21,7 +21,8 @@ from msic.torb import torb
 W3 = (4.707, 6.275, 10.98)
 RATE = 1000.0
 FAST_ROWS = ("TORB", "ZV", "ZVD", "EI", "MMZV", "TOZV", "S-curve", "MSIC-ZV", "MSIC-ZVD",
-             "optimal")
+             "MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal")
+ON_GRID = ("MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal")
 
 
 @pytest.fixture(scope="module")
@@ -63,27 +64,49 @@ def test_zero_vibration_flag_is_earned(nominal):
             assert max(r.residual) > 1e-6, r.name
 
 
+def test_commands_designed_on_the_grid_are_at_rest_as_played(nominal):
+    for r in nominal.rows:
+        if r.name in ON_GRID:
+            ticks = r.profile.t * RATE                     # every switch on a tick
+            assert np.max(np.abs(ticks - np.round(ticks))) < 1e-6, r.name
+            assert r.zero_vibration_sampled and max(r.residual_sampled) <= 1e-9, r.name
+            assert r.T_sampled == pytest.approx(r.T, abs=1e-12), r.name
+        elif r.zero_vibration:
+            # continuous designs: playback moves their off-grid switches, ~1e-7..1e-6 left
+            assert not r.zero_vibration_sampled and max(r.residual_sampled) > 1e-9, r.name
+        else:
+            assert not r.zero_vibration_sampled, r.name
+
+
 def test_optimal_is_the_shortest_zero_vibration_command_at_the_rate(nominal):
     opt = nominal.row("optimal")
-    tick = 1.0 / RATE
-    # sample-exact: after playback at 1 kHz the residual is below 1e-9 of v_f / w_i
-    assert max(opt.residual_sampled) <= 1e-9
-    assert opt.T_sampled == pytest.approx(opt.T, abs=1e-12)
+    at_rate = [r for r in nominal.rows if r.zero_vibration_sampled and r.name != "optimal"]
+    assert {r.name for r in at_rate} == {"MSIC-ZV@rate", "MSIC-ZVD@rate"}
+    for r in at_rate:
+        assert opt.T <= r.T, r.name
     for r in nominal.rows:
-        if not r.zero_vibration or r.name == "optimal":
-            continue
-        # every other command leaves vibration after playback (its switches are off-grid)
-        assert max(r.residual_sampled) > 1e-9, r.name
-        if r.name == "TOZV":
-            # the continuous time-optimal stage: the grid costs the optimal at most a tick
-            # of stage and a tick of cruise
-            assert opt.tau_a <= np.ceil(r.tau_a * RATE - 1e-9) * tick + 1e-12
-            assert opt.T <= r.T + 2 * tick
-            assert opt.T <= r.T_sampled + tick + 1e-12
-        else:
-            assert opt.T <= r.T, r.name
-    msic = nominal.row("MSIC-ZV")
-    assert opt.tau_a <= 0.95 * msic.tau_a
+        if r.zero_vibration and r.name != "optimal":
+            # continuous commands can be shorter only by what the grid costs: TOZV, the
+            # continuous time-optimal stage, by under a tick of stage and a tick of cruise
+            assert opt.T <= r.T + (2 / RATE if r.name == "TOZV" else 0.0), r.name
+    tozv = nominal.row("TOZV")
+    assert opt.tau_a <= np.ceil(tozv.tau_a * RATE - 1e-9) / RATE + 1e-12
+    assert opt.tau_a <= 0.95 * nominal.row("MSIC-ZV").tau_a
+    assert opt.tau_a <= 0.95 * nominal.row("MSIC-ZV@rate").tau_a
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_optimal_beats_the_tick_exact_msic_on_random_modes(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 4))
+    w = tuple(np.sort(rng.uniform(2.0, 20.0, n)) * (1 + 0.05 * np.arange(n)))
+    z = tuple(rng.uniform(0.0, 0.05, n))
+    c = compare(CompareSpec(w, z, a_max=float(rng.uniform(0.5, 2.0)), v_max=0.5, distance=2.0,
+                            rate=500.0, rows=("MSIC-ZV@rate", "optimal")))
+    msic, opt = c.row("MSIC-ZV@rate"), c.row("optimal")
+    assert msic.ok and opt.ok, (msic.error, opt.error)
+    assert msic.zero_vibration_sampled and opt.zero_vibration_sampled
+    assert opt.T <= msic.T and opt.tau_a <= msic.tau_a
 
 
 def test_insensitive_ranges_are_reported(nominal):
@@ -97,7 +120,7 @@ def test_json_rows_have_the_contract_keys(nominal):
     rows = json.loads(json.dumps([r.to_dict() for r in nominal.rows]))
     for d in rows:
         for key in ("name", "T", "tau_a", "zero_vibration", "residual_sampled", "eta_rms",
-                    "design_time_s"):
+                    "design_time_s", "zero_vibration_sampled"):
             assert key in d
         assert "profile" not in d
 
