@@ -157,6 +157,20 @@ def _cruise_velocity(v_max: float, v_dist: float, peak_ratio: float) -> tuple[fl
     return v, ("distance" if v_dist <= v_peak_lim else "v_peak")
 
 
+CRUISE_SNAP = 1e-6
+"""A cruise shorter than this (s) left by the T minimization is the corner tau_c = 0 missed."""
+
+
+def _stage_at(dm: DesignModes, tau: float, a_max: float, v_max: float,
+              d: float) -> tuple[StepCommand, float, str]:
+    """The unit-velocity stage of length tau, the largest cruise velocity it allows, the limit."""
+    unit = design_steps(dm, tau, 1.0)
+    v, limited_by = _cruise_velocity(v_max, d / tau, _v_peak(unit))
+    if a_max / unit.a_peak < v:
+        v, limited_by = a_max / unit.a_peak, "distance" if limited_by == "v_max" else limited_by
+    return unit, v, limited_by
+
+
 def _best_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_hi: float) -> Move:
     """Minimize T = tau + d / v(tau) over tau <= tau_hi, with the largest v a stage allows:
 
@@ -187,10 +201,14 @@ def _best_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_hi: fl
     res = minimize_scalar(lambda x: x + d / v_of(np.array([x]))[0], bounds=(lo, hi),
                           method="bounded", options={"xatol": 1e-10})
     tau = float(res.x) if res.fun <= T[i] else float(taus[i])
-    unit = design_steps(dm, tau, 1.0)
-    v, limited_by = _cruise_velocity(v_max, d / tau, _v_peak(unit))
-    if a_max / unit.a_peak < v:
-        v, limited_by = a_max / unit.a_peak, "distance" if limited_by == "v_max" else limited_by
+    unit, v, limited_by = _stage_at(dm, tau, a_max, v_max, d)
+    if 0 < d / v - tau < CRUISE_SNAP:
+        # the optimum is the corner where the stage alone covers d; the minimizer stops a
+        # hair short of it (a cruise of nanoseconds): end the stage on the corner instead
+        x = d / v
+        unit_x, v_x, limited_x = _stage_at(dm, x, a_max, v_max, d)
+        if v_x >= d / x * (1 - 1e-12):
+            tau, unit, v, limited_by = x, unit_x, v_x, limited_x
     if v < v_max:
         v *= 1 - 1e-12        # keep a_max, tau_c >= 0 and the peak on the safe side of rounding
     stage = unit.scaled(v)

@@ -5,7 +5,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from msic.design import design_modes
-from msic.errors import IllConditionedError
+from msic.errors import IllConditionedError, InfeasibleError
 from msic.move import plan_move
 from msic.torb import torb
 
@@ -42,6 +42,8 @@ def test_every_move_is_rest_to_rest_within_limits(case):
     assert max(abs(move.profile._v_edges)) <= v_max * (1 + 1e-12)
     # no shaped move beats the rigid-body optimum
     assert move.T >= torb(a_max, v_max, d).T - 1e-12
+    # a cruise is a real phase or none: not the nanoseconds a minimizer stops short by
+    assert move.tau_c <= 1e-9 * move.tau_a or move.tau_c >= 1e-6
 
 
 def test_zvd_overshoot_lowers_the_cruise_to_keep_v_max():
@@ -67,3 +69,17 @@ def test_short_move_beats_the_slowed_fastest_stage():
     assert short.limited_by == "distance" and short.v_cruise < 0.4
     # the fastest-at-v_max stage scaled down to reach d with no cruise takes 2 tau_a
     assert short.T <= 2 * long.tau_a + 1e-9
+
+
+def test_distance_limited_zvd_ends_its_stage_on_the_corner():
+    """Section 4.3's move with ZVD on the plant's four modes: T is minimal with no cruise."""
+    w = (4.6509, 6.4683, 16.6548, 23.838)
+    move = plan_move(w, 1.0, 1.4, 4.0, zvd_modes="all")
+    assert move.limited_by == "distance"
+    assert move.tau_c <= 1e-9 * move.tau_a
+    assert move.T == pytest.approx(2 * move.tau_a, rel=1e-9)
+    assert move.stage.a_peak <= 1.0 * (1 + 1e-9) and move.profile.x_end == pytest.approx(4.0)
+    # the corner is the optimum: a shorter stage breaks a_max, a longer one takes longer
+    with pytest.raises(InfeasibleError):
+        plan_move(w, 1.0, 1.4, 4.0, zvd_modes="all", tau_a=move.tau_a * (1 - 1e-4))
+    assert plan_move(w, 1.0, 1.4, 4.0, zvd_modes="all", tau_a=move.tau_a * (1 + 1e-4)).T > move.T
