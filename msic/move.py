@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -47,9 +48,40 @@ class RestToRestTiming:
         return 2 * self.tau_a + self.tau_c
 
 
+class Stage(Protocol):
+    """An acceleration stage: its end velocity, length and acceleration profile."""
+
+    @property
+    def v_f(self) -> float: ...
+    @property
+    def tau_a(self) -> float: ...
+    @property
+    def profile(self) -> Profile: ...
+
+
+class StageMove(RestToRestTiming):
+    """Stage, cruise at its end velocity, stage negated (:func:`rest_to_rest`), from
+    ``stage`` and ``distance``."""
+
+    stage: Stage
+    distance: float
+
+    @property
+    def v_cruise(self) -> float:
+        return self.stage.v_f
+
+    @property
+    def tau_a(self) -> float:
+        return self.stage.tau_a
+
+    @cached_property
+    def profile(self) -> Profile:
+        return rest_to_rest(self.stage.profile, self.distance)
+
+
 @dataclass(frozen=True)
-class Move(RestToRestTiming):
-    """A rest-to-rest move built from one acceleration stage."""
+class Move(StageMove):
+    """A rest-to-rest move built from one MSIC acceleration stage."""
 
     stage: StepCommand
     distance: float
@@ -60,24 +92,12 @@ class Move(RestToRestTiming):
     that peak is v_max)."""
 
     @property
-    def v_cruise(self) -> float:
-        return self.stage.v_f
-
-    @property
-    def tau_a(self) -> float:
-        return self.stage.tau_a
-
-    @property
     def s_a(self) -> float:
         return self.stage.s_a
 
     @property
     def s_d(self) -> float:
         return self.v_cruise * self.tau_a - self.s_a
-
-    @cached_property
-    def profile(self) -> Profile:
-        return rest_to_rest(self.stage.profile, self.distance)
 
     def state_after(self, omegas: ArrayLike, zetas: ArrayLike | None = None,
                     stage: str = "move") -> ModalState:

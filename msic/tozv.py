@@ -50,7 +50,7 @@ from scipy.optimize import least_squares, minimize, root
 
 from msic.errors import DesignError, InfeasibleError, check_positive
 from msic.modal import check_modes
-from msic.move import RestToRestTiming, rest_to_rest
+from msic.move import StageMove
 from msic.profile import Profile
 
 FloatArray = NDArray[np.float64]
@@ -301,23 +301,11 @@ def _seeded(pb: _Problem, d0: FloatArray) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class TozvMove(RestToRestTiming):
+class TozvMove(StageMove):
     """Stage, cruise, negated stage (as :class:`msic.move.Move`)."""
 
     stage: TozvStage
     distance: float
-
-    @property
-    def v_cruise(self) -> float:
-        return self.stage.v_f
-
-    @property
-    def tau_a(self) -> float:
-        return self.stage.tau_a
-
-    @cached_property
-    def profile(self) -> Profile:
-        return rest_to_rest(self.stage.profile, self.distance)
 
 
 def tozv_move(omegas: ArrayLike, a_max: float, v_max: float, distance: float,
