@@ -137,10 +137,13 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
                    "[float for si, int32 for counts].")
 @click.option("--prefix", default="msic", show_default=True,
               help="Name prefix of every macro, table and function.")
-@click.option("--quantize", type=click.Choice(["exact", "round"]), default="exact",
+@click.option("--quantize", type=click.Choice(["exact", "round", "optimal"]), default="exact",
               show_default=True, help="exact: steps re-solved on whole ticks (zero vibration "
                                       "on the grid); round: continuous step times rounded "
-                                      "(for comparison only).")
+                                      "(for comparison only); optimal: not an MSIC but the "
+                                      "optimal digital command (per-tick LP, msic.optimal), "
+                                      "the shortest command at rest on the grid (zv or zvd "
+                                      "on every mode; seconds for zvd).")
 @click.option("--json", "as_json", is_flag=True, help="Print the design written, as JSON.")
 @click.version_option(__version__, prog_name="msic-codegen")
 @click.pass_context
@@ -203,6 +206,7 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
         check_resolution,
         encode_counts,
         quantize_exact,
+        quantize_optimal,
         quantize_round,
         sparse_frequencies,
         target_counts,
@@ -229,8 +233,11 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
     d = target_counts(distance, c) / c if units == "counts" else distance
     ref = plan_move(dm, a_max, v_max, d)
     exact = quantize_exact(dm, r, a_max, v_max, d, reference=ref)
-    rounded = quantize_round(ref, r, a_max)
-    qd, alt = (exact, rounded) if quantize == "exact" else (rounded, exact)
+    if quantize == "optimal":
+        qd, alt = quantize_optimal(dm, r, a_max, v_max, d, reference=ref), exact
+    else:
+        rounded = quantize_round(ref, r, a_max)
+        qd, alt = (exact, rounded) if quantize == "exact" else (rounded, exact)
     modes_w = dm.omegas[:dm.n_modes]
     enc = None
     if units == "counts":
@@ -263,6 +270,11 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
         lines = ["QUANTIZE=round: the continuous step times rounded to ticks, for comparison",
                  "only; this table is not zero-vibration and does not end exactly at the",
                  "distance.", "", *lines]
+    elif quantize == "optimal":
+        lines = ["QUANTIZE=optimal: the optimal digital command, not an MSIC: per-tick",
+                 "accelerations from linear programs on this grid, the fewest ticks of any",
+                 "command at this rate that leaves the modes at rest within a_max and v_max;",
+                 "its runs of equal acceleration are the steps.", "", *lines]
     text = render_header(tab, lines)
     out: dict[str, Any] = {
         "rate": r, "freqs": list(tab.freqs), "zeta": list(tab.zetas),
@@ -295,16 +307,22 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
 
 
 def format_summary(s: dict[str, Any]) -> str:
+    from codegen.render import command_name
+
+    lengths = s["step_lengths"]
     steps = (f"{s['m']} steps x {s['step_ticks']} ticks" if s["step_ticks"] else
-             f"{s['m']} steps of " + ",".join(map(str, s["step_lengths"])) + " ticks")
+             f"{s['m']} steps of " + ",".join(map(str, lengths[:12]))
+             + (",..." if len(lengths) > 12 else "") + " ticks")
+    against = "continuous MSIC" if s["quantize"] == "optimal" else "continuous"
     alt = "residual_round" if "residual_round" in s else "residual_exact"
     lines = [
         f"wrote {s['output']} ({s['bytes']} bytes, CRC-32 {s['crc32']}): "
-        f"MSIC-{s['robust'].upper()} {s['quantize']}, {steps} at {s['rate']} Hz, "
+        f"{command_name(s['quantize'], s['robust'])} {s['quantize']}, {steps} at "
+        f"{s['rate']} Hz, "
         f"{s['type']} {s['units']} {s['format']}",
         f"  tau_a {s['tau_a']:.6g} s, cruise {s['ticks_cruise']} ticks, T {s['T']:.6g} s "
-        f"({s['ticks_total']} ticks); continuous T {s['continuous']['T']:.9g} s: grid cost "
-        f"{s['cost_ticks']:+.3f} ticks",
+        f"({s['ticks_total']} ticks); {against} T {s['continuous']['T']:.9g} s: "
+        f"{'' if s['quantize'] == 'optimal' else 'grid cost '}{s['cost_ticks']:+.3f} ticks",
         f"  v_cruise {s['v_cruise']:.12g} m/s, distance {s['distance']:.12g} m",
         "  residual per mode (amplitude*w/v_cruise):",
         f"    {'w rad/s':>10}  {'this table':>11}  {alt.split('_')[1] + ' version':>14}",

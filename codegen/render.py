@@ -85,7 +85,8 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
         {"name": "TYPE", "value": f'"{tab.dtype}"', "comment": ""},
         {"name": "FORMAT", "value": f'"{tab.format}"', "comment": ""},
         {"name": "QUANTIZE", "value": f'"{tab.quantize}"',
-         "comment": "exact: steps solved on whole ticks; round: continuous steps rounded"},
+         "comment": "exact: steps solved on whole ticks; round: continuous steps rounded; "
+                    "optimal: per-tick LP"},
         {"name": "ROBUST", "value": f'"{tab.robust}"', "comment": ""},
         {"name": "RATE_HZ", "value": c_int(tab.rate), "comment": "drive sample rate, Hz"},
         {"name": "TICK_S", "value": c_double(1.0 / tab.rate), "comment": "1 / RATE_HZ, s"},
@@ -194,6 +195,13 @@ def render_harness(tab: DriveTable, header_path: str) -> str:
     return _template("harness.c.j2").render(ctx)
 
 
+def command_name(quantize: str, robust: str) -> str:
+    """What the table plays: 'MSIC-ZV', or 'optimal digital (ZVD rows)'."""
+    if quantize == "optimal":
+        return f"optimal digital ({robust.upper()} rows)"
+    return f"MSIC-{robust.upper()}"
+
+
 def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
     """The human-readable design record written at the top of the header.
 
@@ -210,7 +218,8 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
     if tab.virtual:
         lines.append("  EI virtual (rad/s)   " + ", ".join(f"{w:.10g}" for w in tab.virtual))
     lines += [
-        f"  robust variant       MSIC-{tab.robust.upper()} ({tab.m} steps)",
+        f"  {'command' if tab.quantize == 'optimal' else 'robust variant':<21}"
+        f"{command_name(tab.quantize, tab.robust)} ({tab.m} steps)",
         f"  a_max, v_max         {tab.a_max:.10g} m/s^2, {tab.v_max:.10g} m/s",
         f"  distance             {tab.distance:.10g} m"
         + (f" ({tab.target_counts} counts at {tab.counts_per_m:.10g} counts/m)"
@@ -231,12 +240,13 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
         lines.append(("  A_k (m/s^2)          " if i == 0 else " " * 23)
                      + ", ".join(amps[i:i + 5]) + ("," if i + 5 < len(amps) else ""))
     if "tau_a_continuous" in record:
-        lines += [
-            f"  continuous design    tau_a = {record['tau_a_continuous']:.10g} s, "
-            f"T = {record['T_continuous']:.10g} s",
+        lines.append(f"  continuous MSIC      tau_a = {record['tau_a_continuous']:.10g} s, "
+                     f"T = {record['T_continuous']:.10g} s")
+        lines.append(
+            f"  against it           {record['cost_ticks']:+.4f} ticks (the optimal digital "
+            "command is the shortest at rest on this grid)" if tab.quantize == "optimal" else
             f"  grid cost            {record['cost_ticks']:.4f} ticks "
-            f"(bound: {tab.m} steps -> at most ceil(T rate) + {tab.m})",
-        ]
+            f"(bound: {tab.m} steps -> at most ceil(T rate) + {tab.m})")
     if "residual" in record:
         lines += ["", "Predicted residual per mode after the move (amplitude * w / v_cruise: the",
                   "fraction of an unshaped velocity step's; modal model at the table's rate)",
@@ -246,5 +256,7 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
         for w, r, r2 in zip(tab.freqs, record["residual"], rr, strict=True):
             lines.append(f"  {w:<14.8g}  {r:.3e}      " + ("" if r2 is None else f"{r2:.3e}"))
     lines += record.get("notes", [])
-    lines += ["", f"Generator: msic-codegen {__version__} (Alshaya et al., MSIC, Eq. 2-8)"]
+    source = ("the optimal digital command, msic.optimal; the MSIC of Alshaya et al. for "
+              "reference" if tab.quantize == "optimal" else "Alshaya et al., MSIC, Eq. 2-8")
+    lines += ["", f"Generator: msic-codegen {__version__} ({source})"]
     return lines

@@ -41,7 +41,7 @@ IntArray = NDArray[np.int64]
 UNITS = ("si", "counts")
 DTYPES = ("float", "int32")
 FORMATS = ("steps", "samples", "both")
-QUANTIZE = ("exact", "round")
+QUANTIZE = ("exact", "round", "optimal")
 ROBUST = ("zv", "zvd", "ei")
 MAX_SAMPLES = 2_000_000
 """Per-tick tables beyond this many setpoints are refused (header of hundreds of MB)."""
@@ -313,7 +313,7 @@ def build_table(qd: QuantizedDesign, *, units: str = "si", dtype: str = "float",
         acc_tab: tuple[float, ...] | tuple[int, ...] = tuple(int(a) for a in encoding.accel_q)
         q, p = encoding.q_scale, encoding.target_counts
         v_cruise = (p / counts_per_m) * qd.rate / (qd.ticks_accel + qd.ticks_cruise) \
-            if qd.quantize == "exact" else float(
+            if qd.ends_exactly else float(
                 np.dot(encoding.accel_q, qd.step_lengths)) * qd.rate / (q * counts_per_m)
     else:
         s = counts_per_m if units == "counts" else 1.0

@@ -222,6 +222,10 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
             + ("" if tab.ticks_total <= bound else
                " (over it: the |A_k| <= a_max window at the continuous tau_a is narrower than "
                "the tick grid allows; the table is still exact, only slower)"), warn=True)
+    if tab.quantize == "optimal":
+        # the LP's optimum is over every command on this grid, the tick-exact MSIC included
+        rep.add("optimal", tab.ticks_total <= alt.ticks_total, tab.ticks_total, alt.ticks_total,
+                f"ticks; the tick-exact MSIC of the same inputs takes {alt.ticks_total}")
     rep.design = {"rate": tab.rate, "quantize": tab.quantize, "type": tab.dtype,
                   "units": tab.units, "T": tab.T, "tau_a": tab.tau_a,
                   "T_continuous": ref.T, "tau_a_continuous": ref.tau_a,

@@ -18,6 +18,11 @@ precision of the solve, not to the size of a tick.
   ``v = d rate / N``.
 - :func:`quantize_round`: the continuous design's step times rounded to the
   nearest tick, amplitudes unchanged: what other firmware does, for comparison.
+- :func:`quantize_optimal`: not an MSIC but the optimal digital command
+  (:mod:`msic.optimal`: the fewest ticks of any command on this grid that leaves
+  the modes at rest, from linear programs) in the same form: its runs of equal
+  per-tick accelerations are the steps, then a whole-tick cruise and the stage
+  negated, so a drive plays it with the same table and player.
 - :func:`encode_counts`: the same command as integers for a drive in counts:
   acceleration per tick in units of 1/Q count/tick^2, so playback is integer
   adds that end on the target count with zero velocity.
@@ -78,6 +83,8 @@ RESOLUTION_LIMIT = 0.01
 """Half a count may be at most this fraction of the smallest unshaped residual v / w."""
 MIN_ALPHA_BITS = 20
 """The binding step must use at least this many bits of its int32 (else the steps round)."""
+ENDS_EXACTLY = ("exact", "optimal")
+"""Quantizations whose move ends exactly at the distance, at rest (not 'round')."""
 
 
 def check_rate(rate: object) -> int:
@@ -182,6 +189,10 @@ class QuantizedDesign(TickTiming):
     limited_by: str
     tau_a_continuous: float
     T_continuous: float
+
+    @property
+    def ends_exactly(self) -> bool:
+        return self.quantize in ENDS_EXACTLY
 
     @property
     def cost_ticks(self) -> float:
@@ -402,6 +413,50 @@ def quantize_round(move: Move, rate: object, a_max: float | None = None) -> Quan
                            move.limited_by, move.tau_a, move.T)
 
 
+def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: float = 0.4,
+                     distance: float = 1.5, reference: Move | None = None,
+                     time_limit: float = 60.0) -> QuantizedDesign:
+    """The optimal digital command's move (module docstring) as a drive-table design.
+
+    ``dm``: the modes, plain or with derivative rows on every mode (ZVD); EI's
+    virtual frequencies have no LP counterpart here.  Each run of equal per-tick
+    accelerations of the stage is one step; the last single tick of the run
+    whose acceleration is smallest is split off as a one-tick step when there is
+    none, so that the integer encoding can end on the target count
+    (:func:`encode_counts`).  ``reference``: the continuous MSIC to report against.
+    """
+    rate, a_max, v_max, distance = _check_inputs(dm, rate, a_max, v_max, distance)
+    if dm.omegas.size > dm.n_modes:
+        raise DesignError("robust", "ei", "zv or zvd with quantize=optimal (for robustness "
+                          "over a band, msic compare --optimal-zvd)")
+    zvd = bool(dm.zvd.any())
+    if zvd and not bool(dm.zvd.all()):
+        raise DesignError("zvd_modes", [int(i) + 1 for i in np.flatnonzero(dm.zvd)],
+                          "every mode (derivative rows on all) with quantize=optimal")
+    from msic.move import plan_move
+    from msic.optimal import OptimalOptions, optimal_move
+
+    ref = reference if reference is not None else plan_move(dm, a_max, v_max, distance)
+    w, z = dm.omegas[:dm.n_modes], dm.zetas[:dm.n_modes]
+    mv = optimal_move(w, a_max, v_max, distance, rate, z,
+                      OptimalOptions(zvd=zvd, time_limit=time_limit))
+    assert mv.stage is not None
+    n = mv.stage.n
+    up = mv.a[:n]
+    starts = np.flatnonzero(np.concatenate(([True], up[1:] != up[:-1])))
+    lengths = np.diff(np.append(starts, n))
+    amps = up[starts]
+    if not np.any(lengths == 1):
+        k = int(np.argmin(np.abs(amps)))
+        lengths = np.insert(lengths, k + 1, 1)
+        lengths[k] -= 1
+        amps = np.insert(amps, k + 1, amps[k])
+    n_c = mv.n - 2 * n
+    return QuantizedDesign(rate, dm, amps, tuple(int(x) for x in lengths), int(n_c),
+                           float(mv.v_cruise), a_max, v_max, distance, "optimal", "v_max",
+                           ref.tau_a, ref.T)
+
+
 # --------------------------------------------------------------------------- drive counts
 
 
@@ -495,6 +550,32 @@ def _round_to_sum(real: FloatArray, total: int | None, limit: int) -> list[int]:
     return base
 
 
+def _round_to_weighted_sum(real: FloatArray, u: NDArray[np.int64], total: int,
+                           limit: int) -> list[int]:
+    """Nearest integers within +-limit whose sum weighted by ``u`` is ``total``.
+
+    The defect (at most half the weights' sum) goes to the one-tick steps (u = 1), most
+    headroom first: it moves the stage's impulse by no more than the rounding of
+    every step by half a unit would, so the residual bound of whole-unit rounding holds.
+    """
+    base = np.clip(np.rint(real), -limit, limit).astype(np.int64)
+    defect = int(total - int(np.dot(base, u)))
+    ones = np.flatnonzero(u == 1)
+    if ones.size == 0:
+        raise DesignError("step_lengths", [int(x) for x in u], "a one-tick step to absorb "
+                          "the count rounding (internal)")
+    sign = 1 if defect > 0 else -1
+    for i in sorted(ones, key=lambda j: sign * int(base[j])):     # most headroom first
+        step = min(defect, limit - base[i]) if sign > 0 else max(defect, -limit - base[i])
+        base[i] += step
+        defect -= int(step)
+        if not defect:
+            break
+    if defect:
+        raise DesignError("a_max", limit, "room in the one-tick steps for the count rounding")
+    return [int(x) for x in base]
+
+
 def encode_counts(qd: QuantizedDesign, counts_per_m: float,
                   target: int | None = None) -> CountsEncoding:
     """The design as int32 step amplitudes in counts (see :class:`CountsEncoding`).
@@ -509,33 +590,41 @@ def encode_counts(qd: QuantizedDesign, counts_per_m: float,
     peak = float(np.max(np.abs(a_cnt)))
     lim_alpha = ALPHA_LIMIT / peak
     lim_pos = POS_LIMIT / (2.0 * p)
-    exact = qd.quantize == "exact"
-    if exact:
-        n = qd.step_ticks
+    L = np.asarray(qd.step_lengths, dtype=np.int64)
+    if qd.ends_exactly:
+        # end at P: N sum_k alpha_k L_k = P Q (N: ticks of accelerate + cruise); with
+        # g_L = gcd(L) and u = L / g_L that is sum alpha u = P Q / (N g_L), whole when Q is a
+        # multiple of N g_L / gcd(P, N g_L) (equal steps: u = 1, the plain sum)
+        g_len = math.gcd(*(int(x) for x in L))
         n_move = qd.ticks_accel + qd.ticks_cruise
-        g = math.gcd(p, n_move * n)
-        base = n_move * n // g
+        g = math.gcd(p, n_move * g_len)
+        base = n_move * g_len // g
         k = int(min(lim_alpha, lim_pos) // base)
         if k < 1:
             raise DesignError("counts_per_m", c, "a scale at which the steps fit int32",
                               f"{base} units per step needed for exact divisibility")
         q = base * k
         total: int | None = (p // g) * k
+        u = L // g_len
     else:
         q = int(min(lim_alpha, lim_pos))
         total = None
+        u = np.ones_like(L)
     if peak * q < 2**MIN_ALPHA_BITS:
         raise DesignError("distance", qd.distance, "a move whose int32 steps keep at least "
                           f"{MIN_ALPHA_BITS} bits", f"the binding step has {peak * q:.3g} units")
     a_lim = min(int(math.floor(qd.a_max * c / rate**2 * q)), ALPHA_LIMIT)
     real = a_cnt * q
-    alpha = _round_to_sum(real, total, a_lim)
-    if total is not None:
-        # each step may round either way (the sum fixed): pick the way that leaves least residual
-        unit = rate**2 / (q * c)                         # m/s^2 per unit of accel_q
-        w = qd.modes.omegas[:, None]                    # residuals are compared as amp * w
-        alpha = _least_residual_rounding(real, alpha, a_lim, _unit_responses(qd) * unit * w,
-                                         _design_state(qd) * w[:, 0])
+    if total is not None and np.any(u != 1):
+        alpha = _round_to_weighted_sum(real, u, total, a_lim)
+    else:
+        alpha = _round_to_sum(real, total, a_lim)
+        if total is not None:
+            # each step may round either way (the sum fixed): the way that leaves least residual
+            unit = rate**2 / (q * c)                     # m/s^2 per unit of accel_q
+            w = qd.modes.omegas[:, None]                # residuals are compared as amp * w
+            alpha = _least_residual_rounding(real, alpha, a_lim, _unit_responses(qd) * unit * w,
+                                             _design_state(qd) * w[:, 0])
     return CountsEncoding(c, q, tuple(alpha), p)
 
 

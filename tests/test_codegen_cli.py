@@ -212,3 +212,38 @@ def test_console_entry_point_runs_without_traceback(tmp_path):
                          capture_output=True, text=True, cwd=ROOT, env=env)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert bad.stderr.startswith("error: rate=2.5")
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                    reason="no C compiler")
+@pytest.mark.parametrize("units", ["si", "counts"])
+def test_optimal_table_is_exact_shorter_than_the_msic_and_compiles(tmp_path, units):
+    extra = ("--units", "counts", "--counts-per-m", "200000") if units == "counts" else ()
+    out, s = gen(tmp_path, *PAPER, *extra, "--quantize", "optimal", name="opt.h")
+    _, ex = gen(tmp_path, *PAPER, *extra, name="exact.h")
+    assert s["quantize"] == "optimal" and "residual_exact" in s
+    assert s["ticks_total"] < ex["ticks_total"]
+    assert s["tau_a"] <= 0.95 * ex["tau_a"]              # the LP's stage: >= 5 % shorter
+    assert s["ticks_total"] == 2 * s["ticks_accel"] + s["ticks_cruise"]
+    assert sum(s["step_lengths"]) == s["ticks_accel"] and 1 in s["step_lengths"]
+    assert max(abs(a) for a in s["accel"]) <= 1.0 * (1 + 1e-12)
+    code, rep = validate(out, "--compile")
+    checks = {c["name"]: c for c in rep["checks"]}
+    assert code == 0, [c for c in rep["checks"] if c["verdict"] == "fail"]
+    assert checks["optimal"]["verdict"] == "pass"
+    assert checks["compile"]["verdict"] == "pass"
+    if units == "counts":
+        assert checks["end_position"]["value"] == 300_000 and checks["end_velocity"]["value"] == 0
+    for row in rep["residual"]:
+        assert row["table"] <= row["limit"]
+    text = out.read_text()
+    assert 'QUANTIZE "optimal"' in text and "optimal digital command" in text
+
+
+def test_optimal_refuses_what_its_lp_does_not_model(tmp_path):
+    for args, needle in ((["--robust", "ei"], "robust=ei: zv or zvd with quantize=optimal"),
+                         (["--robust", "zvd", "--zvd-modes", "1"], "zvd_modes=[1]: every mode"),
+                         (["--v-max", "1.4", "--distance", "1"], "distance=1")):
+        res = run("-o", str(tmp_path / "x.h"), *PAPER, "--quantize", "optimal", *args)
+        assert res.exit_code == 2 and needle in res.stderr, res.stderr
+        assert not (tmp_path / "x.h").exists()

@@ -15,11 +15,13 @@ from msic.errors import DesignError
 from msic.modal import modal_state
 from msic.move import plan_move
 from msic.quantize import (
+    _round_to_weighted_sum,
     check_nyquist,
     check_rate,
     check_resolution,
     encode_counts,
     quantize_exact,
+    quantize_optimal,
     quantize_round,
     target_counts,
 )
@@ -205,3 +207,53 @@ def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
         assert not ok.any()
     # the velocity limit holds through the stages too
     assert np.max(np.abs(qd.profile._v_edges)) <= v_max * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_optimal_design_is_a_shorter_exact_table_float_and_int32(seed):
+    from codegen.validate import residual_limit
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 4))
+    w = np.sort(rng.uniform(2.0, 15.0, n)) * (1 + 0.1 * np.arange(n))
+    z = rng.uniform(0.0, 0.05, n)
+    dm = design_modes(w, z, zvd_modes="all" if seed == 4 else None)
+    rate, a_max, v_max, d = 250, float(rng.uniform(0.5, 2.0)), 0.5, 2.0
+    qo = quantize_optimal(dm, rate, a_max, v_max, d)
+    qe = quantize_exact(dm, rate, a_max, v_max, d)
+    assert qo.quantize == "optimal" and qo.ends_exactly
+    assert qo.ticks_total <= qe.ticks_total and qo.ticks_accel <= qe.ticks_accel
+    assert sum(qo.step_lengths) == qo.ticks_accel and 1 in qo.step_lengths
+    assert np.max(np.abs(qo.amplitudes)) <= a_max * (1 + 1e-12)
+    assert qo.profile.x_end == pytest.approx(d, rel=1e-12) and abs(qo.profile.v_end) < 1e-12
+    assert np.max(residual(qo.profile, w, z, qo.v_cruise)) <= 1e-9
+    enc = encode_counts(qo, 1e5)
+    tab = build_table(qo, units="counts", dtype="int32", counts_per_m=1e5, encoding=enc)
+    pb = tab.playback()
+    assert int(pb.position_counts[-1]) == tab.target_counts == 200_000
+    assert int(pb.raw_velocity[-1]) == 0
+    assert np.max(tab.residual()[0]) <= residual_limit(tab)
+
+
+@given(st.lists(st.floats(-1e6, 1e6), min_size=2, max_size=12), st.data())
+def test_weighted_rounding_meets_its_sum_and_moves_only_one_tick_steps_far(real, data):
+    u = np.array(data.draw(st.lists(st.integers(1, 50), min_size=len(real),
+                                    max_size=len(real))), dtype=np.int64)
+    u[data.draw(st.integers(0, len(real) - 1))] = 1
+    r = np.array(real)
+    total = int(round(float(np.dot(r, u)))) + data.draw(st.integers(-3, 3))
+    alpha = np.array(_round_to_weighted_sum(r, u, total, 2**31 - 1))
+    assert int(np.dot(alpha, u)) == total
+    far = np.abs(alpha - r) > 0.5 + 1e-9
+    assert np.all(u[far] == 1)
+    # what moved the one-tick steps is at most the rounding of all the others plus 3
+    assert np.sum(np.abs(alpha - r)[u == 1]) <= 0.5 * u.sum() + 3 + 1e-6
+
+
+def test_optimal_design_refuses_ei_partial_zvd_and_short_moves():
+    with pytest.raises(DesignError, match="robust"):
+        quantize_optimal(design_modes(NOMINAL, virtual=[4.0]), 1000)
+    with pytest.raises(DesignError, match="zvd_modes"):
+        quantize_optimal(design_modes(NOMINAL, zvd_modes=[2]), 1000)
+    with pytest.raises(DesignError, match="distance"):
+        quantize_optimal(design_modes(NOMINAL), 1000, 1.0, 1.4, 1.0)
