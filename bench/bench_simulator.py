@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from msic.cli_sim import msic_command
+from msic.commands import msic_command
 from msic.merit import sweep_vib_amp
 from msic.plant import CraneParams
 from msic.profile import Profile

@@ -11,11 +11,12 @@ plant: what a design from slightly wrong frequencies costs here.
 
 from __future__ import annotations
 
-from msic.cli_sim import PAPER_FREQS, format_table2, table2_rows, torb_command
+from msic.commands import torb_command
 from msic.merit import figures_of_merit
 from msic.move import plan_move
 from msic.plant import CraneParams
 from msic.slosh_model import modal_model
+from msic.table2 import PAPER_FREQS, format_table2, table2_rows
 
 
 def main() -> None:

@@ -9,7 +9,10 @@
 - identify: modal frequencies and damping from a CSV record (section 4.2),
   as JSON that ``msic design --from`` reads.
 
-Bad input prints ``error: <message>`` on stderr and exits with code 2.
+The pure pieces live in :mod:`msic.commands` (the commands and their JSON),
+:mod:`msic.table2` and :mod:`msic.sweep`; this module reads and writes files,
+plots and prints.  Bad input prints ``error: <message>`` on stderr and exits
+with code 2.
 """
 
 from __future__ import annotations
@@ -19,7 +22,6 @@ import json
 import math
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,109 +30,27 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msic.clitools import usage_errors
+from msic.commands import Command, command_from_json, msic_command, torb_command
 from msic.errors import DesignError
 from msic.merit import Merit, merit_of, sweep_vib_amp
 from msic.plant import CraneParams
-from msic.profile import Profile, cruise_profile
 from msic.simulate import Response, record_times, simulate, simulate_nonlinear
 from msic.slosh_model import ModalModel, modal_model
 from msic.spec import parse_floats
+from msic.sweep import sweep_commands
+from msic.table2 import (
+    PAPER_FFT_HALF_BIN,
+    PAPER_FREQS,
+    PAPER_TABLE2,
+    PAPER_TORB_ETA_RMS,
+    format_table2,
+    table2_rows,
+)
 
 FloatArray = NDArray[np.float64]
 
-PAPER_FREQS = (4.707, 6.275, 10.98)
-"""The paper's FFT-identified frequencies at h/W = 0.1, l/H = 3 (section 4.2.1)."""
-PAPER_FFT_HALF_BIN = 0.78
-"""Half the FFT bin of the paper's 4 s record, 2 pi / 4 / 2 rad/s."""
-
-PAPER_TABLE2: dict[float, tuple[tuple[float, float, float, float, float], ...]] = {
-    # h/W: rows of (tau_a s, T s, increase %, eta_rms mm, reduction %), the paper's Table 2
-    0.1: ((1.39, 5.14, 23.9, 0.4479, 89.6), (1.50, 5.25, 26.5, 0.2910, 93.2),
-          (1.60, 5.35, 29.0, 0.2537, 94.1)),
-    0.2: ((1.17, 4.92, 18.6, 0.4609, 86.5), (1.30, 5.05, 21.7, 0.3392, 90.1),
-          (1.40, 5.15, 24.1, 0.2898, 91.5)),
-    0.3: ((1.14, 4.89, 17.9, 0.4025, 85.3), (1.20, 4.95, 19.3, 0.3644, 86.7),
-          (1.30, 5.05, 21.7, 0.3221, 88.2)),
-    0.4: ((1.77, 5.12, 32.9, 0.2879, 94.2), (1.90, 5.65, 36.1, 0.2387, 95.2),
-          (2.00, 5.75, 38.6, 0.2499, 95.0)),
-}
-PAPER_TORB_ETA_RMS = {0.1: 4.2886, 0.2: 3.4095, 0.3: 2.7341, 0.4: 4.9713}
-"""TORB's eta_rms in mm at l/H = 3 (section 4.2.1)."""
-
 
 # ---------------------------------------------------------------------------- commands
-
-
-@dataclass(frozen=True)
-class Command:
-    """A rest-to-rest jib command: the whole profile, its length and where it came from."""
-
-    label: str
-    profile: Profile
-    T: float
-    tau_a: float | None = None
-    m: int | None = None
-
-
-def torb_command(a_max: float = 1.0, v_max: float = 0.4, distance: float = 1.5) -> Command:
-    from msic.torb import torb
-
-    tb = torb(a_max, v_max, distance)
-    return Command("TORB", tb.profile, tb.T, tb.tau_a, 1)
-
-
-def msic_command(model: ModalModel, design_modes: int = 3, a_max: float = 1.0,
-                 v_max: float = 0.4, distance: float = 1.5, tau_a: float | None = None,
-                 zvd_modes: Sequence[int] | None = None,
-                 virtual: Sequence[float] | None = None, label: str | None = None) -> Command:
-    """The fastest (or given-length) MSIC move designed from the plant's lowest modes."""
-    from msic.move import plan_move
-
-    sub = model.first(design_modes)
-    mv = plan_move(sub.omegas, a_max, v_max, distance, zetas=sub.zetas, tau_a=tau_a,
-                   zvd_modes=list(zvd_modes) if zvd_modes else None,
-                   virtual=list(virtual) if virtual else None)
-    kind = "ZVD" if zvd_modes else ("EI" if virtual else "ZV")
-    return Command(label or f"MSIC-{kind}", mv.profile, mv.T, mv.tau_a, mv.stage.m)
-
-
-def command_from_json(data: Any, source: str = "command") -> Command:
-    """A command from ``msic design --json`` output, or a generic {"t": edges, "a": values}.
-
-    A design: the acceleration steps ``steps`` (t, a), ``tau_a``, then a cruise
-    to ``T - tau_a`` at ``v_cruise`` and the negated steps (section 2.2).
-    """
-    if not isinstance(data, dict):
-        raise DesignError(source, type(data).__name__, "a JSON object")
-    try:
-        if "steps" in data:
-            steps = data["steps"]
-            times = np.array([float(s["t"]) for s in steps])
-            amps = np.array([float(s["a"]) for s in steps])
-            tau_a, T = float(data["tau_a"]), float(data["T"])
-            if times.size == 0:
-                raise DesignError(source, "no steps", "at least one step")
-            stage = Profile(np.append(times, tau_a), amps)
-            tau_c = T - 2 * tau_a
-            if tau_c < -1e-9:
-                raise DesignError(source, f"T={T:g} s, tau_a={tau_a:g} s", "T >= 2 tau_a")
-            v = data.get("v_cruise")
-            if v is not None and abs(stage.v_end - float(v)) > 1e-6 * max(abs(float(v)), 1e-9):
-                raise DesignError(source, f"steps reach {stage.v_end:.6g} m/s",
-                                  f"steps that reach v_cruise={float(v):.6g} m/s")
-            down = Profile(np.append(times, tau_a), -amps)
-            prof = stage.then(cruise_profile(max(tau_c, 0.0))).then(down)
-            return Command(f"design ({len(amps)} steps)", prof, prof.duration, tau_a, len(amps))
-        if "t" in data and "a" in data:
-            prof = Profile(np.asarray(data["t"], dtype=float), np.asarray(data["a"], dtype=float))
-            return Command("profile", prof, prof.duration)
-    except (KeyError, TypeError, ValueError) as exc:
-        if isinstance(exc, DesignError):
-            raise
-        raise DesignError(source, "malformed", "design JSON (tau_a, T, steps of {t, a}) or "
-                          "{'t': [edges], 'a': [values]}", str(exc)) from None
-    raise DesignError(source, "keys " + ",".join(sorted(map(str, data))),
-                      "design JSON with 'steps', 'tau_a', 'T', or a profile with 't' and 'a'")
 
 
 def load_command_file(path: str) -> Command:
@@ -143,74 +63,6 @@ def load_command_file(path: str) -> Command:
         raise DesignError("command", path, f"valid JSON ({exc.msg} at line {exc.lineno})"
                           ) from None
     return command_from_json(data, "command")
-
-
-# ---------------------------------------------------------------------------- Table 2
-
-
-@dataclass(frozen=True)
-class Table2Row:
-    """One row of the paper's Table 2 recomputed on the modal plant (SI, eta in m)."""
-
-    h_over_w: float
-    extra: float
-    """tau_a minus the fastest's, s."""
-    tau_a: float
-    T: float
-    increase: float
-    """(T - T_TORB) / T_TORB."""
-    eta_rms: float
-    reduction: float
-    """1 - eta_rms / eta_rms(TORB)."""
-    eta_rms_torb: float
-    T_torb: float
-    omegas: tuple[float, ...]
-
-
-def table2_rows(h_over_w: Sequence[float] = (0.1, 0.2, 0.3, 0.4), l_over_h: float = 3.0,
-                extras: Sequence[float] = (0.0, 0.1, 0.2), design_modes: int = 3,
-                n_slosh: int = 6, base: CraneParams | None = None) -> list[Table2Row]:
-    """TORB vs the fastest MSIC (and longer ones) at each depth ratio, eta over the 8 s record."""
-    base = CraneParams() if base is None else base
-    times = record_times()
-    tb = torb_command()
-    rows: list[Table2Row] = []
-    for r in h_over_w:
-        prm = base.with_(h=r * base.W, l=l_over_h * base.H)
-        mdl = modal_model(prm, n_slosh)
-        eta_t = merit_of(mdl, tb.profile, simulate(mdl, tb.profile, times)).eta_rms
-        fast = msic_command(mdl, design_modes)
-        for ex in extras:
-            cmd = fast if ex == 0 else msic_command(mdl, design_modes, tau_a=fast.tau_a + ex)
-            eta = merit_of(mdl, cmd.profile, simulate(mdl, cmd.profile, times)).eta_rms
-            rows.append(Table2Row(r, ex, float(cmd.tau_a or 0.0), cmd.T, cmd.T / tb.T - 1, eta,
-                                  1 - eta / eta_t, eta_t, tb.T,
-                                  tuple(float(w) for w in mdl.omegas[:design_modes])))
-    return rows
-
-
-def format_table2(rows: Sequence[Table2Row]) -> str:
-    out = ["Table 2 on the modal plant (l/H = 3, eta(W/2) relative to the container, 801 "
-           "samples at 0.01 s), beside the paper's FEM values",
-           "  h/W  | this plant:  tau_a      T   incr%  eta_rms mm  red.%  | paper:  tau_a     "
-           "T   incr%  eta_rms  red.%"]
-    by_h: dict[float, list[Table2Row]] = {}
-    for r in rows:
-        by_h.setdefault(r.h_over_w, []).append(r)
-    for h, rs in by_h.items():
-        paper = PAPER_TABLE2.get(round(h, 6), ())
-        out.append(f"  {h:.1f}  TORB: T = {rs[0].T_torb:.2f} s, eta_rms = "
-                   f"{1e3 * rs[0].eta_rms_torb:.4f} mm (paper "
-                   f"{PAPER_TORB_ETA_RMS.get(round(h, 6), float('nan')):.4f} mm); designed from "
-                   + ", ".join(f"{w:.4g}" for w in rs[0].omegas) + " rad/s")
-        for i, r in enumerate(rs):
-            p = paper[i] if i < len(paper) else None
-            ptxt = (f"{p[0]:5.2f}  {p[1]:5.2f}  {p[2]:5.1f}  {p[3]:7.4f}  {p[4]:5.1f}"
-                    if p else "")
-            out.append(f"       {'+' + format(r.extra, '.2f') + ' s' if r.extra else 'fastest':>8}"
-                       f"  {r.tau_a:7.4f}  {r.T:5.2f}  {100 * r.increase:5.1f}  "
-                       f"{1e3 * r.eta_rms:9.4f}  {100 * r.reduction:5.1f}  |  {ptxt}")
-    return "\n".join(out)
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -439,34 +291,6 @@ def simulate_cmd(command: str, h: float, l_link: float, n_slosh: int, zeta: str 
 # ---------------------------------------------------------------------------- sweep
 
 
-def sweep_commands(nominal: ModalModel, param: str, spread: float, design_modes: int,
-                   tau_extra: Sequence[float], zvd: bool, ei: bool, a_max: float,
-                   v_max: float, distance: float) -> list[Command]:
-    """The commands of Figure 15, all designed on the nominal plant."""
-    fast = msic_command(nominal, design_modes, a_max, v_max, distance)
-    cmds = []
-    for ex in tau_extra:
-        if ex == 0:
-            cmds.append(Command(f"MSIC-ZV tau_a={fast.tau_a:.3f} s", fast.profile, fast.T,
-                                fast.tau_a, fast.m))
-        else:
-            c = msic_command(nominal, design_modes, a_max, v_max, distance,
-                             tau_a=float(fast.tau_a or 0) + ex)
-            cmds.append(Command(f"MSIC-ZV tau_a={c.tau_a:.3f} s", c.profile, c.T, c.tau_a, c.m))
-    if zvd:
-        c = msic_command(nominal, design_modes, a_max, v_max, distance, zvd_modes=[1, 2])
-        cmds.append(Command(f"MSIC-ZVD(1,2) tau_a={c.tau_a:.3f} s", c.profile, c.T, c.tau_a,
-                            c.m))
-    if ei:
-        # virtual frequencies: the mode the parameter moves most, at the ends of the range
-        prm = nominal.params
-        mode = 1 if param == "h" else 0
-        virt = [float(modal_model(prm.with_(**{param: getattr(prm, param) * f}),
-                                  nominal.n_modes - 1).omegas[mode])
-                for f in (1 - spread, 1 + spread)]
-        c = msic_command(nominal, design_modes, a_max, v_max, distance, virtual=virt)
-        cmds.append(Command(f"MSIC-EI tau_a={c.tau_a:.3f} s", c.profile, c.T, c.tau_a, c.m))
-    return cmds
 
 
 @click.command("sweep")

@@ -7,7 +7,8 @@ import pytest
 from click.testing import CliRunner
 
 from msic.cli import main
-from msic.cli_sim import command_from_json, identify_cmd, simulate_cmd, sweep_cmd
+from msic.cli_sim import identify_cmd, simulate_cmd, sweep_cmd
+from msic.commands import command_from_json
 from msic.errors import DesignError
 
 PNG = b"\x89PNG\r\n\x1a\n"

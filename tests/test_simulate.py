@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from msic.cli_sim import msic_command, table2_rows, torb_command
+from msic.commands import msic_command, torb_command
 from msic.errors import DesignError
 from msic.merit import figures_of_merit, merit_of, residual_envelopes, rms, sweep_vib_amp, vib_amp
 from msic.modal import modal_state, step_terms
@@ -17,6 +17,7 @@ from msic.simulate import (
     simulate_nonlinear,
 )
 from msic.slosh_model import modal_model
+from msic.table2 import table2_rows
 
 G = 9.81
 
