@@ -304,7 +304,7 @@ def _optimal(variant: str) -> Callable[[CompareSpec], Built]:
         mv = optimal_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.rate, spec.z,
                           opts, whole=variant == "whole")
         stage = None if mv.stage is None else mv.stage.profile
-        note += f"{mv.lp_solves} LPs at {spec.rate:g} Hz"
+        note += f"{mv.lp_solves} LPs, the last at {spec.rate:g} Hz"
         return Built(mv.profile, mv.T, mv.tau_a, True, stage, note=note)
     return build
 

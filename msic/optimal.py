@@ -35,7 +35,10 @@ move) and an upper bound from the MSIC (Eq. 6) at a length whose steps lie
 on the grid, which is feasible by construction and needs no LP.  For a stage
 the relaxation without the velocity limit (dense, fast; infeasible there is
 infeasible) is bisected first, the full LP (velocities as sparse variables)
-only where the relaxation's vertex breaks the limit.  Each LP is solved by
+only where the relaxation's vertex breaks the limit.  The whole move's upper
+bound is the whole move at half the rate, each tick played twice (solved the
+same way, down to a few hundred ticks): it is the answer or a tick or two
+above it, so one to three LPs at the full rate prove it.  Each LP is solved by
 ``scipy.optimize.linprog`` (HiGHS) -- a feasibility problem; the stage's
 objective is its distance, for a tidy vertex -- and the vertex is then
 polished (bounds clipped, the equalities re-solved for the free ticks by
@@ -81,6 +84,11 @@ CUT_SIDES = 8
 """Cuts added at a frequency found over the limit: the tangent and CUT_SIDES - 1 rotations."""
 CUT_KEEP = 0.9
 """A cut whose value is below this fraction of the tolerance is dropped before the next LP."""
+PRESOLVE_OFF_MARGIN = 1.0
+"""Seconds left before the deadline below which the IPM keeps HiGHS's presolve (see _solve)."""
+COARSE_TICKS = 250
+"""The whole move is bracketed by itself at half the rate while TORB takes at least this
+many ticks there (below it, a bisection's LPs take milliseconds)."""
 
 
 class SolverTimeLimitError(DesignError):
@@ -363,12 +371,18 @@ def _solve(lp: _LP, deadline: float, limit: float | None = None) -> FloatArray |
         raise SolverTimeLimitError("time_limit", shown, "enough time for the LP bisection",
                                    f"the time limit ran out before the LP at {lp.n_a} ticks "
                                    "could start; raise --time-limit or lower --rate")
-    methods = ["highs-ipm", "highs-ds"] if lp.bounds.shape[0] > lp.n_a else ["highs", "highs-ipm"]
-    for method in methods:                   # a numerical failure of one method: try the other
+    # With velocities the IPM goes without presolve: it removes nothing here, and its
+    # dependent-equations search alone took 0.2 s of a 0.6-0.9 s LP at 4300 ticks.  Not
+    # near the deadline: without presolve, a limit spent before the IPM starts (~1 ms of
+    # setup) is taken as none (HiGHS 1.12), while presolve checks it first.
+    quick = remaining > PRESOLVE_OFF_MARGIN
+    methods = ([("highs-ipm", not quick), ("highs-ds", True)] if lp.bounds.shape[0] > lp.n_a
+               else [("highs", True), ("highs-ipm", True)])
+    for method, presolve in methods:         # a numerical failure of one method: try the other
         res = linprog(lp.c, A_ub=lp.A_ub, b_ub=lp.b_ub, A_eq=lp.A_eq, b_eq=lp.b_eq,
                       bounds=lp.bounds, method=method,
                       options={"time_limit": max(deadline - time.perf_counter(), 1e-6),
-                               "primal_feasibility_tolerance": 1e-9})
+                               "primal_feasibility_tolerance": 1e-9, "presolve": presolve})
         if res.status == 0:
             return np.asarray(res.x, float)
         if res.status == 2:
@@ -551,6 +565,19 @@ class _Search:
                 return a
         return self._try(n, velocity=True)[1]
 
+    def check(self, a: FloatArray) -> FloatArray | None:
+        """``a`` if a command found without an LP at this rate meets every constraint, else
+        None: the same closed-form verification as an LP's polished vertex."""
+        ts = 1.0 / self.rate
+        if self.opts.band is not None and band_excess(self.w, self.z, self.opts, a, ts,
+                                                      self.a_max, self.v_ref)[0].size:
+            return None
+        lp = _build_lp(self.w, self.z, a.size, ts, self.a_max, self.v_ref, self.v_lim,
+                       self.opts, self.distance, velocity=False)
+        return _accept(lp, a / self.a_max, self.w, self.z, self.a_max, self.v_ref, self.v_lim,
+                       self.rate, 0.0 if self.distance is not None else self.v_ref,
+                       self.distance)
+
     def known(self, n: int, a: FloatArray) -> None:
         """Record a command of ``n`` ticks known to be feasible (e.g. a grid MSIC)."""
         self._cache[(n, False)] = (True, a)
@@ -587,13 +614,29 @@ class _Search:
         self.n_lo = n_lo
         return n_hi
 
-    def smallest(self, n_lo: int, n_hi: int | None) -> tuple[int, FloatArray]:
+    def _descend(self, n_lo: int, n_hi: int, test) -> int:
+        """Smallest n in (n_lo, n_hi] with test(n), galloping down from ``n_hi`` (known to
+        pass) to n_hi - 1, - 2, - 4, ..., then bisecting: one LP if the answer is ``n_hi``,
+        two if it is one below (the usual cases from a half-rate move), ~2 log2(gap) else."""
+        top, drop = n_hi, 1
+        while top - drop > n_lo:
+            if not test(top - drop):
+                n_lo = top - drop
+                break
+            n_hi = top - drop
+            drop *= 2
+        return self._bisect(n_lo, n_hi, test)
+
+    def smallest(self, n_lo: int, n_hi: int | None,
+                 descend: bool = False) -> tuple[int, FloatArray]:
         """The fewest feasible ticks above ``n_lo`` (known infeasible); ``n_hi`` feasible.
 
         For the stage the relaxation without the velocity limit is bisected first
         (dense, fast, and infeasible there means infeasible); only if its
         vertex breaks the velocity limit does the full LP take over, galloping up
         from the relaxation's answer (steps of 0.5 %, doubling) and bisecting.
+        With ``descend`` (a move; ``n_hi`` a few ticks above the answer) the
+        search gallops down from ``n_hi`` instead (:meth:`_descend`).
         """
         if self.distance is None:
             n_r = self._bisect(n_lo, n_hi, lambda n: self._try(n, False)[0])
@@ -601,6 +644,8 @@ class _Search:
             if a is not None:
                 return n_r, a
             n = self._bisect(n_r - 1, n_hi, lambda k: self.feasible(k) is not None, 0.005)
+        elif descend:
+            n = self._descend(n_lo, n_hi, lambda k: self.feasible(k) is not None)
         else:
             n = self._bisect(n_lo, n_hi, lambda k: self.feasible(k) is not None)
         a = self.feasible(n)
@@ -701,21 +746,48 @@ def optimal_move(omegas: ArrayLike, a_max: float, v_max: float, distance: float,
 
 def _whole_move(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: float,
                 rate: float, opts: OptimalOptions) -> DigitalMove:
+    """The whole-move LP bisection, bracketed by the same move at half the rate.
+
+    A command on the grid of ``2 T_s``, each tick played twice, is the same
+    piecewise-constant acceleration on the grid of ``T_s``: the half-rate move
+    is a feasible move here (re-verified at this rate), and in practice the
+    answer or one or two ticks above it (the grid costs little of a 4 s move).
+    Galloping down from it takes one or two LPs at this rate instead of the ~10
+    of a bisection from TORB's ticks to the stage variant's (~20 % apart), and
+    the half-rate LPs are about half the size.  A jerk limit per tick halves
+    with the tick, so it is not nested: the stage variant bounds it instead.
+    (Measured and not kept: the velocities as the only variables, |a| <= a_max
+    as two-term rows, was no faster for the IPM and 3x slower without presolve;
+    the IPM without crossover saved 20-30 % of a feasible LP but returns an
+    interior point, a command that switches at every tick, not a vertex.)
+    """
     a_max = check_positive("a_max", a_max, "m/s^2")
     search = _Search(w, z, a_max, v_max, v_max, rate, opts, d)
     base = torb(a_max, v_max, d)
     n_lo = int(np.ceil(base.T * rate - 1e-9)) - 1           # TORB is the rigid-body optimum
-    # the stage variant is a feasible whole move: an upper bound from one cheap bisection
-    stage_opts = replace(opts, v_max=v_max,
-                         time_limit=max(search.deadline - time.perf_counter(), 1e-3))
+    sub_opts = replace(opts, v_max=v_max,
+                       time_limit=max(search.deadline - time.perf_counter(), 1e-3))
     n_hi = None
     extra = 0
-    try:
-        up = optimal_move(w, a_max, v_max, d, rate, z, stage_opts)
-        n_hi, extra = up.n, up.lp_solves
-        search.known(n_hi, up.a)
-    except InfeasibleError:
-        pass
-    n, a = search.smallest(n_lo, n_hi)
+    if opts.j_max is None and n_lo >= 2 * COARSE_TICKS:
+        try:
+            half = _whole_move(w, z, a_max, v_max, d, rate / 2, sub_opts)
+            extra = half.lp_solves
+            a = search.check(np.repeat(half.a, 2))
+            if a is not None:
+                n_hi = a.size
+                search.known(n_hi, a)
+        except InfeasibleError:
+            pass
+    descend = n_hi is not None
+    if n_hi is None:
+        # the stage variant is a feasible whole move: an upper bound from one cheap bisection
+        try:
+            up = optimal_move(w, a_max, v_max, d, rate, z, sub_opts)
+            n_hi, extra = up.n, extra + up.lp_solves
+            search.known(n_hi, up.a)
+        except InfeasibleError:
+            pass
+    n, a = search.smallest(n_lo, n_hi, descend)
     T = n / rate
     return DigitalMove(a, rate, d, v_max, T - d / v_max, None, search.solves + extra, True)

@@ -202,3 +202,31 @@ def test_tick_profile_lengths_are_exact():
     p = tick_profile(np.ones(1000), 1000.0)
     assert p.v_end == 1.0
     assert p.duration == pytest.approx(1.0, abs=1e-15)
+
+
+
+def test_whole_move_from_half_rate_is_the_bisections_answer(monkeypatch):
+    """Bracketed by the 100 Hz move (each tick played twice), the 200 Hz whole move has the
+    tick count of the bisection from TORB to the stage variant, one tick fewer fails, and
+    it takes far fewer LPs at 200 Hz (the costly ones at a high rate)."""
+    import msic.optimal as mod
+
+    rate = 200.0
+    sizes: list[int] = []
+    solve = mod._solve
+
+    def counted(lp, *args):
+        sizes.append(lp.n_a)
+        return solve(lp, *args)
+
+    monkeypatch.setattr(mod, "_solve", counted)
+    mv = optimal_move(W3, 1.0, 0.4, 1.5, rate, whole=True)
+    top = sum(n > 0.8 * mv.n for n in sizes)          # LPs at 200 Hz (100 Hz ones: ~mv.n / 2)
+    s = _Search(W3, np.zeros(3), 1.0, 0.4, 0.4, rate, OptimalOptions(), 1.5)
+    assert s.feasible(mv.n - 1) is None
+    assert mv.n <= 2 * optimal_move(W3, 1.0, 0.4, 1.5, rate / 2, whole=True).n
+    sizes.clear()
+    monkeypatch.setattr(mod, "COARSE_TICKS", 10**9)        # the plain bisection
+    plain = optimal_move(W3, 1.0, 0.4, 1.5, rate, whole=True)
+    assert plain.n == mv.n
+    assert top <= 2 < sum(n > 0.8 * mv.n for n in sizes)
