@@ -144,6 +144,8 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
                                       "optimal digital command (per-tick LP, msic.optimal), "
                                       "the shortest command at rest on the grid (zv or zvd "
                                       "on every mode; seconds for zvd).")
+@click.option("--time-limit", type=float, default=60.0, show_default=True,
+              help="With --quantize optimal: seconds its LP bisection may take.")
 @click.option("--json", "as_json", is_flag=True, help="Print the design written, as JSON.")
 @click.version_option(__version__, prog_name="msic-codegen")
 @click.pass_context
@@ -152,7 +154,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          zeta: str | None, plant: bool, h_over_w: float, l_over_h: float, plant_modes: int,
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
-         dtype: str | None, prefix: str, quantize: str, as_json: bool) -> None:
+         dtype: str | None, prefix: str, quantize: str, time_limit: float,
+         as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.
 
     The step length is a whole number of ticks (the smallest keeping |A_k| <=
@@ -172,7 +175,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
                        a_max=a_max, v_max=v_max, distance=distance, robust=robust,
                        zvd_modes=zvd_modes, band=band, ei_modes=ei_modes, fmt=fmt,
                        units=units, counts_per_m=counts_per_m, dtype=dtype, prefix=prefix,
-                       quantize=quantize)
+                       quantize=quantize, time_limit=time_limit)
     text = summary.pop("_text")
     for w in summary["warnings"]:
         _warn(w)
@@ -192,7 +195,7 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
              robust: str = "zv", zvd_modes: str | None = None, band: str = "-0.3,0.5",
              ei_modes: str | None = None, fmt: str = "steps", units: str = "si",
              counts_per_m: float = 1e6, dtype: str | None = None, prefix: str = "msic",
-             quantize: str = "exact") -> dict[str, Any]:
+             quantize: str = "exact", time_limit: float = 60.0) -> dict[str, Any]:
     """Design, quantize and render; returns the JSON summary plus the header text ('_text')."""
     import numpy as np
 
@@ -234,7 +237,9 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
     ref = plan_move(dm, a_max, v_max, d)
     exact = quantize_exact(dm, r, a_max, v_max, d, reference=ref)
     if quantize == "optimal":
-        qd, alt = quantize_optimal(dm, r, a_max, v_max, d, reference=ref), exact
+        qd = quantize_optimal(dm, r, a_max, v_max, d, reference=ref,
+                              time_limit=check_positive("time_limit", time_limit, "s"))
+        alt = exact
     else:
         rounded = quantize_round(ref, r, a_max)
         qd, alt = (exact, rounded) if quantize == "exact" else (rounded, exact)

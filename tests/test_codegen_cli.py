@@ -243,7 +243,10 @@ def test_optimal_table_is_exact_shorter_than_the_msic_and_compiles(tmp_path, uni
 def test_optimal_refuses_what_its_lp_does_not_model(tmp_path):
     for args, needle in ((["--robust", "ei"], "robust=ei: zv or zvd with quantize=optimal"),
                          (["--robust", "zvd", "--zvd-modes", "1"], "zvd_modes=[1]: every mode"),
-                         (["--v-max", "1.4", "--distance", "1"], "distance=1")):
+                         (["--v-max", "1.4", "--distance", "1"], "distance=1"),
+                         (["--robust", "zvd", "--time-limit", "0.01"],
+                          "time_limit=0.01: enough time for the LP bisection"),
+                         (["--time-limit", "0"], "time_limit=0: a positive")):
         res = run("-o", str(tmp_path / "x.h"), *PAPER, "--quantize", "optimal", *args)
         assert res.exit_code == 2 and needle in res.stderr, res.stderr
         assert not (tmp_path / "x.h").exists()
