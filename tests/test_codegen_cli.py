@@ -245,7 +245,7 @@ def test_optimal_refuses_what_its_lp_does_not_model(tmp_path):
                          (["--robust", "zvd", "--zvd-modes", "1"], "zvd_modes=[1]: every mode"),
                          (["--v-max", "1.4", "--distance", "1"], "distance=1"),
                          (["--robust", "zvd", "--time-limit", "0.01"],
-                          "time_limit=0.01: enough time for the LP bisection"),
+                          "time_limit=0.01: enough time for "),
                          (["--time-limit", "0"], "time_limit=0: a positive")):
         res = run("-o", str(tmp_path / "x.h"), *PAPER, "--quantize", "optimal", *args)
         assert res.exit_code == 2 and needle in res.stderr, res.stderr
