@@ -146,6 +146,9 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
                                       "on every mode; seconds for zvd).")
 @click.option("--time-limit", type=float, default=60.0, show_default=True,
               help="With --quantize optimal: seconds its LP bisection may take.")
+@click.option("--j-max", type=float, default=None,
+              help="With --quantize optimal: jerk limit, m/s^3 (|a_(j+1) - a_j| <= j_max / "
+                   "rate at every tick, from rest to rest) [none].")
 @click.option("--json", "as_json", is_flag=True, help="Print the design written, as JSON.")
 @click.version_option(__version__, prog_name="msic-codegen")
 @click.pass_context
@@ -155,7 +158,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
          dtype: str | None, prefix: str, quantize: str, time_limit: float,
-         as_json: bool) -> None:
+         j_max: float | None, as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.
 
     The step length is a whole number of ticks (the smallest keeping |A_k| <=
@@ -175,7 +178,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
                        a_max=a_max, v_max=v_max, distance=distance, robust=robust,
                        zvd_modes=zvd_modes, band=band, ei_modes=ei_modes, fmt=fmt,
                        units=units, counts_per_m=counts_per_m, dtype=dtype, prefix=prefix,
-                       quantize=quantize, time_limit=time_limit)
+                       quantize=quantize, time_limit=time_limit, j_max=j_max)
     text = summary.pop("_text")
     for w in summary["warnings"]:
         _warn(w)
@@ -195,7 +198,8 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
              robust: str = "zv", zvd_modes: str | None = None, band: str = "-0.3,0.5",
              ei_modes: str | None = None, fmt: str = "steps", units: str = "si",
              counts_per_m: float = 1e6, dtype: str | None = None, prefix: str = "msic",
-             quantize: str = "exact", time_limit: float = 60.0) -> dict[str, Any]:
+             quantize: str = "exact", time_limit: float = 60.0,
+             j_max: float | None = None) -> dict[str, Any]:
     """Design, quantize and render; returns the JSON summary plus the header text ('_text')."""
     import numpy as np
 
@@ -217,6 +221,11 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
 
     r = check_rate(rate)
     _check_prefix(prefix)
+    if j_max is not None:
+        j_max = check_positive("j_max", j_max, "m/s^3")
+        if quantize != "optimal":
+            raise DesignError("j_max", j_max, "a jerk limit only with --quantize optimal (an "
+                              "MSIC's acceleration jumps at every step)")
     dtype = dtype or ("int32" if units == "counts" else "float")
     if dtype == "int32" and units != "counts":
         raise DesignError("type", dtype, "float with --units si (int32 tables are drive "
@@ -238,7 +247,8 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
     exact = quantize_exact(dm, r, a_max, v_max, d, reference=ref)
     if quantize == "optimal":
         qd = quantize_optimal(dm, r, a_max, v_max, d, reference=ref,
-                              time_limit=check_positive("time_limit", time_limit, "s"))
+                              time_limit=check_positive("time_limit", time_limit, "s"),
+                              j_max=j_max)
         alt = exact
     else:
         rounded = quantize_round(ref, r, a_max)
@@ -258,18 +268,26 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
     record = {"tau_a_continuous": ref.tau_a, "T_continuous": ref.T,
               "cost_ticks": tab.ticks_total - ref.T * r, "residual": [float(x) for x in res],
               "residual_alt": [float(x) for x in alt_res], "alt_name": alt.quantize}
+    from codegen.validate import jerk_limit, residual_limit, table_jerk
+
+    jerk_peak = table_jerk(tab)
+    if j_max is not None and jerk_peak > jerk_limit(tab):
+        raise DesignError("j_max", j_max, "a jerk limit the table keeps to its resolution",
+                          f"the rounded table jumps by {jerk_peak:.10g} m/s^3 (internal)")
     notes = []
     if units == "counts":
         frac = 0.5 / c / (qd.v_cruise / float(np.max(modes_w)))
         notes.append(f"  count rounding: half a count is {100 * frac:.3g} % of the smallest "
                      "unshaped residual v/w")
     if enc is not None:
-        from codegen.validate import residual_limit
-
         notes.append(f"  int32 steps: 1 unit = {enc.resolution():.2e} of the binding step; "
                      f"residual bound {residual_limit(tab):.2e}")
     if notes:
         record["notes"] = ["", "Resolution", *notes]
+    if j_max is not None:
+        record["notes"] = [*record.get("notes", []), "", "Jerk",
+                           f"  j_max {j_max:.10g} m/s^3; largest |a_(j+1) - a_j| * rate "
+                           f"{jerk_peak:.10g} m/s^3"]
     lines = comment_block(tab, record)
     if quantize == "round":
         lines = ["QUANTIZE=round: the continuous step times rounded to ticks, for comparison",
@@ -289,7 +307,8 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
         "accel": list(tab.accel), "ticks_accel": tab.ticks_accel,
         "ticks_cruise": tab.ticks_cruise, "ticks_total": tab.ticks_total,
         "tau_a": tab.tau_a, "T": tab.T, "v_cruise": tab.v_cruise, "distance": tab.distance,
-        "a_max": a_max, "v_max": v_max, "limited_by": qd.limited_by,
+        "a_max": a_max, "v_max": v_max, "j_max": j_max, "jerk_peak": jerk_peak,
+        "limited_by": qd.limited_by,
         "residual": [float(x) for x in res],
         "residual_abs_m": [float(x) for x in amp],
         "residual_note": "per mode: amplitude * w / v_cruise (fraction of an unshaped velocity "

@@ -146,6 +146,8 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
         raise TableError(f"the steps and cruise add up to {total} ticks, more than any table "
                          f"msic-codegen writes ({MAX_PLAYBACK_TICKS})")
     kw: dict[str, Any] = {}
+    if "J_MAX" in macros:
+        kw["j_max"] = _float("J_MAX", mac("J_MAX"))
     if is_int:
         kw["q_scale"] = _int("Q_SCALE", mac("Q_SCALE"))
         kw["target_counts"] = _int("TARGET_COUNTS", mac("TARGET_COUNTS"))

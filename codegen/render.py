@@ -118,6 +118,9 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
             {"name": "TARGET_COUNTS", "value": c_int(tab.target_counts),
              "comment": "final position setpoint, counts"},
         ]
+    if tab.j_max > 0:
+        macros.append({"name": "J_MAX", "value": c_double(tab.j_max),
+                       "comment": "jerk limit the table keeps, m/s^3 (every tick, rest to rest)"})
     if tab.samples is not None and is_int:
         macros += [
             {"name": "VEL_DIV", "value": c_int(tab.samples.vel_div),

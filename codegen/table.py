@@ -129,6 +129,8 @@ class DriveTable(TickTiming):
     accel_table: tuple[float, ...] | tuple[int, ...]
     q_scale: int = 0
     target_counts: int = 0
+    j_max: float = 0.0
+    """Jerk limit of the design, m/s^3 (0: none; only optimal tables have one)."""
     samples: SampleTables | None = None
     version: str = __version__
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
@@ -232,6 +234,8 @@ class DriveTable(TickTiming):
                       ("a_i32", "ACCEL_Q", self.accel_table)]
         else:
             items += [("a_f64", "ACCEL", self.accel_table)]
+        if self.j_max > 0:
+            items += [("f64", "J_MAX", self.j_max)]
         if self.samples is not None:
             kind = "a_i32" if self.dtype == "int32" else "a_f64"
             if self.dtype == "int32":
@@ -322,7 +326,8 @@ def build_table(qd: QuantizedDesign, *, units: str = "si", dtype: str = "float",
         v_cruise = qd.v_cruise
     tab = DriveTable(prefix, qd.rate, units, float(counts_per_m), dtype, fmt, qd.quantize,
                      robust, w[:nm], z[:nm], w[nm:], z[nm:], qd.a_max, qd.v_max, qd.distance,
-                     float(v_cruise), tuple(qd.step_lengths), qd.ticks_cruise, acc_tab, q, p)
+                     float(v_cruise), tuple(qd.step_lengths), qd.ticks_cruise, acc_tab, q, p,
+                     j_max=qd.j_max)
     if tab.ticks_total > MAX_PLAYBACK_TICKS:
         raise DesignError("rate", qd.rate, f"a rate at which the move takes at most "
                           f"{MAX_PLAYBACK_TICKS} ticks", f"this one takes {tab.ticks_total}")

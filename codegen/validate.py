@@ -88,6 +88,12 @@ def _residual(profile: Profile, w: FloatArray, z: FloatArray, v: float) -> Float
     return st.amplitude * w / v
 
 
+def _short(values: tuple[int, ...], n: int = 12) -> str:
+    """A list for a message: all of it, or its first n and how many there are."""
+    shown = ", ".join(map(str, values[:n]))
+    return f"[{shown}]" if len(values) <= n else f"[{shown}, ... ({len(values)} in all)]"
+
+
 def _num(x: float) -> float | None:
     """A float for JSON, None where there is no figure (NaN is not JSON)."""
     return float(x) if np.isfinite(x) else None
@@ -103,6 +109,24 @@ def residual_limit(tab: DriveTable) -> float:
         return RESIDUAL_LIMIT
     bound = 2.0 * tab.rate * tab.ticks_accel / (tab.q_scale * tab.counts_per_m * tab.v_cruise)
     return max(RESIDUAL_LIMIT, bound)
+
+
+def table_jerk(tab: DriveTable) -> float:
+    """Largest |a_(j+1) - a_j| * rate of the playback from rest to rest, m/s^3."""
+    a = np.concatenate(([0.0], tab.playback().accel, [0.0]))
+    return float(np.max(np.abs(np.diff(a)))) * tab.rate
+
+
+def jerk_limit(tab: DriveTable) -> float:
+    """The table's j_max (to rounding), or for int32 tables also 4 units of ACCEL_Q per tick.
+
+    Each step rounds by half a unit and the count rounding moves a one-tick step by
+    one more (:func:`msic.quantize.encode_counts`): a jump grows by at most 3 units.
+    """
+    lim = tab.j_max * (1 + 1e-9)
+    if tab.dtype == "int32":
+        lim += 4.0 * tab.rate**3 / (tab.q_scale * tab.counts_per_m)
+    return lim
 
 
 def _reference(tab: DriveTable) -> tuple[Move, QuantizedDesign]:
@@ -130,7 +154,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     whole = all(isinstance(x, int) and x >= 0 for x in tab.step_lengths) and \
         (tab.quantize != "exact" or (tab.step_ticks > 0))
     rep.add("ticks", whole and not tick_problems,
-            f"{tab.m} steps x {tab.step_ticks or list(tab.step_lengths)} ticks, cruise "
+            f"{tab.m} steps x {tab.step_ticks or _short(tab.step_lengths)} ticks, cruise "
             f"{tab.ticks_cruise}, total {tab.ticks_total}", "whole ticks, consistent",
             "; ".join(tick_problems) or "every step boundary and phase is a whole tick "
             f"at {tab.rate} Hz")
@@ -222,10 +246,16 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
             + ("" if tab.ticks_total <= bound else
                " (over it: the |A_k| <= a_max window at the continuous tau_a is narrower than "
                "the tick grid allows; the table is still exact, only slower)"), warn=True)
-    if tab.quantize == "optimal":
+    if tab.quantize == "optimal" and tab.j_max <= 0:
         # the LP's optimum is over every command on this grid, the tick-exact MSIC included
         rep.add("optimal", tab.ticks_total <= alt.ticks_total, tab.ticks_total, alt.ticks_total,
                 f"ticks; the tick-exact MSIC of the same inputs takes {alt.ticks_total}")
+    if tab.j_max > 0:
+        # from rest, through the cruise, back to rest: the jumps into and out of every phase
+        jerk = table_jerk(tab)
+        rep.add("j_max", jerk <= jerk_limit(tab), jerk, jerk_limit(tab),
+                "largest |a_(j+1) - a_j| * rate of the playback, m/s^3 (an MSIC's steps jump, "
+                f"so it is not compared with the tick-exact MSIC's {alt.ticks_total} ticks)")
     rep.design = {"rate": tab.rate, "quantize": tab.quantize, "type": tab.dtype,
                   "units": tab.units, "T": tab.T, "tau_a": tab.tau_a,
                   "T_continuous": ref.T, "tau_a_continuous": ref.tau_a,

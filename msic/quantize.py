@@ -189,6 +189,8 @@ class QuantizedDesign(TickTiming):
     limited_by: str
     tau_a_continuous: float
     T_continuous: float
+    j_max: float = 0.0
+    """The jerk limit the command was designed with, m/s^3 (0: none)."""
 
     @property
     def ends_exactly(self) -> bool:
@@ -415,7 +417,7 @@ def quantize_round(move: Move, rate: object, a_max: float | None = None) -> Quan
 
 def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: float = 0.4,
                      distance: float = 1.5, reference: Move | None = None,
-                     time_limit: float = 60.0) -> QuantizedDesign:
+                     time_limit: float = 60.0, j_max: float | None = None) -> QuantizedDesign:
     """The optimal digital command's move (module docstring) as a drive-table design.
 
     ``dm``: the modes, plain or with derivative rows on every mode (ZVD); EI's
@@ -424,6 +426,8 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
     whose acceleration is smallest is split off as a one-tick step when there is
     none, so that the integer encoding can end on the target count
     (:func:`encode_counts`).  ``reference``: the continuous MSIC to report against.
+    ``j_max``: a jerk limit, m/s^3 (from rest, through the cruise and back to rest:
+    the LP's rows hold at the stage's two ends, where the table joins it to the cruise).
     """
     rate, a_max, v_max, distance = _check_inputs(dm, rate, a_max, v_max, distance)
     if dm.omegas.size > dm.n_modes:
@@ -439,7 +443,7 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
     ref = reference if reference is not None else plan_move(dm, a_max, v_max, distance)
     w, z = dm.omegas[:dm.n_modes], dm.zetas[:dm.n_modes]
     mv = optimal_move(w, a_max, v_max, distance, rate, z,
-                      OptimalOptions(zvd=zvd, time_limit=time_limit))
+                      OptimalOptions(zvd=zvd, time_limit=time_limit, j_max=j_max))
     assert mv.stage is not None
     n = mv.stage.n
     up = mv.a[:n]
@@ -454,7 +458,7 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
     n_c = mv.n - 2 * n
     return QuantizedDesign(rate, dm, amps, tuple(int(x) for x in lengths), int(n_c),
                            float(mv.v_cruise), a_max, v_max, distance, "optimal", "v_max",
-                           ref.tau_a, ref.T)
+                           ref.tau_a, ref.T, 0.0 if j_max is None else float(j_max))
 
 
 # --------------------------------------------------------------------------- drive counts
@@ -554,9 +558,12 @@ def _round_to_weighted_sum(real: FloatArray, u: NDArray[np.int64], total: int,
                            limit: int) -> list[int]:
     """Nearest integers within +-limit whose sum weighted by ``u`` is ``total``.
 
-    The defect (at most half the weights' sum) goes to the one-tick steps (u = 1), most
-    headroom first: it moves the stage's impulse by no more than the rounding of
-    every step by half a unit would, so the residual bound of whole-unit rounding holds.
+    The defect (at most half the weights' sum) is spread evenly over the one-tick
+    steps (u = 1), those rounded furthest the other way first: the stage's impulse
+    moves by no more than rounding every step by half a unit would (so the residual
+    bound of whole-unit rounding holds), and with as many one-tick steps as units of
+    defect (jerk-limited tables: every tick is one) no step moves by more than one
+    unit beyond its rounding.
     """
     base = np.clip(np.rint(real), -limit, limit).astype(np.int64)
     defect = int(total - int(np.dot(base, u)))
@@ -565,13 +572,11 @@ def _round_to_weighted_sum(real: FloatArray, u: NDArray[np.int64], total: int,
         raise DesignError("step_lengths", [int(x) for x in u], "a one-tick step to absorb "
                           "the count rounding (internal)")
     sign = 1 if defect > 0 else -1
-    for i in sorted(ones, key=lambda j: sign * int(base[j])):     # most headroom first
-        step = min(defect, limit - base[i]) if sign > 0 else max(defect, -limit - base[i])
-        base[i] += step
-        defect -= int(step)
-        if not defect:
-            break
-    if defect:
+    order = ones[np.argsort(-sign * (real[ones] - base[ones]), kind="stable")]
+    share = np.full(order.size, abs(defect) // order.size)
+    share[: abs(defect) % order.size] += 1
+    base[order] += sign * share
+    if np.any(np.abs(base) > limit):
         raise DesignError("a_max", limit, "room in the one-tick steps for the count rounding")
     return [int(x) for x in base]
 

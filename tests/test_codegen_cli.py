@@ -165,6 +165,8 @@ def test_tampered_headers_fail_validate_with_the_reason(tmp_path):
     (["--freqs", "4,4"], "distinct frequencies"),
     (["--prefix", "1abc"], "prefix=1abc: a C identifier"),
     (["--freqs", "3", "--plant"], "one source of frequencies"),
+    (["--j-max", "5"], "j_max=5: a jerk limit only with --quantize optimal"),
+    (["--quantize", "optimal", "--j-max", "-1"], "j_max=-1: a positive"),
 ])
 def test_bad_input_exits_2_with_a_message_and_writes_nothing(tmp_path, args, needle):
     out = tmp_path / "drive_table.h"
@@ -250,3 +252,29 @@ def test_optimal_refuses_what_its_lp_does_not_model(tmp_path):
         res = run("-o", str(tmp_path / "x.h"), *PAPER, "--quantize", "optimal", *args)
         assert res.exit_code == 2 and needle in res.stderr, res.stderr
         assert not (tmp_path / "x.h").exists()
+
+
+@pytest.mark.parametrize("units", ["si", "counts"])
+def test_jerk_limited_optimal_table_keeps_j_max_at_every_tick(tmp_path, units):
+    from codegen.reader import parse_header
+    from codegen.validate import table_jerk
+
+    extra = ("--units", "counts") if units == "counts" else ()
+    out, s = gen(tmp_path, *extra, "--quantize", "optimal", "--j-max", "5", name="j.h")
+    _, free = gen(tmp_path, *extra, "--quantize", "optimal", name="free.h")
+    assert s["j_max"] == 5.0 and s["ticks_total"] > free["ticks_total"]   # the limit costs time
+    tab, _, problems = parse_header(out.read_text())
+    assert not problems and tab.j_max == 5.0
+    jerk = table_jerk(tab)
+    assert jerk == pytest.approx(s["jerk_peak"])
+    assert jerk <= 5.0 * (1 + 1e-9) if units == "si" else jerk <= 5.0 * (1 + 1e-6)
+    assert table_jerk(parse_header((tmp_path / "free.h").read_text())[0]) > 50  # bang-bang
+    code, rep = validate(out)
+    checks = {c["name"]: c for c in rep["checks"]}
+    assert code == 0 and checks["j_max"]["verdict"] == "pass"
+    assert "optimal" not in checks                    # an MSIC's steps jump: not comparable
+    assert max(r["table"] for r in rep["residual"]) <= rep["residual"][0]["limit"]
+    # the limit is part of the checked data: editing it breaks the CRC
+    bad = tmp_path / "edited.h"
+    bad.write_text(out.read_text().replace("#define MSIC_J_MAX 5.0", "#define MSIC_J_MAX 50.0"))
+    assert validate(bad)[0] == 1

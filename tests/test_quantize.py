@@ -246,8 +246,12 @@ def test_weighted_rounding_meets_its_sum_and_moves_only_one_tick_steps_far(real,
     assert int(np.dot(alpha, u)) == total
     far = np.abs(alpha - r) > 0.5 + 1e-9
     assert np.all(u[far] == 1)
-    # what moved the one-tick steps is at most the rounding of all the others plus 3
+    # what moved the one-tick steps is at most the rounding of all the others plus 3,
+    # spread evenly: none moves more than its share beyond its own rounding
     assert np.sum(np.abs(alpha - r)[u == 1]) <= 0.5 * u.sum() + 3 + 1e-6
+    defect = abs(total - int(np.dot(np.rint(r), u)))
+    share = -(-defect // int(np.sum(u == 1)))
+    assert np.max(np.abs(alpha - r)[u == 1]) <= share + 0.5 + 1e-6
 
 
 def test_optimal_design_refuses_ei_partial_zvd_and_short_moves():
