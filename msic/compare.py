@@ -15,6 +15,8 @@ simulator are shared):
 - ``MSIC-ZV@rate``, ``MSIC-ZVD@rate``: the same solved again at a whole number
   of ticks per step (:mod:`msic.quantize`): what ``msic-codegen`` emits;
 - ``optimal``: the optimal digital command at ``rate`` (:mod:`msic.optimal`);
+- ``optimal-jerk``: the same with the S-curve's jerk limit, ``|a_(j+1) - a_j| <=
+  j_max T_s`` (the smooth command that is also at rest, against "smooth it and hope");
 - ``optimal-ZVD`` (optional): the same with ZVD rows and a robustness band
   equal to MSIC-ZVD's insensitive ranges, capped at +100 % (so it is at least
   as robust over that band, see the docs);
@@ -41,7 +43,7 @@ Vocabulary of a row:
   (:mod:`msic.merit`, the played-back command, every plant mode including
   those not designed for), when a plant is given;
 - ``n_switches``, ``min_interval``: instants where the acceleration jumps (for
-  the S-curve, where the jerk changes) and the shortest gap between them;
+  the S-curve and optimal-jerk, where the jerk changes) and the shortest gap between them;
 - ``insensitive``: per modelled mode, the 5 % insensitive range (lo, hi) of
   the acceleration stage, relative to an unshaped step to the stage's end
   velocity (section 4.4; None without a separate stage);
@@ -73,7 +75,8 @@ from msic.torb import torb
 FloatArray = NDArray[np.float64]
 
 ROW_NAMES = ("TORB", "ZV", "ZVD", "EI", "MMZV", "TOZV", "S-curve", "MSIC-ZV", "MSIC-ZVD",
-             "MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal", "optimal-ZVD", "optimal-whole")
+             "MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal", "optimal-jerk", "optimal-ZVD",
+             "optimal-whole")
 SWITCH_TOL = 1e-9
 """Relative size (of a_max) below which an acceleration change is not a switch."""
 
@@ -294,6 +297,12 @@ def _optimal(variant: str) -> Callable[[CompareSpec], Built]:
 
         opts = OptimalOptions(time_limit=spec.time_limit)
         note = ""
+        if variant == "jerk":
+            from msic.scurve import jerk_from_first_mode
+
+            j = jerk_from_first_mode(spec.a_max, float(spec.w.min()))
+            opts = OptimalOptions(j_max=j, time_limit=spec.time_limit)
+            note = f"j_max = {j:.4g} m/s^3 (the S-curve's); "
         if variant == "zvd":
             band = spec_band(spec)
             opts = OptimalOptions(zvd=True, band=band, band_tol=spec.tol,
@@ -305,7 +314,14 @@ def _optimal(variant: str) -> Callable[[CompareSpec], Built]:
                           opts, whole=variant == "whole")
         stage = None if mv.stage is None else mv.stage.profile
         note += f"{mv.lp_solves} LPs, the last at {spec.rate:g} Hz"
-        return Built(mv.profile, mv.T, mv.tau_a, True, stage, note=note)
+        switches = None
+        if variant == "jerk":
+            # like the S-curve's: where the jerk (the per-tick change of a) changes
+            jerk = np.diff(np.concatenate(([0.0], mv.a, [0.0])))
+            ticks = np.flatnonzero(np.abs(np.diff(np.concatenate(([0.0], jerk))))
+                                   > SWITCH_TOL * spec.a_max)
+            switches = ticks / spec.rate
+        return Built(mv.profile, mv.T, mv.tau_a, True, stage, switch_times=switches, note=note)
     return build
 
 
@@ -330,7 +346,7 @@ BUILDERS: dict[str, Callable[[CompareSpec], Built]] = {
     "MMZV": _mmzv, "TOZV": _tozv, "S-curve": _scurve, "MSIC-ZV": _msic(False),
     "MSIC-ZVD": _msic(True), "MSIC-ZV@rate": _msic_at_rate(False),
     "MSIC-ZVD@rate": _msic_at_rate(True), "optimal": _optimal("zv"), "optimal-ZVD": _optimal("zvd"),
-    "optimal-whole": _optimal("whole"),
+    "optimal-jerk": _optimal("jerk"), "optimal-whole": _optimal("whole"),
 }
 
 

@@ -21,8 +21,8 @@ from msic.torb import torb
 W3 = (4.707, 6.275, 10.98)
 RATE = 1000.0
 FAST_ROWS = ("TORB", "ZV", "ZVD", "EI", "MMZV", "TOZV", "S-curve", "MSIC-ZV", "MSIC-ZVD",
-             "MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal")
-ON_GRID = ("MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal")
+             "MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal", "optimal-jerk")
+ON_GRID = ("MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal", "optimal-jerk")
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +81,7 @@ def test_commands_designed_on_the_grid_are_at_rest_as_played(nominal):
 def test_optimal_is_the_shortest_zero_vibration_command_at_the_rate(nominal):
     opt = nominal.row("optimal")
     at_rate = [r for r in nominal.rows if r.zero_vibration_sampled and r.name != "optimal"]
-    assert {r.name for r in at_rate} == {"MSIC-ZV@rate", "MSIC-ZVD@rate"}
+    assert {r.name for r in at_rate} == {"MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal-jerk"}
     for r in at_rate:
         assert opt.T <= r.T, r.name
     for r in nominal.rows:
@@ -107,6 +107,16 @@ def test_optimal_beats_the_tick_exact_msic_on_random_modes(seed):
     assert msic.ok and opt.ok, (msic.error, opt.error)
     assert msic.zero_vibration_sampled and opt.zero_vibration_sampled
     assert opt.T <= msic.T and opt.tau_a <= msic.tau_a
+
+
+def test_optimal_jerk_keeps_the_s_curves_jerk_and_is_at_rest(nominal):
+    oj, sc = nominal.row("optimal-jerk"), nominal.row("S-curve")
+    j = jerk_from_first_mode(1.0, min(W3))
+    a = np.concatenate(([0.0], oj.played.accel(oj.played.t[:-1] + 0.5 / RATE), [0.0]))
+    assert np.max(np.abs(np.diff(a))) * RATE <= j * (1 + 1e-9)
+    assert max(oj.residual_sampled) <= 1e-9 and max(sc.residual_sampled) > 0.1
+    assert oj.eta_rms < sc.eta_rms and oj.residual_eta < sc.residual_eta
+    assert oj.n_switches < 100                       # jerk changes, like the S-curve's count
 
 
 def test_insensitive_ranges_are_reported(nominal):
