@@ -2,5 +2,6 @@
 
 ``msic-hil stream`` (:mod:`hil.cli`) is the bridge; ``msic-drive``
 (:mod:`hil.drive_cli`) the virtual drive whose axis moves the simulated crane.
-The frames are defined once, in ``hil/msic.dbc``.
+Both speak CANopen (CiA 301/402); the drive's objects are defined once, in
+``hil/msic_drive.eds``.
 """

@@ -1,16 +1,25 @@
-"""The bridge: enable a CiA 402 drive, stream a table's targets one per tick, summarize.
+"""The bridge: a CANopen master that streams a table's targets to a CiA 402 drive in CSP.
 
-Every cycle n the bridge sends SETPOINT (controlword, target) then SYNC(n) at
-the absolute deadline ``t0 + n T`` (no drift; a late cycle is sent at once
-and counted, never skipped), and collects the drive's FEEDBACK / SWING /
-SLOSH / DIAG frames while it waits for the next deadline.  It never runs more
-than ``max_lead`` cycles ahead of the feedback (a slow drive or host slows the
-stream instead of overflowing receive queues).
+Set-up (:mod:`hil.master`, canopen's client): boot, identity, PDOs, CSP, NMT
+start.  Then every cycle n one RPDO (controlword, target) goes out before
+SYNC n, which the drive applies (CiA 301 synchronous RPDO), and the drive's
+TPDOs of that SYNC come back (:mod:`hil.feedback`).  Where SYNC comes from is
+a choice (``SYNC_SOURCES``):
 
-Stream: ticks 0..K of the table, then the final target held for the settle
-window (S ticks) in which the residual is measured.  On a drive fault,
-Ctrl-C or an exception it sends quick stop until the drive is at rest,
-disables it and reports the last tick streamed; the caller closes the log.
+- ``bridge``: the bridge sends SYNC n right after RPDO n at the absolute
+  deadline ``t0 + n T`` (no drift; a late cycle goes out at once and is
+  counted, none is skipped).  Any bus; with ``speedup`` inf, as fast as flow
+  control allows (tests: the drive steps in virtual time).
+- ``kernel``: SYNC is a periodic task of the bus (python-can
+  ``send_periodic``: on SocketCAN the kernel's broadcast manager), so its
+  period does not depend on this process; the bridge sends RPDO n when it
+  sees SYNC n-1 and counts an RPDO sent after SYNC n as a missed deadline.
+
+Stream: the drive to operation enabled, ticks 0..K of the table, the final
+target held for the settle window (S ticks) in which the residual is measured,
+disable.  On a drive fault, a heartbeat or NMT change, Ctrl-C or an exception
+it quick-stops the drive until it is at rest, disables it and reports the
+last tick streamed; the caller closes the log.
 """
 
 from __future__ import annotations
@@ -20,20 +29,29 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import can
 import numpy as np
 
 from . import cia402
+from . import od as O
 from .busload import bus_load
 from .cia402 import State
-from .drive import Reason, send_retrying
-from .frames import DIAG, FEEDBACK, SETPOINT, SETPOINT_FF, SLOSH, SWING, SYNC, Check, Codec
+from .conet import send_retrying
+from .feedback import Feedback
+from .master import DriveLink, LinkError, LinkOptions
 from .plant_stepper import ModalPlant
+from .report import Summary
 from .residual import Residual, predict_residual, profile_residual, settle_window
 from .table import StreamTable
+
+SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
+                "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
+                          "manager) sends SYNC; the bridge follows it"}
+SPIN_S = 3e-4
+"""The last part of each wait is polled, not slept: about 30 % of a core at 1 kHz buys a
+p99 jitter several times lower than a blocking wait's on a loaded host."""
 
 
 class StreamStopped(Exception):
@@ -42,60 +60,6 @@ class StreamStopped(Exception):
     def __init__(self, reason: str) -> None:
         super().__init__(reason)
         self.reason = reason
-
-
-@dataclass
-class Summary:
-    """The run's figures; ``to_json()`` keys are a contract (see docs/hil.md)."""
-
-    frames_sent: int = 0
-    frames_received: int = 0
-    frames_lost: int = 0
-    frames_rejected: int = 0
-    jitter_p50_s: float = float("nan")
-    jitter_p99_s: float = float("nan")
-    jitter_max_s: float = float("nan")
-    lateness_max_s: float = float("nan")
-    missed_deadlines: int = 0
-    bus_load: float = float("nan")
-    bitrate: float = 1e6
-    rate_hz: float = 0.0
-    ticks_total: int = 0
-    settle_ticks: int = 0
-    ticks_streamed: int = 0
-    target_position_counts: int = 0
-    final_position_counts: int | None = None
-    final_position_error_counts: int | None = None
-    final_following_error_counts: int | None = None
-    residual_theta: float | None = None
-    residual_eta: float | None = None
-    predicted_residual_theta: float | None = None
-    predicted_residual_eta: float | None = None
-    table_residual_theta: float | None = None
-    table_residual_eta: float | None = None
-    residual_samples: int = 0
-    stopped_at_tick: int | None = None
-    stop_reason: str | None = None
-    drive_state: str | None = None
-    drive_fault_reason: str | None = None
-    drive_fault_tick: int | None = None
-    drive_rejected: int = 0
-    drive_lost: int = 0
-    bridge_rejected: int = 0
-    bridge_lost: int = 0
-    cpu_s: float = 0.0
-    wall_s: float = 0.0
-    log: str | None = None
-    rejected_by: dict[str, int] = field(default_factory=dict)
-
-    def to_json(self) -> dict[str, Any]:
-        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
-                for k, v in asdict(self).items()}
-
-
-SPIN_S = 3e-4
-"""The last part of each wait is polled, not slept: about 30 % of a core at 1 kHz buys a
-p99 jitter several times lower than a blocking wait's on a loaded host."""
 
 
 @dataclass(frozen=True)
@@ -111,132 +75,106 @@ class BridgeOptions:
     reset_fault: bool = False
     relative: bool = False
     missed_fraction: float = 0.5
-    """A cycle sent later than this fraction of a period after its deadline is missed."""
+    """bridge SYNC: a cycle sent later than this fraction of a period after its deadline is
+    missed (kernel SYNC: an RPDO sent after the SYNC it was meant for)."""
     speedup: float = 1.0
     """Cycles go out every period / speedup of wall time (inf: as fast as flow control
     allows).  The drive runs in virtual time, so this changes timing figures only."""
     ramp_timeout_s: float = 30.0
-
-
-class _Feedback:
-    """What the bridge knows of the drive, from its frames."""
-
-    def __init__(self) -> None:
-        self.statusword: int | None = None
-        self.position: int | None = None
-        self.fault_reason = 0
-        self.following_error: int | None = None
-        self.last_cycle = -1
-        self.swing: dict[int, float] = {}
-        self.slosh: dict[int, float] = {}
-        self._cycle_of_counter: dict[int, int] = {}
-        self.drive_rejected = 0
-        self.drive_lost = 0
-        self.drive_fault_cycle: int | None = None
-        self.rejected = 0
-        self.lost = 0
-        self.rejected_by: dict[str, int] = {}
-
-    @property
-    def state(self) -> State | None:
-        return None if self.statusword is None else cia402.state_of(self.statusword)
-
-    def take(self, codec: Codec, frame: can.Message, sent_cycle: int) -> None:
-        rec = codec.decode(frame)
-        if rec is None or rec.name not in (FEEDBACK, SWING, SLOSH, DIAG):
-            return
-        if rec.check not in (Check.OK, Check.LOST):
-            self.rejected += 1
-            key = f"{rec.name}:{rec.check.name.lower()}"
-            self.rejected_by[key] = self.rejected_by.get(key, 0) + 1
-            return
-        self.lost += rec.lost
-        v, ctr = rec.values, int(rec.values["Counter"])
-        if rec.name == FEEDBACK:
-            self.statusword = int(v["StatusWord"])
-            self.position = int(v["PositionActual"])
-            self.fault_reason = int(v["FaultReason"])
-        elif rec.name == SWING:
-            # the 16-bit cycle, unwrapped against the last cycle sent
-            cyc = sent_cycle - ((sent_cycle - int(v["Cycle"])) & 0xFFFF)
-            self.last_cycle = max(self.last_cycle, cyc)
-            self.swing[cyc] = float(v["SwingAngle"])
-            self._cycle_of_counter[ctr] = cyc
-        elif rec.name == SLOSH:
-            # FEEDBACK, SWING and SLOSH of one cycle carry the same counter
-            cyc_s = self._cycle_of_counter.pop(ctr, None)
-            if cyc_s is not None:
-                self.slosh[cyc_s] = float(v["WallElevation"])
-            self.following_error = int(v["FollowingError"])
-        else:
-            self.drive_rejected = int(v["Rejected"])
-            self.drive_lost = int(v["Lost"])
-            fc = int(v["FaultCycle"])
-            self.drive_fault_cycle = None if fc == 0xFFFF else \
-                sent_cycle - ((sent_cycle - fc) & 0xFFFF)
+    sync: str = "bridge"
+    heartbeat_timeout_s: float = 1.0
+    master_id: int = 0x7F
 
 
 class Bridge:
-    """Streams ``table`` over ``bus`` to the drive ``options.node``."""
+    """Streams ``table`` over ``bus`` to the drive ``options.node`` described by ``od``."""
 
     def __init__(self, bus: can.BusABC, table: StreamTable, plant: ModalPlant | None = None,
                  options: BridgeOptions | None = None,
                  logger: can.Listener | None = None,
                  on_cycle: Callable[[int], None] | None = None,
                  clock: Callable[[], float] = time.perf_counter,
-                 interrupt: threading.Event | None = None) -> None:
-        self.bus = bus
-        self.table = table
-        self.plant = plant
-        self.opt = options or BridgeOptions()
-        self.codec = Codec(self.opt.node)
-        self.logger = logger
-        self.on_cycle = on_cycle
-        self.clock = clock
-        self.fb = _Feedback()
+                 interrupt: threading.Event | None = None,
+                 od: object | None = None, sync_bus: can.BusABC | None = None) -> None:
+        self.opt = opt = options or BridgeOptions()
+        if opt.sync not in SYNC_SOURCES:
+            raise ValueError(f"sync={opt.sync!r}: one of {', '.join(SYNC_SOURCES)}")
+        self.bus, self.table, self.plant = bus, table, plant
+        self.od = od if od is not None else O.load_od(opt.node)
+        O.check_objects(self.od)   # type: ignore[arg-type]
+        self.link = DriveLink(bus, self.od, LinkOptions(  # type: ignore[arg-type]
+            node=opt.node, master_id=opt.master_id, heartbeat_timeout_s=opt.heartbeat_timeout_s,
+            response_timeout_s=opt.handshake_timeout_s, velocity_ff=opt.velocity_ff),
+            on_frame=self._frame)
+        self.fb = Feedback(self.link.cobs, self.link.sensors)
+        self.logger, self.on_cycle, self.clock = logger, on_cycle, clock
+        self.sync_bus = sync_bus or bus
         self.period = table.period
-        self.wall_period = table.period / self.opt.speedup
+        self.wall_period = table.period / opt.speedup
         self.n = 0                      # next cycle to send
         self._t0: float | None = None
         self._send_times: list[float] = []
         self._lateness: list[float] = []
+        self._sync_times: list[float] = []
         self._window_frames: list[can.Message] = []   # bus load: bits counted afterwards
-        # a Ctrl-C waiting for a clean point (see run); the CLI passes its own, set by a
-        # SIGINT handler it installs before the stream starts
         self._own_interrupt = interrupt is None
         self.interrupt = interrupt or threading.Event()
-        self._bits_window = (0, 0)      # the cycles they span
+        self._bits_window = (0, 0)
         self._counting = False
+        self._io = threading.Lock()
+        self._sync_task: can.broadcastmanager.CyclicSendTaskABC | None = None
+        self._started = False
         self.frames_sent = 0
         self.frames_received = 0
-        self._stream_cycle0: int | None = None
+        self.stream_cycle0: int | None = None
         self.offset = 0
         self.settle_ticks = self._settle_ticks()
         self.last_tick_sent: int | None = None
+        self.log_error: str | None = None
+        self.figures: dict[int, int | None] = {}
 
     # ---- bus I/O -------------------------------------------------------------------
+    def _frame(self, msg: can.Message, sent: bool) -> None:
+        """Every frame the bridge sends or sees: count, log, decode (any thread)."""
+        with self._io:
+            own_sync = not sent and msg.arbitration_id == self.link.cobs.sync \
+                and self.opt.sync == "kernel"
+            if sent or own_sync:
+                self.frames_sent += 1
+            else:
+                self.frames_received += 1
+            if self._counting:
+                self._window_frames.append(msg)
+            self._log(msg)
+            if own_sync:
+                self._sync_times.append(msg.timestamp)
+            elif not sent:
+                self.fb.take(msg, self.n - 1)
+
+    def _log(self, msg: can.Message) -> None:
+        if self.logger is None:
+            return
+        try:
+            self.logger(msg)
+        except (OSError, ValueError) as exc:   # a full disk must not stop the stop
+            self.log_error = f"{type(exc).__name__}: {exc}"
+            self.logger = None
+
     def _send(self, msg: can.Message) -> None:
         msg.timestamp = time.time()
         send_retrying(self.bus, msg)
-        self.frames_sent += 1
-        if self._counting:
-            self._window_frames.append(msg)
-        if self.logger is not None:
-            self.logger(msg)
-
-    def _take(self, frame: can.Message) -> None:
-        self.frames_received += 1
-        if self._counting:
-            self._window_frames.append(frame)
-        if self.logger is not None:
-            self.logger(frame)
-        self.fb.take(self.codec, frame, self.n - 1)
+        self._frame(msg, True)
 
     def _check_interrupt(self) -> None:
         """Raise a deferred Ctrl-C here, between frames, never inside a count-and-log."""
         if self.interrupt.is_set():
             self.interrupt.clear()
             raise KeyboardInterrupt
+
+    def _poll(self, timeout: float) -> None:
+        frame = self.bus.recv(timeout=timeout)
+        if frame is not None:
+            self._frame(frame, False)
 
     def _receive_until(self, deadline: float) -> None:
         # block in recv until SPIN_S before the deadline, then poll: a blocking wait's wake-up
@@ -246,51 +184,65 @@ class Bridge:
             rem = deadline - self.clock()
             if rem <= SPIN_S:
                 break
-            frame = self.bus.recv(timeout=rem - SPIN_S)
-            if frame is not None:
-                self._take(frame)
+            self._poll(rem - SPIN_S)
         while True:
             frame = self.bus.recv(timeout=0.0)
             if frame is not None:
-                self._take(frame)
+                self._frame(frame, False)
             elif self.clock() >= deadline:
-                return               # past the deadline with nothing pending
+                return
             else:
                 time.sleep(0)        # let the drive thread (same process) have the GIL
 
-    def _wait_feedback(self, cycle: int, timeout: float) -> None:
-        """Block until feedback of ``cycle`` arrived (flow control / end of stream)."""
+    def _wait(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         end = time.monotonic() + timeout
-        while self.fb.last_cycle < cycle:
+        while not done():
             self._check_interrupt()
+            self._check_nmt()
             if time.monotonic() > end:
-                raise StreamStopped(f"no feedback from drive {self.opt.node} for "
-                                    f"{timeout:g} s (cycle {cycle})")
-            frame = self.bus.recv(timeout=0.01)
-            if frame is not None:
-                self._take(frame)
+                raise StreamStopped(f"no {what} from drive {self.opt.node} for {timeout:g} s "
+                                    f"(cycle {self.n - 1})")
+            self._poll(0.01)
+
+    def _wait_feedback(self, cycle: int, timeout: float) -> None:
+        self._wait(lambda: self.fb.last_cycle >= cycle, timeout, "feedback")
 
     def cycle(self, controlword: int, target: int, ff: float | None = None) -> None:
-        """One cycle at its absolute deadline: SETPOINT (+FF), then SYNC."""
+        """One cycle: RPDO (+ velocity offset) for SYNC n, and SYNC n where the bridge
+        makes it."""
         self._check_interrupt()
-        if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
-            self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
-        if self._t0 is None:
-            self._t0 = self.clock()
-        deadline = self._t0 + self.n * self.wall_period
-        self._receive_until(deadline)
-        now = self.clock()
-        self._send_times.append(now)
-        self._lateness.append(now - deadline)
+        kernel = self.opt.sync == "kernel"
+        if kernel:
+            if self.n > 0:
+                self._wait(lambda: len(self._sync_times) >= self.n, self.opt.feedback_timeout_s,
+                           "SYNC seen")
+                # the RPDO is late once SYNC n is due: one wall period after SYNC n-1
+                late = time.time() - self._sync_times[self.n - 1]
+                self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))
+        else:
+            if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
+                self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
+            if self._t0 is None:
+                self._t0 = self.clock()
+            deadline = self._t0 + self.n * self.wall_period
+            self._receive_until(deadline)
+            now = self.clock()
+            self._send_times.append(now)
+            self._lateness.append(now - deadline)
         if ff is not None:
-            self._send(self.codec.encode(SETPOINT_FF, VelocityOffset=round(ff)))
-        self._send(self.codec.encode(SETPOINT, ControlWord=controlword, TargetPosition=target,
-                                     ModesOfOperation=cia402.MODE_CSP))
-        self._send(self.codec.encode(SYNC, Cycle=self.n & 0xFFFF))
+            self._send(self.link.rpdo_ff(ff))
+        self._send(self.link.rpdo(controlword, target))
+        if not kernel:
+            self._send(self.link.sync_message())
         self.n += 1
 
     def _hold_target(self) -> int:
         return self.fb.position if self.fb.position is not None else 0
+
+    def _check_nmt(self) -> None:
+        if self.fb.left_operational:
+            raise StreamStopped(f"drive {self.opt.node} left NMT operational "
+                                f"({self.fb.nmt_name})")
 
     def _until(self, want: tuple[State, ...], controlword: int, what: str,
                timeout: float | None = None, min_cycles: int = 0) -> None:
@@ -299,6 +251,7 @@ class Bridge:
         for _ in range(min_cycles):
             self.cycle(controlword, self._hold_target())
         while self.fb.state not in want:
+            self._check_nmt()
             if time.monotonic() > end:
                 got = self.fb.state.value if self.fb.state else "no feedback"
                 raise StreamStopped(f"drive {self.opt.node} did not reach {what} ({got})")
@@ -312,11 +265,43 @@ class Bridge:
             s = 2 * np.pi / w if w else 1.0
         return max(int(np.ceil(s * self.table.rate)), 1)
 
+    def start(self) -> None:
+        """Boot and configure the drive by SDO, start it (NMT) and the SYNC."""
+        link = self.link
+        with link.reading():
+            link.boot()
+            link.check_identity()
+            self._check_limits()
+            link.configure(self.table.rate, self.wall_period if np.isfinite(self.wall_period)
+                           else self.period)
+            for index in (O.MISSED_RPDOS, O.REJECTED_FRAMES):
+                self.figures[-index] = link.read_optional(index)
+            link.start()
+        self._started = True
+        if self.opt.sync == "kernel":
+            self._sync_task = self.sync_bus.send_periodic(link.sync_message(),
+                                                          self.wall_period)
+
+    def _check_limits(self) -> None:
+        """A table beyond the drive's own limits (0x2010 / 0x2011) is refused before it
+        moves; the drive would fault on the first tick past them."""
+        counts, rate = self.table.position_counts, self.table.rate
+        for index, peak, what in (
+                (O.VELOCITY_LIMIT, np.abs(np.diff(counts)).max(initial=0) * rate - rate,
+                 "velocity"),
+                (O.ACCEL_LIMIT, np.abs(np.diff(counts, 2)).max(initial=0) * rate * rate
+                 - 2 * rate * rate, "acceleration")):
+            limit = self.link.read_optional(index)
+            if limit is not None and peak > limit:
+                raise LinkError(f"the table's peak {what} {peak:.0f} counts/s"
+                                f"{'^2' if what == 'acceleration' else ''} exceeds drive "
+                                f"{self.opt.node}'s limit {limit} (0x{index:04X})")
+
     def enable(self) -> None:
         """Take the drive to operation enabled, from wherever it is."""
         self._until(tuple(State), cia402.DISABLE_VOLTAGE, "any state (no feedback)")
         if self.fb.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
-            reason = Reason(self.fb.fault_reason).name.lower()
+            reason = self.fb.fault_reason.name.lower()
             if not self.opt.reset_fault:
                 raise StreamStopped(f"drive {self.opt.node} is in fault ({reason}); it refuses "
                                     "to stream until reset (--reset-fault)")
@@ -341,16 +326,17 @@ class Bridge:
         K, S = self.table.ticks_total, self.settle_ticks
         ff = np.diff(counts, prepend=counts[0]) * self.table.rate if self.opt.velocity_ff \
             else None
-        self._stream_cycle0 = self.n
+        self.stream_cycle0 = self.n
         self._counting = True
         self._bits_window = (self.n, self.n)
-        self._jitter_from = len(self._send_times)
+        self._jitter_from = (len(self._send_times), len(self._sync_times), len(self._lateness))
         for k in range(K + S + 1):
             if self.on_cycle is not None:
                 self.on_cycle(k)
+            self._check_nmt()
             st = self.fb.state
             if st is not State.OPERATION_ENABLED:
-                reason = Reason(self.fb.fault_reason).name.lower()
+                reason = self.fb.fault_reason.name.lower()
                 raise StreamStopped(f"drive left operation enabled ({st.value if st else '?'}, "
                                     f"reason {reason})")
             i = min(k, K)
@@ -364,6 +350,9 @@ class Bridge:
     def stop_drive(self, faulted: bool) -> None:
         """Quick stop to rest, then disable (a faulted drive stays in fault)."""
         self._counting = False
+        if self.fb.left_operational:
+            self._stop_without_pdos()
+            return
         if faulted or self.fb.state in (State.FAULT_REACTION_ACTIVE, State.FAULT):
             self._until((State.FAULT, State.SWITCH_ON_DISABLED), cia402.QUICK_STOP,
                         "rest after the fault reaction", self.opt.ramp_timeout_s)
@@ -371,6 +360,13 @@ class Bridge:
         self._until((State.SWITCH_ON_DISABLED, State.FAULT), cia402.QUICK_STOP,
                     "rest after quick stop", self.opt.ramp_timeout_s)
         self.disable()
+
+    def _stop_without_pdos(self) -> None:
+        """The drive left NMT operational (no PDOs): it ramps to rest by itself (0x6007);
+        clock it, then confirm rest by SDO in pre-operational."""
+        from .stopping import confirm_rest_by_sdo
+
+        confirm_rest_by_sdo(self)
 
     def disable(self) -> None:
         """Disable voltage (at least one cycle, so the command is on the bus and in the log)."""
@@ -385,22 +381,23 @@ class Bridge:
         # frames make no reference cycles, so collection waits until the end
         gc_on = gc.isenabled()
         gc.disable()
-        # Ctrl-C sets a flag that the stream raises at its next clean point, so every frame
-        # counted is also logged (a KeyboardInterrupt between the two would lose one)
         previous = None
         if self._own_interrupt and threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGINT, lambda *_: self.interrupt.set())
         try:
+            self.start()
             self.enable()
             self.stream()
             self.disable()
-        except (KeyboardInterrupt, StreamStopped, can.CanError, OSError) as exc:
+        except (KeyboardInterrupt, StreamStopped, LinkError, can.CanError, OSError) as exc:
             stop_reason = _describe(exc)
-            self._safe_stop(stop_reason, isinstance(exc, StreamStopped)
-                            and "left operation enabled" in exc.reason)
+            if self._started:
+                self._safe_stop(isinstance(exc, StreamStopped)
+                                and "left operation enabled" in exc.reason)
         except BaseException as exc:
             stop_reason = _describe(exc)
-            self._safe_stop(stop_reason, False)
+            if self._started:
+                self._safe_stop(False)
             raise
         finally:
             self._counting = False
@@ -408,87 +405,61 @@ class Bridge:
                 signal.signal(signal.SIGINT, previous)
             if gc_on:
                 gc.enable()
-        self._drain()
         cpu, wall = time.thread_time() - cpu0, time.perf_counter() - wall0
+        self._finish()
         s = self.summary(stop_reason)     # post-processing (bus load, prediction) not counted
         s.cpu_s, s.wall_s = cpu, wall
         return s
 
-    def _drain(self) -> None:
-        """Collect the feedback still owed for the cycles sent (it is not lost, only late)."""
-        try:
-            if self.n > 0:
-                self._wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
-        except (StreamStopped, can.CanError, OSError):
-            pass
+    def _safe_stop(self, faulted: bool) -> None:
+        """Every stop path: repeated until the drive is at rest, whatever else fails."""
+        for _ in range(3):
+            try:
+                self.interrupt.clear()
+                self.stop_drive(faulted)
+                return
+            except (StreamStopped, can.CanError, OSError, KeyboardInterrupt):
+                faulted = faulted or self.fb.state in (State.FAULT_REACTION_ACTIVE,
+                                                       State.FAULT)
 
-    def _safe_stop(self, reason: str, faulted: bool) -> None:
+    def _finish(self) -> None:
+        """Collect late feedback, read the drive's counters, release the bus tasks."""
         try:
-            self.interrupt.clear()
-            self.stop_drive(faulted)
+            if self.n > 0 and not self.fb.left_operational:
+                self._wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
         except (StreamStopped, can.CanError, OSError, KeyboardInterrupt):
-            pass   # the summary still says where the stream stopped
+            pass
+        if self._sync_task is not None:
+            self._sync_task.stop()
+        if self._started:
+            try:
+                with self.link.reading():
+                    for index in (O.MISSED_RPDOS, O.REJECTED_FRAMES, O.FOLLOWING_ERROR):
+                        self.figures[index] = self.link.read_optional(index)
+                    self.link.stop_monitoring()
+            except (can.CanError, OSError):
+                pass
+        self.link.close()
 
     def summary(self, stop_reason: str | None = None) -> Summary:
-        fb, tab = self.fb, self.table
-        K, S = tab.ticks_total, self.settle_ticks
-        target = int(tab.position_counts[-1]) + self.offset
-        s = Summary(bitrate=self.opt.bitrate, rate_hz=tab.rate, ticks_total=K, settle_ticks=S,
-                    target_position_counts=target)
-        s.frames_sent, s.frames_received = self.frames_sent, self.frames_received
-        s.bridge_rejected, s.bridge_lost = fb.rejected, fb.lost
-        s.drive_rejected, s.drive_lost = fb.drive_rejected, fb.drive_lost
-        s.rejected_by = dict(fb.rejected_by)
-        s.frames_rejected = fb.rejected + fb.drive_rejected
-        missing = max(self.n - 1 - fb.last_cycle, 0)   # cycles never answered
-        s.frames_lost = fb.lost + fb.drive_lost + missing
-        self._timing(s)
-        s.ticks_streamed = 0 if self.last_tick_sent is None else self.last_tick_sent + 1
-        s.final_position_counts = fb.position
-        if fb.position is not None:
-            s.final_position_error_counts = target - fb.position
-        s.final_following_error_counts = fb.following_error
-        st = fb.state
-        s.drive_state = st.value if st else None
-        s.drive_fault_reason = Reason(fb.fault_reason).name.lower() if fb.fault_reason else None
-        if fb.drive_fault_cycle is not None and self._stream_cycle0 is not None:
-            s.drive_fault_tick = fb.drive_fault_cycle - self._stream_cycle0
-        s.stop_reason = stop_reason
-        if stop_reason is not None:
-            s.stopped_at_tick = self.last_tick_sent if self.last_tick_sent is not None else -1
-        if self.plant is not None:
-            pr = predict_residual(self.plant, tab.position_counts, tab.counts_per_m, tab.rate, S)
-            s.predicted_residual_theta, s.predicted_residual_eta = pr.theta, pr.eta
-            if tab.profile is not None:
-                tr = profile_residual(self.plant, tab.profile, tab.rate, K, S)
-                s.table_residual_theta, s.table_residual_eta = tr.theta, tr.eta
-        if stop_reason is None and self._stream_cycle0 is not None:
-            ticks = settle_window(K, S) + self._stream_cycle0
-            th = [fb.swing[c] for c in ticks if c in fb.swing and c in fb.slosh]
-            et = [fb.slosh[c] for c in ticks if c in fb.swing and c in fb.slosh]
-            m = Residual.of(th, et)
-            s.residual_theta = m.theta if m.samples else None
-            s.residual_eta = m.eta if m.samples else None
-            s.residual_samples = m.samples
-        return s
+        from .summarize import summarize
 
-    def _timing(self, s: Summary) -> None:
+        return summarize(self, stop_reason)
+
+    def timing(self) -> tuple[np.ndarray, np.ndarray]:
+        """The stream's period samples (send or SYNC times) and lateness, for the summary."""
         c0 = getattr(self, "_jitter_from", None)
         if c0 is None:
-            return
-        t = np.asarray(self._send_times[c0:])
-        late = np.asarray(self._lateness[c0:])
-        if t.size >= 2:
-            jit = np.abs(np.diff(t) - self.wall_period)
-            s.jitter_p50_s = float(np.percentile(jit, 50))
-            s.jitter_p99_s = float(np.percentile(jit, 99))
-            s.jitter_max_s = float(jit.max())
-        if late.size:
-            s.lateness_max_s = float(late.max())
-            s.missed_deadlines = int(np.sum(late > self.opt.missed_fraction * self.wall_period))
+            return np.empty(0), np.empty(0)
+        if self.opt.sync == "kernel":
+            return np.asarray(self._sync_times[c0[1]:]), np.asarray(self._lateness[c0[2]:])
+        return np.asarray(self._send_times[c0[0]:]), np.asarray(self._lateness[c0[2]:])
+
+    def window_load(self) -> float:
         a, b = self._bits_window
-        if b > a:
-            s.bus_load = bus_load(self._window_frames, (b - a) * self.period, self.opt.bitrate)
+        if b <= a:
+            return float("nan")
+        return bus_load(self._window_frames, (b - a) * self.period, self.opt.bitrate)
 
 
 def _describe(exc: BaseException) -> str:
@@ -496,4 +467,10 @@ def _describe(exc: BaseException) -> str:
         return "interrupted (Ctrl-C)"
     if isinstance(exc, StreamStopped):
         return exc.reason
+    if isinstance(exc, LinkError):
+        return str(exc)
     return f"{type(exc).__name__}: {exc}"
+
+
+__all__ = ["Bridge", "BridgeOptions", "StreamStopped", "SYNC_SOURCES", "Summary",
+           "Residual", "predict_residual", "profile_residual", "settle_window", "send_retrying"]

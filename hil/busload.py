@@ -82,3 +82,11 @@ def bus_load(frames: Iterable[can.Message], duration_s: float, bitrate: float) -
     """Fraction of ``duration_s`` at ``bitrate`` the frames occupy."""
     total = sum(frame_bits(m) for m in frames)
     return total / (duration_s * bitrate) if duration_s > 0 else float("nan")
+
+
+def cycle_load(frames: Iterable[tuple[int, int]], rate: float, bitrate: float) -> float:
+    """Bus load of one (COB-ID, data bytes) set of frames per cycle at ``rate``, with the
+    stuffing of all-zero data (the most stuff bits a frame of that length can carry)."""
+    bits = sum(frame_bits(can.Message(arbitration_id=cob, data=bytes(n), is_extended_id=False))
+               for cob, n in frames)
+    return bits * rate / bitrate

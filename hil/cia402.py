@@ -2,7 +2,7 @@
 
 States and bits follow CiA 402 (IEC 61800-7-201).  The drive reaches
 operation enabled only by shutdown -> switch on -> enable operation, and only
-in cyclic synchronous position mode (8).  Quick stop (option code 2) and the
+in cyclic synchronous position mode (8).  Quick stop (option code 2 or 6) and the
 fault reaction both decelerate on the quick-stop ramp; the drive leaves them
 when the axis is at rest, for switch on disabled or fault respectively.  A
 fault is left only by a rising edge of the fault-reset bit.
@@ -105,11 +105,28 @@ def command_of(cw: int) -> str:
     return "enable operation"
 
 
-def transition(state: State, cw: int, prev_cw: int, mode: int = MODE_CSP) -> State:
+QUICK_STOP_OPTIONS = (2, 6)
+"""0x605A values this drive supports: the quick-stop ramp (0x6085), then switch on disabled
+(2) or stay in quick stop active (6).  The others (0: disable the drive, 1/5: the slow-down
+ramp, 3/4/7/8: current or voltage limit) are refused: a crane must come to rest on a known
+ramp."""
+
+
+def transition(state: State, cw: int, prev_cw: int, mode: int = MODE_CSP,
+               holding: bool = False) -> State:
     """The state after one cycle with controlword ``cw`` (``prev_cw`` for the reset edge).
 
-    Ramps (quick stop, fault reaction) are left by :func:`ramp_done`, not here.
+    Ramps (quick stop, fault reaction) are left by :func:`ramp_done`, not here; a quick
+    stop that has come to rest under option 6 (``holding``) is left by enable operation
+    (transition 16) or disable voltage.
     """
+    if state is State.QUICK_STOP_ACTIVE and holding:
+        cmd = command_of(cw)
+        if cmd == "enable operation":
+            return State.OPERATION_ENABLED
+        if cmd == "disable voltage":
+            return State.SWITCH_ON_DISABLED
+        return state
     if state is State.NOT_READY_TO_SWITCH_ON:
         return State.SWITCH_ON_DISABLED
     if state is State.FAULT:
@@ -149,10 +166,10 @@ def transition(state: State, cw: int, prev_cw: int, mode: int = MODE_CSP) -> Sta
     return state
 
 
-def ramp_done(state: State) -> State:
-    """Where a ramp ends once the axis is at rest."""
+def ramp_done(state: State, quick_stop_option: int = 2) -> State:
+    """Where a ramp ends once the axis is at rest (option 6: quick stop active, held)."""
     if state is State.QUICK_STOP_ACTIVE:
-        return State.SWITCH_ON_DISABLED
+        return state if quick_stop_option == 6 else State.SWITCH_ON_DISABLED
     if state is State.FAULT_REACTION_ACTIVE:
         return State.FAULT
     return state

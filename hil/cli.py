@@ -13,18 +13,22 @@ import click
 
 from msic.errors import DesignError
 
-from .bridge import Bridge, BridgeOptions, Summary
+from . import od as O
+from .axis import DriveConfig
+from .bridge import SYNC_SOURCES, Bridge, BridgeOptions
+from .busload import cycle_load
 from .busopen import DEFAULT_BITRATE, choose_bus
-from .drive import DriveConfig
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
-from .table import load_table
+from .report import Summary
+from .table import StreamTable, load_table
 
 LOG_SUFFIXES = (".blf", ".asc", ".log", ".csv", ".trc", ".mf4")
 
 EXIT_STOPPED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+LOAD_WARN = 0.7
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -41,6 +45,18 @@ def main() -> None:
 @click.option("--bitrate", type=int, default=None,
               help=f"Bus bitrate (bit/s), also the bus-load reference [{DEFAULT_BITRATE}].")
 @click.option("--node", type=int, default=1, show_default=True, help="Drive node ID.")
+@click.option("--eds", type=click.Path(dir_okay=False), default=None,
+              help="The drive's EDS (CiA 306) [hil/msic_drive.eds, the virtual drive's].")
+@click.option("--sync", "sync", type=click.Choice(sorted(SYNC_SOURCES)), default=None,
+              help="Who sends SYNC: " + "; ".join(f"{k}: {v}" for k, v in
+                                                  sorted(SYNC_SOURCES.items()))
+              + " [kernel on socketcan, else bridge].")
+@click.option("--sync-period", type=float, default=None,
+              help="Wall seconds between SYNCs [the table's period]. Longer slows the stream "
+                   "for slow hosts: the virtual drive steps its own period (0x60C2) per SYNC; a "
+                   "real drive needs the table's period.")
+@click.option("--heartbeat-timeout", type=float, default=1.0, show_default=True,
+              help="The drive's consumer time for the bridge's heartbeat, s (0x1016).")
 @click.option("--log", "log_path", type=click.Path(dir_okay=False), default=None,
               help="Log every frame; format by suffix (.blf, .asc, .log), readable with "
                    "can.LogReader.")
@@ -55,40 +71,67 @@ def main() -> None:
               help="Start from wherever the drive is (offset the table), not the table's start.")
 @click.option("--bandwidth", type=float, default=None,
               help="In-process drive: position-loop bandwidth rad/s [ideal following].")
+@click.option("--drive-a-max", type=float, default=DriveConfig.a_max, show_default=True,
+              help="In-process drive: its acceleration limit, m/s^2 (its own, not the table's).")
+@click.option("--drive-v-max", type=float, default=DriveConfig.v_max, show_default=True,
+              help="In-process drive: its velocity limit, m/s.")
 @click.option("--response-timeout", type=float, default=5.0, show_default=True,
               help="Seconds to wait for the drive's answer (state change, feedback) before "
                    "giving up; raise it for slow (emulated) hosts.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @plant_options
 def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: int | None,
-               node: int, log_path: str | None, plot_path: str | None, settle: float | None,
+               node: int, eds: str | None, sync: str | None, sync_period: float | None,
+               heartbeat_timeout: float, log_path: str | None, plot_path: str | None,
+               settle: float | None,
                velocity_ff: bool, reset_fault: bool, relative: bool, bandwidth: float | None,
+               drive_a_max: float, drive_v_max: float,
                response_timeout: float, as_json: bool, crane: tuple[str, ...], n_slosh: int,
                zeta: str | None, freqs: str | None) -> None:
     """Stream TABLE (a drive_table.h from msic-codegen) one setpoint per tick.
 
-    Takes the drive to operation enabled, streams on an absolute-deadline
-    schedule, holds the final target for the settle window, and prints a
-    summary: frames, losses, jitter, bus load, final error, and the residual
-    swing and sloshing from the sensor frames beside the offline prediction.
-    On Ctrl-C, an error or a drive fault it quick-stops the drive, disables
-    it, closes the log and says at which tick it stopped.
+    A CANopen master (CiA 301/402): boots and checks the drive, configures its
+    PDOs by SDO, sets cyclic synchronous position mode, starts it by NMT,
+    walks the CiA 402 states, then sends one target per SYNC by RPDO, holds
+    the final target for the settle window, and prints a summary: frames,
+    losses, jitter, bus load, final error, EMCYs, and the residual swing and
+    sloshing from the drive's sensor objects beside the offline prediction.
+    On Ctrl-C, an error, a drive fault or an NMT change it quick-stops the
+    drive to rest, disables it, closes the log and says at which tick it
+    stopped.
     """
     try:
         if log_path and Path(log_path).suffix.lower() not in LOG_SUFFIXES:
             raise DesignError("log", log_path, "a file ending in " + ", ".join(LOG_SUFFIXES))
         tab = load_table(table)
+        od = O.load_od(node, eds)
+        O.check_objects(od)
         plant = config_from_options(crane, n_slosh, zeta, freqs).build()
         choice = choose_bus(interface, channel, bitrate)
-        opts = BridgeOptions(node=node, settle_s=settle,
+        sync = sync or ("kernel" if choice.interface == "socketcan" else "bridge")
+        if sync_period is not None and not sync_period > 0:
+            raise DesignError("sync-period", sync_period, "a period > 0 s")
+        if not heartbeat_timeout > 0:
+            raise DesignError("heartbeat-timeout", heartbeat_timeout, "a time > 0 s")
+        wall = sync_period or tab.period
+        rate_bits = float(choice.bitrate or DEFAULT_BITRATE)
+        load = _stream_load(tab, od, node, velocity_ff, rate_bits, wall)
+        if load > 1.0:
+            raise DesignError("bitrate", int(rate_bits), "a bitrate the stream fits in",
+                              f"{load:.0%} bus load at {1 / wall:g} SYNC/s")
+        warnings = [f"bus load {load:.0%} at {rate_bits / 1e3:g} kbit/s (over "
+                    f"{LOAD_WARN:.0%}: little room for SDO, EMCY and other nodes)"] \
+            if load > LOAD_WARN else []
+        opts = BridgeOptions(node=node, settle_s=settle, sync=sync, speedup=tab.period / wall,
+                             heartbeat_timeout_s=heartbeat_timeout,
                              bitrate=float(choice.bitrate or DEFAULT_BITRATE),
                              velocity_ff=velocity_ff, reset_fault=reset_fault, relative=relative,
                              handshake_timeout_s=response_timeout,
                              feedback_timeout_s=response_timeout,
                              ramp_timeout_s=max(30.0, 6 * response_timeout))
+        # the drive's limits are its own configuration, never the table's
         drive_cfg = DriveConfig(node=node, rate=tab.rate, counts_per_m=tab.counts_per_m,
-                                a_max=tab.a_max or DriveConfig.a_max,
-                                v_max=tab.v_max or DriveConfig.v_max, bandwidth=bandwidth)
+                                a_max=drive_a_max, v_max=drive_v_max, bandwidth=bandwidth)
     except DesignError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_USAGE)
@@ -97,18 +140,23 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     interrupt = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: interrupt.set())
     click.echo(f"streaming {tab.ticks_total + 1} ticks at {tab.rate:g} Hz over "
-               f"{choice.description}", err=True)   # stderr: --json output stays one object
+               f"{choice.description} (CANopen, node {node}, SYNC by {sync})",
+               err=True)   # stderr: --json output stays one object
+    for w in warnings:
+        click.echo(f"warning: {w}", err=True)
     logger = can.Logger(log_path) if log_path else None
     bridge: Bridge | None = None
     try:
         if choice.embedded:
-            with EmbeddedDrive(drive_cfg, plant, channel=choice.channel) as bus:
-                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt)
+            emb = EmbeddedDrive(drive_cfg, plant, channel=choice.channel)
+            with emb as bus:
+                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt, od=od,
+                                sync_bus=emb.sync_bus() if sync == "kernel" else None)
                 summary = bridge.run()
         else:
             bus = choice.open()
             try:
-                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt)
+                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt, od=od)
                 summary = bridge.run()
             finally:
                 bus.shutdown()
@@ -120,6 +168,8 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         if logger is not None:
             logger.stop()   # flushed and closed on every path
     summary.log = log_path
+    summary.warnings.extend(warnings)
+    summary.bus_load_estimate = load
     if plot_path and bridge is not None:
         from .plot import plot_run
 
@@ -145,7 +195,9 @@ def _report(s: Summary, as_json: bool) -> None:
         f"residual     swing {_g(s.residual_theta)} rad (predicted "
         f"{_g(s.predicted_residual_theta)}), sloshing {_g(s.residual_eta)} m (predicted "
         f"{_g(s.predicted_residual_eta)}) over {s.residual_samples} samples",
-        f"drive        {s.drive_state}" + (f", fault: {s.drive_fault_reason}"
+        f"drive        {s.drive_state}, NMT {s.drive_nmt_state}"
+        + (f", EMCY {' '.join(s.emcy)}" if s.emcy else "")
+        + (f", fault: {s.drive_fault_reason}"
                                           + (f" at tick {s.drive_fault_tick}"
                                              if s.drive_fault_tick is not None else "")
                                           if s.drive_fault_reason else ""),
@@ -153,7 +205,8 @@ def _report(s: Summary, as_json: bool) -> None:
     if s.stop_reason is not None:
         lines.append(f"STOPPED      at tick {s.stopped_at_tick}: {s.stop_reason}")
     if s.log:
-        lines.append(f"log          {s.log}")
+        lines.append(f"log          {s.log}" + (f" (FAILED: {s.log_error}; the part "
+                                                 "written is readable)" if s.log_error else ""))
     click.echo("\n".join(lines))
 
 
@@ -163,3 +216,15 @@ def _us(x: float) -> str:
 
 def _g(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.6g}"
+
+
+def _stream_load(tab: StreamTable, od: object, node: int, velocity_ff: bool, bitrate: float,
+                 sync_period: float) -> float:
+    """The stream's bus load before it starts: SYNC, RPDO(s), TPDOs of one cycle."""
+    sensors = O.has_sensors(od)  # type: ignore[arg-type]
+    frames = [(0x80, 0), (0x200 + node, 6), (0x180 + node, 8 if sensors else 6)]
+    if velocity_ff:
+        frames.append((0x300 + node, 4))
+    if sensors:
+        frames += [(0x280 + node, 8), (0x380 + node, 8)]
+    return cycle_load(frames, 1.0 / sync_period, bitrate)

@@ -1,79 +1,72 @@
-"""The virtual drive: a CiA 402 CSP node whose axis moves the simulated crane.
+"""The virtual drive as a CANopen CiA 402 slave: canopen's ``LocalNode`` around the axis.
 
-:class:`DriveNode` is pure: frames in, frames out.  It runs one drive period
-per SYNC (virtual time: the crane is stepped by exactly one period whatever
-the host's timing), using the SETPOINT received since the previous SYNC.
-:func:`run_drive` is the thin bus loop around it.
+What canopen's ``LocalNode`` gives is used as it is: the SDO server (expedited
+and segmented; block upload falls back to segmented, block download is
+refused with an abort, as the library does), the NMT slave with boot-up and
+heartbeat producer, the EMCY producer.  Around it this module adds what a
+CiA 301/402 drive does and the library leaves to the application:
 
-Faults (bad CRC, unexpected counter, wrong length, a target beyond the
-drive's v_max/a_max, or ``watchdog_cycles`` cycles without a valid setpoint)
-start the fault reaction: the quick-stop ramp at ``a_max`` from the axis'
-present velocity to rest, then the fault state, with the reason in every
-FEEDBACK and DIAG frame.  Target checks allow for the counts' rounding
-(1 count of velocity, 2 of second difference).
+- NMT: SDO is not served in stopped; PDOs only in operational; reset node and
+  reset communication restore the EDS values and boot again; leaving
+  operational while enabled is reacted to as 0x6007 says (1: fault, 3: quick
+  stop; 0 and 2 would let the load coast and are refused).
+- PDOs: mappings and transmission types from 0x1400-0x1A03, checked when
+  written (abort codes of CiA 301); synchronous RPDOs are applied at the next
+  SYNC, TPDOs with transmission type 1..240 sent every n-th SYNC, 0/254/255
+  when their data change; a wrong RPDO length is EMCY 0x8210/0x8220.
+- Monitoring: ``watchdog_cycles`` SYNCs without a target while enabled (EMCY
+  0x8250), the master's heartbeat (0x1016, EMCY 0x8130), no SYNC at all
+  while the axis may move (the drive runs on its own clock and trips the
+  watchdog); each ends in the fault reaction, the quick-stop ramp to rest.
+
+Time is virtual: each SYNC advances the axis and the crane by the
+interpolation period (0x60C2), so the residual is exact whatever the host does.
+The drive's limits (``DriveConfig``: a_max, v_max, watchdog) are its own
+configuration, read-only in the dictionary (0x2010-0x2012); a master can
+lower the quick-stop deceleration (0x6085), never raise it past a_max.
 """
 
 from __future__ import annotations
 
-import math
+import struct
 import threading
 import time
 from dataclasses import dataclass, field
-from enum import IntEnum
+from typing import Any
 
 import can
+import canopen
+from canopen.objectdictionary import ODVariable
+from canopen.sdo import SdoAbortedError
 
-from msic.errors import DesignError, check_positive
+from . import od as O
+from .axis import Axis, DriveConfig, Reason
+from .cia402 import QUICK_STOP_OPTIONS, State
+from .conet import BusNetwork
+from .plant_stepper import ModalPlant
 
-from . import cia402
-from .cia402 import RAMPING, State
-from .frames import DIAG, FEEDBACK, SETPOINT, SETPOINT_FF, SLOSH, SWING, SYNC, Check, Codec
-from .plant_stepper import ModalPlant, PlantStepper
+# SDO abort codes (CiA 301 table 22)
+ABORT_UNSUPPORTED = 0x06010000
+ABORT_NOT_MAPPABLE = 0x06040041
+ABORT_PDO_LENGTH = 0x06040042
+ABORT_VALUE_RANGE = 0x06090030
+ABORT_VALUE_HIGH = 0x06090031
+ABORT_VALUE_LOW = 0x06090032
+ABORT_DEVICE_STATE = 0x08000022
 
+EMCY_CODES = {Reason.PDO_LENGTH: 0x8210, Reason.WATCHDOG: 0x8250, Reason.BUS_SILENT: 0x8100,
+              Reason.HEARTBEAT: 0x8130, Reason.NMT_STOPPED: 0x8100,
+              Reason.FOLLOWING_ERROR: 0x8611, Reason.V_MAX: 0xFF05, Reason.A_MAX: 0xFF06,
+              Reason.MODE: 0xFF09}
+"""EMCY error code of each fault (CiA 301 / 402; 0xFFxx: device specific)."""
+EMCY_PDO_TOO_LONG = 0x8220
+ERROR_REGISTER_BITS = {0x81: 0x11, 0x82: 0x11, 0x86: 0x21, 0xFF: 0x81}
+"""Error register (0x1001) by the code's high byte: generic + communication / profile /
+manufacturer."""
 
-class Reason(IntEnum):
-    NONE = 0
-    BAD_CRC = 1
-    LOST_FRAME = 2
-    REPLAYED_FRAME = 3
-    WRONG_LENGTH = 4
-    V_MAX = 5
-    A_MAX = 6
-    WATCHDOG = 7
-    QUICK_STOP = 8
-    MODE = 9
-    BUS_SILENT = 10
-
-
-_CHECK_REASON = {Check.CRC: Reason.BAD_CRC, Check.LOST: Reason.LOST_FRAME,
-                 Check.REPLAYED: Reason.REPLAYED_FRAME, Check.LENGTH: Reason.WRONG_LENGTH}
-_ACTIVE = (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED)
-
-
-@dataclass(frozen=True)
-class DriveConfig:
-    node: int = 1
-    rate: float = 1000.0
-    """Drive cycle rate (Hz): one SYNC is one period 1/rate of virtual time."""
-    counts_per_m: float = 1e6
-    a_max: float = 1.0
-    v_max: float = 0.4
-    watchdog_cycles: int = 3
-    bandwidth: float | None = None
-    """Position-loop bandwidth (rad/s); None: ideal following."""
-    start_counts: int = 0
-
-    def __post_init__(self) -> None:
-        for name in ("rate", "counts_per_m", "a_max", "v_max"):
-            check_positive(name, getattr(self, name))
-        if self.bandwidth is not None:
-            check_positive("bandwidth", self.bandwidth, "rad/s")
-        if not isinstance(self.watchdog_cycles, int) or self.watchdog_cycles < 1:
-            raise DesignError("watchdog_cycles", self.watchdog_cycles, "an integer >= 1")
-
-    @property
-    def period(self) -> float:
-        return 1.0 / self.rate
+TRANS_TYPES = frozenset(range(241)) | {254, 255}
+_SYNCHRONOUS = range(241)
+_RX_OBJECTS = (O.CONTROLWORD, O.MODES, O.TARGET_POSITION, O.VELOCITY_OFFSET)
 
 
 @dataclass
@@ -81,254 +74,456 @@ class DriveStats:
     frames_received: int = 0
     frames_sent: int = 0
     rejected: int = 0
-    lost: int = 0
     rejected_by: dict[str, int] = field(default_factory=dict)
-    cycles: int = 0
-    missing_setpoints: int = 0
+    emcy: list[tuple[int, int, int]] = field(default_factory=list)
+    """(code, reason, cycle) of every EMCY sent."""
+
+    def reject(self, key: str) -> None:
+        self.rejected += 1
+        self.rejected_by[key] = self.rejected_by.get(key, 0) + 1
 
 
-class DriveNode:
-    """One drive: state machine, axis, crane; ``receive(frame)`` returns the frames to send."""
+@dataclass
+class _Pdo:
+    number: int
+    cob: int
+    trans_type: int
+    entries: list[ODVariable]
+    length: int
+    fmt: struct.Struct
+    last: bytes | None = None
 
-    def __init__(self, cfg: DriveConfig, plant: ModalPlant) -> None:
+
+class _Node(canopen.LocalNode):
+    """LocalNode with a hook after each stored write (PDO tables, SYNC COB-ID...)."""
+
+    after_write: Any = None
+
+    def set_data(self, index: int, subindex: int, data: bytes,
+                 check_writable: bool = False) -> None:
+        super().set_data(index, subindex, data, check_writable)
+        if self.after_write is not None:
+            self.after_write(index, subindex)
+
+
+class CanopenDrive:
+    """One virtual drive node; :func:`run_drive` serves it on a bus."""
+
+    def __init__(self, cfg: DriveConfig, plant: ModalPlant, eds: str | None = None) -> None:
         self.cfg = cfg
-        self.codec = Codec(cfg.node)
-        self.stepper = PlantStepper(plant, cfg.period)
-        self.state = State.NOT_READY_TO_SWITCH_ON
+        self.axis = Axis(cfg, plant)
+        self.axis.on_fault.append(self._on_fault)
+        self.od = O.load_od(cfg.node, eds)
+        self.local = _Node(cfg.node, self.od)
         self.stats = DriveStats()
-        self.cw = 0
-        self._prev_cw = 0
-        self.mode = 0
-        self._setpoint: dict[str, int] | None = None
-        self._ff: float | None = None
-        x0 = float(cfg.start_counts)
-        self._d = [x0, x0]       # demand at the last two cycles (counts)
-        self._p = [x0, x0]       # actual position at the last two cycles (counts)
-        self._missing = 0
-        self._pending_fault = Reason.NONE
-        self.fault_reason = Reason.NONE
-        self.fault_cycle: int | None = None
-        self.cycle = -1
-        self._own_clock = False
-        self._diag_sent: tuple[int, int, int] | None = None
-        self.trace: list[tuple[int, str, float]] = []
-        """(cycle, state, actual position in counts) of every cycle run."""
-        cpm, T = cfg.counts_per_m, cfg.period
-        self._dv_max = cfg.v_max * T * cpm + 1.0
-        self._d2_max = cfg.a_max * T * T * cpm + 2.0
-        self._ramp_dv = cfg.a_max * T * T * cpm
-        self._alpha = 1.0 if cfg.bandwidth is None else -math.expm1(-cfg.bandwidth * T)
+        self.network: BusNetwork | None = None
+        self.sync_count = 0
+        self.last_sync = time.monotonic()
+        self.own_clock = False
+        self._lock = threading.RLock()   # one frame at a time (the loop and a test may call)
+        self._rx: dict[int, float] = {}
+        self._fresh: set[int] = set()
+        self._pending: dict[int, bytes] = {}
+        self._rpdos: dict[int, _Pdo] = {}
+        self._tpdos: list[_Pdo] = []
+        self._sync_cob = 0x80
+        self._hb: tuple[int, float] | None = None       # (master node, timeout s)
+        self._hb_seen: float | None = None
+        self._hb_lost = False
+        self._errors: list[int] = []
+        self._error_code = 0
+        self._nmt_prev = "INITIALISING"
+        self._live = {
+            O.STATUSWORD: self.axis.statusword,
+            O.POSITION_ACTUAL: lambda: round(self.axis.position),
+            O.VELOCITY_ACTUAL: lambda: round(self.axis.velocity),
+            O.FOLLOWING_ERROR: lambda: round(self.axis.following_error),
+            O.SWING_ANGLE: lambda: self.axis.outputs()[0],
+            O.WALL_ELEVATION: lambda: self.axis.outputs()[1],
+            O.SYNC_COUNTER: lambda: self.sync_count & 0xFFFF,
+            O.FAULT_REASON: lambda: int(self.axis.fault_reason),
+            O.FAULT_CYCLE: lambda: 0xFFFFFFFF if self.axis.fault_cycle is None
+            else self.axis.fault_cycle & 0xFFFFFFFF,
+            O.MISSED_RPDOS: lambda: self.axis.missing_setpoints,
+            O.REJECTED_FRAMES: lambda: self.stats.rejected,
+            O.ACCEL_LIMIT: lambda: cfg.a_max_counts,
+            O.VELOCITY_LIMIT: lambda: cfg.v_max_counts,
+            O.WATCHDOG_CYCLES: lambda: cfg.watchdog_cycles,
+            O.MODES_DISPLAY: lambda: int(self._rx.get(O.MODES, 0)),
+            O.ERROR_CODE: lambda: self._error_code,
+            O.ERROR_REGISTER: self._error_register,
+        }
+        self.local.add_read_callback(self._read)
+        self.local.add_write_callback(self._check_write)
+        self.local.after_write = self._after_write
+        self._power_on()
 
-    # ---- receiving ------------------------------------------------------------------
-    @property
-    def position(self) -> float:
-        return self._p[0]
+    # ---- dictionary -----------------------------------------------------------------
+    def _power_on(self, application: bool = True) -> None:
+        """EDS values, and the drive's own configuration over them."""
+        store = self.local.data_store
+        for index in list(store):
+            if index < 0x2000 or application:
+                del store[index]
+        if application:
+            self.axis.quick_stop_option = 2
+            self.axis.following_window = None
+            self._rx = {i: 0.0 for i in _RX_OBJECTS}
+            v, i = O.interpolation_period(self.cfg.rate)
+            self._raw(O.INTERPOLATION_PERIOD, 1, v)
+            self._raw(O.INTERPOLATION_PERIOD, 2, i)
+            self._raw(O.QUICK_STOP_DECEL, 0, self.cfg.a_max_counts)
+            self._raw(O.TARGET_POSITION, 0, self.cfg.start_counts)
+            self._rx[O.TARGET_POSITION] = float(self.cfg.start_counts)
+            self.axis.following_window = float(self.od[O.FOLLOWING_WINDOW].default)
+        self._sync_cob = 0x80
+        self._hb, self._hb_seen, self._hb_lost = None, None, False
+        self._rebuild_pdos()
 
-    def receive(self, frame: can.Message) -> list[can.Message]:
-        rec = self.codec.decode(frame)
-        if rec is None or rec.name not in (SYNC, SETPOINT, SETPOINT_FF):
-            return []
-        self.stats.frames_received += 1
-        if rec.check != Check.OK:
-            self._reject(rec.name, rec.check, rec.lost)
-            if not (rec.name == SYNC and rec.check == Check.LOST):
-                return self._diag() if self._diag_changed() else []
-        if rec.name == SETPOINT:
-            self._setpoint = rec.values
-        elif rec.name == SETPOINT_FF:
-            self._ff = float(rec.values["VelocityOffset"])
-        else:
-            self._own_clock = False
-            return self.run_cycle(int(rec.values["Cycle"]))
-        return []
+    def _raw(self, index: int, sub: int, value: int | float) -> None:
+        var = self._var(index, sub)
+        self.local.data_store.setdefault(index, {})[sub] = var.encode_raw(value)
 
-    def _reject(self, name: str, check: Check, lost: int) -> None:
-        """Count a bad frame and fault if active.  A counter gap counts the frames lost;
-        the frame after the gap is itself sound, so it is not counted as rejected."""
-        self.stats.lost += lost
-        key = f"{name}:{check.name.lower()}"
-        self.stats.rejected_by[key] = self.stats.rejected_by.get(key, 0) + (lost or 1)
-        if check != Check.LOST:
-            self.stats.rejected += 1
-        if self.state in _ACTIVE or self.state in RAMPING:
-            if self._pending_fault == Reason.NONE:
-                self._pending_fault = _CHECK_REASON[check]
-        elif check in (Check.LOST, Check.REPLAYED):
-            self.codec.reset_rx(name)   # disabled: take the new stream's counter
+    def _var(self, index: int, sub: int) -> ODVariable:
+        obj = self.od[index]
+        return obj if isinstance(obj, ODVariable) else obj[sub]
 
-    # ---- one period -----------------------------------------------------------------
-    def needs_clock(self) -> bool:
-        """True while the axis may move: a silent bus must not freeze it."""
-        return self.state is State.OPERATION_ENABLED or self.state in RAMPING
+    def value(self, index: int, sub: int = 0) -> Any:
+        """An object's present value (live objects computed, the rest stored)."""
+        live = self._live.get(index)
+        if live is not None:
+            return live()
+        return self._var(index, sub).decode_raw(self.local.get_data(index, sub))
 
-    def own_cycle(self) -> list[can.Message]:
-        """A period run on the drive's own clock (no SYNC arrived in time)."""
-        self._own_clock = True
-        return self.run_cycle((self.cycle + 1) & 0xFFFF)
+    def _read(self, index: int, subindex: int, od: ODVariable) -> Any:
+        if index == O.ERROR_FIELD:
+            if subindex == 0:
+                return len(self._errors)
+            return self._errors[subindex - 1] if subindex <= len(self._errors) else 0
+        live = self._live.get(index)
+        return None if live is None else live()
 
-    def run_cycle(self, cycle: int) -> list[can.Message]:
-        self.cycle = cycle
-        self.stats.cycles += 1
-        sp, self._setpoint = self._setpoint, None
-        if sp is not None:
-            self._prev_cw, self.cw, self.mode = self.cw, int(sp["ControlWord"]), \
-                int(sp["ModesOfOperation"])
-        self._transition()
-        if self._pending_fault != Reason.NONE:
-            self._fault(self._pending_fault)
-        demand = self._demand(sp)
-        self._move(demand)
-        return self._outputs()
+    def _error_register(self) -> int:
+        return ERROR_REGISTER_BITS.get(self._error_code >> 8, 0x01) if self._error_code else 0
 
-    def _transition(self) -> None:
-        before = self.state
-        after = cia402.transition(before, self.cw, self._prev_cw, self.mode)
-        self._prev_cw = self.cw
-        if before is State.OPERATION_ENABLED and after is not before and self._moving():
-            after = State.QUICK_STOP_ACTIVE      # leaving motion: ramp down first, never jump
-        if after is State.OPERATION_ENABLED and before is not after:
-            self._d = [self._p[0], self._p[0]]   # enable where the axis is
-            self._missing = 0
-        if before is State.FAULT and after is State.SWITCH_ON_DISABLED:
-            self.fault_reason = Reason.NONE
-            self.fault_cycle = None
-            self.codec.reset_rx()
-        if after is State.QUICK_STOP_ACTIVE and before is not after \
-                and self.fault_reason == Reason.NONE:
-            self.fault_reason = Reason.QUICK_STOP
-            self.fault_cycle = self.cycle
-        if after is State.SWITCH_ON_DISABLED and before is not after:
-            self.codec.reset_rx()
-        self.state = after
-        if before is State.SWITCHED_ON and self.cw == cia402.ENABLE_OPERATION \
-                and self.mode != cia402.MODE_CSP and after is State.SWITCHED_ON:
-            self._fault(Reason.MODE)
+    def _check_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
+        """Refuse a write the drive cannot take, with CiA 301's abort code."""
+        v = od.decode_raw(data) if od.data_type in canopen.objectdictionary.NUMBER_TYPES \
+            else None
+        if isinstance(v, (int, float)):
+            if od.min is not None and v < od.min:
+                raise SdoAbortedError(ABORT_VALUE_LOW)
+            if od.max is not None and v > od.max:
+                raise SdoAbortedError(ABORT_VALUE_HIGH)
+        if index == O.ERROR_FIELD:
+            self._errors.clear()          # writing 0 to sub 0 clears the history
+        elif index == O.MODES and v not in (0, 8):
+            raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif index == O.QUICK_STOP_OPTION and v not in QUICK_STOP_OPTIONS:
+            raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif index == O.ABORT_CONNECTION and v not in (1, 3):
+            raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif index == O.QUICK_STOP_DECEL and v > self.cfg.a_max_counts:
+            raise SdoAbortedError(ABORT_VALUE_HIGH)
+        elif index == O.INTERPOLATION_PERIOD and self.axis.enabled():
+            raise SdoAbortedError(ABORT_DEVICE_STATE)
+        elif index == O.COB_ID_SYNC and (v & 0x40000000 or v & 0x7FF == 0):
+            raise SdoAbortedError(ABORT_VALUE_RANGE)   # this drive consumes SYNC only
+        elif O.RPDO_COMM <= index < O.RPDO_COMM + 4 or O.TPDO_COMM <= index < O.TPDO_COMM + 4:
+            if subindex == 2 and v not in TRANS_TYPES:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif (O.RPDO_MAP <= index < O.RPDO_MAP + 4 or O.TPDO_MAP <= index < O.TPDO_MAP + 4) \
+                and subindex == 0 and v:
+            self._check_mapping(index, int(v))
 
-    def _fault(self, reason: Reason) -> None:
-        self._pending_fault = Reason.NONE
-        if self.state in (State.FAULT_REACTION_ACTIVE, State.FAULT):
-            return
-        self.state = State.FAULT_REACTION_ACTIVE
-        self.fault_reason = reason
-        self.fault_cycle = self.cycle
+    def _check_mapping(self, index: int, n: int) -> None:
+        rx = index < O.TPDO_MAP
+        bits = 0
+        for sub in range(1, n + 1):
+            entry = self.value(index, sub)
+            obj, osub, size = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
+            if obj not in self.od:
+                raise SdoAbortedError(0x06020000)
+            var = self._var(obj, osub)
+            if not var.pdo_mappable or len(var) != size \
+                    or not (var.writable if rx else var.readable):
+                raise SdoAbortedError(ABORT_NOT_MAPPABLE)
+            bits += size
+        if bits > 64:
+            raise SdoAbortedError(ABORT_PDO_LENGTH)
 
-    def _moving(self) -> bool:
-        return abs(self._d[0] - self._d[1]) > 0 or abs(self._p[0] - self._p[1]) > 1e-9
+    def _after_write(self, index: int, subindex: int) -> None:
+        v = self.value(index, subindex)
+        if index in _RX_OBJECTS:
+            self._rx[index] = float(v)
+            self._fresh.add(index)
+        elif index == O.QUICK_STOP_OPTION:
+            self.axis.quick_stop_option = int(v)
+        elif index == O.QUICK_STOP_DECEL:
+            self.axis.set_quick_stop_decel(float(v))
+        elif index == O.FOLLOWING_WINDOW:
+            self.axis.following_window = None if v == 0xFFFFFFFF else float(v)
+        elif index == O.INTERPOLATION_PERIOD:
+            self.axis.set_period(O.period_of(self.value(index, 1), self.value(index, 2)),
+                                 float(self.value(O.QUICK_STOP_DECEL)))
+        elif index == O.COB_ID_SYNC:
+            self._subscribe_sync(int(v) & 0x7FF)
+        elif index == O.COB_ID_EMCY:
+            self.local.emcy.cob_id = int(v) & 0x7FF
+        elif index == O.CONSUMER_HEARTBEAT and subindex == 1:
+            node, ms = (int(v) >> 16) & 0x7F, int(v) & 0xFFFF
+            self._hb = (node, ms / 1000.0) if node and ms else None
+            self._hb_seen, self._hb_lost = None, False
+            if self.network is not None and node:
+                self.network.subscribe(0x700 + node, self._on_heartbeat)
+        elif 0x1400 <= index < 0x1C00:
+            self._rebuild_pdos()
 
-    def _demand(self, sp: dict[str, int] | None) -> float:
-        d1, d2 = self._d
-        if self.state is State.OPERATION_ENABLED:
-            if sp is not None:
-                self._missing = 0
-                x = float(sp["TargetPosition"])
-                if abs(x - d1) > self._dv_max:
-                    self._fault(Reason.V_MAX)
-                elif abs(x - 2 * d1 + d2) > self._d2_max:
-                    self._fault(Reason.A_MAX)
-                else:
-                    return x
-            else:
-                self._missing += 1
-                self.stats.missing_setpoints += 1
-                if self._missing >= self.cfg.watchdog_cycles:
-                    self._fault(Reason.BUS_SILENT if self._own_clock else Reason.WATCHDOG)
-                else:
-                    return 2 * d1 - d2            # keep the velocity until the next setpoint
-        if self.state in RAMPING:
-            v = d1 - d2
-            v_new = math.copysign(max(abs(v) - self._ramp_dv, 0.0), v)
-            return d1 + v_new
-        return d1
+    # ---- PDO tables -----------------------------------------------------------------
+    def _rebuild_pdos(self) -> None:
+        net = self.network
+        for cob in self._rpdos:
+            if net is not None and cob in net.subscribers:
+                net.unsubscribe(cob, self._on_rpdo)
+        self._rpdos = {p.cob: p for p in self._pdos(O.RPDO_COMM, O.RPDO_MAP)}
+        self._tpdos = list(self._pdos(O.TPDO_COMM, O.TPDO_MAP))
+        self._pending.clear()
+        if net is not None:
+            for cob in self._rpdos:
+                net.subscribe(cob, self._on_rpdo)
 
-    def _move(self, demand: float) -> None:
-        p1, p2 = self._p
-        if self._alpha == 1.0:
-            p = demand
-        else:
-            ff = self._ff if (self._ff is not None and self.state is State.OPERATION_ENABLED) \
-                else 0.0
-            p = p1 + self._alpha * (demand - p1) + (1.0 - self._alpha) * ff * self.cfg.period
-        cpm, T = self.cfg.counts_per_m, self.cfg.period
-        self.stepper.step((p - 2 * p1 + p2) / (T * T * cpm))
-        self._d = [demand, self._d[0]]
-        self._p = [p, p1]
-        self.trace.append((self.cycle, self.state.value, p))
-        if self.state in RAMPING and demand == self._d[1] and abs(p - demand) < 0.5 \
-                and abs(p - p1) < 1e-6:
-            self.state = cia402.ramp_done(self.state)
-
-    # ---- frames out -----------------------------------------------------------------
-    def _outputs(self) -> list[can.Message]:
-        c = self.codec
-        fe = self._d[0] - self._p[0]
-        at_rest = self._d[0] == self._d[1] and abs(fe) < 0.5
-        sw = cia402.statusword(self.state, target_reached=at_rest,
-                               following=self.state is State.OPERATION_ENABLED)
-        theta, eta = self.stepper.outputs()
-        out = [c.encode(FEEDBACK, StatusWord=sw, PositionActual=round(self._p[0]),
-                        FaultReason=int(self.fault_reason)),
-               c.encode(SWING, Cycle=self.cycle & 0xFFFF, SwingAngle=theta),
-               c.encode(SLOSH, FollowingError=round(fe), WallElevation=eta)]
-        if self._diag_changed():
-            out += self._diag()
-        self.stats.frames_sent += len(out)
+    def _pdos(self, comm: int, mapping: int) -> list[_Pdo]:
+        out = []
+        for n in range(4):
+            cob = self.value(comm + n, 1)
+            if cob & 0x80000000:
+                continue
+            entries = []
+            for sub in range(1, self.value(mapping + n, 0) + 1):
+                e = self.value(mapping + n, sub)
+                entries.append(self._var(e >> 16, (e >> 8) & 0xFF))
+            fmt = struct.Struct("<" + "".join(v.STRUCT_TYPES[v.data_type].format[-1]
+                                              for v in entries))
+            out.append(_Pdo(n + 1, cob & 0x7FF, self.value(comm + n, 2), entries, fmt.size,
+                            fmt))
         return out
 
-    def _diag_key(self) -> tuple[int, int, int]:
-        return (min(self.stats.rejected, 0xFFFF), min(self.stats.lost, 0xFFFF),
-                int(self.fault_reason))
+    # ---- network --------------------------------------------------------------------
+    def attach(self, bus: can.BusABC) -> BusNetwork:
+        net = BusNetwork(bus, on_send=self._count_sent)
+        self.network = net
+        net[self.cfg.node] = self.local
+        net.unsubscribe(self.local.sdo.rx_cobid, self.local.sdo.on_request)
+        net.subscribe(self.local.sdo.rx_cobid, self._on_sdo)
+        net.subscribe(0, self._on_nmt)          # after LocalNode's own NMT handler
+        self._subscribe_sync(self._sync_cob)
+        self._rebuild_pdos()
+        return net
 
-    def _diag_changed(self) -> bool:
-        return self._diag_key() != self._diag_sent
+    def _subscribe_sync(self, cob: int) -> None:
+        net = self.network
+        if net is not None:
+            if self._sync_cob in net.subscribers and self._on_sync in \
+                    net.subscribers[self._sync_cob]:
+                net.unsubscribe(self._sync_cob, self._on_sync)
+            net.subscribe(cob, self._on_sync)
+        self._sync_cob = cob
 
-    def _diag(self) -> list[can.Message]:
-        self._diag_sent = key = self._diag_key()
-        fc = self.fault_cycle if self.fault_cycle is not None else 0xFFFF
-        return [self.codec.encode(DIAG, Rejected=key[0], Lost=key[1], FaultReason=key[2],
-                                  FaultCycle=fc & 0xFFFF)]
+    def _count_sent(self, msg: can.Message) -> None:
+        self.stats.frames_sent += 1
+
+    def boot(self) -> None:
+        """Boot-up message, then pre-operational with the heartbeat producer (0x1017)."""
+        self.local.nmt.send_command(0x81)        # INITIALISING: sends the boot-up frame
+        self.local.nmt.state = "PRE-OPERATIONAL"
+        self._nmt_prev = "PRE-OPERATIONAL"
+
+    @property
+    def nmt_state(self) -> str:
+        return self.local.nmt.state
+
+    def receive(self, msg: can.Message) -> None:
+        with self._lock:
+            self.stats.frames_received += 1
+            assert self.network is not None
+            self.network.feed(msg)
+
+    def _on_sdo(self, can_id: int, data: bytearray, ts: float) -> None:
+        if self.nmt_state != "STOPPED":
+            self.local.sdo.on_request(can_id, data, ts)
+
+    def _on_nmt(self, can_id: int, data: bytearray, ts: float) -> None:
+        if len(data) != 2:
+            self.stats.reject("nmt:length")
+            return
+        state, prev = self.nmt_state, self._nmt_prev
+        self._nmt_prev = state
+        if state == "INITIALISING":              # reset node (0x81) / communication (0x82)
+            self._abort_connection()
+            self._power_on(application=data[0] == 0x81)
+            self.boot()
+        elif state == "OPERATIONAL" and prev != state:
+            self.sync_count = 0
+            self._pending.clear()
+            for p in self._tpdos:
+                p.last = None
+        elif prev == "OPERATIONAL" and state != prev:
+            self._abort_connection()
+
+    def _abort_connection(self) -> None:
+        """Communication lost while enabled: 0x6007 (1 fault, 3 quick stop)."""
+        if self.axis.state is State.OPERATION_ENABLED or self.axis.state is State.SWITCHED_ON:
+            quick = self.value(O.ABORT_CONNECTION) == 3
+            self.axis.fault(Reason.NMT_STOPPED, quick_stop=quick)
+
+    def _on_heartbeat(self, can_id: int, data: bytearray, ts: float) -> None:
+        if self._hb is not None and can_id == 0x700 + self._hb[0]:
+            self._hb_seen = time.monotonic()
+            self._hb_lost = False
+
+    def poll(self, now: float) -> None:
+        """Time-based monitoring (the master's heartbeat), between frames."""
+        hb = self._hb
+        if hb is None or self._hb_seen is None or self._hb_lost:
+            return
+        if now - self._hb_seen > hb[1]:
+            self._hb_lost = True
+            with self._lock:
+                if self.axis.state is State.OPERATION_ENABLED:
+                    self.axis.fault(Reason.HEARTBEAT,
+                                    quick_stop=self.value(O.ABORT_CONNECTION) == 3)
+                else:
+                    self._emcy(0x8130, Reason.HEARTBEAT)
+
+    # ---- PDOs and SYNC --------------------------------------------------------------
+    def _on_rpdo(self, can_id: int, data: bytearray, ts: float) -> None:
+        if self.nmt_state != "OPERATIONAL":
+            return
+        pdo = self._rpdos[can_id]
+        if len(data) != pdo.length:
+            self.stats.reject(f"rpdo{pdo.number}:length")
+            code = EMCY_PDO_TOO_LONG if len(data) > pdo.length else EMCY_CODES[Reason.PDO_LENGTH]
+            self._length_code = code
+            if self.axis.state is State.OPERATION_ENABLED:
+                self.axis.fault(Reason.PDO_LENGTH)
+            else:
+                self._emcy(code, Reason.PDO_LENGTH)
+            return
+        if pdo.trans_type in _SYNCHRONOUS:
+            self._pending[can_id] = bytes(data)
+        else:
+            self._apply(pdo, bytes(data))
+
+    def _apply(self, pdo: _Pdo, data: bytes) -> None:
+        store = self.local.data_store
+        for var, value in zip(pdo.entries, pdo.fmt.unpack(data), strict=True):
+            store.setdefault(var.index, {})[var.subindex] = var.encode_raw(value)
+            if var.index in _RX_OBJECTS:
+                self._rx[var.index] = float(value)
+                self._fresh.add(var.index)
+
+    def _on_sync(self, can_id: int, data: bytearray, ts: float) -> None:
+        if len(data) > 1:
+            self.stats.reject("sync:length")
+            self._emcy(0x8240, Reason.NONE)      # unexpected SYNC data length
+            return
+        self.last_sync = time.monotonic()
+        self.own_clock = False
+        self.run_cycle()
+
+    def own_cycle(self) -> None:
+        """A period on the drive's own clock (no SYNC came in time while moving)."""
+        with self._lock:
+            self.own_clock = True
+            self.run_cycle()
+
+    def run_cycle(self) -> None:
+        self.sync_count += 1
+        for cob, data in self._pending.items():
+            self._apply(self._rpdos[cob], data)
+        self._pending.clear()
+        fresh, self._fresh = self._fresh, set()
+        rx = self._rx
+        before = self.axis.state
+        self.axis.cycle(self.sync_count, int(rx[O.CONTROLWORD]), int(rx[O.MODES]),
+                        rx[O.TARGET_POSITION] if O.TARGET_POSITION in fresh else None,
+                        rx[O.VELOCITY_OFFSET], self.own_clock)
+        if before is State.FAULT and self.axis.state is not State.FAULT:
+            self._error_code = 0
+            self._emcy(0, Reason.NONE)           # error reset
+        if self.nmt_state == "OPERATIONAL":
+            self._send_tpdos()
+
+    def _send_tpdos(self) -> None:
+        net = self.network
+        assert net is not None
+        for p in self._tpdos:
+            tt = p.trans_type
+            if 1 <= tt <= 240 and self.sync_count % tt:
+                continue
+            data = p.fmt.pack(*(self._pdo_value(v) for v in p.entries))
+            if (tt == 0 or tt >= 254) and data == p.last:
+                continue
+            p.last = data
+            net.send_message(p.cob, data)
+
+    def _pdo_value(self, var: ODVariable) -> Any:
+        live = self._live.get(var.index)
+        if live is not None:
+            return live()
+        return var.decode_raw(self.local.get_data(var.index, var.subindex))
+
+    # ---- EMCY -----------------------------------------------------------------------
+    def _on_fault(self, reason: Reason) -> None:
+        code = EMCY_CODES.get(reason, 0x1000)
+        if reason is Reason.PDO_LENGTH:
+            code = getattr(self, "_length_code", code)
+        self._emcy(code, reason)
+
+    def _emcy(self, code: int, reason: Reason) -> None:
+        cycle = self.sync_count
+        if code:
+            self._error_code = code if self.axis.state in (State.FAULT_REACTION_ACTIVE,
+                                                           State.FAULT) else self._error_code
+            self._errors.insert(0, code)
+            del self._errors[8:]
+        if self.nmt_state in ("PRE-OPERATIONAL", "OPERATIONAL") and self.network is not None:
+            reg = ERROR_REGISTER_BITS.get(code >> 8, 0x01) if code else 0
+            self.local.emcy.send(code, reg, struct.pack("<BI", int(reason), cycle))
+            self.stats.emcy.append((code, int(reason), cycle))
 
     def summary(self) -> dict[str, object]:
-        theta, eta = self.stepper.outputs()
-        return {"state": self.state.value, "cycles": self.stats.cycles,
-                "position_counts": self.position, "fault_reason": self.fault_reason.name,
-                "fault_cycle": self.fault_cycle, "frames_received": self.stats.frames_received,
+        theta, eta = self.axis.outputs()
+        a = self.axis
+        return {"state": a.state.value, "nmt_state": self.nmt_state, "cycles": a.cycles,
+                "position_counts": a.position, "fault_reason": a.fault_reason.name,
+                "fault_cycle": a.fault_cycle, "frames_received": self.stats.frames_received,
                 "frames_sent": self.stats.frames_sent, "frames_rejected": self.stats.rejected,
-                "frames_lost": self.stats.lost, "rejected_by": dict(self.stats.rejected_by),
+                "frames_lost": a.missing_setpoints, "rejected_by": dict(self.stats.rejected_by),
+                "emcy": [f"0x{c:04X}" for c, _, _ in self.stats.emcy],
                 "theta": theta, "eta": eta}
 
 
-def run_drive(bus: can.BusABC, node: DriveNode, stop: threading.Event,
+def run_drive(bus: can.BusABC, drive: CanopenDrive, stop: threading.Event,
               sync_timeout: float = 0.1) -> None:
-    """Serve ``node`` on ``bus`` until ``stop`` is set.
+    """Boot ``drive`` on ``bus`` and serve it until ``stop`` is set.
 
     SYNC clocks the drive.  If none arrives for ``sync_timeout`` s while the axis
     may move, the drive runs on its own clock at its period, so a silent bus
     still trips the watchdog and the ramp reaches rest.
     """
-    period = node.cfg.period
-    last_sync = time.monotonic()
-    while not stop.is_set():
-        own = node.needs_clock() and time.monotonic() - last_sync > sync_timeout
-        frame = bus.recv(timeout=period if own else min(sync_timeout, 0.05))
-        out: list[can.Message] = []
-        if frame is not None:
-            before = node.stats.cycles
-            out = node.receive(frame)
-            if node.stats.cycles != before and not node._own_clock:
-                last_sync = time.monotonic()
-        elif own:
-            out = node.own_cycle()
-        for m in out:
-            send_retrying(bus, m)
-
-
-def send_retrying(bus: can.BusABC, msg: can.Message, attempts: int = 50) -> None:
-    """Send, retrying briefly when the interface's transmit queue is full (ENOBUFS)."""
-    for i in range(attempts):
-        try:
-            bus.send(msg)
-            return
-        except can.CanOperationError:
-            if i == attempts - 1:
-                raise
-            time.sleep(0.0005)
+    if drive.network is None:
+        drive.attach(bus)
+    drive.boot()
+    try:
+        while not stop.is_set():
+            now = time.monotonic()
+            own = drive.axis.needs_clock() and now - drive.last_sync > sync_timeout
+            frame = bus.recv(timeout=drive.axis.period if own else min(sync_timeout, 0.05))
+            if frame is not None:
+                drive.receive(frame)
+            elif own:
+                drive.own_cycle()
+            drive.poll(time.monotonic())
+    finally:
+        drive.local.nmt.stop_heartbeat()

@@ -1,4 +1,4 @@
-"""``msic-drive``: the virtual CiA 402 drive as a CAN node on any python-can bus."""
+"""``msic-drive``: the virtual CiA 402 drive as a CANopen node on any python-can bus."""
 
 from __future__ import annotations
 
@@ -14,9 +14,11 @@ import click
 
 from msic.errors import DesignError
 
+from . import od as O
+from .axis import DriveConfig
 from .busopen import choose_bus
 from .cia402 import State
-from .drive import DriveConfig, DriveNode, run_drive
+from .drive import CanopenDrive, run_drive
 from .plant_config import config_from_options, plant_options
 
 ONCE_QUIET_S = 1.0
@@ -29,7 +31,8 @@ ONCE_QUIET_S = 1.0
 @click.option("--bitrate", type=int, default=None, help="Bus bitrate (bit/s), if it needs one.")
 @click.option("--node", type=int, default=1, show_default=True, help="CANopen node ID.")
 @click.option("--rate", type=float, default=1000.0, show_default=True,
-              help="Drive cycle rate, Hz: one SYNC advances the crane by 1/rate s.")
+              help="Drive cycle rate at power-on, Hz (0x60C2, a master may set it): one SYNC "
+                   "advances the crane by one interpolation period.")
 @click.option("--counts-per-m", type=float, default=DriveConfig.counts_per_m, show_default=True,
               help="Position scale of the targets.")
 @click.option("--a-max", type=float, default=DriveConfig.a_max, show_default=True,
@@ -37,7 +40,9 @@ ONCE_QUIET_S = 1.0
 @click.option("--v-max", type=float, default=DriveConfig.v_max, show_default=True,
               help="Drive velocity limit, m/s.")
 @click.option("--watchdog", type=int, default=DriveConfig.watchdog_cycles, show_default=True,
-              help="Cycles without a valid setpoint before the drive quick-stops.")
+              help="SYNCs without a target (RPDO) before the drive faults and ramps to rest.")
+@click.option("--eds", type=click.Path(dir_okay=False), default=None,
+              help="Serve another EDS [hil/msic_drive.eds].")
 @click.option("--bandwidth", type=float, default=None,
               help="Position-loop bandwidth, rad/s [ideal following].")
 @click.option("--sync-timeout", type=float, default=0.1, show_default=True,
@@ -48,21 +53,25 @@ ONCE_QUIET_S = 1.0
 @click.option("--json", "as_json", is_flag=True, help="Print the final state as JSON on exit.")
 @plant_options
 def main(interface: str | None, channel: str | None, bitrate: int | None, node: int,
+         eds: str | None,
          rate: float, counts_per_m: float, a_max: float, v_max: float, watchdog: int,
          bandwidth: float | None, sync_timeout: float, once: bool, timeout: float | None,
          as_json: bool, crane: tuple[str, ...], n_slosh: int, zeta: str | None,
          freqs: str | None) -> None:
-    """Run a virtual drive whose axis moves the simulated crane.
+    """Run a virtual CiA 402 servo drive whose axis moves the simulated crane.
 
-    Follows the target of each cycle in cyclic synchronous position mode and
-    advances the crane one drive period per SYNC (virtual time), answering
-    each with FEEDBACK, FEEDBACK_SWING and FEEDBACK_SLOSH frames.  Stop it with
-    Ctrl-C.
+    A CANopen slave (CiA 301/402, hil/msic_drive.eds): boot-up, NMT, SDO
+    server, PDOs mapped by the master, heartbeat, EMCY.  In cyclic
+    synchronous position mode it follows the RPDO target applied at each
+    SYNC and advances the crane one interpolation period per SYNC (virtual
+    time), answering with its TPDOs.  Stop it with Ctrl-C.
     """
     try:
         cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m, a_max=a_max,
                           v_max=v_max, watchdog_cycles=watchdog, bandwidth=bandwidth)
-        plant = config_from_options(crane, n_slosh, zeta, freqs).build()
+        drive = CanopenDrive(cfg, config_from_options(crane, n_slosh, zeta, freqs).build(),
+                             eds)
+        plant = drive.axis.plant
         choice = choose_bus(interface, channel, bitrate)
         if choice.embedded and choice.interface != "virtual":
             raise DesignError("interface", interface, "a python-can interface (e.g. "
@@ -71,7 +80,7 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
     except DesignError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
-    node_ = DriveNode(cfg, plant)
+    node_ = drive
     stop = threading.Event()
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -85,7 +94,7 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
         click.echo(f"error: cannot open {choice.description}: {exc}", err=True)
         sys.exit(1)
     click.echo(f"msic-drive node {node} on {choice.description} ({plant.source} plant, "
-               f"{plant.omegas.size} modes)", err=True)
+               f"{plant.omegas.size} modes; CANopen, EDS {eds or O.eds_path().name})", err=True)
     worker = threading.Thread(target=run_drive, args=(bus, node_, stop, sync_timeout),
                               daemon=True)
     worker.start()
@@ -98,8 +107,9 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
             now = time.monotonic()
             if node_.stats.frames_received != seen:
                 seen, quiet_since = node_.stats.frames_received, now
-            was_enabled |= node_.state is State.OPERATION_ENABLED
-            done = was_enabled and node_.state in (State.SWITCH_ON_DISABLED, State.FAULT)
+            state = node_.axis.state
+            was_enabled |= state is State.OPERATION_ENABLED
+            done = was_enabled and state in (State.SWITCH_ON_DISABLED, State.FAULT)
             # --once: still answer the cycles the bridge sent before it saw us disabled
             if once and done and now - quiet_since > ONCE_QUIET_S:
                 break
@@ -113,7 +123,8 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
     if as_json:
         click.echo(json.dumps(summary))
     else:
-        click.echo(f"drive {node}: {summary['state']} at {summary['position_counts']:.0f} "
-                   f"counts after {summary['cycles']} cycles; rejected "
-                   f"{summary['frames_rejected']}, lost {summary['frames_lost']}, fault "
-                   f"{summary['fault_reason'].lower()}", err=True)
+        click.echo(f"drive {node}: {summary['state']} ({summary['nmt_state']}) at "
+                   f"{summary['position_counts']:.0f} counts after {summary['cycles']} cycles; "
+                   f"rejected {summary['frames_rejected']}, missed RPDOs {summary['frames_lost']}"
+                   f", fault {str(summary['fault_reason']).lower()}, EMCY "
+                   f"{' '.join(summary['emcy']) or 'none'}", err=True)

@@ -2,6 +2,8 @@
 
 The drive thread steps on each SYNC it receives, so the run is deterministic:
 the bridge's timing changes when frames go out, never what the drive computes.
+``sync_bus()`` opens one more end of the same bus, for a periodic SYNC task
+(python-can's thread-based ``send_periodic``) whose frames the bridge sees.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ from types import TracebackType
 
 import can
 
-from .drive import DriveConfig, DriveNode, run_drive
+from .axis import DriveConfig
+from .drive import CanopenDrive, run_drive
 from .plant_stepper import ModalPlant
 
 
@@ -25,7 +28,7 @@ class EmbeddedDrive:
                  sync_timeout: float = 0.5) -> None:
         # no trailing digits: log writers read those as a channel number (BLF: < 65536)
         self.channel = channel or f"msic-hil-{uuid.uuid4().hex[:8]}-virtual"
-        self.node = DriveNode(cfg, plant)
+        self.drive = CanopenDrive(cfg, plant)
         self._wrap = wrap_drive_bus
         self._stop = threading.Event()
         self._sync_timeout = sync_timeout
@@ -33,6 +36,7 @@ class EmbeddedDrive:
         self.error: BaseException | None = None
         self.drive_bus: can.BusABC | None = None
         self.bridge_bus: can.BusABC | None = None
+        self._extra: list[can.BusABC] = []
 
     def __enter__(self) -> can.BusABC:
         drive_bus: can.BusABC = can.Bus(interface="virtual", channel=self.channel)
@@ -45,16 +49,21 @@ class EmbeddedDrive:
     def _serve(self) -> None:
         assert self.drive_bus is not None
         try:
-            run_drive(self.drive_bus, self.node, self._stop, self._sync_timeout)
+            run_drive(self.drive_bus, self.drive, self._stop, self._sync_timeout)
         except BaseException as exc:  # surfaced by __exit__
             self.error = exc
+
+    def sync_bus(self) -> can.BusABC:
+        bus = can.Bus(interface="virtual", channel=self.channel)
+        self._extra.append(bus)
+        return bus
 
     def __exit__(self, et: type[BaseException] | None, ev: BaseException | None,
                  tb: TracebackType | None) -> None:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
-        for bus in (self.bridge_bus, self.drive_bus):
+        for bus in (self.bridge_bus, self.drive_bus, *self._extra):
             if bus is not None:
                 bus.shutdown()
         if self.error is not None and et is None:

@@ -19,7 +19,7 @@ def plot_run(bridge: Bridge, path: str | Path) -> None:
     import matplotlib.pyplot as plt
 
     fb, tab = bridge.fb, bridge.table
-    c0 = bridge._stream_cycle0 or 0
+    c0 = bridge.stream_cycle0 or 0
     ticks = np.array(sorted(c for c in fb.swing if c in fb.slosh and c >= c0), dtype=np.int64)
     k = ticks - c0
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))

@@ -13,8 +13,9 @@ import can
 from msic.move import plan_move
 from msic.spec import NOMINAL_A_MAX, NOMINAL_FREQS, NOMINAL_V_MAX
 
+from .axis import DriveConfig
 from .bridge import Bridge, BridgeOptions, Summary
-from .drive import DriveConfig, DriveNode
+from .drive import CanopenDrive
 from .embedded import EmbeddedDrive
 from .faultbus import Fault, FaultBus
 from .plant_config import PlantConfig
@@ -66,7 +67,7 @@ def default_plant(cfg: PlantConfig | None = None) -> ModalPlant:
 class Run:
     summary: Summary
     bridge: Bridge
-    drive: DriveNode
+    drive: CanopenDrive
     drive_faults: FaultBus | None
     bridge_faults: FaultBus | None
 
@@ -79,9 +80,7 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
                  before: Callable[[Bridge], None] | None = None) -> Run:
     """Bridge and virtual drive in this process; faults on the way down or up."""
     pl = plant or default_plant()
-    cfg = drive or DriveConfig(rate=table.rate, counts_per_m=table.counts_per_m,
-                               a_max=table.a_max or DriveConfig.a_max,
-                               v_max=table.v_max or DriveConfig.v_max)
+    cfg = drive or DriveConfig(rate=table.rate, counts_per_m=table.counts_per_m)
     opts = options or BridgeOptions(settle_s=0.3)
     holder: dict[str, FaultBus] = {}
 
@@ -100,14 +99,15 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
             if on_cycle is not None:
                 on_cycle(k)
 
-        bridge = Bridge(down, table, pl, opts, logger, tick)
+        sync_bus = emb.sync_bus() if opts.sync == "kernel" else None
+        bridge = Bridge(down, table, pl, opts, logger, tick, sync_bus=sync_bus)
         if before is not None:
             before(bridge)
         try:
             summary = bridge.run()
         finally:
             down.shutdown()
-    return Run(summary, bridge, emb.node, holder.get("up"), down)
+    return Run(summary, bridge, emb.drive, holder.get("up"), down)
 
 
 def fast(options: BridgeOptions | None = None, **changes: object) -> BridgeOptions:

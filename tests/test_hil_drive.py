@@ -1,4 +1,4 @@
-"""CiA 402 state machine, the ZOH crane stepper and the drive node, without a bus."""
+"""CiA 402 state machine, the ZOH crane stepper and the drive's axis, without a bus."""
 
 from __future__ import annotations
 
@@ -7,8 +7,7 @@ import pytest
 
 from hil import cia402
 from hil.cia402 import State
-from hil.drive import DriveConfig, DriveNode, Reason
-from hil.frames import FEEDBACK, SETPOINT, SWING, SYNC, Codec
+from hil.axis import Axis, DriveConfig, Reason
 from hil.plant_stepper import ModalPlant, PlantStepper
 from hil.residual import axis_profile, predicted_outputs
 from hil.testing import default_plant
@@ -61,24 +60,20 @@ def test_zoh_stepper_equals_the_closed_form() -> None:
 
 
 class Master:
-    """Drives a DriveNode frame by frame, as the bridge would."""
+    """Drives an Axis cycle by cycle, as the CANopen layer applies each SYNC's RPDO."""
 
-    def __init__(self, node: DriveNode) -> None:
-        self.node, self.codec, self.n = node, Codec(node.cfg.node), 0
+    def __init__(self, axis: Axis) -> None:
+        self.node, self.n = axis, 0
         self.feedback: list[dict[str, float]] = []
+        self._cw = 0
 
     def cycle(self, cw: int, target: int | None, send_setpoint: bool = True) -> None:
-        out = []
         if send_setpoint:
-            out += self.node.receive(self.codec.encode(
-                SETPOINT, ControlWord=cw, TargetPosition=target or 0, ModesOfOperation=8))
-        out += self.node.receive(self.codec.encode(SYNC, Cycle=self.n))
+            self._cw = cw
         self.n += 1
-        for f in out:
-            rec = self.codec.decode(f)
-            if rec is not None and rec.name == FEEDBACK:
-                self.feedback.append(rec.values)
-            assert rec is None or rec.ok or rec.name == SWING
+        self.node.cycle(self.n, self._cw, 8, target if send_setpoint else None)
+        self.feedback.append({"StatusWord": self.node.statusword(),
+                              "PositionActual": round(self.node.position)})
 
     @property
     def state(self) -> State:
@@ -90,11 +85,11 @@ class Master:
         assert self.state is State.OPERATION_ENABLED
 
 
-def _node(**kw: object) -> DriveNode:
-    return DriveNode(DriveConfig(**kw), default_plant())  # type: ignore[arg-type]
+def _node(**kw: object) -> Axis:
+    return Axis(DriveConfig(**kw), default_plant())  # type: ignore[arg-type]
 
 
-def _ramp_checks(node: DriveNode, a_max: float) -> None:
+def _ramp_checks(node: Axis, a_max: float) -> None:
     x = np.array([p for _, _, p in node.trace])
     d2 = np.abs(np.diff(x, 2)) / 1e6 * 1e6          # counts per tick^2 -> m/s^2 at 1 kHz
     assert d2.max() <= a_max + 2e-6                   # never jumps
@@ -114,7 +109,7 @@ def test_ideal_following_and_a_target_step_beyond_v_max_quick_stops() -> None:
     for _ in range(600):
         m.cycle(cia402.ENABLE_OPERATION, x + 5000)
     assert node.state is State.FAULT and node.fault_reason is Reason.V_MAX
-    assert node.fault_cycle == 4 + 200           # after 4 enable cycles and 200 moving
+    assert node.fault_cycle == 4 + 200 + 1   # the 205th SYNC (the drive counts from 1)
     _ramp_checks(node, 1.0)
     # in fault: enabling is refused until a reset edge
     for cw in (cia402.SHUTDOWN, cia402.SWITCH_ON, cia402.ENABLE_OPERATION):
@@ -149,4 +144,44 @@ def test_bad_config_is_a_design_error() -> None:
     with pytest.raises(DesignError, match="a_max"):
         DriveConfig(a_max=-1)
     with pytest.raises(DesignError, match="node"):
-        Codec(0)
+        DriveConfig(node=0)
+    with pytest.raises(DesignError, match="watchdog_cycles"):
+        DriveConfig(watchdog_cycles=0)
+
+
+def test_quick_stop_option_6_holds_and_reenables_at_rest() -> None:
+    node = _node()
+    node.quick_stop_option = 6
+    m = Master(node)
+    m.enable()
+    x = 0
+    for k in range(150):
+        x += k
+        m.cycle(cia402.ENABLE_OPERATION, x)
+    m.cycle(cia402.QUICK_STOP, x)
+    assert node.state is State.QUICK_STOP_ACTIVE
+    m.cycle(cia402.ENABLE_OPERATION, x)                 # not while ramping (transition 16)
+    assert node.state is State.QUICK_STOP_ACTIVE
+    for _ in range(400):
+        m.cycle(cia402.QUICK_STOP, x)
+    assert node.state is State.QUICK_STOP_ACTIVE        # held at rest, not disabled
+    _ramp_checks(node, 1.0)
+    here = round(node.position)
+    m.cycle(cia402.ENABLE_OPERATION, here)
+    assert node.state is State.OPERATION_ENABLED and node.fault_reason is Reason.NONE
+
+
+def test_a_communication_fault_ramps_to_rest_or_quick_stops() -> None:
+    for quick, final in ((False, State.FAULT), (True, State.SWITCH_ON_DISABLED)):
+        node = _node()
+        m = Master(node)
+        m.enable()
+        x = 0
+        for k in range(150):
+            x += k
+            m.cycle(cia402.ENABLE_OPERATION, x)
+        node.fault(Reason.HEARTBEAT, quick_stop=quick)
+        for _ in range(500):
+            m.cycle(cia402.ENABLE_OPERATION, x)         # the master still asks: ignored
+        assert node.state is final and node.fault_reason is Reason.HEARTBEAT
+        _ramp_checks(node, 1.0)

@@ -1,4 +1,5 @@
-"""End to end on python-can's virtual bus: the default table, faults, Ctrl-C, the CLI."""
+"""End to end over CANopen on python-can's virtual bus: the default table, faults, Ctrl-C,
+the CLI."""
 
 from __future__ import annotations
 
@@ -10,22 +11,20 @@ import sys
 from pathlib import Path
 
 import can
-import cantools
 import numpy as np
 import pytest
 
 from hil import cia402
+from hil.axis import DriveConfig
 from hil.bridge import Bridge, BridgeOptions
 from hil.cia402 import State
-from hil.drive import DriveConfig
 from hil.embedded import EmbeddedDrive
 from hil.faultbus import Fault
-from hil.frames import SETPOINT, SYNC, Codec, dbc_path
 from hil.table import load_table
 from hil.testing import default_plant, fast, move_table, run_embedded, write_default_header
 
-IDS = Codec()
-SP = IDS.frame_id(SETPOINT)
+SP = 0x201           # RPDO1 of node 1: controlword + target position
+TPDO1, TPDO2, SYNC = 0x181, 0x281, 0x080
 
 
 @pytest.fixture(scope="module")
@@ -50,51 +49,61 @@ def test_default_table_end_to_end_matches_the_offline_prediction(header: Path) -
     assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
     assert abs(s.residual_eta - s.predicted_residual_eta) <= 1e-9
     assert s.residual_theta > 1e-6          # a real swing is measured, not zeros
+    assert s.emcy == [] and s.drive_nmt_state == "operational" and s.sync_source == "bridge"
     # every target went out once, in order, and the drive followed each exactly
-    follow = [p for _, st, p in run.drive.trace if st == State.OPERATION_ENABLED.value]
+    follow = [p for _, st, p in run.drive.axis.trace if st == State.OPERATION_ENABLED.value]
     assert follow[-(tab.ticks_total + 1 + s.settle_ticks):][:tab.ticks_total + 1] \
         == list(tab.position_counts.astype(float))
 
 
 def test_dropped_burst_trips_the_watchdog_and_the_drive_quick_stops(short: object) -> None:
     run = run_embedded(short, downlink=[Fault("drop", SP, 300, 5)], options=fast())
-    s, node = run.summary, run.drive
+    s, node = run.summary, run.drive.axis
     assert s.drive_fault_reason == "watchdog" and s.drive_fault_tick == 302   # 3rd missing
+    assert "0x8250" in s.emcy                          # RPDO timeout
     assert s.stopped_at_tick is not None and s.stopped_at_tick >= 302
     assert "watchdog" in s.stop_reason
     assert s.drive_state == State.FAULT.value and node.state is State.FAULT
     x = np.array([p for _, _, p in node.trace])
     assert np.abs(np.diff(x, 2)).max() <= 1.0 + 2      # 1 m/s^2 = 1 count/tick^2, + rounding
     assert x[-1] == x[-2]                              # at rest
-    assert s.frames_lost == 5 and s.residual_theta is None
+    # the drive counts the cycles it had no target while following (3, then it faulted)
+    assert s.frames_lost == s.drive_lost == 3 and s.residual_theta is None
 
 
-@pytest.mark.parametrize("fault,check", [
-    (Fault("corrupt", SP, 250, bit=40), "crc"),
-    (Fault("replay", SP, 250, lag=3), "replayed"),
-    (Fault("replay", SP, 250, lag=0), "replayed"),
-    (Fault("truncate", SP, 250), "length"),
+@pytest.mark.parametrize("fault,code", [
+    (Fault("truncate", SP, 250), "0x8210"),
+    (Fault("replay", SP, 250, lag=0), None),
 ])
-def test_bad_frames_are_rejected_counted_and_stop_the_drive(short: object, fault: Fault,
-                                                            check: str) -> None:
+def test_a_wrong_rpdo_length_is_an_emcy_and_stops_the_drive(short: object, fault: Fault,
+                                                             code: str | None) -> None:
     s = run_embedded(short, downlink=[fault], options=fast()).summary
-    assert s.drive_rejected == 1 and s.frames_rejected == 1
-    assert s.drive_fault_tick == 250
-    assert s.drive_fault_reason in ("bad_crc", "replayed_frame", "wrong_length")
+    if code is None:               # a repeated RPDO within one SYNC: the later one counts
+        assert s.stop_reason is None and s.final_position_error_counts == 0
+        return
+    assert s.drive_rejected == 1 and s.frames_rejected == 1 and code in s.emcy
+    assert s.drive_fault_reason == "pdo_length" and s.drive_fault_tick == 250
     assert s.stopped_at_tick is not None and s.drive_state == State.FAULT.value
 
 
 def test_bad_feedback_is_rejected_and_counted_by_the_bridge(short: object) -> None:
-    swing = IDS.frame_id("FEEDBACK_SWING")
-    s = run_embedded(short, uplink=[Fault("corrupt", swing, 100)], options=fast()).summary
+    s = run_embedded(short, uplink=[Fault("truncate", TPDO2, 100)], options=fast()).summary
     assert s.stop_reason is None and s.bridge_rejected == 1 and s.frames_rejected == 1
-    assert s.frames_lost == 1                          # the next one shows the counter gap
+    assert s.rejected_by == {"tpdo2:length": 1}
     assert s.final_position_error_counts == 0
+
+
+def test_a_lost_status_tpdo_is_counted_and_its_cycle_skipped(short: object) -> None:
+    s = run_embedded(short, uplink=[Fault("drop", TPDO1, 100)], options=fast()).summary
+    assert s.stop_reason is None and s.final_position_error_counts == 0
+    # the cycle counter in TPDO1 shows the gap; its sensor TPDOs have no cycle and count too
+    assert s.bridge_lost == 1 + 2
 
 
 def test_a_late_setpoint_is_bridged_by_extrapolation(short: object) -> None:
     run = run_embedded(short, downlink=[Fault("delay", SP, 200, lag=1)], options=fast())
-    assert run.summary.stop_reason is None and run.drive.stats.missing_setpoints == 1
+    assert run.summary.stop_reason is None and run.drive.axis.missing_setpoints == 1
+    assert run.summary.drive_lost == 1
     assert run.summary.final_position_error_counts == 0
 
 
@@ -131,18 +140,16 @@ def test_ctrl_c_mid_stream_quick_stops_and_leaves_a_complete_log(short: object,
             logger.stop()
         s = run.summary
         assert s.stopped_at_tick == 399 and "Ctrl-C" in s.stop_reason
-        assert run.drive.state is State.SWITCH_ON_DISABLED
-        assert run.drive.fault_reason.name == "QUICK_STOP"
+        assert run.drive.axis.state is State.SWITCH_ON_DISABLED
+        assert run.drive.axis.fault_reason.name == "QUICK_STOP"
         frames = list(can.LogReader(str(path)))
         assert len(frames) == s.frames_sent + s.frames_received
-        db = cantools.database.load_file(str(dbc_path()))
-        cws = [db.decode_message(f.arbitration_id, f.data)["ControlWord"] for f in frames
-               if f.arbitration_id == SP]
+        cws = [int.from_bytes(f.data[:2], "little") for f in frames if f.arbitration_id == SP]
         assert cia402.QUICK_STOP in cws and cws[-1] == cia402.DISABLE_VOLTAGE
-        last_fb = [f for f in frames if f.arbitration_id == IDS.frame_id("FEEDBACK")][-1]
-        sw = db.decode_message(last_fb.arbitration_id, last_fb.data)["StatusWord"]
+        last_fb = [f for f in frames if f.arbitration_id == TPDO1][-1]
+        sw = int.from_bytes(last_fb.data[:2], "little")
         assert cia402.state_of(sw) is State.SWITCH_ON_DISABLED
-        x = np.array([p for _, _, p in run.drive.trace])
+        x = np.array([p for _, _, p in run.drive.axis.trace])
         assert np.abs(np.diff(x, 2)).max() <= 1.0 + 2 and x[-1] == x[-2]
 
 
@@ -171,11 +178,18 @@ def test_cli_streams_the_default_header_and_prints_json(header: Path, tmp_path: 
     assert s["final_position_error_counts"] == 0
     assert abs(s["residual_theta"] - s["predicted_residual_theta"]) <= 1e-9
     assert plot.stat().st_size > 0
-    # the candump-format log decodes with the cantools CLI and the DBC
-    dec = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line",
-                          str(dbc_path())], input=log.read_text(), capture_output=True,
-                         text=True, timeout=120)
-    assert dec.returncode == 0 and "SETPOINT(" in dec.stdout and "FEEDBACK_SWING(" in dec.stdout
+    assert s["emcy"] == [] and s["drive_nmt_state"] == "operational"
+    assert 0.3 < s["bus_load"] <= s["bus_load_estimate"] < 0.7
+    # the candump-format log holds the CANopen start-up in its order
+    frames = list(can.LogReader(str(log)))
+    assert len(frames) == s["frames_sent"] + s["frames_received"]
+    ids = [(f.arbitration_id, bytes(f.data)) for f in frames]
+    reset = ids.index((0x000, b"\x82\x00"))
+    boot = ids.index((0x701, b"\x00"), reset)          # the boot-up answering the reset
+    start, sync = ids.index((0x000, b"\x01\x01")), ids.index((SYNC, b""))
+    sdo = [i for i, (cid, _) in enumerate(ids) if cid == 0x601]
+    assert reset < boot < sdo[0] < start < sync           # SDO configuration before NMT start
+    assert sum(boot < i < start for i in sdo) >= 40       # PDO maps, mode, periods, heartbeat
 
 
 def test_cli_sigint_stops_at_a_tick_and_closes_the_log(header: Path, tmp_path: Path) -> None:
@@ -194,9 +208,8 @@ def test_cli_sigint_stops_at_a_tick_and_closes_the_log(header: Path, tmp_path: P
     assert isinstance(s["stopped_at_tick"], int) and "Ctrl-C" in s["stop_reason"]
     frames = list(can.LogReader(str(log)))
     assert len(frames) == s["frames_sent"] + s["frames_received"]
-    assert frames[-1].arbitration_id in (IDS.frame_id(n) for n in
-                                         ("FEEDBACK", "FEEDBACK_SWING", "FEEDBACK_SLOSH",
-                                          "DIAG", SETPOINT, SYNC))
+    assert frames[-1].arbitration_id in (SP, SYNC, TPDO1, TPDO2, 0x381, 0x601, 0x581,
+                                         0x701, 0x77F, 0x081)
 
 
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
@@ -216,7 +229,8 @@ def test_position_loop_with_and_without_feed_forward(short: object, ff: bool) ->
     run = run_embedded(short, drive=cfg, options=fast(velocity_ff=ff, settle_s=0.5))
     s = run.summary
     assert s.stop_reason is None and s.final_position_error_counts == 0
-    moving = [abs(d - p) for (_, st, p), d in zip(run.drive.trace, _demands(run), strict=True)
+    moving = [abs(d - p) for (_, st, p), d in zip(run.drive.axis.trace, _demands(run),
+                                                   strict=True)
               if st == State.OPERATION_ENABLED.value]
     lag = max(moving)
     if ff:
@@ -228,10 +242,10 @@ def test_position_loop_with_and_without_feed_forward(short: object, ff: bool) ->
 def _demands(run: object) -> list[float]:
     # the ideal follower's position is the target; rebuild the targets per traced cycle
     tab = run.bridge.table  # type: ignore[attr-defined]
-    c0 = run.bridge._stream_cycle0  # type: ignore[attr-defined]
+    c0 = run.bridge.stream_cycle0 + 1  # type: ignore[attr-defined]   # drive counts from 1
     counts = tab.position_counts
     out = []
-    for cyc, _, p in run.drive.trace:  # type: ignore[attr-defined]
+    for cyc, _, p in run.drive.axis.trace:  # type: ignore[attr-defined]
         k = cyc - c0
         out.append(float(counts[min(max(k, 0), counts.size - 1)]) if k >= 0 else p)
     return out

@@ -1,0 +1,273 @@
+"""The drive's axis: CiA 402 state machine, cyclic synchronous position motion, the crane.
+
+:class:`Axis` is pure: one call of :meth:`Axis.cycle` is one drive period
+(virtual time: the crane is stepped by exactly one period whatever the host's
+timing), with the controlword, mode and target the communication layer
+(:mod:`hil.drive`, CANopen) applied at that SYNC.  It knows nothing of frames.
+
+Faults (a target beyond the drive's v_max / a_max, ``watchdog_cycles`` cycles
+without a setpoint, a communication fault the drive reports with
+:meth:`Axis.fault`) start the fault reaction: the quick-stop ramp at the quick
+stop deceleration (0x6085, never above the drive's a_max) from the axis'
+present velocity to rest, then the fault state.  Target checks allow for the
+counts' rounding (1 count of velocity, 2 of second difference).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import IntEnum
+
+from msic.errors import DesignError, check_positive
+
+from . import cia402
+from .cia402 import RAMPING, State
+from .plant_stepper import ModalPlant, PlantStepper
+
+
+class Reason(IntEnum):
+    """Why the drive stopped (object 0x2003; the EMCY's first manufacturer byte)."""
+
+    NONE = 0
+    PDO_LENGTH = 4
+    V_MAX = 5
+    A_MAX = 6
+    WATCHDOG = 7
+    QUICK_STOP = 8
+    MODE = 9
+    BUS_SILENT = 10
+    HEARTBEAT = 11
+    NMT_STOPPED = 12
+    FOLLOWING_ERROR = 13
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """The drive's own configuration: its limits are never taken from a table or a master."""
+
+    node: int = 1
+    rate: float = 1000.0
+    """Drive cycle rate (Hz) at power-on (0x60C2): one SYNC is one period of virtual time."""
+    counts_per_m: float = 1e6
+    a_max: float = 1.0
+    v_max: float = 0.4
+    watchdog_cycles: int = 3
+    bandwidth: float | None = None
+    """Position-loop bandwidth (rad/s); None: ideal following."""
+    start_counts: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("rate", "counts_per_m", "a_max", "v_max"):
+            check_positive(name, getattr(self, name))
+        if self.bandwidth is not None:
+            check_positive("bandwidth", self.bandwidth, "rad/s")
+        if not isinstance(self.watchdog_cycles, int) or not 1 <= self.watchdog_cycles <= 255:
+            raise DesignError("watchdog_cycles", self.watchdog_cycles, "an integer 1..255")
+        if not isinstance(self.node, int) or not 1 <= self.node <= 127:
+            raise DesignError("node", self.node, "a CANopen node ID 1..127")
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate
+
+    @property
+    def a_max_counts(self) -> int:
+        """a_max in counts/s^2 (0x2010, the ceiling of 0x6085)."""
+        return int(math.floor(self.a_max * self.counts_per_m))
+
+    @property
+    def v_max_counts(self) -> int:
+        return int(math.floor(self.v_max * self.counts_per_m))
+
+
+class Axis:
+    """One axis: ``cycle(cw, mode, target)`` per SYNC; ``trace`` records every cycle run."""
+
+    def __init__(self, cfg: DriveConfig, plant: ModalPlant) -> None:
+        self.cfg = cfg
+        self.plant = plant
+        self.state = State.NOT_READY_TO_SWITCH_ON
+        self.cw = 0
+        self._prev_cw = 0
+        self.mode = 0
+        x0 = float(cfg.start_counts)
+        self._d = [x0, x0]       # demand at the last two cycles (counts)
+        self._p = [x0, x0]       # actual position at the last two cycles (counts)
+        self._missing = 0
+        self.missing_setpoints = 0
+        self._pending_fault = Reason.NONE
+        self._pending_quick = False
+        self.fault_reason = Reason.NONE
+        self.fault_cycle: int | None = None
+        self.cycles = 0
+        self._cycle = -1
+        self._held = False
+        self.quick_stop_option = 2
+        self.following_window: float | None = None
+        self.trace: list[tuple[int, str, float]] = []
+        """(cycle, state, actual position in counts) of every cycle run."""
+        self.on_fault: list[Callable[[Reason], None]] = []
+        """Called with the Reason when a fault reaction starts (the EMCY producer)."""
+        self.set_period(cfg.period, cfg.a_max * cfg.counts_per_m)
+
+    def set_period(self, period: float, quick_stop_decel: float) -> None:
+        """The interpolation period (0x60C2) and the quick-stop ramp (0x6085, counts/s^2)."""
+        cpm, T = self.cfg.counts_per_m, period
+        self.period = T
+        self.stepper = PlantStepper(self.plant, T)
+        self._dv_max = self.cfg.v_max * T * cpm + 1.0
+        self._d2_max = self.cfg.a_max * T * T * cpm + 2.0
+        self.set_quick_stop_decel(quick_stop_decel)
+        self._alpha = 1.0 if self.cfg.bandwidth is None else \
+            -math.expm1(-self.cfg.bandwidth * T)
+
+    def set_quick_stop_decel(self, counts_per_s2: float) -> None:
+        self._ramp_dv = min(counts_per_s2, self.cfg.a_max * self.cfg.counts_per_m) \
+            * self.period * self.period
+
+    # ---- state ----------------------------------------------------------------------
+    @property
+    def position(self) -> float:
+        return self._p[0]
+
+    @property
+    def velocity(self) -> float:
+        """Counts per second over the last period."""
+        return (self._p[0] - self._p[1]) / self.period
+
+    @property
+    def following_error(self) -> float:
+        return self._d[0] - self._p[0]
+
+    @property
+    def at_rest(self) -> bool:
+        return self._d[0] == self._d[1] and abs(self.following_error) < 0.5
+
+    def statusword(self) -> int:
+        return cia402.statusword(self.state, target_reached=self.at_rest,
+                                 following=self.state is State.OPERATION_ENABLED)
+
+    def outputs(self) -> tuple[float, float]:
+        """Swing angle (rad) and wall elevation (m) now."""
+        return self.stepper.outputs()
+
+    def needs_clock(self) -> bool:
+        """True while the axis may move: a silent bus must not freeze it."""
+        return self.state is State.OPERATION_ENABLED or self.state in RAMPING
+
+    def enabled(self) -> bool:
+        return self.state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON,
+                              State.OPERATION_ENABLED) or self.state in RAMPING
+
+    def fault(self, reason: Reason, quick_stop: bool = False) -> None:
+        """A fault seen outside the cycle (communication): reacted to at the next cycle,
+        by the fault reaction, or by a quick stop (0x6007 = 3)."""
+        if self._pending_fault == Reason.NONE:
+            self._pending_fault = reason
+            self._pending_quick = quick_stop
+
+    # ---- one period -----------------------------------------------------------------
+    def cycle(self, cycle: int, controlword: int, mode: int, target: float | None,
+              velocity_offset: float | None = None, own_clock: bool = False) -> None:
+        """One period: apply ``controlword``/``mode``; follow ``target`` (None: no setpoint
+        arrived for this cycle)."""
+        self.cycles += 1
+        self._cycle = cycle
+        self._prev_cw, self.cw, self.mode = self.cw, int(controlword), int(mode)
+        self._transition()
+        if self._pending_fault != Reason.NONE and self.enabled():
+            if self._pending_quick and self.state is State.OPERATION_ENABLED:
+                self.state = State.QUICK_STOP_ACTIVE
+                self.fault_reason, self.fault_cycle = self._pending_fault, self._cycle
+                for f in self.on_fault:
+                    f(self._pending_fault)
+            else:
+                self._fault(self._pending_fault)
+        self._pending_fault = Reason.NONE
+        demand = self._demand(target, own_clock)
+        self._move(demand, velocity_offset)
+
+    def _transition(self) -> None:
+        before = self.state
+        holding = before is State.QUICK_STOP_ACTIVE and self._held
+        after = cia402.transition(before, self.cw, self._prev_cw, self.mode, holding)
+        self._held = holding and after is before
+        if before is State.OPERATION_ENABLED and after is not before and self._moving():
+            after = State.QUICK_STOP_ACTIVE      # leaving motion: ramp down first, never jump
+        if after is State.OPERATION_ENABLED and before is not after:
+            self._d = [self._p[0], self._p[0]]   # enable where the axis is
+            self._missing = 0
+        if before is State.FAULT and after is State.SWITCH_ON_DISABLED:
+            self.fault_reason = Reason.NONE
+            self.fault_cycle = None
+        if after is State.QUICK_STOP_ACTIVE and before is not after \
+                and self.fault_reason == Reason.NONE:
+            self.fault_reason = Reason.QUICK_STOP
+            self.fault_cycle = self._cycle
+        if after is State.OPERATION_ENABLED and before is State.QUICK_STOP_ACTIVE:
+            self.fault_reason = Reason.NONE
+            self.fault_cycle = None
+        self.state = after
+        if before is State.SWITCHED_ON and cia402.command_of(self.cw) == "enable operation" \
+                and self.mode != cia402.MODE_CSP and after is State.SWITCHED_ON:
+            self._fault(Reason.MODE)
+
+    def _fault(self, reason: Reason) -> None:
+        if self.state in (State.FAULT_REACTION_ACTIVE, State.FAULT):
+            return
+        self.state = State.FAULT_REACTION_ACTIVE
+        self.fault_reason = reason
+        self.fault_cycle = self._cycle
+        for f in self.on_fault:
+            f(reason)
+
+    def _moving(self) -> bool:
+        return abs(self._d[0] - self._d[1]) > 0 or abs(self._p[0] - self._p[1]) > 1e-9
+
+    def _demand(self, target: float | None, own_clock: bool) -> float:
+        d1, d2 = self._d
+        if self.state is State.OPERATION_ENABLED:
+            if target is not None:
+                self._missing = 0
+                x = float(target)
+                if abs(x - d1) > self._dv_max:
+                    self._fault(Reason.V_MAX)
+                elif abs(x - 2 * d1 + d2) > self._d2_max:
+                    self._fault(Reason.A_MAX)
+                else:
+                    return x
+            else:
+                self._missing += 1
+                self.missing_setpoints += 1
+                if self._missing >= self.cfg.watchdog_cycles:
+                    self._fault(Reason.BUS_SILENT if own_clock else Reason.WATCHDOG)
+                else:
+                    return 2 * d1 - d2            # keep the velocity until the next setpoint
+        if self.state in RAMPING:
+            v = d1 - d2
+            v_new = math.copysign(max(abs(v) - self._ramp_dv, 0.0), v)
+            return d1 + v_new
+        return d1
+
+    def _move(self, demand: float, velocity_offset: float | None) -> None:
+        p1, p2 = self._p
+        if self._alpha == 1.0:
+            p = demand
+        else:
+            ff = velocity_offset if (velocity_offset is not None
+                                     and self.state is State.OPERATION_ENABLED) else 0.0
+            p = p1 + self._alpha * (demand - p1) + (1.0 - self._alpha) * ff * self.period
+        cpm, T = self.cfg.counts_per_m, self.period
+        self.stepper.step((p - 2 * p1 + p2) / (T * T * cpm))
+        self._d = [demand, self._d[0]]
+        self._p = [p, p1]
+        self.trace.append((self._cycle, self.state.value, p))
+        if self.state is State.OPERATION_ENABLED and self.following_window is not None \
+                and abs(demand - p) > self.following_window:
+            self._fault(Reason.FOLLOWING_ERROR)
+        if self.state in RAMPING and demand == self._d[1] and abs(p - demand) < 0.5 \
+                and abs(p - p1) < 1e-6:
+            self.state = cia402.ramp_done(self.state, self.quick_stop_option)
+            self._held = self.state is State.QUICK_STOP_ACTIVE

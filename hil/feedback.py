@@ -1,0 +1,113 @@
+"""What the bridge knows of the drive, from its TPDOs, EMCYs and heartbeats.
+
+The drive sends its TPDOs after each SYNC (transmission type 1): TPDO1
+(statusword, position actual, and on drives that have it the SYNC cycle
+counter 0x2002), then the sensor TPDOs (swing angle 0x2000, wall elevation
+0x2001, REAL64).  Master cycle n is the n-th SYNC after NMT start (0-based),
+the drive's counter n + 1; a sensor TPDO belongs to the cycle of the TPDO1
+before it.  Without a counter the k-th TPDO1 is cycle k.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import can
+
+from . import cia402
+from .axis import Reason
+from .cia402 import State
+from .master import Cobs
+
+NMT_NAMES = {0: "boot-up", 4: "stopped", 5: "operational", 127: "pre-operational"}
+_STATUS = struct.Struct("<Hi")
+_STATUS_COUNTER = struct.Struct("<HiH")
+_REAL64 = struct.Struct("<d")
+_EMCY = struct.Struct("<HBBI")
+
+
+class Feedback:
+    def __init__(self, cobs: Cobs, counter: bool) -> None:
+        self.cobs = cobs
+        self._status = _STATUS_COUNTER if counter else _STATUS
+        self.counter = counter
+        self.statusword: int | None = None
+        self.position: int | None = None
+        self.last_cycle = -1
+        self._cur: int | None = None
+        self.swing: dict[int, float] = {}
+        self.slosh: dict[int, float] = {}
+        self.fault_reason = Reason.NONE
+        self.fault_cycle: int | None = None
+        self.emcy: list[tuple[int, int, int]] = []
+        """(code, reason, master cycle) of every EMCY received."""
+        self.nmt_state: int | None = None
+        self.operational = False
+        """Seen operational since NMT start (a TPDO or a heartbeat saying so): a heartbeat
+        sent before the drive took the start command is not a change."""
+        self.rejected = 0
+        self.lost = 0
+        self.rejected_by: dict[str, int] = {}
+        self.positions: list[int] = []
+
+    @property
+    def state(self) -> State | None:
+        return None if self.statusword is None else cia402.state_of(self.statusword)
+
+    @property
+    def nmt_name(self) -> str | None:
+        return None if self.nmt_state is None else NMT_NAMES.get(self.nmt_state,
+                                                                 str(self.nmt_state))
+
+    def _reject(self, what: str) -> None:
+        self.rejected += 1
+        self.rejected_by[what] = self.rejected_by.get(what, 0) + 1
+
+    def take(self, msg: can.Message, sent_cycle: int) -> None:
+        cid, data, c = msg.arbitration_id, bytes(msg.data), self.cobs
+        if cid == c.tpdo_status:
+            if len(data) != self._status.size:
+                self._reject("tpdo1:length")
+                return
+            if self.counter:
+                sw, pos, ctr = self._status.unpack(data)
+                cycle = sent_cycle - ((sent_cycle + 1 - ctr) & 0xFFFF)
+            else:
+                sw, pos = self._status.unpack(data)
+                cycle = self.last_cycle + 1
+            if cycle > self.last_cycle + 1 and self.last_cycle >= 0:
+                self.lost += cycle - self.last_cycle - 1
+            self.statusword, self.position = sw, pos
+            self.operational, self.nmt_state = True, 5   # TPDOs only come in operational
+            self.last_cycle = max(self.last_cycle, cycle)
+            self._cur = cycle
+            if len(self.positions) > 1:
+                del self.positions[0]
+            self.positions.append(pos)
+        elif cid in (c.tpdo_swing, c.tpdo_slosh):
+            if len(data) != 8:
+                self._reject(f"tpdo{2 if cid == c.tpdo_swing else 3}:length")
+                return
+            into = self.swing if cid == c.tpdo_swing else self.slosh
+            if self._cur is not None and self._cur not in into:
+                into[self._cur] = _REAL64.unpack(data)[0]
+            else:
+                self.lost += 1          # its TPDO1 was lost: the cycle is unknown
+        elif cid == c.emcy and len(data) == 8:
+            code, _, reason, cyc = _EMCY.unpack(data)
+            self.emcy.append((code, reason, cyc - 1))
+            if code and reason:
+                self.fault_reason = Reason(reason) if reason in Reason._value2member_map_ \
+                    else Reason.NONE
+                self.fault_cycle = cyc - 1
+        elif cid == c.heartbeat and len(data) >= 1:
+            self.nmt_state = data[0] & 0x7F
+            self.operational |= self.nmt_state == 5
+
+    @property
+    def left_operational(self) -> bool:
+        return self.operational and self.nmt_state not in (None, 5)
+
+    def velocity_counts_per_cycle(self) -> int:
+        p = self.positions
+        return abs(p[-1] - p[-2]) if len(p) == 2 else 0

@@ -1,0 +1,250 @@
+"""The CANopen master's side of one drive: boot, check, configure by SDO, start.
+
+Everything here is canopen's own client code (``RemoteNode``: SDO client,
+NMT master, PDO maps saved by SDO, EMCY consumer, heartbeat consumer) run on a
+:class:`~hil.conet.BusNetwork`; the bridge (:mod:`hil.bridge`) only adds the
+cyclic part: one RPDO per SYNC, and the TPDOs read back.
+
+The start-up sequence (docs/hil.md shows it as ``candump`` prints it):
+NMT reset communication -> boot-up -> SDO reads of 0x1000 / 0x1018 -> PDO
+mappings and transmission types by SDO -> 0x6060 = 8, 0x60C2, 0x1006, 0x1017,
+0x1016 -> the master's heartbeat -> NMT start -> SYNC.
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import can
+import canopen
+from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from . import od as O
+from .conet import BusNetwork
+
+
+class LinkError(Exception):
+    """The drive cannot be used as asked; the message names the node and the cause."""
+
+
+@dataclass(frozen=True)
+class LinkOptions:
+    node: int = 1
+    master_id: int = 0x7F
+    """Node ID of the master's own heartbeat (0x700 + id), which the drive monitors."""
+    heartbeat_period_s: float = 0.1
+    heartbeat_timeout_s: float = 1.0
+    """The drive's consumer time for the master's heartbeat (0x1016)."""
+    drive_heartbeat_ms: int = 100
+    response_timeout_s: float = 5.0
+    velocity_ff: bool = False
+    sensors: bool = True
+    """Map the crane's swing angle and wall elevation when the EDS has them."""
+
+
+@dataclass(frozen=True)
+class Cobs:
+    """The COB-IDs of the configured link."""
+
+    sync: int
+    rpdo: int
+    rpdo_ff: int
+    tpdo_status: int
+    tpdo_swing: int | None
+    tpdo_slosh: int | None
+    emcy: int
+    heartbeat: int
+    master_heartbeat: int
+
+
+class DriveLink:
+    """One drive, addressed through its EDS (ours or a vendor's)."""
+
+    def __init__(self, bus: can.BusABC, od: ObjectDictionary, opts: LinkOptions,
+                 on_frame: Callable[[can.Message, bool], None] | None = None) -> None:
+        self.bus = bus
+        self.od = od
+        self.opt = opts
+        self.on_frame = on_frame
+        self.network = BusNetwork(bus, on_send=self._sent)
+        self.node = canopen.RemoteNode(opts.node, od)
+        self.network.add_node(self.node)
+        self.node.sdo.RESPONSE_TIMEOUT = min(max(opts.response_timeout_s / 4, 0.3), 5.0)
+        self.node.sdo.MAX_RETRIES = 1
+        self.sensors = opts.sensors and O.has_sensors(od)
+        n = opts.node
+        self.cobs = Cobs(0x80, 0x200 + n, 0x300 + n, 0x180 + n,
+                         0x280 + n if self.sensors else None,
+                         0x380 + n if self.sensors else None, 0x80 + n, 0x700 + n,
+                         0x700 + opts.master_id)
+        self._rpdo = struct.Struct("<Hi")
+        self._tasks: list[can.broadcastmanager.CyclicSendTaskABC] = []
+        self._booted = threading.Event()
+        self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
+        self.nmt_state: int | None = None
+
+    # ---- frames ---------------------------------------------------------------------
+    def _sent(self, msg: can.Message) -> None:
+        if self.on_frame is not None:
+            self.on_frame(msg, True)
+
+    def _on_heartbeat(self, state: int) -> None:
+        self.nmt_state = state
+        if state == 0:
+            self._booted.set()
+
+    def feed(self, msg: can.Message) -> None:
+        self.network.feed(msg)
+
+    @contextmanager
+    def reading(self) -> Iterator[None]:
+        """A reader thread for the blocking SDO client (set-up and the final reads)."""
+        listener = _Feed(self)
+        notifier = can.Notifier(self.bus, [listener], timeout=0.02)
+        try:
+            yield
+        finally:
+            notifier.stop(timeout=2.0)
+
+    def rpdo(self, controlword: int, target: int) -> can.Message:
+        return can.Message(arbitration_id=self.cobs.rpdo, is_extended_id=False,
+                           data=self._rpdo.pack(controlword & 0xFFFF, target))
+
+    def rpdo_ff(self, velocity: float) -> can.Message:
+        return can.Message(arbitration_id=self.cobs.rpdo_ff, is_extended_id=False,
+                           data=struct.pack("<i", round(velocity)))
+
+    def sync_message(self) -> can.Message:
+        return can.Message(arbitration_id=self.cobs.sync, is_extended_id=False, data=b"")
+
+    # ---- start-up (inside reading()) ------------------------------------------------
+    def boot(self) -> None:
+        """Reset the drive's communication and wait for its boot-up, within the timeout."""
+        self._booted.clear()
+        self.network.nmt.send_command(0x82)      # all nodes reset communication: boot again
+        if self._booted.wait(self.opt.response_timeout_s):
+            return
+        try:                                      # booted before and ignores NMT? ask once
+            self.node.sdo.upload(O.DEVICE_TYPE, 0)
+        except (SdoCommunicationError, SdoAbortedError):
+            raise LinkError(f"drive node {self.opt.node} did not boot: no boot-up, "
+                            f"heartbeat or SDO answer within {self.opt.response_timeout_s:g} s "
+                            "(check node ID, bitrate, wiring and power)") from None
+
+    def check_identity(self) -> None:
+        """0x1000 must name a CiA 402 drive; 0x1018 must match the EDS's device info."""
+        dtype = self._read(O.DEVICE_TYPE)
+        if dtype & 0xFFFF != 402:
+            raise LinkError(f"drive node {self.opt.node}: device type 0x{dtype:08X} is not a "
+                            "CiA 402 drive (0x1000 low word 402)")
+        info = self.od.device_information
+        for sub, want, what in ((1, info.vendor_number, "vendor ID"),
+                                (2, info.product_number, "product code")):
+            if want:
+                got = self._read(O.IDENTITY, sub)
+                if got != want:
+                    raise LinkError(f"drive node {self.opt.node}: {what} 0x{got:08X} in 0x1018 "
+                                    f"is not the EDS's 0x{want:08X} (wrong EDS or node ID?)")
+        if not self._read(O.SUPPORTED_MODES) & O.SUPPORTED_CSP:
+            raise LinkError(f"drive node {self.opt.node} does not support cyclic synchronous "
+                            "position mode (0x6502 bit 7)")
+
+    def configure(self, rate: float, sync_period_s: float) -> None:
+        """PDO mappings and transmission types, CSP, interpolation period, heartbeats."""
+        sdo = self.node.sdo
+        rp = self.node.rpdo
+        rp.map[1].clear()
+        rp.map[1].add_variable(O.CONTROLWORD)
+        rp.map[1].add_variable(O.TARGET_POSITION)
+        self._pdo(rp.map[1], self.cobs.rpdo, True)
+        if 2 in rp.map:
+            if self.opt.velocity_ff:
+                rp.map[2].clear()
+                rp.map[2].add_variable(O.VELOCITY_OFFSET)
+            self._pdo(rp.map[2], self.cobs.rpdo_ff, self.opt.velocity_ff)
+        for k in (3, 4):
+            if k in rp.map:
+                self._pdo(rp.map[k], 0x200 + 0x100 * (k - 1) + self.opt.node, False)
+        tp = self.node.tpdo
+        tp.map[1].clear()
+        tp.map[1].add_variable(O.STATUSWORD)
+        tp.map[1].add_variable(O.POSITION_ACTUAL)
+        if self.sensors:
+            tp.map[1].add_variable(O.SYNC_COUNTER)
+        self._pdo(tp.map[1], self.cobs.tpdo_status, True)
+        for k, index in ((2, O.SWING_ANGLE), (3, O.WALL_ELEVATION)):
+            if k in tp.map:
+                if self.sensors:
+                    tp.map[k].clear()
+                    tp.map[k].add_variable(index)
+                self._pdo(tp.map[k], 0x180 + 0x100 * (k - 1) + self.opt.node, self.sensors)
+        if 4 in tp.map:
+            self._pdo(tp.map[4], 0x480 + self.opt.node, False)
+        sdo[O.MODES].raw = 8
+        if self._read(O.MODES_DISPLAY) != 8:
+            raise LinkError(f"drive node {self.opt.node} did not take mode 8 (CSP): 0x6061 = "
+                            f"{self._read(O.MODES_DISPLAY)}")
+        value, index = O.interpolation_period(rate)
+        sdo[O.INTERPOLATION_PERIOD][1].raw = value
+        sdo[O.INTERPOLATION_PERIOD][2].raw = index
+        sdo[O.CYCLE_PERIOD].raw = max(round(sync_period_s * 1e6), 1)
+        sdo[O.PRODUCER_HEARTBEAT].raw = self.opt.drive_heartbeat_ms
+        hb_ms = max(round(self.opt.heartbeat_timeout_s * 1000), 1)
+        sdo[O.CONSUMER_HEARTBEAT][1].raw = (self.opt.master_id << 16) | min(hb_ms, 0xFFFF)
+
+    def _pdo(self, m: canopen.pdo.PdoMap, cob: int, enabled: bool) -> None:
+        m.cob_id = cob
+        m.trans_type = 1
+        m.enabled = enabled
+        m.save()
+
+    def _read(self, index: int, sub: int = 0) -> int:
+        obj = self.od[index]
+        var = obj if isinstance(obj, ODVariable) else obj[sub]
+        return int(var.decode_raw(self.node.sdo.upload(index, sub)))
+
+    def read_optional(self, index: int) -> int | None:
+        """An object's value, None where the EDS has no such object or the drive refuses."""
+        if index not in self.od:
+            return None
+        try:
+            return self._read(index)
+        except (SdoAbortedError, SdoCommunicationError, KeyError):
+            return None
+
+    def start(self) -> None:
+        """The master's heartbeat, then NMT start."""
+        hb = can.Message(arbitration_id=self.cobs.master_heartbeat, is_extended_id=False,
+                         data=b"\x05")
+        self._tasks.append(self.bus.send_periodic(hb, self.opt.heartbeat_period_s))
+        self.node.nmt.send_command(0x01)
+
+    def stop_monitoring(self) -> None:
+        """Before the master goes quiet: the drive stops watching its heartbeat."""
+        try:
+            self.node.sdo[O.CONSUMER_HEARTBEAT][1].raw = 0
+        except (SdoAbortedError, SdoCommunicationError, can.CanError, OSError):
+            pass
+
+    def close(self) -> None:
+        for t in self._tasks:
+            try:
+                t.stop()
+            except (can.CanError, OSError):
+                pass
+        self._tasks.clear()
+
+
+class _Feed(can.Listener):
+    def __init__(self, link: DriveLink) -> None:
+        self.link = link
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if self.link.on_frame is not None:
+            self.link.on_frame(msg, False)
+        self.link.feed(msg)

@@ -1,0 +1,119 @@
+"""The drive's object dictionary: the EDS, the objects the bridge needs, their codes.
+
+``hil/msic_drive.eds`` (CiA 306) is the one definition of the virtual drive's
+objects; the drive serves it (``canopen.LocalNode``) and the bridge reads it,
+or a vendor's EDS, to address a real drive.  Indices are named here once.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import canopen
+from canopen.objectdictionary import ObjectDictionary
+
+from msic.errors import DesignError
+
+DEVICE_TYPE = 0x1000
+ERROR_REGISTER = 0x1001
+ERROR_FIELD = 0x1003
+COB_ID_SYNC = 0x1005
+CYCLE_PERIOD = 0x1006
+COB_ID_EMCY = 0x1014
+CONSUMER_HEARTBEAT = 0x1016
+PRODUCER_HEARTBEAT = 0x1017
+IDENTITY = 0x1018
+RPDO_COMM, RPDO_MAP, TPDO_COMM, TPDO_MAP = 0x1400, 0x1600, 0x1800, 0x1A00
+
+SWING_ANGLE = 0x2000
+WALL_ELEVATION = 0x2001
+SYNC_COUNTER = 0x2002
+FAULT_REASON = 0x2003
+FAULT_CYCLE = 0x2004
+MISSED_RPDOS = 0x2005
+REJECTED_FRAMES = 0x2006
+ACCEL_LIMIT = 0x2010
+VELOCITY_LIMIT = 0x2011
+WATCHDOG_CYCLES = 0x2012
+
+ABORT_CONNECTION = 0x6007
+ERROR_CODE = 0x603F
+CONTROLWORD = 0x6040
+STATUSWORD = 0x6041
+QUICK_STOP_OPTION = 0x605A
+MODES = 0x6060
+MODES_DISPLAY = 0x6061
+POSITION_ACTUAL = 0x6064
+FOLLOWING_WINDOW = 0x6065
+VELOCITY_ACTUAL = 0x606C
+TARGET_POSITION = 0x607A
+QUICK_STOP_DECEL = 0x6085
+VELOCITY_OFFSET = 0x60B1
+INTERPOLATION_PERIOD = 0x60C2
+FOLLOWING_ERROR = 0x60F4
+SUPPORTED_MODES = 0x6502
+
+DEVICE_TYPE_SERVO = 0x00020192
+"""CiA 402 (0x192) servo drive (type 0x02)."""
+SUPPORTED_CSP = 1 << 7
+
+BRIDGE_OBJECTS = (DEVICE_TYPE, IDENTITY, COB_ID_SYNC, CYCLE_PERIOD, CONSUMER_HEARTBEAT,
+                  PRODUCER_HEARTBEAT, RPDO_COMM, RPDO_MAP, TPDO_COMM, TPDO_MAP,
+                  TPDO_COMM + 1, TPDO_MAP + 1, CONTROLWORD, STATUSWORD, MODES, MODES_DISPLAY,
+                  POSITION_ACTUAL, TARGET_POSITION, INTERPOLATION_PERIOD, SUPPORTED_MODES)
+"""Every object the bridge reads, writes or maps on any drive."""
+SENSOR_OBJECTS = (SWING_ANGLE, WALL_ELEVATION, SYNC_COUNTER)
+"""Mapped when the drive has them (this one does): the crane's sensors and the cycle."""
+OPTIONAL_OBJECTS = (FOLLOWING_ERROR, VELOCITY_OFFSET, QUICK_STOP_DECEL, FAULT_REASON,
+                    FAULT_CYCLE, MISSED_RPDOS, REJECTED_FRAMES, ACCEL_LIMIT, VELOCITY_LIMIT,
+                    TPDO_COMM + 2, TPDO_MAP + 2, ERROR_CODE)
+"""Read when present (figures for the summary), never required."""
+
+NAMES = {v: k.lower() for k, v in globals().items()
+         if k.isupper() and isinstance(v, int) and 0x1000 <= v <= 0x6FFF}
+
+
+def eds_path() -> Path:
+    return Path(__file__).with_name("msic_drive.eds")   # package data beside this file
+
+
+def load_od(node: int, eds: str | Path | None = None) -> ObjectDictionary:
+    """The object dictionary of ``eds`` (ours by default) for node ``node``."""
+    path = Path(eds) if eds is not None else eds_path()
+    if not path.is_file():
+        raise DesignError("eds", str(path), "an existing CiA 306 EDS file")
+    try:
+        return canopen.import_od(str(path), node)
+    except Exception as exc:   # configparser / canopen parse errors: say which file
+        raise DesignError("eds", str(path), "an EDS canopen.import_od can read",
+                          f"{type(exc).__name__}: {exc}") from None
+
+
+def check_objects(od: ObjectDictionary, required: tuple[int, ...] = BRIDGE_OBJECTS,
+                  source: str = "eds") -> None:
+    """Refuse an EDS missing any object the bridge needs, naming the first one missing."""
+    for index in required:
+        if index not in od:
+            raise DesignError(source, f"0x{index:04X} missing",
+                              f"an EDS with object 0x{index:04X} "
+                              f"({NAMES.get(index, 'required').replace('_', ' ')})")
+
+
+def has_sensors(od: ObjectDictionary) -> bool:
+    return all(i in od for i in SENSOR_OBJECTS)
+
+
+def interpolation_period(rate: float) -> tuple[int, int]:
+    """0x60C2 (value, index): period = value * 10**index s, exact for the drive's rate."""
+    period = 1.0 / rate
+    for index in range(-1, -7, -1):
+        value = round(period / 10.0**index)
+        if 1 <= value <= 255 and math.isclose(value * 10.0**index, period, rel_tol=1e-12):
+            return value, index
+    raise DesignError("rate", rate, "a rate whose period is v * 10^i s with v 1..255, "
+                      "i -6..-1 (CiA 402 object 0x60C2), e.g. 100, 250, 500, 1000, 2000 Hz")
+
+
+def period_of(value: int, index: int) -> float:
+    return value * 10.0**index

@@ -1,0 +1,53 @@
+"""The stop path for a drive that left NMT operational: no PDOs, so SYNC and SDO.
+
+A drive stopped (or sent to pre-operational) by NMT mid-move reacts as its
+0x6007 says: our virtual drive ramps to rest on the quick-stop ramp, clocked
+by SYNC (or its own clock when SYNC stops).  The bridge keeps the SYNC
+going, puts the drive in pre-operational (SDO is not served in stopped;
+pre-operational moves nothing: no PDOs), and reads 0x6041 / 0x6064 until
+the drive reports a stopped state and the position stays put.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import can
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from . import cia402
+from . import od as O
+from .cia402 import State
+
+if TYPE_CHECKING:
+    from .bridge import Bridge
+
+_AT_REST = (State.FAULT, State.SWITCH_ON_DISABLED, State.QUICK_STOP_ACTIVE,
+            State.READY_TO_SWITCH_ON, State.SWITCHED_ON)
+
+
+def confirm_rest_by_sdo(bridge: Bridge, polls_every: int = 20) -> None:
+    link = bridge.link
+    end = time.monotonic() + bridge.opt.ramp_timeout_s
+    last: int | None = None
+    with link.reading():
+        link.node.nmt.send_command(0x80)          # enter pre-operational: SDO again
+        while time.monotonic() < end:
+            if bridge.opt.sync == "bridge":
+                for _ in range(polls_every):
+                    msg = link.sync_message()
+                    msg.timestamp = time.time()
+                    bridge.bus.send(msg)
+                    bridge._frame(msg, True)
+            else:
+                time.sleep(polls_every * bridge.wall_period)
+            try:
+                sw = link._read(O.STATUSWORD)
+                pos = link._read(O.POSITION_ACTUAL)
+            except (SdoAbortedError, SdoCommunicationError, can.CanError):
+                continue
+            bridge.fb.statusword, bridge.fb.position = sw, pos
+            if cia402.state_of(sw) in _AT_REST and pos == last:
+                return
+            last = pos
