@@ -48,6 +48,7 @@ def confirm_rest_by_sdo(bridge: Bridge, polls_every: int = 20) -> None:
             except (SdoAbortedError, SdoCommunicationError, can.CanError):
                 continue
             bridge.fb.statusword, bridge.fb.position = sw, pos
+            bridge.fb.nmt_state = 127             # it answers SDO: pre-operational, as told
             if cia402.state_of(sw) in _AT_REST and pos == last:
                 return
             last = pos

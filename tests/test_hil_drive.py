@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from hil import cia402
-from hil.cia402 import State
 from hil.axis import Axis, DriveConfig, Reason
+from hil.cia402 import State
 from hil.plant_stepper import ModalPlant, PlantStepper
 from hil.residual import axis_profile, predicted_outputs
 from hil.testing import default_plant

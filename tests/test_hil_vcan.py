@@ -1,9 +1,12 @@
 """Two processes on a real SocketCAN bus: msic-drive and msic-hil stream over vcan0.
 
 Run inside ``../shared/vcan-vm/run`` where this machine's kernel has no
-SocketCAN (see .ci/vcan_tests.sh).  No wall-clock assertions: the guest is
-emulated and slow; the drive steps in virtual time, so the end state must
-equal the in-process run exactly.
+SocketCAN (see .ci/vcan_tests.sh).  Both speak CANopen; the SYNC comes from
+the kernel's broadcast manager (``--sync kernel``, the socketcan default) at
+a period the emulated guest's two Python processes can answer within
+(SYNC_PERIOD: at 20 ms no window of 1723 was missed there, at 10 ms about
+1 in 500; bench/bench_sync_guest.py).  No wall-clock assertions: the drive
+steps in virtual time, so the end state must equal the in-process run exactly.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from hil.table import load_table
 from hil.testing import fast, run_embedded, write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
+SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.025")
 
 
 def _vcan_reason() -> str | None:
@@ -65,7 +69,9 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
         bridge = subprocess.run(
             _cmd("msic-hil", "hil.cli") + ["stream", str(header), "--interface", "socketcan",
                                            "--channel", CHANNEL, "--json", "--log", str(log),
-                                           "--response-timeout", "60", "--settle", "0.5"],
+                                           "--response-timeout", "60", "--settle", "0.5",
+                                           "--sync-period", SYNC_PERIOD,
+                                           "--heartbeat-timeout", "5"],
             capture_output=True, text=True, timeout=800)
         assert bridge.returncode == 0, bridge.stderr
         d_out, d_err = drive.communicate(timeout=120)
@@ -78,6 +84,7 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
     # the same table in this process, on the virtual bus
     ref = run_embedded(load_table(header), options=fast(BridgeOptions(settle_s=0.5))).summary
     assert s["stopped_at_tick"] is None, s
+    assert s["sync_source"] == "kernel" and s["emcy"] == [] and s["missed_deadlines"] == 0, s
     assert s["frames_lost"] == 0 and s["frames_rejected"] == 0, (s, d)
     for key in ("final_position_counts", "final_position_error_counts", "residual_theta",
                 "residual_eta", "predicted_residual_theta", "predicted_residual_eta",
@@ -85,6 +92,7 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
         assert s[key] == getattr(ref, key), key
     assert abs(s["residual_theta"] - s["predicted_residual_theta"]) <= 1e-9
     assert d["state"] == "switch on disabled" and d["frames_rejected"] == 0
+    assert d["nmt_state"] == "OPERATIONAL" and d["emcy"] == []
     assert d["frames_lost"] == 0 and d["position_counts"] == s["target_position_counts"]
     import can
 

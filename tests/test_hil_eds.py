@@ -1,0 +1,78 @@
+"""The virtual drive's EDS: canopen reads it, and it holds every object the bridge uses."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import canopen
+import pytest
+from canopen.objectdictionary import ODVariable
+
+from hil import od as O
+from msic.errors import DesignError
+
+CIA301 = (0x1000, 0x1001, 0x1003, 0x1005, 0x1006, 0x1014, 0x1017, 0x1018,
+          *range(0x1400, 0x1404), *range(0x1600, 0x1604), *range(0x1800, 0x1804),
+          *range(0x1A00, 0x1A04))
+CIA402 = (0x603F, 0x6040, 0x6041, 0x605A, 0x6060, 0x6061, 0x6064, 0x6065, 0x606C, 0x607A,
+          0x6085, 0x60B1, 0x60C2, 0x60F4, 0x6502)
+
+
+def _var(od: canopen.ObjectDictionary, index: int, sub: int = 0) -> ODVariable:
+    obj = od[index]
+    return obj if isinstance(obj, ODVariable) else obj[sub]
+
+
+def test_the_eds_loads_with_canopen_and_has_the_drive_objects() -> None:
+    od = canopen.import_od(str(O.eds_path()), 5)
+    for index in (*CIA301, *CIA402, *O.BRIDGE_OBJECTS, *O.SENSOR_OBJECTS, *O.OPTIONAL_OBJECTS):
+        assert index in od, f"0x{index:04X}"
+    assert _var(od, 0x1000).default == O.DEVICE_TYPE_SERVO           # CiA 402 servo drive
+    assert _var(od, 0x6502).default & O.SUPPORTED_CSP
+    assert _var(od, 0x1400, 1).default == 0x205 and _var(od, 0x1800, 1).default == 0x185
+    assert _var(od, 0x1014).default == 0x85                           # $NODEID resolved
+    assert od.device_information.product_number == _var(od, 0x1018, 2).default
+
+
+def test_every_object_the_bridge_maps_is_mappable_the_right_way() -> None:
+    od = O.load_od(1)
+    for index in (O.CONTROLWORD, O.TARGET_POSITION, O.VELOCITY_OFFSET):    # RPDOs
+        v = _var(od, index)
+        assert v.pdo_mappable and v.writable, hex(index)
+    for index in (O.STATUSWORD, O.POSITION_ACTUAL, *O.SENSOR_OBJECTS):     # TPDOs
+        v = _var(od, index)
+        assert v.pdo_mappable and v.readable, hex(index)
+    # the sensors travel as REAL64: full resolution for the 1e-9 residual comparison
+    assert all(_var(od, i).data_type == canopen.objectdictionary.REAL64
+               for i in (O.SWING_ANGLE, O.WALL_ELEVATION))
+    # the drive's limits are its own: read-only
+    for index in (O.ACCEL_LIMIT, O.VELOCITY_LIMIT, O.WATCHDOG_CYCLES):
+        assert not _var(od, index).writable
+
+
+def test_an_eds_missing_an_object_the_bridge_needs_names_it(tmp_path: Path) -> None:
+    text = O.eds_path().read_text()
+    for index in (0x60C2, 0x1018, 0x6041):
+        cut = re.sub(rf"\[{index:04X}(sub\d+)?\][^\[]*", "", text)
+        cut = re.sub(rf"^\d+=0x{index:04X}\r?\n", "", cut, flags=re.M)
+        path = tmp_path / f"no_{index:04X}.eds"
+        path.write_text(cut)
+        od = O.load_od(1, path)
+        assert index not in od
+        with pytest.raises(DesignError, match=f"0x{index:04X}"):
+            O.check_objects(od)
+    with pytest.raises(DesignError, match="eds="):
+        O.load_od(1, tmp_path / "absent.eds")
+
+
+@pytest.mark.parametrize("rate,want", [(1000, (1, -3)), (100, (1, -2)), (250, (4, -3)),
+                                       (10000, (1, -4)), (2000, (5, -4))])
+def test_interpolation_period_is_exact(rate: float, want: tuple[int, int]) -> None:
+    v, i = O.interpolation_period(rate)
+    assert (v, i) == want and abs(O.period_of(v, i) - 1 / rate) < 1e-15
+
+
+def test_a_rate_0x60c2_cannot_express_is_refused() -> None:
+    with pytest.raises(DesignError, match="rate=3000"):
+        O.interpolation_period(3000)

@@ -1,0 +1,154 @@
+"""Faults over CANopen: each detected, named in the summary, logged; every stop at rest."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from hil import od as O
+from hil.bridge import Bridge, BridgeOptions
+from hil.cia402 import State
+from hil.testing import fast, move_table, run_embedded, write_default_header
+
+
+@pytest.fixture(scope="module")
+def short() -> object:
+    return move_table(0.3)
+
+
+def _at_rest_without_jump(trace: list[tuple[int, str, float]]) -> None:
+    x = np.array([p for _, _, p in trace])
+    assert np.abs(np.diff(x, 2)).max() <= 1.0 + 2      # 1 m/s^2 = 1 count/tick^2, + rounding
+    assert x[-1] == x[-2] == x[-3]
+
+
+class Frames(can.Listener):
+    def __init__(self) -> None:
+        self.frames: list[can.Message] = []
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.frames.append(msg)
+
+
+def test_master_heartbeat_lost_mid_move_faults_the_drive_to_rest(short: object) -> None:
+    def silence(k: int) -> None:
+        if k == 300:
+            run_link.close()                             # the master's heartbeat stops
+
+    run_link = None
+
+    def grab(bridge: Bridge) -> None:
+        nonlocal run_link
+        run_link = bridge.link
+
+    opts = BridgeOptions(settle_s=0.3, heartbeat_timeout_s=0.3)    # real time: 1 kHz
+    run = run_embedded(short, options=opts, on_cycle=silence, before=grab)
+    s = run.summary
+    assert s.drive_fault_reason == "heartbeat" and "0x8130" in s.emcy
+    assert 300 < s.drive_fault_tick < 300 + 600          # 0.3 s (+ the host's lag) later
+    assert "left operation enabled" in s.stop_reason and s.drive_state == State.FAULT.value
+    assert run.drive.axis.state is State.FAULT
+    _at_rest_without_jump(run.drive.axis.trace)
+
+
+def test_nmt_stop_mid_move_ramps_to_rest_and_the_bridge_confirms_it(short: object) -> None:
+    log = Frames()
+
+    def stop_node(k: int) -> None:
+        if k == 400:   # a third party on the bus stops the node
+            bridge.bus.send(can.Message(arbitration_id=0, data=b"\x02\x01",
+                                        is_extended_id=False))
+
+    bridge = None
+
+    def grab(b: Bridge) -> None:
+        nonlocal bridge
+        bridge = b
+
+    run = run_embedded(short, options=fast(ramp_timeout_s=20), on_cycle=stop_node,
+                       before=grab, logger=log)
+    s = run.summary
+    assert "left NMT operational (stopped)" in s.stop_reason
+    assert run.drive.axis.fault_reason.name == "NMT_STOPPED"
+    assert run.drive.axis.state is State.FAULT
+    _at_rest_without_jump(run.drive.axis.trace)
+    # confirmed by SDO in pre-operational: the bridge's figures are the drive's end state
+    assert s.drive_state == State.FAULT.value and s.drive_nmt_state == "pre-operational"
+    assert s.final_position_counts == round(run.drive.axis.position)
+    assert any(f.arbitration_id == 0 and bytes(f.data) == b"\x80\x01" for f in log.frames)
+
+
+def test_a_drive_that_never_boots_is_named_after_a_bounded_time(short: object) -> None:
+    channel = f"nobody-{uuid.uuid4().hex[:8]}-virtual"
+    bus = can.Bus(interface="virtual", channel=channel)
+    spy = can.Bus(interface="virtual", channel=channel)
+    try:
+        t = time.monotonic()
+        s = Bridge(bus, short, options=fast(handshake_timeout_s=0.6, node=3)).run()
+        took = time.monotonic() - t
+        seen = []
+        while (m := spy.recv(timeout=0.05)) is not None:
+            seen.append(m)
+    finally:
+        bus.shutdown()
+        spy.shutdown()
+    assert "drive node 3 did not boot" in s.stop_reason and s.stopped_at_tick == -1
+    assert took < 3.0
+    assert len(seen) == s.frames_sent <= 3            # one NMT reset, one SDO try: no flood
+    assert {m.arbitration_id for m in seen} <= {0x000, 0x603}
+
+
+def test_a_table_beyond_the_drives_own_limits_is_refused_before_it_moves() -> None:
+    fast_move = move_table(0.3)
+    counts = fast_move.position_counts * 2                 # twice the acceleration
+    from hil.table import StreamTable
+
+    tab = StreamTable(fast_move.rate, fast_move.counts_per_m, counts)
+    s = run_embedded(tab, options=fast()).summary
+    assert "exceeds drive 1's limit" in s.stop_reason and s.ticks_streamed == 0
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    env.pop("CAN_INTERFACE", None)
+    return subprocess.run([sys.executable, "-c", "from hil.cli import main; main()", *args],
+                          capture_output=True, text=True, env=env, timeout=180)
+
+
+@pytest.fixture(scope="module")
+def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_default_header(tmp_path_factory.mktemp("faults") / "drive_table.h")
+
+
+def test_cli_refuses_an_eds_without_an_object_it_needs(header: Path, tmp_path: Path) -> None:
+    text = O.eds_path().read_text()
+    cut = re.sub(r"\[60C2(sub\d+)?\][^\[]*", "", text)
+    eds = tmp_path / "vendor.eds"
+    eds.write_text(cut)
+    p = _cli("stream", str(header), "--eds", str(eds))
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert p.stderr.startswith("error: eds=0x60C2 missing") and "interpolation" in p.stderr
+
+
+def test_cli_bitrate_the_stream_exceeds_is_an_error_and_a_tight_one_a_warning(
+        header: Path) -> None:
+    p = _cli("stream", str(header), "--bitrate", "500000")
+    assert p.returncode == 2 and p.stderr.startswith("error: bitrate=500000")
+    assert "107%" in p.stderr and "Traceback" not in p.stderr
+    p = _cli("stream", str(header), "--bitrate", "700000", "--json", "--settle", "0.2")
+    assert p.returncode == 0, p.stderr
+    assert "warning: bus load 76%" in p.stderr
+    import json
+
+    s = json.loads(p.stdout)
+    assert s["warnings"] and s["final_position_error_counts"] == 0
+    assert 0.7 < s["bus_load"] <= s["bus_load_estimate"] < 1.0
