@@ -12,8 +12,9 @@ a choice (``SYNC_SOURCES``):
   control allows (tests: the drive steps in virtual time).
 - ``kernel``: SYNC is a periodic task of the bus (python-can
   ``send_periodic``: on SocketCAN the kernel's broadcast manager), so its
-  period does not depend on this process; the bridge sends RPDO n when it
-  sees SYNC n-1 and counts an RPDO sent after SYNC n as a missed deadline.
+  period does not depend on this process; the bridge sends RPDO n once it has
+  seen SYNC n-1 and the drive's TPDO answering it, and counts an RPDO sent
+  after SYNC n was due as a missed deadline.
 
 Stream: the drive to operation enabled, ticks 0..K of the table, the final
 target held for the settle window (S ticks) in which the residual is measured,
@@ -214,8 +215,12 @@ class Bridge:
         kernel = self.opt.sync == "kernel"
         if kernel:
             if self.n > 0:
-                self._wait(lambda: len(self._sync_times) >= self.n, self.opt.feedback_timeout_s,
-                           "SYNC seen")
+                # after the drive's TPDO of SYNC n-1, not just SYNC n-1 itself: on a host whose
+                # SocketCAN delivers one frame to two sockets at different times (an emulated
+                # SMP guest), RPDO n could otherwise reach the drive before SYNC n-1 does
+                m = self.n - 1
+                self._wait(lambda: len(self._sync_times) > m and self.fb.last_cycle >= m,
+                           self.opt.feedback_timeout_s, "SYNC and feedback")
                 # the RPDO is late once SYNC n is due: one wall period after SYNC n-1
                 late = time.time() - self._sync_times[self.n - 1]
                 self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))

@@ -223,6 +223,9 @@ class DriveLink:
                          data=b"\x05")
         self._tasks.append(self.bus.send_periodic(hb, self.opt.heartbeat_period_s))
         self.node.nmt.send_command(0x01)
+        # an SDO answer after the start command: the drive took it (SDO and NMT go out on one
+        # socket, in order), so the first SYNC the master counts is the drive's first too
+        self._read(O.STATUSWORD)
 
     def stop_monitoring(self) -> None:
         """Before the master goes quiet: the drive stops watching its heartbeat."""

@@ -73,7 +73,7 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
                                            "--sync-period", SYNC_PERIOD,
                                            "--heartbeat-timeout", "5"],
             capture_output=True, text=True, timeout=800)
-        assert bridge.returncode == 0, bridge.stderr
+        assert bridge.returncode == 0, bridge.stderr + bridge.stdout
         d_out, d_err = drive.communicate(timeout=120)
     finally:
         if drive.poll() is None:
