@@ -1,12 +1,16 @@
-"""Bridge timing on python-can's virtual bus, with the virtual drive in the same process.
+"""CANopen bridge timing on python-can's virtual bus, the virtual drive in the same process.
 
     .venv/bin/python bench/bench_hil.py [--seconds 10] [--rate 1000] [--json]
 
-Streams ~10 s at 1 kHz and prints the period jitter (p50/p99/max of
-|t_k - t_{k-1} - T|), missed deadlines (sent > T/2 late), the bridge thread's
-CPU (the drive thread excluded) and the bus load, each against its target;
-then the highest rate the bridge sustains (2 s runs) with p99 jitter < 10 % of
-the period, no missed deadline and no lost frame.
+Streams ~10 s at 1 kHz (RPDO + SYNC per cycle, the drive's three TPDOs back) and
+prints the SYNC period jitter (p50/p99/max of |t_k - t_{k-1} - T|), missed
+deadlines (sent > T/2 late), the bridge thread's CPU (the drive thread
+excluded) and the bus load, each against its target; the same with the SYNC
+from a periodic task of the bus (``--sync kernel``: on the virtual bus
+python-can's thread timer, on SocketCAN the kernel's broadcast manager, for
+which see bench_sync_guest.py); then the highest rate the bridge sustains (2 s
+runs) with p99 jitter < 10 % of the period, no missed deadline and no lost
+frame.
 """
 
 from __future__ import annotations
@@ -46,10 +50,10 @@ def distance_for(seconds: float) -> float:
     return max(0.05, 0.4 * (seconds - 0.5 - 0.35))
 
 
-def stream(seconds: float, rate: float) -> dict[str, float]:
+def stream(seconds: float, rate: float, sync: str = "bridge") -> dict[str, float]:
     tab = move_table(distance_for(seconds), rate=rate)
     t0 = time.process_time()
-    run = run_embedded(tab, options=BridgeOptions(settle_s=0.5))
+    run = run_embedded(tab, options=BridgeOptions(settle_s=0.5, sync=sync))
     proc_cpu = time.process_time() - t0
     s = run.summary
     return {"rate_hz": rate, "cycles": s.ticks_streamed, "wall_s": s.wall_s,
@@ -84,11 +88,12 @@ def main() -> None:
     a = ap.parse_args()
     base = host_baseline()
     main_run = stream(a.seconds, a.rate)
+    kernel = stream(min(a.seconds, 5.0), a.rate, "kernel")
     best, rows = sustained([100, 250, 500, 1000, 1500, 2000, 3000, 4000, 5000, 8000, 10000],
                            2.0)
     if a.json:
-        print(json.dumps({"run": main_run, "highest_rate_hz": best, "sweep": rows,
-                          "host_baseline": base}))
+        print(json.dumps({"run": main_run, "kernel_sync": kernel, "highest_rate_hz": best,
+                          "sweep": rows, "host_baseline": base}))
         return
     m = main_run
     print(f"{m['cycles']} cycles at {m['rate_hz']:g} Hz in {m['wall_s']:.2f} s (virtual bus)")
@@ -101,6 +106,11 @@ def main() -> None:
           f"{TARGET_CPU * 100:.0f} %: ratio {m['bridge_cpu'] / TARGET_CPU:.2f}); whole process "
           f"incl. the drive thread {m['process_cpu'] * 100:.1f} %")
     print(f"  bus load {m['bus_load'] * 100:.1f} % at 1 Mbit/s")
+    k = kernel
+    print(f"SYNC by a periodic task of the bus (python-can's thread timer here): p99 "
+          f"{k['jitter_p99_s'] * 1e6:.1f} us, max {k['jitter_max_s'] * 1e6:.1f} us, missed "
+          f"RPDO windows {k['missed_deadlines']}, lost {k['frames_lost']}, stopped: "
+          f"{k['stopped'] or 'no'}")
     for r in rows:
         print(f"  rate {r['rate_hz']:6g} Hz: p99 {r['jitter_p99_s'] * 1e6:7.1f} us "
               f"({r['jitter_p99_s'] * r['rate_hz'] * 100:5.1f} % of T), missed "

@@ -37,14 +37,12 @@ import numpy as np
 
 from . import cia402
 from . import od as O
-from .busload import bus_load
 from .cia402 import State
 from .conet import send_retrying
 from .feedback import Feedback
 from .master import DriveLink, LinkError, LinkOptions
 from .plant_stepper import ModalPlant
 from .report import Summary
-from .residual import Residual, predict_residual, profile_residual, settle_window
 from .table import StreamTable
 
 SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
@@ -138,9 +136,12 @@ class Bridge:
     def _frame(self, msg: can.Message, sent: bool) -> None:
         """Every frame the bridge sends or sees: count, log, decode (any thread)."""
         with self._io:
+            # SocketCAN loops the broadcast manager's frames (SYNC, our heartbeat) back to us
             own_sync = not sent and msg.arbitration_id == self.link.cobs.sync \
                 and self.opt.sync == "kernel"
-            if sent or own_sync:
+            own = own_sync or (not sent and msg.arbitration_id
+                               == self.link.cobs.master_heartbeat)
+            if sent or own:
                 self.frames_sent += 1
             else:
                 self.frames_received += 1
@@ -149,7 +150,7 @@ class Bridge:
             self._log(msg)
             if own_sync:
                 self._sync_times.append(msg.timestamp)
-            elif not sent:
+            elif not (sent or own):
                 self.fb.take(msg, self.n - 1)
 
     def _log(self, msg: can.Message) -> None:
@@ -276,7 +277,7 @@ class Bridge:
         with link.reading():
             link.boot()
             link.check_identity()
-            self._check_limits()
+            link.check_limits(self.table.position_counts, self.table.rate)
             link.configure(self.table.rate, self.wall_period if np.isfinite(self.wall_period)
                            else self.period)
             for index in (O.MISSED_RPDOS, O.REJECTED_FRAMES):
@@ -286,21 +287,6 @@ class Bridge:
         if self.opt.sync == "kernel":
             self._sync_task = self.sync_bus.send_periodic(link.sync_message(),
                                                           self.wall_period)
-
-    def _check_limits(self) -> None:
-        """A table beyond the drive's own limits (0x2010 / 0x2011) is refused before it
-        moves; the drive would fault on the first tick past them."""
-        counts, rate = self.table.position_counts, self.table.rate
-        for index, peak, what in (
-                (O.VELOCITY_LIMIT, np.abs(np.diff(counts)).max(initial=0) * rate - rate,
-                 "velocity"),
-                (O.ACCEL_LIMIT, np.abs(np.diff(counts, 2)).max(initial=0) * rate * rate
-                 - 2 * rate * rate, "acceleration")):
-            limit = self.link.read_optional(index)
-            if limit is not None and peak > limit:
-                raise LinkError(f"the table's peak {what} {peak:.0f} counts/s"
-                                f"{'^2' if what == 'acceleration' else ''} exceeds drive "
-                                f"{self.opt.node}'s limit {limit} (0x{index:04X})")
 
     def enable(self) -> None:
         """Take the drive to operation enabled, from wherever it is."""
@@ -451,21 +437,6 @@ class Bridge:
 
         return summarize(self, stop_reason)
 
-    def timing(self) -> tuple[np.ndarray, np.ndarray]:
-        """The stream's period samples (send or SYNC times) and lateness, for the summary."""
-        c0 = getattr(self, "_jitter_from", None)
-        if c0 is None:
-            return np.empty(0), np.empty(0)
-        if self.opt.sync == "kernel":
-            return np.asarray(self._sync_times[c0[1]:]), np.asarray(self._lateness[c0[2]:])
-        return np.asarray(self._send_times[c0[0]:]), np.asarray(self._lateness[c0[2]:])
-
-    def window_load(self) -> float:
-        a, b = self._bits_window
-        if b <= a:
-            return float("nan")
-        return bus_load(self._window_frames, (b - a) * self.period, self.opt.bitrate)
-
 
 def _describe(exc: BaseException) -> str:
     if isinstance(exc, KeyboardInterrupt):
@@ -477,5 +448,4 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-__all__ = ["Bridge", "BridgeOptions", "StreamStopped", "SYNC_SOURCES", "Summary",
-           "Residual", "predict_residual", "profile_residual", "settle_window", "send_retrying"]
+__all__ = ["Bridge", "BridgeOptions", "StreamStopped", "SYNC_SOURCES", "Summary"]

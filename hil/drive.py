@@ -43,30 +43,24 @@ from . import od as O
 from .axis import Axis, DriveConfig, Reason
 from .cia402 import QUICK_STOP_OPTIONS, State
 from .conet import BusNetwork
+from .drive_pdo import (
+    ABORT_DEVICE_STATE,
+    ABORT_VALUE_HIGH,
+    ABORT_VALUE_LOW,
+    ABORT_VALUE_RANGE,
+    EMCY_CODES,
+    EMCY_PDO_TOO_LONG,
+    ERROR_REGISTER_BITS,
+    SYNCHRONOUS,
+    TRANS_TYPES,
+    Pdo,
+    check_mapping,
+    configured,
+)
 from .plant_stepper import ModalPlant
 
-# SDO abort codes (CiA 301 table 22)
-ABORT_UNSUPPORTED = 0x06010000
-ABORT_NOT_MAPPABLE = 0x06040041
-ABORT_PDO_LENGTH = 0x06040042
-ABORT_VALUE_RANGE = 0x06090030
-ABORT_VALUE_HIGH = 0x06090031
-ABORT_VALUE_LOW = 0x06090032
-ABORT_DEVICE_STATE = 0x08000022
-
-EMCY_CODES = {Reason.PDO_LENGTH: 0x8210, Reason.WATCHDOG: 0x8250, Reason.BUS_SILENT: 0x8100,
-              Reason.HEARTBEAT: 0x8130, Reason.NMT_STOPPED: 0x8100,
-              Reason.FOLLOWING_ERROR: 0x8611, Reason.V_MAX: 0xFF05, Reason.A_MAX: 0xFF06,
-              Reason.MODE: 0xFF09}
-"""EMCY error code of each fault (CiA 301 / 402; 0xFFxx: device specific)."""
-EMCY_PDO_TOO_LONG = 0x8220
-ERROR_REGISTER_BITS = {0x81: 0x11, 0x82: 0x11, 0x86: 0x21, 0xFF: 0x81}
-"""Error register (0x1001) by the code's high byte: generic + communication / profile /
-manufacturer."""
-
-TRANS_TYPES = frozenset(range(241)) | {254, 255}
-_SYNCHRONOUS = range(241)
-_RX_OBJECTS = (O.CONTROLWORD, O.MODES, O.TARGET_POSITION, O.VELOCITY_OFFSET)
+RX_OBJECTS = (O.CONTROLWORD, O.MODES, O.TARGET_POSITION, O.VELOCITY_OFFSET)
+"""What an RPDO carries to the axis (also taken by SDO)."""
 
 
 @dataclass
@@ -81,17 +75,6 @@ class DriveStats:
     def reject(self, key: str) -> None:
         self.rejected += 1
         self.rejected_by[key] = self.rejected_by.get(key, 0) + 1
-
-
-@dataclass
-class _Pdo:
-    number: int
-    cob: int
-    trans_type: int
-    entries: list[ODVariable]
-    length: int
-    fmt: struct.Struct
-    last: bytes | None = None
 
 
 class _Node(canopen.LocalNode):
@@ -124,8 +107,8 @@ class CanopenDrive:
         self._rx: dict[int, float] = {}
         self._fresh: set[int] = set()
         self._pending: dict[int, bytes] = {}
-        self._rpdos: dict[int, _Pdo] = {}
-        self._tpdos: list[_Pdo] = []
+        self._rpdos: dict[int, Pdo] = {}
+        self._tpdos: list[Pdo] = []
         self._sync_cob = 0x80
         self._hb: tuple[int, float] | None = None       # (master node, timeout s)
         self._hb_seen: float | None = None
@@ -168,7 +151,7 @@ class CanopenDrive:
         if application:
             self.axis.quick_stop_option = 2
             self.axis.following_window = None
-            self._rx = {i: 0.0 for i in _RX_OBJECTS}
+            self._rx = {i: 0.0 for i in RX_OBJECTS}
             v, i = O.interpolation_period(self.cfg.rate)
             self._raw(O.INTERPOLATION_PERIOD, 1, v)
             self._raw(O.INTERPOLATION_PERIOD, 2, i)
@@ -234,27 +217,11 @@ class CanopenDrive:
                 raise SdoAbortedError(ABORT_VALUE_RANGE)
         elif (O.RPDO_MAP <= index < O.RPDO_MAP + 4 or O.TPDO_MAP <= index < O.TPDO_MAP + 4) \
                 and subindex == 0 and v:
-            self._check_mapping(index, int(v))
-
-    def _check_mapping(self, index: int, n: int) -> None:
-        rx = index < O.TPDO_MAP
-        bits = 0
-        for sub in range(1, n + 1):
-            entry = self.value(index, sub)
-            obj, osub, size = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
-            if obj not in self.od:
-                raise SdoAbortedError(0x06020000)
-            var = self._var(obj, osub)
-            if not var.pdo_mappable or len(var) != size \
-                    or not (var.writable if rx else var.readable):
-                raise SdoAbortedError(ABORT_NOT_MAPPABLE)
-            bits += size
-        if bits > 64:
-            raise SdoAbortedError(ABORT_PDO_LENGTH)
+            check_mapping(self.od, self.value, index, int(v))
 
     def _after_write(self, index: int, subindex: int) -> None:
         v = self.value(index, subindex)
-        if index in _RX_OBJECTS:
+        if index in RX_OBJECTS:
             self._rx[index] = float(v)
             self._fresh.add(index)
         elif index == O.QUICK_STOP_OPTION:
@@ -285,28 +252,13 @@ class CanopenDrive:
         for cob in self._rpdos:
             if net is not None and cob in net.subscribers:
                 net.unsubscribe(cob, self._on_rpdo)
-        self._rpdos = {p.cob: p for p in self._pdos(O.RPDO_COMM, O.RPDO_MAP)}
-        self._tpdos = list(self._pdos(O.TPDO_COMM, O.TPDO_MAP))
+        self._rpdos = {p.cob: p for p in configured(self.od, self.value, O.RPDO_COMM,
+                                                    O.RPDO_MAP)}
+        self._tpdos = configured(self.od, self.value, O.TPDO_COMM, O.TPDO_MAP)
         self._pending.clear()
         if net is not None:
             for cob in self._rpdos:
                 net.subscribe(cob, self._on_rpdo)
-
-    def _pdos(self, comm: int, mapping: int) -> list[_Pdo]:
-        out = []
-        for n in range(4):
-            cob = self.value(comm + n, 1)
-            if cob & 0x80000000:
-                continue
-            entries = []
-            for sub in range(1, self.value(mapping + n, 0) + 1):
-                e = self.value(mapping + n, sub)
-                entries.append(self._var(e >> 16, (e >> 8) & 0xFF))
-            fmt = struct.Struct("<" + "".join(v.STRUCT_TYPES[v.data_type].format[-1]
-                                              for v in entries))
-            out.append(_Pdo(n + 1, cob & 0x7FF, self.value(comm + n, 2), entries, fmt.size,
-                            fmt))
-        return out
 
     # ---- network --------------------------------------------------------------------
     def attach(self, bus: can.BusABC) -> BusNetwork:
@@ -343,6 +295,8 @@ class CanopenDrive:
         return self.local.nmt.state
 
     def receive(self, msg: can.Message) -> None:
+        if msg.arbitration_id == 0x700 + self.cfg.node:
+            return      # our own heartbeat: SocketCAN loops broadcast-manager frames back
         with self._lock:
             self.stats.frames_received += 1
             assert self.network is not None
@@ -409,16 +363,16 @@ class CanopenDrive:
             else:
                 self._emcy(code, Reason.PDO_LENGTH)
             return
-        if pdo.trans_type in _SYNCHRONOUS:
+        if pdo.trans_type in SYNCHRONOUS:
             self._pending[can_id] = bytes(data)
         else:
             self._apply(pdo, bytes(data))
 
-    def _apply(self, pdo: _Pdo, data: bytes) -> None:
+    def _apply(self, pdo: Pdo, data: bytes) -> None:
         store = self.local.data_store
         for var, value in zip(pdo.entries, pdo.fmt.unpack(data), strict=True):
             store.setdefault(var.index, {})[var.subindex] = var.encode_raw(value)
-            if var.index in _RX_OBJECTS:
+            if var.index in RX_OBJECTS:
                 self._rx[var.index] = float(value)
                 self._fresh.add(var.index)
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import can
 import canopen
+import numpy as np
 from canopen.objectdictionary import ObjectDictionary, ODVariable
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
@@ -153,6 +154,21 @@ class DriveLink:
         if not self._read(O.SUPPORTED_MODES) & O.SUPPORTED_CSP:
             raise LinkError(f"drive node {self.opt.node} does not support cyclic synchronous "
                             "position mode (0x6502 bit 7)")
+
+    def check_limits(self, counts: np.ndarray, rate: float) -> None:
+        """A table beyond the drive's own limits (0x2010 / 0x2011, where it has them) is
+        refused before it moves: the drive would fault on the first tick past them.  The
+        drive allows 1 count of velocity and 2 of second difference for rounding."""
+        for index, peak, what in (
+                (O.VELOCITY_LIMIT, np.abs(np.diff(counts)).max(initial=0) * rate - rate,
+                 "velocity"),
+                (O.ACCEL_LIMIT, np.abs(np.diff(counts, 2)).max(initial=0) * rate * rate
+                 - 2 * rate * rate, "acceleration")):
+            limit = self.read_optional(index)
+            if limit is not None and peak > limit:
+                unit = "counts/s^2" if what == "acceleration" else "counts/s"
+                raise LinkError(f"the table's peak {what} {peak:.0f} {unit} exceeds drive "
+                                f"{self.opt.node}'s limit {limit} (0x{index:04X})")
 
     def configure(self, rate: float, sync_period_s: float) -> None:
         """PDO mappings and transmission types, CSP, interpolation period, heartbeats."""

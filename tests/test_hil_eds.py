@@ -76,3 +76,42 @@ def test_interpolation_period_is_exact(rate: float, want: tuple[int, int]) -> No
 def test_a_rate_0x60c2_cannot_express_is_refused() -> None:
     with pytest.raises(DesignError, match="rate=3000"):
         O.interpolation_period(3000)
+
+
+def test_every_object_a_bridge_run_touches_is_in_the_eds() -> None:
+    """Read off the bus: the index of every SDO request and every mapped entry written."""
+    import can
+
+    from hil.bridge import BridgeOptions
+    from hil.testing import fast, move_table, run_embedded
+
+    class Frames(can.Listener):
+        def __init__(self) -> None:
+            self.frames: list[can.Message] = []
+
+        def on_message_received(self, msg: can.Message) -> None:
+            self.frames.append(msg)
+
+    log = Frames()
+    s = run_embedded(move_table(0.05), options=fast(BridgeOptions(settle_s=0.05)),
+                     logger=log).summary
+    assert s.stop_reason is None
+    od = O.load_od(1)
+    touched, mapped = set(), set()
+    for f in log.frames:
+        d = bytes(f.data)
+        if f.arbitration_id == 0x601 and d[0] & 0xE0 in (0x20, 0x40):    # initiate down/up
+            index, sub = int.from_bytes(d[1:3], "little"), d[3]
+            touched.add((index, sub))
+            if d[0] & 0xE0 == 0x20 and (0x1600 <= index < 0x1800 or 0x1A00 <= index < 0x1C00) \
+                    and sub:
+                entry = int.from_bytes(d[4:8], "little")
+                if entry:
+                    mapped.add((entry >> 16, (entry >> 8) & 0xFF))
+    assert len(touched) > 40
+    for index, sub in touched | mapped:
+        assert index in od, f"0x{index:04X}"
+        obj = od[index]
+        assert isinstance(obj, ODVariable) or sub in obj, f"0x{index:04X}.{sub}"
+    assert {(0x6040, 0), (0x607A, 0), (0x6041, 0), (0x6064, 0), (0x2000, 0), (0x2001, 0),
+            (0x2002, 0)} <= mapped
