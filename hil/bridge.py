@@ -13,8 +13,10 @@ a choice (``SYNC_SOURCES``):
 - ``kernel``: SYNC is a periodic task of the bus (python-can
   ``send_periodic``: on SocketCAN the kernel's broadcast manager), so its
   period does not depend on this process; the bridge sends RPDO n once it has
-  seen SYNC n-1 and the drive's TPDO answering it, and counts an RPDO sent
-  after SYNC n was due as a missed deadline.
+  seen SYNC n-1 and the drive's TPDO answering it, counts an RPDO sent after
+  SYNC n was due as a missed deadline, and skips a target whose SYNC has
+  already gone by (the drive bridges that cycle): a target is never applied
+  a cycle late.
 
 Stream: the drive to operation enabled, ticks 0..K of the table, the final
 target held for the settle window (S ticks) in which the residual is measured,
@@ -125,6 +127,8 @@ class Bridge:
         self._started = False
         self.frames_sent = 0
         self.frames_received = 0
+        self.skipped: list[int] = []
+        """Kernel SYNC: cycles whose RPDO was not sent because their SYNC had gone by."""
         self.stream_cycle0: int | None = None
         self.offset = 0
         self.settle_ticks = self._settle_ticks()
@@ -225,6 +229,13 @@ class Bridge:
                 # the RPDO is late once SYNC n is due: one wall period after SYNC n-1
                 late = time.time() - self._sync_times[self.n - 1]
                 self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))
+                if len(self._sync_times) > self.n:
+                    # SYNC n has gone by: this target is stale; the drive bridges the cycle
+                    # (and counts it), the next RPDO is for the next SYNC, never one behind
+                    self._lateness[-1] = max(self._lateness[-1], self.wall_period)
+                    self.skipped.append(self.n)
+                    self.n += 1
+                    return
         else:
             if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
                 self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)

@@ -3,10 +3,12 @@
 Run inside ``../shared/vcan-vm/run`` where this machine's kernel has no
 SocketCAN (see .ci/vcan_tests.sh).  Both speak CANopen; the SYNC comes from
 the kernel's broadcast manager (``--sync kernel``, the socketcan default) at
-a period the emulated guest's two Python processes can answer within
-(SYNC_PERIOD: at 20 ms no window of 1723 was missed there, at 10 ms about
-1 in 500; bench/bench_sync_guest.py).  No wall-clock assertions: the drive
-steps in virtual time, so the end state must equal the in-process run exactly.
+a period the emulated guest's two Python processes answer within
+(SYNC_PERIOD: at 25 ms 3 windows of 4438 were missed there, each to a stall
+of the emulator longer than a period; a missed window is bridged by the drive
+and shows in missed_deadlines / frames_lost, and the end state then differs).
+No wall-clock assertions: the drive steps in virtual time, so the end state
+must equal the in-process run exactly.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from hil.table import load_table
 from hil.testing import fast, run_embedded, write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
-SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.025")
+SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.04")
 
 
 def _vcan_reason() -> str | None:
