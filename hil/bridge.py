@@ -40,27 +40,11 @@ import numpy as np
 from . import cia402
 from . import od as O
 from .cia402 import State
-from .conet import send_retrying
-from .feedback import Feedback
+from .cyclic import SYNC_SOURCES, Cyclic, StreamStopped
 from .master import DriveLink, LinkError, LinkOptions
 from .plant_stepper import ModalPlant
 from .report import Summary
 from .table import StreamTable
-
-SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
-                "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
-                          "manager) sends SYNC; the bridge follows it"}
-SPIN_S = 3e-4
-"""The last part of each wait is polled, not slept: about 30 % of a core at 1 kHz buys a
-p99 jitter several times lower than a blocking wait's on a loaded host."""
-
-
-class StreamStopped(Exception):
-    """The stream ended early; ``reason`` says why."""
-
-    def __init__(self, reason: str) -> None:
-        super().__init__(reason)
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -87,7 +71,7 @@ class BridgeOptions:
     master_id: int = 0x7F
 
 
-class Bridge:
+class Bridge(Cyclic):
     """Streams ``table`` over ``bus`` to the drive ``options.node`` described by ``od``."""
 
     def __init__(self, bus: can.BusABC, table: StreamTable, plant: ModalPlant | None = None,
@@ -100,179 +84,24 @@ class Bridge:
         self.opt = opt = options or BridgeOptions()
         if opt.sync not in SYNC_SOURCES:
             raise ValueError(f"sync={opt.sync!r}: one of {', '.join(SYNC_SOURCES)}")
-        self.bus, self.table, self.plant = bus, table, plant
+        self.table, self.plant = table, plant
         self.od = od if od is not None else O.load_od(opt.node)
         O.check_objects(self.od)   # type: ignore[arg-type]
         self.link = DriveLink(bus, self.od, LinkOptions(  # type: ignore[arg-type]
             node=opt.node, master_id=opt.master_id, heartbeat_timeout_s=opt.heartbeat_timeout_s,
             response_timeout_s=opt.handshake_timeout_s, velocity_ff=opt.velocity_ff),
-            on_frame=self._frame)
-        self.fb = Feedback(self.link.cobs, self.link.sensors)
-        self.logger, self.on_cycle, self.clock = logger, on_cycle, clock
-        self.sync_bus = sync_bus or bus
-        self.period = table.period
-        self.wall_period = table.period / opt.speedup
-        self.n = 0                      # next cycle to send
-        self._t0: float | None = None
-        self._send_times: list[float] = []
-        self._lateness: list[float] = []
-        self._sync_times: list[float] = []
-        self._window_frames: list[can.Message] = []   # bus load: bits counted afterwards
+            on_frame=lambda msg, sent: self._frame(msg, sent))
         self._own_interrupt = interrupt is None
-        self.interrupt = interrupt or threading.Event()
-        self._bits_window = (0, 0)
-        self._counting = False
-        self._io = threading.Lock()
+        Cyclic.__init__(self, bus, self.link, opt, table.period, logger, clock, interrupt)
+        self.on_cycle = on_cycle
+        self.sync_bus = sync_bus or bus
         self._sync_task: can.broadcastmanager.CyclicSendTaskABC | None = None
         self._started = False
-        self.frames_sent = 0
-        self.frames_received = 0
-        self.skipped: list[int] = []
-        """Kernel SYNC: cycles whose RPDO was not sent because their SYNC had gone by."""
         self.stream_cycle0: int | None = None
         self.offset = 0
         self.settle_ticks = self._settle_ticks()
         self.last_tick_sent: int | None = None
-        self.log_error: str | None = None
         self.figures: dict[int, int | None] = {}
-
-    # ---- bus I/O -------------------------------------------------------------------
-    def _frame(self, msg: can.Message, sent: bool) -> None:
-        """Every frame the bridge sends or sees: count, log, decode (any thread)."""
-        with self._io:
-            # SocketCAN loops the broadcast manager's frames (SYNC, our heartbeat) back to us
-            own_sync = not sent and msg.arbitration_id == self.link.cobs.sync \
-                and self.opt.sync == "kernel"
-            own = own_sync or (not sent and msg.arbitration_id
-                               == self.link.cobs.master_heartbeat)
-            if sent or own:
-                self.frames_sent += 1
-            else:
-                self.frames_received += 1
-            if self._counting:
-                self._window_frames.append(msg)
-            self._log(msg)
-            if own_sync:
-                self._sync_times.append(msg.timestamp)
-            elif not (sent or own):
-                self.fb.take(msg, self.n - 1)
-
-    def _log(self, msg: can.Message) -> None:
-        if self.logger is None:
-            return
-        try:
-            self.logger(msg)
-        except (OSError, ValueError) as exc:   # a full disk must not stop the stop
-            self.log_error = f"{type(exc).__name__}: {exc}"
-            self.logger = None
-
-    def _send(self, msg: can.Message) -> None:
-        msg.timestamp = time.time()
-        send_retrying(self.bus, msg)
-        self._frame(msg, True)
-
-    def _check_interrupt(self) -> None:
-        """Raise a deferred Ctrl-C here, between frames, never inside a count-and-log."""
-        if self.interrupt.is_set():
-            self.interrupt.clear()
-            raise KeyboardInterrupt
-
-    def _poll(self, timeout: float) -> None:
-        frame = self.bus.recv(timeout=timeout)
-        if frame is not None:
-            self._frame(frame, False)
-
-    def _receive_until(self, deadline: float) -> None:
-        # block in recv until SPIN_S before the deadline, then poll: a blocking wait's wake-up
-        # is late by the host's scheduler jitter, a short poll is not
-        while True:
-            self._check_interrupt()
-            rem = deadline - self.clock()
-            if rem <= SPIN_S:
-                break
-            self._poll(rem - SPIN_S)
-        while True:
-            frame = self.bus.recv(timeout=0.0)
-            if frame is not None:
-                self._frame(frame, False)
-            elif self.clock() >= deadline:
-                return
-            else:
-                time.sleep(0)        # let the drive thread (same process) have the GIL
-
-    def _wait(self, done: Callable[[], bool], timeout: float, what: str) -> None:
-        end = time.monotonic() + timeout
-        while not done():
-            self._check_interrupt()
-            self._check_nmt()
-            if time.monotonic() > end:
-                raise StreamStopped(f"no {what} from drive {self.opt.node} for {timeout:g} s "
-                                    f"(cycle {self.n - 1})")
-            self._poll(0.01)
-
-    def _wait_feedback(self, cycle: int, timeout: float) -> None:
-        self._wait(lambda: self.fb.last_cycle >= cycle, timeout, "feedback")
-
-    def cycle(self, controlword: int, target: int, ff: float | None = None) -> None:
-        """One cycle: RPDO (+ velocity offset) for SYNC n, and SYNC n where the bridge
-        makes it."""
-        self._check_interrupt()
-        kernel = self.opt.sync == "kernel"
-        if kernel:
-            if self.n > 0:
-                # after the drive's TPDO of SYNC n-1, not just SYNC n-1 itself: on a host whose
-                # SocketCAN delivers one frame to two sockets at different times (an emulated
-                # SMP guest), RPDO n could otherwise reach the drive before SYNC n-1 does
-                m = self.n - 1
-                self._wait(lambda: len(self._sync_times) > m and self.fb.last_cycle >= m,
-                           self.opt.feedback_timeout_s, "SYNC and feedback")
-                # the RPDO is late once SYNC n is due: one wall period after SYNC n-1
-                late = time.time() - self._sync_times[self.n - 1]
-                self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))
-                if len(self._sync_times) > self.n:
-                    # SYNC n has gone by: this target is stale; the drive bridges the cycle
-                    # (and counts it), the next RPDO is for the next SYNC, never one behind
-                    self._lateness[-1] = max(self._lateness[-1], self.wall_period)
-                    self.skipped.append(self.n)
-                    self.n += 1
-                    return
-        else:
-            if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
-                self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
-            if self._t0 is None:
-                self._t0 = self.clock()
-            deadline = self._t0 + self.n * self.wall_period
-            self._receive_until(deadline)
-            now = self.clock()
-            self._send_times.append(now)
-            self._lateness.append(now - deadline)
-        if ff is not None:
-            self._send(self.link.rpdo_ff(ff))
-        self._send(self.link.rpdo(controlword, target))
-        if not kernel:
-            self._send(self.link.sync_message())
-        self.n += 1
-
-    def _hold_target(self) -> int:
-        return self.fb.position if self.fb.position is not None else 0
-
-    def _check_nmt(self) -> None:
-        if self.fb.left_operational:
-            raise StreamStopped(f"drive {self.opt.node} left NMT operational "
-                                f"({self.fb.nmt_name})")
-
-    def _until(self, want: tuple[State, ...], controlword: int, what: str,
-               timeout: float | None = None, min_cycles: int = 0) -> None:
-        """Cycle with ``controlword`` until the drive reports one of ``want``."""
-        end = time.monotonic() + (timeout or self.opt.handshake_timeout_s)
-        for _ in range(min_cycles):
-            self.cycle(controlword, self._hold_target())
-        while self.fb.state not in want:
-            self._check_nmt()
-            if time.monotonic() > end:
-                got = self.fb.state.value if self.fb.state else "no feedback"
-                raise StreamStopped(f"drive {self.opt.node} did not reach {what} ({got})")
-            self.cycle(controlword, self._hold_target())
 
     # ---- phases --------------------------------------------------------------------
     def _settle_ticks(self) -> int:
@@ -294,6 +123,9 @@ class Bridge:
             for index in (O.MISSED_RPDOS, O.REJECTED_FRAMES):
                 self.figures[-index] = link.read_optional(index)
             link.start()
+        # what the drive said of its NMT state before this start (even a previous run's
+        # heartbeat still queued) is not a change of it
+        self.fb.operational, self.fb.nmt_state = False, None
         self._started = True
         if self.opt.sync == "kernel":
             self._sync_task = self.sync_bus.send_periodic(link.sync_message(),
@@ -459,4 +291,4 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-__all__ = ["Bridge", "BridgeOptions", "StreamStopped", "SYNC_SOURCES", "Summary"]
+__all__ = ["SYNC_SOURCES", "Bridge", "BridgeOptions", "StreamStopped", "Summary"]

@@ -63,7 +63,8 @@ class Feedback:
         self.rejected += 1
         self.rejected_by[what] = self.rejected_by.get(what, 0) + 1
 
-    def take(self, msg: can.Message, sent_cycle: int) -> None:
+    def take(self, msg: can.Message, ahead: int) -> None:
+        """One frame; ``ahead``: a cycle number no earlier than the frame's."""
         cid, data, c = msg.arbitration_id, bytes(msg.data), self.cobs
         if cid == c.tpdo_status:
             if len(data) != self._status.size:
@@ -71,7 +72,7 @@ class Feedback:
                 return
             if self.counter:
                 sw, pos, ctr = self._status.unpack(data)
-                cycle = sent_cycle - ((sent_cycle + 1 - ctr) & 0xFFFF)
+                cycle = ahead - ((ahead + 1 - ctr) & 0xFFFF)
             else:
                 sw, pos = self._status.unpack(data)
                 cycle = self.last_cycle + 1

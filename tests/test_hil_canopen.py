@@ -104,10 +104,12 @@ def test_canopen_base_node_402_configures_and_streams_the_default_table(
     net.sync.start(0.001)
     node.rpdo[1].start(0.001)
     node.state = "OPERATION ENABLED"
+    net.sync.stop()                    # SYNC first: no SYNC may find the drive without a target
     node.rpdo[1].stop()
-    net.sync.stop()
     assert node.state == "OPERATION ENABLED"
     time.sleep(0.05)
+    # two timer threads (RPDO, SYNC) are not in lockstep: a window may have had no RPDO
+    walk_missing = drive.axis.missing_setpoints
     swing: list[float] = []
     slosh: list[float] = []
     node.tpdo[2].add_callback(lambda m: swing.append(m[0].raw))
@@ -130,7 +132,7 @@ def test_canopen_base_node_402_configures_and_streams_the_default_table(
         time.sleep(0.01)
     assert len(swing) == len(slosh) == targets.size
     assert node.tpdo[1]["Position actual value"].raw == tab.position_counts[-1]
-    assert node.state == "OPERATION ENABLED" and drive.axis.missing_setpoints == 0
+    assert node.state == "OPERATION ENABLED" and drive.axis.missing_setpoints == walk_missing
     K = tab.ticks_total
     pred = predict_residual(default_plant(), tab.position_counts, tab.counts_per_m, tab.rate, S)
     theta = np.max(np.abs(swing[K + 1:K + 1 + S]))

@@ -1,0 +1,207 @@
+"""The bridge's cycle: one RPDO per SYNC, on the bridge's schedule or the bus's SYNC.
+
+Every frame the bridge sends or sees goes through :meth:`Cyclic._frame`
+(counted, logged, decoded into :class:`~hil.feedback.Feedback`).  Cycle n
+is RPDO n, applied by the drive at SYNC n (see :mod:`hil.bridge` for the two
+SYNC sources).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import can
+
+from .cia402 import State
+from .conet import send_retrying
+from .feedback import Feedback
+from .master import DriveLink
+
+SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
+                "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
+                          "manager) sends SYNC; the bridge follows it"}
+SPIN_S = 3e-4
+"""The last part of each wait is polled, not slept: about 30 % of a core at 1 kHz buys a
+p99 jitter several times lower than a blocking wait's on a loaded host."""
+
+
+class StreamStopped(Exception):
+    """The stream ended early; ``reason`` says why."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+class Cyclic:
+    """Bus I/O and the cycle schedule of a master streaming to one drive."""
+
+    def __init__(self, bus: can.BusABC, link: DriveLink, opt: Any, period: float,
+                 logger: can.Listener | None, clock: Callable[[], float],
+                 interrupt: threading.Event | None) -> None:
+        self.bus, self.link, self.opt = bus, link, opt
+        self.fb = Feedback(link.cobs, link.sensors)
+        self.logger, self.clock = logger, clock
+        self.period = period
+        self.wall_period = period / opt.speedup
+        self.n = 0                      # next cycle to send
+        self._t0: float | None = None
+        self._send_times: list[float] = []
+        self._lateness: list[float] = []
+        self._sync_times: list[float] = []
+        self._window_frames: list[can.Message] = []   # bus load: bits counted afterwards
+        self.interrupt = interrupt or threading.Event()
+        self._bits_window = (0, 0)
+        self._counting = False
+        self._io = threading.Lock()
+        self.frames_sent = 0
+        self.frames_received = 0
+        self.skipped: list[int] = []
+        """Kernel SYNC: cycles whose RPDO was not sent because their SYNC had gone by."""
+        self.log_error: str | None = None
+
+    # ---- bus I/O -------------------------------------------------------------------
+    def _frame(self, msg: can.Message, sent: bool) -> None:
+        """Every frame the bridge sends or sees: count, log, decode (any thread)."""
+        with self._io:
+            # SocketCAN loops the broadcast manager's frames (SYNC, our heartbeat) back to us
+            own_sync = not sent and msg.arbitration_id == self.link.cobs.sync \
+                and self.opt.sync == "kernel"
+            own = own_sync or (not sent and msg.arbitration_id
+                               == self.link.cobs.master_heartbeat)
+            if sent or own:
+                self.frames_sent += 1
+            else:
+                self.frames_received += 1
+            if self._counting:
+                self._window_frames.append(msg)
+            self._log(msg)
+            if own_sync:
+                self._sync_times.append(msg.timestamp)
+            elif not (sent or own):
+                # the drive's 16-bit cycle counter is unwrapped against a cycle surely ahead of
+                # it: with kernel SYNC the drive runs on while the bridge is held up
+                self.fb.take(msg, max(self.n, len(self._sync_times)) + 64)
+
+    def _log(self, msg: can.Message) -> None:
+        if self.logger is None:
+            return
+        try:
+            self.logger(msg)
+        except (OSError, ValueError) as exc:   # a full disk must not stop the stop
+            self.log_error = f"{type(exc).__name__}: {exc}"
+            self.logger = None
+
+    def _send(self, msg: can.Message) -> None:
+        msg.timestamp = time.time()
+        send_retrying(self.bus, msg)
+        self._frame(msg, True)
+
+    def _check_interrupt(self) -> None:
+        """Raise a deferred Ctrl-C here, between frames, never inside a count-and-log."""
+        if self.interrupt.is_set():
+            self.interrupt.clear()
+            raise KeyboardInterrupt
+
+    def _poll(self, timeout: float) -> None:
+        frame = self.bus.recv(timeout=timeout)
+        if frame is not None:
+            self._frame(frame, False)
+
+    def _receive_until(self, deadline: float) -> None:
+        # block in recv until SPIN_S before the deadline, then poll: a blocking wait's wake-up
+        # is late by the host's scheduler jitter, a short poll is not
+        while True:
+            self._check_interrupt()
+            rem = deadline - self.clock()
+            if rem <= SPIN_S:
+                break
+            self._poll(rem - SPIN_S)
+        while True:
+            frame = self.bus.recv(timeout=0.0)
+            if frame is not None:
+                self._frame(frame, False)
+            elif self.clock() >= deadline:
+                return
+            else:
+                time.sleep(0)        # let the drive thread (same process) have the GIL
+
+    def _wait(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        end = time.monotonic() + timeout
+        while not done():
+            self._check_interrupt()
+            self._check_nmt()
+            if time.monotonic() > end:
+                raise StreamStopped(f"no {what} from drive {self.opt.node} for {timeout:g} s "
+                                    f"(cycle {self.n - 1})")
+            self._poll(0.01)
+
+    def _wait_feedback(self, cycle: int, timeout: float) -> None:
+        self._wait(lambda: self.fb.last_cycle >= cycle, timeout, "feedback")
+
+    def cycle(self, controlword: int, target: int, ff: float | None = None) -> None:
+        """One cycle: RPDO (+ velocity offset) for SYNC n, and SYNC n where the bridge
+        makes it."""
+        self._check_interrupt()
+        kernel = self.opt.sync == "kernel"
+        if kernel:
+            if self.n > 0:
+                # after the drive's TPDO of SYNC n-1, not just SYNC n-1 itself: on a host whose
+                # SocketCAN delivers one frame to two sockets at different times (an emulated
+                # SMP guest), RPDO n could otherwise reach the drive before SYNC n-1 does
+                m = self.n - 1
+                while (frame := self.bus.recv(timeout=0.0)) is not None:
+                    self._frame(frame, False)    # what came while we were away: SYNCs too
+                self._wait(lambda: len(self._sync_times) > m and self.fb.last_cycle >= m,
+                           self.opt.feedback_timeout_s, "SYNC and feedback")
+                # the RPDO is late once SYNC n is due: one wall period after SYNC n-1
+                late = time.time() - self._sync_times[self.n - 1]
+                self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))
+                if len(self._sync_times) > self.n:
+                    # SYNC n has gone by: this target is stale; the drive bridges the cycle
+                    # (and counts it), the next RPDO is for the next SYNC, never one behind
+                    self._lateness[-1] = max(self._lateness[-1], self.wall_period)
+                    self.skipped.append(self.n)
+                    self.n += 1
+                    return
+        else:
+            if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
+                self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
+            if self._t0 is None:
+                self._t0 = self.clock()
+            deadline = self._t0 + self.n * self.wall_period
+            self._receive_until(deadline)
+            now = self.clock()
+            self._send_times.append(now)
+            self._lateness.append(now - deadline)
+        if ff is not None:
+            self._send(self.link.rpdo_ff(ff))
+        self._send(self.link.rpdo(controlword, target))
+        if not kernel:
+            self._send(self.link.sync_message())
+        self.n += 1
+
+    def _hold_target(self) -> int:
+        return self.fb.position if self.fb.position is not None else 0
+
+    def _check_nmt(self) -> None:
+        if self.fb.left_operational:
+            raise StreamStopped(f"drive {self.opt.node} left NMT operational "
+                                f"({self.fb.nmt_name})")
+
+    def _until(self, want: tuple[State, ...], controlword: int, what: str,
+               timeout: float | None = None, min_cycles: int = 0) -> None:
+        """Cycle with ``controlword`` until the drive reports one of ``want``."""
+        end = time.monotonic() + (timeout or self.opt.handshake_timeout_s)
+        for _ in range(min_cycles):
+            self.cycle(controlword, self._hold_target())
+        while self.fb.state not in want:
+            self._check_nmt()
+            if time.monotonic() > end:
+                got = self.fb.state.value if self.fb.state else "no feedback"
+                raise StreamStopped(f"drive {self.opt.node} did not reach {what} ({got})")
+            self.cycle(controlword, self._hold_target())
+
