@@ -103,6 +103,8 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     try:
         if log_path and Path(log_path).suffix.lower() not in LOG_SUFFIXES:
             raise DesignError("log", log_path, "a file ending in " + ", ".join(LOG_SUFFIXES))
+        if not 1 <= node <= 127:
+            raise DesignError("node", node, "a CANopen node ID 1..127")
         tab = load_table(table)
         od = O.load_od(node, eds)
         O.check_objects(od)

@@ -212,7 +212,7 @@ def test_cli_sigint_stops_at_a_tick_and_closes_the_log(header: Path, tmp_path: P
                                          0x701, 0x77F, 0x081)
 
 
-def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
+def test_cli_bad_input_is_one_line_and_exit_2(header: Path, tmp_path: Path) -> None:
     bad = tmp_path / "drive_table.h"
     bad.write_text("#define NOT_A_TABLE 1\n")
     p = _cli("stream", str(bad))
@@ -221,6 +221,12 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
     p = _cli("stream", str(tmp_path / "missing.h"), "--log", "x.txt")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "error: log=x.txt" in err
+    for args, want in ((("--node", "0"), "error: node=0"),
+                       (("--sync-period", "0"), "error: sync-period=0"),
+                       (("--eds", str(tmp_path / "none.eds")), "error: eds=")):
+        p = _cli("stream", str(header), *args)
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 2 and err.startswith(want) and "Traceback" not in err, err
 
 
 @pytest.mark.parametrize("ff", [False, True])

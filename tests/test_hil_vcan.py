@@ -5,10 +5,11 @@ SocketCAN (see .ci/vcan_tests.sh).  Both speak CANopen; the SYNC comes from
 the kernel's broadcast manager (``--sync kernel``, the socketcan default) at
 a period the emulated guest's two Python processes answer within
 (SYNC_PERIOD: at 25 ms 3 windows of 4438 were missed there, each to a stall
-of the emulator longer than a period; a missed window is bridged by the drive
-and shows in missed_deadlines / frames_lost, and the end state then differs).
+of the emulator longer than a period; at 40 ms the RPDO left up to 36 ms
+after its SYNC (p99 17 ms).  A missed window is bridged by the drive and
+shows in missed_deadlines / frames_lost, and the end state then differs.)
 No wall-clock assertions: the drive steps in virtual time, so the end state
-must equal the in-process run exactly.
+is exact: on the target count, the residual equal to the offline prediction.
 """
 
 from __future__ import annotations
@@ -22,12 +23,11 @@ from pathlib import Path
 
 import pytest
 
-from hil.bridge import BridgeOptions
 from hil.table import load_table
-from hil.testing import fast, run_embedded, write_default_header
+from hil.testing import write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
-SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.04")
+SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.05")
 
 
 def _vcan_reason() -> str | None:
@@ -71,7 +71,7 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
         bridge = subprocess.run(
             _cmd("msic-hil", "hil.cli") + ["stream", str(header), "--interface", "socketcan",
                                            "--channel", CHANNEL, "--json", "--log", str(log),
-                                           "--response-timeout", "60", "--settle", "0.5",
+                                           "--response-timeout", "60", "--settle", "0.3",
                                            "--sync-period", SYNC_PERIOD,
                                            "--heartbeat-timeout", "5"],
             capture_output=True, text=True, timeout=800)
@@ -83,15 +83,16 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
     assert drive.returncode == 0, d_err
     s = json.loads(bridge.stdout)
     d = json.loads(d_out)
-    # the same table in this process, on the virtual bus
-    ref = run_embedded(load_table(header), options=fast(BridgeOptions(settle_s=0.5))).summary
+    tab = load_table(header)
     assert s["stopped_at_tick"] is None, s
     assert s["sync_source"] == "kernel" and s["emcy"] == [] and s["missed_deadlines"] == 0, s
     assert s["frames_lost"] == 0 and s["frames_rejected"] == 0, (s, d)
-    for key in ("final_position_counts", "final_position_error_counts", "residual_theta",
-                "residual_eta", "predicted_residual_theta", "predicted_residual_eta",
-                "residual_samples", "drive_state"):
-        assert s[key] == getattr(ref, key), key
+    # the end state: on the target count, every settle sample read, residual = prediction
+    assert s["final_position_counts"] == s["target_position_counts"] == tab.position_counts[-1]
+    assert s["final_position_error_counts"] == 0 and s["final_following_error_counts"] == 0
+    assert s["residual_samples"] == s["settle_ticks"] > 0
+    assert s["drive_state"] == "switch on disabled" and s["residual_theta"] > 1e-6
+    assert abs(s["residual_eta"] - s["predicted_residual_eta"]) <= 1e-9
     assert abs(s["residual_theta"] - s["predicted_residual_theta"]) <= 1e-9
     assert d["state"] == "switch on disabled" and d["frames_rejected"] == 0
     assert d["nmt_state"] == "OPERATIONAL" and d["emcy"] == []
