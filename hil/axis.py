@@ -10,7 +10,8 @@ without a setpoint, a communication fault the drive reports with
 :meth:`Axis.fault`) start the fault reaction: the quick-stop ramp at the quick
 stop deceleration (0x6085, never above the drive's a_max) from the axis'
 present velocity to rest, then the fault state.  Target checks allow for the
-counts' rounding (1 count of velocity, 2 of second difference).
+counts' rounding and no more: 1 count of velocity, and the windowed second
+differences of :mod:`hil.accel_guard` for the acceleration.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from enum import IntEnum
 from msic.errors import DesignError, check_positive
 
 from . import cia402
+from .accel_guard import AccelGuard
 from .cia402 import RAMPING, State
 from .plant_stepper import ModalPlant, PlantStepper
 
@@ -118,7 +120,8 @@ class Axis:
         self.period = T
         self.stepper = PlantStepper(self.plant, T)
         self._dv_max = self.cfg.v_max * T * cpm + 1.0
-        self._d2_max = self.cfg.a_max * T * T * cpm + 2.0
+        self._guard = AccelGuard(self.cfg.a_max * T * T * cpm)
+        self._guard.reset(self._d[0])
         self.set_quick_stop_decel(quick_stop_decel)
         self._alpha = 1.0 if self.cfg.bandwidth is None else \
             -math.expm1(-self.cfg.bandwidth * T)
@@ -198,6 +201,7 @@ class Axis:
             after = State.QUICK_STOP_ACTIVE      # leaving motion: ramp down first, never jump
         if after is State.OPERATION_ENABLED and before is not after:
             self._d = [self._p[0], self._p[0]]   # enable where the axis is
+            self._guard.reset(self._p[0])
             self._missing = 0
         if before is State.FAULT and after is State.SWITCH_ON_DISABLED:
             self.fault_reason = Reason.NONE
@@ -234,9 +238,10 @@ class Axis:
                 x = float(target)
                 if abs(x - d1) > self._dv_max:
                     self._fault(Reason.V_MAX)
-                elif abs(x - 2 * d1 + d2) > self._d2_max:
+                elif not self._guard.admits(x):
                     self._fault(Reason.A_MAX)
                 else:
+                    self._guard.push(x)
                     return x
             else:
                 self._missing += 1
@@ -244,6 +249,7 @@ class Axis:
                 if self._missing >= self.cfg.watchdog_cycles:
                     self._fault(Reason.BUS_SILENT if own_clock else Reason.WATCHDOG)
                 else:
+                    self._guard.push(2 * d1 - d2)
                     return 2 * d1 - d2            # keep the velocity until the next setpoint
         if self.state in RAMPING:
             v = d1 - d2

@@ -185,3 +185,47 @@ def test_a_communication_fault_ramps_to_rest_or_quick_stops() -> None:
             m.cycle(cia402.ENABLE_OPERATION, x)         # the master still asks: ignored
         assert node.state is final and node.fault_reason is Reason.HEARTBEAT
         _ramp_checks(node, 1.0)
+
+
+def _trapezoid_counts(rate: float, a: float, v: float = 0.4, cruise_s: float = 0.1,
+                      cpm: float = 1e6) -> np.ndarray:
+    """Exact samples of a rest-to-rest trapezoid at acceleration a, rounded to counts."""
+    ta = v / a
+    t = np.arange(int(np.ceil((2 * ta + cruise_s) * rate)) + 50) / rate
+    t1, t2, t3 = ta, ta + cruise_s, 2 * ta + cruise_s
+    x = np.where(t < t1, 0.5 * a * t * t,
+                 np.where(t < t2, 0.5 * a * t1 * t1 + v * (t - t1),
+                          0.5 * a * t1 * t1 + v * cruise_s + v * (np.minimum(t, t3) - t2)
+                          - 0.5 * a * (np.minimum(t, t3) - t2) ** 2))
+    return np.rint(x * cpm)
+
+
+@pytest.mark.parametrize("rate", [100.0, 250.0, 1000.0, 4000.0, 10000.0])
+def test_the_acceleration_limit_holds_to_the_counts_rounding_at_every_rate(rate: float) -> None:
+    """1 % over a_max faults (it did not: 2 counts of slack per tick let 3 a_max through at
+    1 kHz, 200 a_max at 10 kHz); legal tables at exactly a_max never do."""
+    from hil.testing import move_table
+
+    def play(counts: np.ndarray) -> Axis:
+        node = _node(rate=rate, v_max=0.41)
+        m = Master(node)
+        m.enable()
+        for x in counts:
+            m.cycle(cia402.ENABLE_OPERATION, int(x))
+        return node
+
+    for legal in (_trapezoid_counts(rate, 1.0), move_table(0.3, rate=rate).position_counts,
+                  _trapezoid_counts(rate, 1.0, cruise_s=0.0), _trapezoid_counts(rate, 0.5)):
+        node = play(legal)
+        assert node.state is State.OPERATION_ENABLED and node.fault_reason is Reason.NONE
+    for over in (1.01, 1.5, 3.0):
+        node = play(_trapezoid_counts(rate, over))
+        assert node.fault_reason is Reason.A_MAX, over
+        _ramp_checks_at(node, rate)
+
+
+def _ramp_checks_at(node: Axis, rate: float) -> None:
+    x = np.array([p for _, _, p in node.trace])
+    a = np.abs(np.diff(x, 2)) * rate * rate / 1e6          # m/s^2
+    assert x[-1] == x[-2]
+    assert a[-50:].max() <= 1.0 + 1e-9                     # the ramp itself within a_max
