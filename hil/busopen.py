@@ -3,7 +3,8 @@
 python-can's configuration (``CAN_INTERFACE`` / ``CAN_CHANNEL`` /
 ``CAN_BITRATE``, ``~/.canrc``, ``can.ini``) is honoured through
 ``can.util.load_config``.  No interface anywhere, or the ``virtual``
-interface, means the drive runs in this process on a virtual bus.
+interface, means the drive runs in this process on a virtual bus; an
+interface python-can does not know is an error naming those it does.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import can
+
+from msic.errors import DesignError
 
 DEFAULT_BITRATE = 1_000_000
 
@@ -45,10 +48,23 @@ def choose_bus(interface: str | None, channel: str | None, bitrate: int | None) 
         given["channel"] = channel
     if bitrate:
         given["bitrate"] = bitrate
+    if bitrate is not None and bitrate <= 0:
+        raise DesignError("bitrate", bitrate, "a bitrate > 0 bit/s, e.g. 500000 or 1000000")
+    named = given.get("interface") or can.util.load_environment_config().get("interface") \
+        or can.util.load_file_config().get("interface")
+    if not named:
+        return BusChoice(None, channel, bitrate, True)
     try:
         cfg = can.util.load_config(config=given)
-    except can.CanInterfaceNotImplementedError:
-        return BusChoice(None, channel, bitrate, True)
+    except can.CanInterfaceNotImplementedError as exc:
+        # a mistyped interface (here or in CAN_INTERFACE / can.ini) must not quietly
+        # stream to the simulation: the embedded drive is for no interface or "virtual"
+        raise DesignError("interface", named,
+                          "one of " + ", ".join(sorted(can.interfaces.VALID_INTERFACES)),
+                          str(exc)) from None
+    except ValueError as exc:              # e.g. a bitrate python-can cannot parse
+        raise DesignError("bitrate", bitrate, "a bitrate python-can accepts",
+                          str(exc)) from None
     iface = cfg.get("interface")
     if iface in (None, "virtual"):
         return BusChoice("virtual", cfg.get("channel") or channel, cfg.get("bitrate"), True)

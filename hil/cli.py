@@ -105,6 +105,10 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
             raise DesignError("log", log_path, "a file ending in " + ", ".join(LOG_SUFFIXES))
         if not 1 <= node <= 127:
             raise DesignError("node", node, "a CANopen node ID 1..127")
+        if not 0 < response_timeout <= 3600:      # NaN fails too
+            raise DesignError("response-timeout", response_timeout, "seconds in (0, 3600]")
+        if settle is not None and not 0 < settle <= 600:
+            raise DesignError("settle", settle, "seconds in (0, 600]")
         tab = load_table(table)
         od = O.load_od(node, eds)
         O.check_objects(od)
@@ -224,7 +228,8 @@ def _stream_load(tab: StreamTable, od: object, node: int, velocity_ff: bool, bit
                  sync_period: float) -> float:
     """The stream's bus load before it starts: SYNC, RPDO(s), TPDOs of one cycle."""
     sensors = O.has_sensors(od)  # type: ignore[arg-type]
-    frames = [(0x80, 0), (0x200 + node, 6), (0x180 + node, 8 if sensors else 6)]
+    ahead = sensors and all(i in od for i in O.AHEAD_OBJECTS)  # type: ignore[operator]
+    frames = [(0x80, 0), (0x200 + node, 8 if ahead else 6), (0x180 + node, 8 if sensors else 6)]
     if velocity_ff:
         frames.append((0x300 + node, 4))
     if sensors:

@@ -23,6 +23,9 @@ from .master import DriveLink
 SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
                 "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
                           "manager) sends SYNC; the bridge follows it"}
+KERNEL_LEAD = 4
+"""Kernel SYNC with a drive that buffers by cycle (0x2007): RPDOs go out up to this many
+SYNCs ahead, so a master held up for as long still meets every SYNC."""
 SPIN_S = 3e-4
 """The last part of each wait is polled, not slept: about 30 % of a core at 1 kHz buys a
 p99 jitter several times lower than a blocking wait's on a loaded host."""
@@ -62,6 +65,7 @@ class Cyclic:
         self.skipped: list[int] = []
         """Kernel SYNC: cycles whose RPDO was not sent because their SYNC had gone by."""
         self.log_error: str | None = None
+        self._log_failed = False
 
     # ---- bus I/O -------------------------------------------------------------------
     def _frame(self, msg: can.Message, sent: bool) -> None:
@@ -93,6 +97,7 @@ class Cyclic:
             self.logger(msg)
         except (OSError, ValueError) as exc:   # a full disk must not stop the stop
             self.log_error = f"{type(exc).__name__}: {exc}"
+            self._log_failed = True            # the stream stops at its next clean point
             self.logger = None
 
     def _send(self, msg: can.Message) -> None:
@@ -105,6 +110,10 @@ class Cyclic:
         if self.interrupt.is_set():
             self.interrupt.clear()
             raise KeyboardInterrupt
+        if self._log_failed:
+            self._log_failed = False           # once: the stop sequence runs without a log
+            raise StreamStopped(f"the log failed ({self.log_error}); stopped so no frame "
+                                "goes unlogged")
 
     def _poll(self, timeout: float) -> None:
         frame = self.bus.recv(timeout=timeout)
@@ -148,25 +157,8 @@ class Cyclic:
         self._check_interrupt()
         kernel = self.opt.sync == "kernel"
         if kernel:
-            if self.n > 0:
-                # after the drive's TPDO of SYNC n-1, not just SYNC n-1 itself: on a host whose
-                # SocketCAN delivers one frame to two sockets at different times (an emulated
-                # SMP guest), RPDO n could otherwise reach the drive before SYNC n-1 does
-                m = self.n - 1
-                while (frame := self.bus.recv(timeout=0.0)) is not None:
-                    self._frame(frame, False)    # what came while we were away: SYNCs too
-                self._wait(lambda: len(self._sync_times) > m and self.fb.last_cycle >= m,
-                           self.opt.feedback_timeout_s, "SYNC and feedback")
-                # the RPDO is late once SYNC n is due: one wall period after SYNC n-1
-                late = time.time() - self._sync_times[self.n - 1]
-                self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))
-                if len(self._sync_times) > self.n:
-                    # SYNC n has gone by: this target is stale; the drive bridges the cycle
-                    # (and counts it), the next RPDO is for the next SYNC, never one behind
-                    self._lateness[-1] = max(self._lateness[-1], self.wall_period)
-                    self.skipped.append(self.n)
-                    self.n += 1
-                    return
+            if self.n > 0 and self._kernel_wait():
+                return
         else:
             if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
                 self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
@@ -179,10 +171,38 @@ class Cyclic:
             self._lateness.append(now - deadline)
         if ff is not None:
             self._send(self.link.rpdo_ff(ff))
-        self._send(self.link.rpdo(controlword, target))
+        self._send(self.link.rpdo(controlword, target, self.n))
         if not kernel:
             self._send(self.link.sync_message())
         self.n += 1
+
+    def _kernel_wait(self) -> bool:
+        """Kernel SYNC: wait until RPDO n may go; True if its SYNC has gone by (skipped)."""
+        n, lead = self.n, KERNEL_LEAD if self.link.ahead else 0
+        while (frame := self.bus.recv(timeout=0.0)) is not None:
+            self._frame(frame, False)            # what came while we were away: SYNCs too
+        if lead:
+            # RPDO n names its SYNC: it may go as soon as SYNC n-1-lead has been seen
+            self._wait(lambda: len(self._sync_times) >= n - lead,
+                       self.opt.feedback_timeout_s, "SYNC")
+        else:
+            # after the drive's TPDO of SYNC n-1, not just SYNC n-1 itself: on a host whose
+            # SocketCAN delivers one frame to two sockets at different times (an emulated
+            # SMP guest), RPDO n could otherwise reach the drive before SYNC n-1 does
+            self._wait(lambda: len(self._sync_times) >= n and self.fb.last_cycle >= n - 1,
+                       self.opt.feedback_timeout_s, "SYNC and feedback")
+        seen = len(self._sync_times)
+        # late once SYNC n is due, one wall period after SYNC n-1 (early: negative)
+        late = time.time() - self._sync_times[n - 1] if seen >= n else -self.wall_period
+        self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))
+        if seen > n:
+            # SYNC n has gone by: this target is stale; the drive bridges the cycle (and
+            # counts it), the next RPDO is for the next SYNC, never one behind
+            self._lateness[-1] = max(self._lateness[-1], self.wall_period)
+            self.skipped.append(n)
+            self.n += 1
+            return True
+        return False
 
     def _hold_target(self) -> int:
         return self.fb.position if self.fb.position is not None else 0

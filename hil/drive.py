@@ -59,6 +59,8 @@ from .drive_pdo import (
 )
 from .plant_stepper import ModalPlant
 
+AHEAD_MAX = 64
+"""RPDOs held for a later SYNC (0x2007), at most."""
 RX_OBJECTS = (O.CONTROLWORD, O.MODES, O.TARGET_POSITION, O.VELOCITY_OFFSET)
 """What an RPDO carries to the axis (also taken by SDO)."""
 
@@ -107,6 +109,7 @@ class CanopenDrive:
         self._rx: dict[int, float] = {}
         self._fresh: set[int] = set()
         self._pending: dict[int, bytes] = {}
+        self._ahead: dict[tuple[int, int], bytes] = {}
         self._rpdos: dict[int, Pdo] = {}
         self._tpdos: list[Pdo] = []
         self._sync_cob = 0x80
@@ -256,6 +259,7 @@ class CanopenDrive:
                                                     O.RPDO_MAP)}
         self._tpdos = configured(self.od, self.value, O.TPDO_COMM, O.TPDO_MAP)
         self._pending.clear()
+        self._ahead.clear()
         if net is not None:
             for cob in self._rpdos:
                 net.subscribe(cob, self._on_rpdo)
@@ -319,6 +323,7 @@ class CanopenDrive:
         elif state == "OPERATIONAL" and prev != state:
             self.sync_count = 0
             self._pending.clear()
+            self._ahead.clear()
             for p in self._tpdos:
                 p.last = None
         elif prev == "OPERATIONAL" and state != prev:
@@ -363,7 +368,12 @@ class CanopenDrive:
             else:
                 self._emcy(code, Reason.PDO_LENGTH)
             return
-        if pdo.trans_type in SYNCHRONOUS:
+        if pdo.cycle_at is not None:            # 0x2007 mapped: for the SYNC it names
+            cyc = pdo.fmt.unpack(data)[pdo.cycle_at]
+            self._ahead[(cyc, can_id)] = bytes(data)
+            while len(self._ahead) > AHEAD_MAX:
+                del self._ahead[next(iter(self._ahead))]
+        elif pdo.trans_type in SYNCHRONOUS:
             self._pending[can_id] = bytes(data)
         else:
             self._apply(pdo, bytes(data))
@@ -375,6 +385,19 @@ class CanopenDrive:
             if var.index in RX_OBJECTS:
                 self._rx[var.index] = float(value)
                 self._fresh.add(var.index)
+
+    def _apply_ahead(self, cycle: int) -> None:
+        """RPDOs naming their SYNC (0x2007): this one's applied, late ones dropped (a target
+        is never applied at a later SYNC than meant), early ones kept for theirs."""
+        for key in list(self._ahead):
+            age = (cycle - key[0]) & 0xFFFF
+            if age == 0:
+                self._apply(self._rpdos[key[1]], self._ahead.pop(key))
+            elif age < 0x8000:
+                del self._ahead[key]
+                name = f"rpdo{self._rpdos[key[1]].number}:late" if key[1] in self._rpdos \
+                    else "rpdo:late"
+                self.stats.rejected_by[name] = self.stats.rejected_by.get(name, 0) + 1
 
     def _on_sync(self, can_id: int, data: bytearray, ts: float) -> None:
         if len(data) > 1:
@@ -396,6 +419,8 @@ class CanopenDrive:
         for cob, data in self._pending.items():
             self._apply(self._rpdos[cob], data)
         self._pending.clear()
+        if self._ahead:
+            self._apply_ahead(self.sync_count & 0xFFFF)
         fresh, self._fresh = self._fresh, set()
         rx = self._rx
         before = self.axis.state

@@ -68,6 +68,10 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
     time), answering with its TPDOs.  Stop it with Ctrl-C.
     """
     try:
+        if not 0 < sync_timeout <= 3600:
+            raise DesignError("sync-timeout", sync_timeout, "seconds in (0, 3600]")
+        if timeout is not None and not 0 < timeout < float("inf"):
+            raise DesignError("timeout", timeout, "seconds > 0")
         cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m, a_max=a_max,
                           v_max=v_max, watchdog_cycles=watchdog, bandwidth=bandwidth)
         drive = CanopenDrive(cfg, config_from_options(crane, n_slosh, zeta, freqs).build(),

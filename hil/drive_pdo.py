@@ -54,6 +54,8 @@ class Pdo:
     length: int
     fmt: struct.Struct
     last: bytes | None = None
+    cycle_at: int | None = None
+    """Where 0x2007 (the SYNC this RPDO is for) sits among the entries, if mapped."""
 
 
 def var_of(od: ObjectDictionary, index: int, sub: int) -> ODVariable:
@@ -94,5 +96,7 @@ def configured(od: ObjectDictionary, value: Callable[[int, int], Any], comm: int
             entries.append(var_of(od, e >> 16, (e >> 8) & 0xFF))
         fmt = struct.Struct("<" + "".join(v.STRUCT_TYPES[v.data_type].format[-1]
                                           for v in entries))
-        out.append(Pdo(n + 1, cob & 0x7FF, value(comm + n, 2), entries, fmt.size, fmt))
+        at = [i for i, v in enumerate(entries) if v.index == O.TARGET_CYCLE]
+        out.append(Pdo(n + 1, cob & 0x7FF, value(comm + n, 2), entries, fmt.size, fmt,
+                       cycle_at=at[0] if at else None))
     return out

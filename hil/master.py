@@ -78,12 +78,14 @@ class DriveLink:
         self.node.sdo.RESPONSE_TIMEOUT = min(max(opts.response_timeout_s / 4, 0.3), 5.0)
         self.node.sdo.MAX_RETRIES = 1
         self.sensors = opts.sensors and O.has_sensors(od)
+        self.ahead = self.sensors and all(i in od for i in O.AHEAD_OBJECTS)
+        """RPDO1 names its SYNC (0x2007): targets may go out ahead (kernel SYNC)."""
         n = opts.node
         self.cobs = Cobs(0x80, 0x200 + n, 0x300 + n, 0x180 + n,
                          0x280 + n if self.sensors else None,
                          0x380 + n if self.sensors else None, 0x80 + n, 0x700 + n,
                          0x700 + opts.master_id)
-        self._rpdo = struct.Struct("<Hi")
+        self._rpdo = struct.Struct("<HiH" if self.ahead else "<Hi")
         self._tasks: list[can.broadcastmanager.CyclicSendTaskABC] = []
         self._booted = threading.Event()
         self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
@@ -112,9 +114,11 @@ class DriveLink:
         finally:
             notifier.stop(timeout=2.0)
 
-    def rpdo(self, controlword: int, target: int) -> can.Message:
+    def rpdo(self, controlword: int, target: int, cycle: int) -> can.Message:
+        """RPDO1 for master cycle ``cycle`` (the drive's SYNC count ``cycle + 1``)."""
+        values = (controlword & 0xFFFF, target, (cycle + 1) & 0xFFFF)
         return can.Message(arbitration_id=self.cobs.rpdo, is_extended_id=False,
-                           data=self._rpdo.pack(controlword & 0xFFFF, target))
+                           data=self._rpdo.pack(*values[:3 if self.ahead else 2]))
 
     def rpdo_ff(self, velocity: float) -> can.Message:
         return can.Message(arbitration_id=self.cobs.rpdo_ff, is_extended_id=False,
@@ -177,6 +181,8 @@ class DriveLink:
         rp.map[1].clear()
         rp.map[1].add_variable(O.CONTROLWORD)
         rp.map[1].add_variable(O.TARGET_POSITION)
+        if self.ahead:
+            rp.map[1].add_variable(O.TARGET_CYCLE)
         self._pdo(rp.map[1], self.cobs.rpdo, True)
         if 2 in rp.map:
             if self.opt.velocity_ff:

@@ -33,6 +33,7 @@ FAULT_REASON = 0x2003
 FAULT_CYCLE = 0x2004
 MISSED_RPDOS = 0x2005
 REJECTED_FRAMES = 0x2006
+TARGET_CYCLE = 0x2007
 ACCEL_LIMIT = 0x2010
 VELOCITY_LIMIT = 0x2011
 WATCHDOG_CYCLES = 0x2012
@@ -65,8 +66,11 @@ BRIDGE_OBJECTS = (DEVICE_TYPE, IDENTITY, COB_ID_SYNC, CYCLE_PERIOD, CONSUMER_HEA
 """Every object the bridge reads, writes or maps on any drive."""
 SENSOR_OBJECTS = (SWING_ANGLE, WALL_ELEVATION, SYNC_COUNTER)
 """Mapped when the drive has them (this one does): the crane's sensors and the cycle."""
+AHEAD_OBJECTS = (TARGET_CYCLE, SYNC_COUNTER)
+"""With these the bridge sends each target ahead, naming its SYNC (kernel SYNC)."""
 OPTIONAL_OBJECTS = (FOLLOWING_ERROR, VELOCITY_OFFSET, QUICK_STOP_DECEL, FAULT_REASON,
-                    FAULT_CYCLE, MISSED_RPDOS, REJECTED_FRAMES, ACCEL_LIMIT, VELOCITY_LIMIT,
+                    FAULT_CYCLE, MISSED_RPDOS, REJECTED_FRAMES, TARGET_CYCLE, ACCEL_LIMIT,
+                    VELOCITY_LIMIT,
                     TPDO_COMM + 2, TPDO_MAP + 2, ERROR_CODE)
 """Read when present (figures for the summary), never required."""
 

@@ -143,12 +143,45 @@ def test_cli_bitrate_the_stream_exceeds_is_an_error_and_a_tight_one_a_warning(
         header: Path) -> None:
     p = _cli("stream", str(header), "--bitrate", "500000")
     assert p.returncode == 2 and p.stderr.startswith("error: bitrate=500000")
-    assert "107%" in p.stderr and "Traceback" not in p.stderr
+    assert "111%" in p.stderr and "Traceback" not in p.stderr
     p = _cli("stream", str(header), "--bitrate", "700000", "--json", "--settle", "0.2")
     assert p.returncode == 0, p.stderr
-    assert "warning: bus load 76%" in p.stderr
+    assert "warning: bus load 79%" in p.stderr
     import json
 
     s = json.loads(p.stdout)
     assert s["warnings"] and s["final_position_error_counts"] == 0
     assert 0.7 < s["bus_load"] <= s["bus_load_estimate"] < 1.0
+
+
+@pytest.mark.parametrize("args,env,want", [
+    (("--interface", "socketcann"), {}, "error: interface=socketcann: one of "),
+    ((), {"CAN_INTERFACE": "bogus"}, "error: interface=bogus: one of "),
+    (("--bitrate", "0"), {}, "error: bitrate=0"),
+    (("--bitrate", "-5"), {}, "error: bitrate=-5"),
+    (("--node", "128"), {}, "error: node=128"),
+    (("--response-timeout", "nan"), {}, "error: response-timeout=nan"),
+    (("--settle", "1e9"), {}, "error: settle=1e+09"),
+])
+def test_cli_refuses_what_would_stream_wrongly(header: Path, args: tuple[str, ...],
+                                               env: dict[str, str], want: str) -> None:
+    """A mistyped interface used to stream to the in-process simulation and exit 0."""
+    base = dict(os.environ)
+    base.pop("CAN_INTERFACE", None)
+    base.update(env)
+    p = subprocess.run([sys.executable, "-c", "from hil.cli import main; main()", "stream",
+                        str(header), *args], capture_output=True, text=True, env=base,
+                       timeout=120)
+    assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
+    assert "Traceback" not in p.stderr and "streaming" not in p.stderr
+
+
+@pytest.mark.parametrize("args,want", [(("--node", "0"), "error: node=0"),
+                                       (("--timeout", "nan"), "error: timeout=nan"),
+                                       (("--sync-timeout", "-1"), "error: sync-timeout=-1"),
+                                       (("--interface", "socketcann"), "error: interface=")])
+def test_msic_drive_refuses_bad_options(args: tuple[str, ...], want: str) -> None:
+    p = subprocess.run([sys.executable, "-c", "from hil.drive_cli import main; main()", *args],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
+    assert "Traceback" not in p.stderr

@@ -285,28 +285,37 @@ def test_every_log_format_takes_the_embedded_buses_frames(tmp_path: Path, suffix
     assert [m.arbitration_id for m in can.LogReader(str(log))] == [0x100 + i for i in range(20)]
 
 
-def test_kernel_sync_in_process_and_a_stalled_master_skips_stale_targets() -> None:
-    """SYNC from a periodic task of the bus (python-can's timer thread here, 20 ms); the
-    master stalls for two SYNCs in the cruise: those targets are skipped, never applied a
-    cycle late, and the drive keeps the velocity for them (exact in the cruise; elsewhere
-    the return to the table would be a step beyond a_max, and the drive faults)."""
+def test_kernel_sync_in_process_and_a_stalled_master(monkeypatch: pytest.MonkeyPatch) -> None:
+    """SYNC from a periodic task of the bus (python-can's timer thread here, 20 ms).  With
+    0x2007 the bridge sends targets up to 4 SYNCs ahead: a 60 ms stall costs nothing.
+    Without (a drive that cannot buffer), RPDO n goes after SYNC n-1: the stall's targets
+    are skipped, never applied a cycle late, and the drive keeps the velocity for them
+    (exact in the cruise, where the stall is put; elsewhere the return to the table would
+    be a step beyond a_max, and the drive faults)."""
     import time
+
+    from hil import cyclic
 
     tab = move_table(0.8, rate=50.0)
     acc = np.abs(np.diff(tab.position_counts, 2))
     flat = np.flatnonzero(acc == 0)
     k0 = int(flat[len(flat) // 2])
-    assert np.all(acc[k0 - 3:k0 + 4] == 0)
+    assert np.all(acc[k0 - 3:k0 + 6] == 0)
 
-    def stall(k: int) -> None:
-        if k == k0:
-            time.sleep(0.045)
+    def stall(seconds: float) -> object:
+        return lambda k: time.sleep(seconds) if k == k0 else None
 
-    run = run_embedded(tab, options=BridgeOptions(settle_s=0.2, sync="kernel"), on_cycle=stall)
-    s = run.summary
-    assert s.sync_source == "kernel" and s.stop_reason is None
-    assert 0.016 < np.median(np.diff(run.bridge._sync_times)) < 0.024
-    assert s.final_position_error_counts == 0 and s.emcy == []
-    assert 1 <= len(run.bridge.skipped) <= 3 and s.missed_deadlines >= len(run.bridge.skipped)
-    assert s.drive_lost == len(run.bridge.skipped) == s.frames_lost
-    assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
+    opts = BridgeOptions(settle_s=0.2, sync="kernel")
+    for lead, seconds in ((cyclic.KERNEL_LEAD, 0.06), (0, 0.045)):
+        monkeypatch.setattr(cyclic, "KERNEL_LEAD", lead)
+        run = run_embedded(tab, options=opts, on_cycle=stall(seconds))
+        s, skipped = run.summary, run.bridge.skipped
+        assert s.sync_source == "kernel" and s.stop_reason is None, lead
+        assert 0.016 < np.median(np.diff(run.bridge._sync_times)) < 0.024
+        assert s.final_position_error_counts == 0 and s.emcy == []
+        assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
+        if lead:
+            assert skipped == [] and s.missed_deadlines == 0 and s.frames_lost == 0
+        else:
+            assert 1 <= len(skipped) <= 2 and s.missed_deadlines >= len(skipped)
+            assert s.drive_lost == len(skipped) == s.frames_lost

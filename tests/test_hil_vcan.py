@@ -3,11 +3,12 @@
 Run inside ``../shared/vcan-vm/run`` where this machine's kernel has no
 SocketCAN (see .ci/vcan_tests.sh).  Both speak CANopen; the SYNC comes from
 the kernel's broadcast manager (``--sync kernel``, the socketcan default) at
-a period the emulated guest's two Python processes answer within
-(SYNC_PERIOD: at 25 ms 3 windows of 4438 were missed there, each to a stall
-of the emulator longer than a period; at 40 ms the RPDO left up to 36 ms
-after its SYNC (p99 17 ms).  A missed window is bridged by the drive and
-shows in missed_deadlines / frames_lost, and the end state then differs.)
+a period the emulated guest's two Python processes keep up with: the bridge
+sends each target up to 4 SYNCs ahead, naming its SYNC (0x2007), so a stall
+of the emulator up to 4 periods costs nothing (sent only after each SYNC, at
+25 ms 3 windows of 4438 were missed there, and at 50 ms an RPDO still left
+51 ms after its SYNC).  A missed window is bridged by the drive and shows in
+missed_deadlines / frames_lost, and the end state then differs.
 No wall-clock assertions: the drive steps in virtual time, so the end state
 is exact: on the target count, the residual equal to the offline prediction.
 """
@@ -27,7 +28,7 @@ from hil.table import load_table
 from hil.testing import write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
-SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.05")
+SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.025")
 
 
 def _vcan_reason() -> str | None:
