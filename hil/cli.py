@@ -171,9 +171,12 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         sys.exit(EXIT_STOPPED)
     finally:
         signal.signal(signal.SIGINT, previous)
-        if logger is not None:
-            logger.stop()   # flushed and closed on every path
+        close_error = _close_log(logger, log_path)
     summary.log = log_path
+    if close_error and not summary.log_error:
+        summary.log_error = close_error
+    if summary.log_error and log_path:
+        _salvage_log(log_path)
     summary.warnings.extend(warnings)
     summary.bus_load_estimate = load
     if plot_path and bridge is not None:
@@ -183,6 +186,33 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     _report(summary, as_json)
     if summary.stop_reason is not None:
         sys.exit(EXIT_INTERRUPTED if "Ctrl-C" in summary.stop_reason else EXIT_STOPPED)
+
+
+TEXT_LOGS = (".asc", ".log", ".csv", ".trc")
+
+
+def _close_log(logger: can.Listener | None, path: str | None) -> str | None:
+    """Flush and close the log on every path; say why if that fails."""
+    if logger is None or path is None:
+        return None
+    try:
+        logger.stop()
+        return None
+    except (OSError, ValueError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+
+
+def _salvage_log(path: str) -> None:
+    """A log that failed (a full disk) keeps what it wrote readable: a text log is cut back
+    to its last whole line (a binary BLF keeps its whole containers)."""
+    if Path(path).suffix.lower() not in TEXT_LOGS:
+        return
+    try:
+        with open(path, "rb+") as f:
+            data = f.read()
+            f.truncate(data.rfind(b"\n") + 1)
+    except OSError:
+        pass
 
 
 def _report(s: Summary, as_json: bool) -> None:

@@ -185,3 +185,53 @@ def test_msic_drive_refuses_bad_options(args: tuple[str, ...], want: str) -> Non
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
     assert "Traceback" not in p.stderr
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounting a 200 kB tmpfs needs root")
+def test_a_log_on_a_full_filesystem_stops_at_rest_and_what_it_wrote_reads(
+        header: Path, tmp_path: Path) -> None:
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        log = mnt / "run.log"
+        p = _cli("stream", str(header), "--json", "--log", str(log))
+        assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+        import json
+
+        s = json.loads(p.stdout)
+        assert "the log failed" in s["stop_reason"] and "No space" in s["log_error"]
+        assert s["drive_state"] == "switch on disabled"          # quick stop ran to rest
+        assert s["final_position_counts"] is not None and s["stopped_at_tick"] > 0
+        frames = list(can.LogReader(str(log)))                   # the part written reads
+        assert 1000 < len(frames) < s["frames_sent"] + s["frames_received"]
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_two_ctrl_c_50_ms_apart_still_end_at_rest_with_a_complete_log(
+        header: Path, tmp_path: Path) -> None:
+    import json
+    import signal
+
+    log = tmp_path / "run.log"
+    env = dict(os.environ)
+    env.pop("CAN_INTERFACE", None)
+    p = subprocess.Popen([sys.executable, "-c", "from hil.cli import main; main()", "stream",
+                          str(header), "--json", "--log", str(log)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    assert p.stderr is not None and "streaming" in p.stderr.readline()
+    time.sleep(2.0)
+    p.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130 and "Traceback" not in err, err
+    s = json.loads(out)
+    assert "Ctrl-C" in s["stop_reason"] and s["drive_state"] == "switch on disabled"
+    frames = list(can.LogReader(str(log)))
+    assert len(frames) == s["frames_sent"] + s["frames_received"]
+    tpdo1 = [f for f in frames if f.arbitration_id == 0x181][-3:]
+    assert len({bytes(f.data)[2:6] for f in tpdo1}) == 1         # at rest: position constant
