@@ -85,6 +85,17 @@ class Master:
         assert self.state is State.OPERATION_ENABLED
 
 
+def _accelerating(node: Axis, ticks: int) -> tuple[Master, int]:
+    """Enable, then speed up by one count per tick per tick (1 m/s^2 at 1 kHz)."""
+    m = Master(node)
+    m.enable()
+    x = 0
+    for k in range(ticks):
+        x += k
+        m.cycle(cia402.ENABLE_OPERATION, x)
+    return m, x
+
+
 def _node(**kw: object) -> Axis:
     return Axis(DriveConfig(**kw), default_plant())  # type: ignore[arg-type]
 
@@ -121,12 +132,7 @@ def test_ideal_following_and_a_target_step_beyond_v_max_quick_stops() -> None:
 
 def test_watchdog_counts_cycles_without_setpoint() -> None:
     node = _node(watchdog_cycles=3)
-    m = Master(node)
-    m.enable()
-    x = 0
-    for k in range(100):
-        x += k
-        m.cycle(cia402.ENABLE_OPERATION, x)
+    m, x = _accelerating(node, 100)
     m.cycle(0, None, send_setpoint=False)
     m.cycle(0, None, send_setpoint=False)
     assert node.state is State.OPERATION_ENABLED          # 2 missing: still following
@@ -152,12 +158,7 @@ def test_bad_config_is_a_design_error() -> None:
 def test_quick_stop_option_6_holds_and_reenables_at_rest() -> None:
     node = _node()
     node.quick_stop_option = 6
-    m = Master(node)
-    m.enable()
-    x = 0
-    for k in range(150):
-        x += k
-        m.cycle(cia402.ENABLE_OPERATION, x)
+    m, x = _accelerating(node, 150)
     m.cycle(cia402.QUICK_STOP, x)
     assert node.state is State.QUICK_STOP_ACTIVE
     m.cycle(cia402.ENABLE_OPERATION, x)                 # not while ramping (transition 16)
@@ -174,12 +175,7 @@ def test_quick_stop_option_6_holds_and_reenables_at_rest() -> None:
 def test_a_communication_fault_ramps_to_rest_or_quick_stops() -> None:
     for quick, final in ((False, State.FAULT), (True, State.SWITCH_ON_DISABLED)):
         node = _node()
-        m = Master(node)
-        m.enable()
-        x = 0
-        for k in range(150):
-            x += k
-            m.cycle(cia402.ENABLE_OPERATION, x)
+        m, x = _accelerating(node, 150)
         node.fault(Reason.HEARTBEAT, quick_stop=quick)
         for _ in range(500):
             m.cycle(cia402.ENABLE_OPERATION, x)         # the master still asks: ignored
