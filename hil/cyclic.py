@@ -78,6 +78,7 @@ class Cyclic:
                                == self.link.cobs.master_heartbeat)
             if sent or own:
                 self.frames_sent += 1
+                msg.is_rx = False                  # the log marks the bridge's own frames
             else:
                 self.frames_received += 1
             if self._counting:

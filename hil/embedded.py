@@ -25,10 +25,10 @@ class EmbeddedDrive:
 
     def __init__(self, cfg: DriveConfig, plant: ModalPlant, channel: str | None = None,
                  wrap_drive_bus: Callable[[can.BusABC], can.BusABC] | None = None,
-                 sync_timeout: float = 0.5) -> None:
+                 sync_timeout: float = 0.5, eds: str | None = None) -> None:
         # no trailing digits: log writers read those as a channel number (BLF: < 65536)
         self.channel = channel or f"msic-hil-{uuid.uuid4().hex[:8]}-virtual"
-        self.drive = CanopenDrive(cfg, plant)
+        self.drive = CanopenDrive(cfg, plant, eds)
         self._wrap = wrap_drive_bus
         self._stop = threading.Event()
         self._sync_timeout = sync_timeout

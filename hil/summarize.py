@@ -63,9 +63,12 @@ def summarize(bridge: Bridge, stop_reason: str | None) -> Summary:
         ticks = settle_window(K, S) + bridge.stream_cycle0
         both = [c for c in ticks if c in fb.swing and c in fb.slosh]
         m = Residual.of([fb.swing[c] for c in both], [fb.slosh[c] for c in both])
-        s.residual_theta = m.theta if m.samples else None
-        s.residual_eta = m.eta if m.samples else None
         s.residual_samples = m.samples
+        if m.samples == S:
+            s.residual_theta, s.residual_eta = m.theta, m.eta
+        elif fb.counter:      # a maximum over a window with holes is not the residual
+            s.warnings.append(f"residual not measured: {S - m.samples} of the {S} settle "
+                              "samples were lost")
     return s
 
 

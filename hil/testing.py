@@ -18,6 +18,7 @@ from .bridge import Bridge, BridgeOptions, Summary
 from .drive import CanopenDrive
 from .embedded import EmbeddedDrive
 from .faultbus import Fault, FaultBus
+from .od import load_od
 from .plant_config import PlantConfig
 from .plant_stepper import ModalPlant
 from .table import StreamTable, table_from_profile
@@ -77,8 +78,10 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
                  drive: DriveConfig | None = None, plant: ModalPlant | None = None,
                  logger: can.Listener | None = None,
                  on_cycle: Callable[[int], None] | None = None,
-                 before: Callable[[Bridge], None] | None = None) -> Run:
-    """Bridge and virtual drive in this process; faults on the way down or up."""
+                 before: Callable[[Bridge], None] | None = None,
+                 eds: str | None = None) -> Run:
+    """Bridge and virtual drive in this process; faults on the way down or up; ``eds``:
+    another EDS, served by the drive and read by the bridge."""
     pl = plant or default_plant()
     cfg = drive or DriveConfig(rate=table.rate, counts_per_m=table.counts_per_m)
     opts = options or BridgeOptions(settle_s=0.3)
@@ -88,7 +91,7 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
         holder["up"] = FaultBus(bus, list(uplink), armed=False)
         return holder["up"]
 
-    emb = EmbeddedDrive(cfg, pl, wrap_drive_bus=wrap)
+    emb = EmbeddedDrive(cfg, pl, wrap_drive_bus=wrap, eds=eds)
     with emb as bus:
         down = FaultBus(bus, list(downlink), armed=False)
 
@@ -100,7 +103,8 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
                 on_cycle(k)
 
         sync_bus = emb.sync_bus() if opts.sync == "kernel" else None
-        bridge = Bridge(down, table, pl, opts, logger, tick, sync_bus=sync_bus)
+        bridge = Bridge(down, table, pl, opts, logger, tick, sync_bus=sync_bus,
+                        od=None if eds is None else load_od(cfg.node, eds))
         if before is not None:
             before(bridge)
         try:

@@ -51,8 +51,10 @@ def test_master_heartbeat_lost_mid_move_faults_the_drive_to_rest(short: object) 
         run_link = bridge.link
 
     opts = BridgeOptions(settle_s=0.3, heartbeat_timeout_s=0.3)    # real time: 1 kHz
-    run = run_embedded(short, options=opts, on_cycle=silence, before=grab)
+    log = Frames()
+    run = run_embedded(short, options=opts, on_cycle=silence, before=grab, logger=log)
     s = run.summary
+    assert len(log.frames) == s.frames_sent + s.frames_received    # a complete log
     assert s.drive_fault_reason == "heartbeat" and "0x8130" in s.emcy
     assert 300 < s.drive_fault_tick < 300 + 600          # 0.3 s (+ the host's lag) later
     assert "left operation enabled" in s.stop_reason and s.drive_state == State.FAULT.value
@@ -85,6 +87,31 @@ def test_nmt_stop_mid_move_ramps_to_rest_and_the_bridge_confirms_it(short: objec
     assert s.drive_state == State.FAULT.value and s.drive_nmt_state == "pre-operational"
     assert s.final_position_counts == round(run.drive.axis.position)
     assert any(f.arbitration_id == 0 and bytes(f.data) == b"\x80\x01" for f in log.frames)
+    assert len(log.frames) == s.frames_sent + s.frames_received    # a complete log
+
+
+def test_a_drive_without_the_crane_sensors_streams_and_reports_position_only(
+        short: object, tmp_path: Path) -> None:
+    """A vendor's CiA 402 drive has no 0x2000-0x2007: the bridge maps the standard 6-byte
+    TPDO1 and RPDO1, pairs TPDO1s by order, and leaves the residual unmeasured."""
+    text = O.eds_path().read_text()
+    for index in range(0x2000, 0x2013):
+        text = re.sub(rf"\[{index:04X}(sub\d+)?\][^\[]*", "", text)
+        text = re.sub(rf"^\d+=0x{index:04X}\r?\n", "", text, flags=re.M)
+    eds = tmp_path / "plain402.eds"
+    eds.write_text(text)
+    assert not O.has_sensors(O.load_od(1, eds))
+    log = Frames()
+    run = run_embedded(short, options=fast(), eds=str(eds), logger=log)
+    s = run.summary
+    assert s.stop_reason is None and s.final_position_error_counts == 0
+    assert s.final_position_counts == s.target_position_counts
+    assert s.residual_theta is None and s.residual_samples == 0 and s.warnings == []
+    assert s.predicted_residual_theta is not None                # the prediction still is
+    sizes = {f.arbitration_id: len(f.data) for f in log.frames if f.arbitration_id in
+             (0x201, 0x181, 0x281, 0x381)}
+    assert sizes == {0x201: 6, 0x181: 6}
+    assert s.frames_lost == 0 and s.frames_rejected == 0
 
 
 def test_a_drive_that_never_boots_is_named_after_a_bounded_time(short: object) -> None:

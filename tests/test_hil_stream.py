@@ -93,6 +93,15 @@ def test_bad_feedback_is_rejected_and_counted_by_the_bridge(short: object) -> No
     assert s.final_position_error_counts == 0
 
 
+def test_a_gap_in_the_settle_window_leaves_the_residual_unmeasured(short: object) -> None:
+    k = short.ticks_total + 10                               # type: ignore[attr-defined]
+    s = run_embedded(short, uplink=[Fault("drop", TPDO2, k)], options=fast()).summary
+    assert s.stop_reason is None and s.final_position_error_counts == 0
+    assert s.residual_samples == s.settle_ticks - 1 and s.residual_theta is None
+    assert s.warnings == [f"residual not measured: 1 of the {s.settle_ticks} settle samples "
+                          "were lost"]
+
+
 def test_a_lost_status_tpdo_is_counted_and_its_cycle_skipped(short: object) -> None:
     s = run_embedded(short, uplink=[Fault("drop", TPDO1, 100)], options=fast()).summary
     assert s.stop_reason is None and s.final_position_error_counts == 0
@@ -144,6 +153,9 @@ def test_ctrl_c_mid_stream_quick_stops_and_leaves_a_complete_log(short: object,
         assert run.drive.axis.fault_reason.name == "QUICK_STOP"
         frames = list(can.LogReader(str(path)))
         assert len(frames) == s.frames_sent + s.frames_received
+        if suffix in (".blf", ".asc"):                       # formats that keep direction
+            assert all(not f.is_rx for f in frames if f.arbitration_id in (SP, SYNC))
+            assert all(f.is_rx for f in frames if f.arbitration_id == TPDO1)
         cws = [int.from_bytes(f.data[:2], "little") for f in frames if f.arbitration_id == SP]
         assert cia402.QUICK_STOP in cws and cws[-1] == cia402.DISABLE_VOLTAGE
         last_fb = [f for f in frames if f.arbitration_id == TPDO1][-1]
