@@ -37,24 +37,18 @@ from typing import Any
 import can
 import canopen
 from canopen.objectdictionary import ODVariable
-from canopen.sdo import SdoAbortedError
 
 from . import od as O
 from .axis import Axis, DriveConfig, Reason
-from .cia402 import QUICK_STOP_OPTIONS, State
+from .cia402 import State
 from .conet import BusNetwork
 from .drive_pdo import (
-    ABORT_DEVICE_STATE,
-    ABORT_VALUE_HIGH,
-    ABORT_VALUE_LOW,
-    ABORT_VALUE_RANGE,
     EMCY_CODES,
     EMCY_PDO_TOO_LONG,
     ERROR_REGISTER_BITS,
     SYNCHRONOUS,
-    TRANS_TYPES,
     Pdo,
-    check_mapping,
+    check_write,
     configured,
 )
 from .plant_stepper import ModalPlant
@@ -194,33 +188,10 @@ class CanopenDrive:
 
     def _check_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         """Refuse a write the drive cannot take, with CiA 301's abort code."""
-        v = od.decode_raw(data) if od.data_type in canopen.objectdictionary.NUMBER_TYPES \
-            else None
-        if isinstance(v, (int, float)):
-            if od.min is not None and v < od.min:
-                raise SdoAbortedError(ABORT_VALUE_LOW)
-            if od.max is not None and v > od.max:
-                raise SdoAbortedError(ABORT_VALUE_HIGH)
         if index == O.ERROR_FIELD:
             self._errors.clear()          # writing 0 to sub 0 clears the history
-        elif index == O.MODES and v not in (0, 8):
-            raise SdoAbortedError(ABORT_VALUE_RANGE)
-        elif index == O.QUICK_STOP_OPTION and v not in QUICK_STOP_OPTIONS:
-            raise SdoAbortedError(ABORT_VALUE_RANGE)
-        elif index == O.ABORT_CONNECTION and v not in (1, 3):
-            raise SdoAbortedError(ABORT_VALUE_RANGE)
-        elif index == O.QUICK_STOP_DECEL and v > self.cfg.a_max_counts:
-            raise SdoAbortedError(ABORT_VALUE_HIGH)
-        elif index == O.INTERPOLATION_PERIOD and self.axis.enabled():
-            raise SdoAbortedError(ABORT_DEVICE_STATE)
-        elif index == O.COB_ID_SYNC and (v & 0x40000000 or v & 0x7FF == 0):
-            raise SdoAbortedError(ABORT_VALUE_RANGE)   # this drive consumes SYNC only
-        elif O.RPDO_COMM <= index < O.RPDO_COMM + 4 or O.TPDO_COMM <= index < O.TPDO_COMM + 4:
-            if subindex == 2 and v not in TRANS_TYPES:
-                raise SdoAbortedError(ABORT_VALUE_RANGE)
-        elif (O.RPDO_MAP <= index < O.RPDO_MAP + 4 or O.TPDO_MAP <= index < O.TPDO_MAP + 4) \
-                and subindex == 0 and v:
-            check_mapping(self.od, self.value, index, int(v))
+        check_write(self.od, self.value, index, subindex, od, data, self.axis.enabled(),
+                    self.cfg.a_max_counts)
 
     def _after_write(self, index: int, subindex: int) -> None:
         v = self.value(index, subindex)
@@ -481,28 +452,3 @@ class CanopenDrive:
                 "frames_lost": a.missing_setpoints, "rejected_by": dict(self.stats.rejected_by),
                 "emcy": [f"0x{c:04X}" for c, _, _ in self.stats.emcy],
                 "theta": theta, "eta": eta}
-
-
-def run_drive(bus: can.BusABC, drive: CanopenDrive, stop: threading.Event,
-              sync_timeout: float = 0.1) -> None:
-    """Boot ``drive`` on ``bus`` and serve it until ``stop`` is set.
-
-    SYNC clocks the drive.  If none arrives for ``sync_timeout`` s while the axis
-    may move, the drive runs on its own clock at its period, so a silent bus
-    still trips the watchdog and the ramp reaches rest.
-    """
-    if drive.network is None:
-        drive.attach(bus)
-    drive.boot()
-    try:
-        while not stop.is_set():
-            now = time.monotonic()
-            own = drive.axis.needs_clock() and now - drive.last_sync > sync_timeout
-            frame = bus.recv(timeout=drive.axis.period if own else min(sync_timeout, 0.05))
-            if frame is not None:
-                drive.receive(frame)
-            elif own:
-                drive.own_cycle()
-            drive.poll(time.monotonic())
-    finally:
-        drive.local.nmt.stop_heartbeat()

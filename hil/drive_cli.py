@@ -19,7 +19,8 @@ from . import od as O
 from .axis import DriveConfig
 from .busopen import choose_bus
 from .cia402 import State
-from .drive import CanopenDrive, run_drive
+from .drive import CanopenDrive
+from .drive_loop import run_drive
 from .plant_config import config_from_options, plant_options
 
 ONCE_QUIET_S = 1.0

@@ -14,11 +14,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.objectdictionary import NUMBER_TYPES, ObjectDictionary, ODVariable
 from canopen.sdo import SdoAbortedError
 
 from . import od as O
 from .axis import Reason
+from .cia402 import QUICK_STOP_OPTIONS
 
 # SDO abort codes (CiA 301 table 22)
 ABORT_UNSUPPORTED = 0x06010000
@@ -100,3 +101,34 @@ def configured(od: ObjectDictionary, value: Callable[[int, int], Any], comm: int
         out.append(Pdo(n + 1, cob & 0x7FF, value(comm + n, 2), entries, fmt.size, fmt,
                        cycle_at=at[0] if at else None))
     return out
+
+
+def check_write(od: ObjectDictionary, value: Callable[[int, int], Any], index: int,
+                subindex: int, var: ODVariable, data: bytes, enabled: bool,
+                a_max_counts: int) -> None:
+    """Refuse a write the drive cannot take, with CiA 301's abort code (raises
+    SdoAbortedError); ``enabled``: the axis is enabled; ``a_max_counts``: its own limit."""
+    v = var.decode_raw(data) if var.data_type in NUMBER_TYPES else None
+    if isinstance(v, (int, float)):
+        if var.min is not None and v < var.min:
+            raise SdoAbortedError(ABORT_VALUE_LOW)
+        if var.max is not None and v > var.max:
+            raise SdoAbortedError(ABORT_VALUE_HIGH)
+    if index == O.MODES and v not in (0, 8):
+        raise SdoAbortedError(ABORT_VALUE_RANGE)
+    if index == O.QUICK_STOP_OPTION and v not in QUICK_STOP_OPTIONS:
+        raise SdoAbortedError(ABORT_VALUE_RANGE)
+    if index == O.ABORT_CONNECTION and v not in (1, 3):
+        raise SdoAbortedError(ABORT_VALUE_RANGE)
+    if index == O.QUICK_STOP_DECEL and v is not None and v > a_max_counts:
+        raise SdoAbortedError(ABORT_VALUE_HIGH)
+    if index == O.INTERPOLATION_PERIOD and enabled:
+        raise SdoAbortedError(ABORT_DEVICE_STATE)
+    if index == O.COB_ID_SYNC and v is not None and (v & 0x40000000 or v & 0x7FF == 0):
+        raise SdoAbortedError(ABORT_VALUE_RANGE)   # this drive consumes SYNC only
+    if (O.RPDO_COMM <= index < O.RPDO_COMM + 4 or O.TPDO_COMM <= index < O.TPDO_COMM + 4) \
+            and subindex == 2 and v not in TRANS_TYPES:
+        raise SdoAbortedError(ABORT_VALUE_RANGE)
+    if (O.RPDO_MAP <= index < O.RPDO_MAP + 4 or O.TPDO_MAP <= index < O.TPDO_MAP + 4) \
+            and subindex == 0 and v:
+        check_mapping(od, value, index, int(v))

@@ -16,7 +16,8 @@ from types import TracebackType
 import can
 
 from .axis import DriveConfig
-from .drive import CanopenDrive, run_drive
+from .drive import CanopenDrive
+from .drive_loop import run_drive
 from .plant_stepper import ModalPlant
 
 

@@ -24,7 +24,8 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from hil import od as O
 from hil.axis import DriveConfig
-from hil.drive import CanopenDrive, run_drive
+from hil.drive import CanopenDrive
+from hil.drive_loop import run_drive
 from hil.residual import predict_residual
 from hil.table import load_table
 from hil.testing import default_plant, write_default_header
