@@ -93,10 +93,18 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
     (truncated, a macro or array missing or malformed); returns the softer
     problems (CRC mismatch, tick counts that disagree) for the validator to report.
     """
-    if END_MARKER not in text[-200:]:
+    if END_MARKER not in text:
         raise TableError("the file is truncated: it does not end with the end-of-table "
                          f"marker {END_MARKER!r} (incomplete copy, or not an msic-codegen header)")
-    g = _GEN.search(text)
+    gens = list(_GEN.finditer(text))
+    if text.count(END_MARKER) > 1 or len(gens) > 1:
+        # a C compiler would take the first table and a stream the last: refuse both
+        raise TableError(f"the file holds {max(text.count(END_MARKER), len(gens))} tables "
+                         "(headers concatenated?): one header, one table")
+    if text[text.index(END_MARKER) + len(END_MARKER):].strip():
+        raise TableError(f"text after the end-of-table marker {END_MARKER!r}: a header ends "
+                         "there")
+    g = gens[0] if gens else None
     if not g:
         raise TableError("no <PREFIX>_GENERATOR \"msic-codegen ...\" line: not an msic-codegen "
                          "header")

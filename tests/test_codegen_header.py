@@ -167,6 +167,22 @@ def test_a_truncated_file_is_caught(header, tmp_path, keep):
         read_header(bad)
 
 
+def test_two_headers_in_one_file_or_text_after_the_end_are_refused(header, tmp_path):
+    """A C compiler takes the first table of a concatenation, a stream the last: neither."""
+    text = header.read_text()
+    both = tmp_path / "both.h"
+    both.write_text(text + text.replace("MSIC_", "OTHER_"))
+    with pytest.raises(TableError, match="holds 2 tables"):
+        read_header(both)
+    tail = tmp_path / "tail.h"
+    tail.write_text(text + "\nint x;\n")
+    with pytest.raises(TableError, match="text after the end-of-table marker"):
+        read_header(tail)
+    ok = tmp_path / "ok.h"
+    ok.write_text(text + "\n\n")                      # whitespace after the end is fine
+    assert read_header(ok).rate == read_header(header).rate
+
+
 def test_edited_tick_count_is_named(header, tmp_path):
     text = header.read_text()
     bad = tmp_path / "bad.h"
