@@ -265,6 +265,11 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
     alt_res, _ = build_table(alt).residual()
     warnings = [f"{w:.6g} rad/s has only {s:.3g} samples per period at {r} Hz (< 10)"
                 for w, s in sparse_frequencies(r, dm.omegas)]
+    played = float(tab.playback().position[-1])
+    if abs(played - distance) > 1e-9 * max(distance, 1.0):
+        where = "short of" if played < distance else "past"
+        warnings.append(f"the table ends at {played:.9g} m, {1e3 * abs(distance - played):.4g}"
+                        f" mm {where} the distance {distance:g} m (--quantize {quantize})")
     record = {"tau_a_continuous": ref.tau_a, "T_continuous": ref.T,
               "cost_ticks": tab.ticks_total - ref.T * r, "residual": [float(x) for x in res],
               "residual_alt": [float(x) for x in alt_res], "alt_name": alt.quantize}
@@ -307,6 +312,7 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
         "accel": list(tab.accel), "ticks_accel": tab.ticks_accel,
         "ticks_cruise": tab.ticks_cruise, "ticks_total": tab.ticks_total,
         "tau_a": tab.tau_a, "T": tab.T, "v_cruise": tab.v_cruise, "distance": tab.distance,
+        "distance_played": played,
         "a_max": a_max, "v_max": v_max, "j_max": j_max, "jerk_peak": jerk_peak,
         "limited_by": qd.limited_by,
         "residual": [float(x) for x in res],

@@ -66,6 +66,17 @@ def test_generate_json_has_the_design(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
 
 
+def test_a_table_that_misses_the_distance_says_so(tmp_path):
+    """--quantize round used to end 17-39 mm off with warnings [] and distance 0.3."""
+    _, s = gen(tmp_path, "--rate", "100", "--quantize", "round", "--distance", "0.3")
+    off = s["distance_played"] - 0.3
+    assert abs(off) > 1e-3 and s["distance"] == 0.3
+    assert any(f"{1e3 * abs(off):.4g} mm" in w for w in s["warnings"]), s["warnings"]
+    _, e = gen(tmp_path, "--rate", "100", "--distance", "0.3", name="exact.h")
+    assert abs(e["distance_played"] - 0.3) < 1e-9 and not any("ends at" in w
+                                                                for w in e["warnings"])
+
+
 @pytest.mark.parametrize("rate", ["1000", "100"])
 def test_validate_exact_vs_round_residuals(tmp_path, rate):
     exact, s = gen(tmp_path, *PAPER, "--rate", rate, name="exact.h")
