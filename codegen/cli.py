@@ -23,7 +23,7 @@ from typing import Any
 import click
 
 from codegen.version import __version__
-from msic.clitools import usage_errors
+from msic.clitools import Group, usage_errors
 from msic.errors import DesignError
 from msic.spec import (
     NOMINAL_A_MAX,
@@ -90,7 +90,7 @@ def _check_prefix(prefix: str) -> str:
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
 
-@click.group(invoke_without_command=True, context_settings=CONTEXT)
+@click.group(cls=Group, invoke_without_command=True, context_settings=CONTEXT)
 @click.option("--rate", default="1000", show_default=True,
               help="Drive sample rate, Hz: a positive whole number.")
 @click.option("-o", "--output", default="drive_table.h", show_default=True,

@@ -11,6 +11,7 @@ from pathlib import Path
 import can
 import click
 
+from msic.clitools import Group
 from msic.errors import DesignError
 
 from . import od as O
@@ -31,7 +32,7 @@ EXIT_INTERRUPTED = 130
 LOAD_WARN = 0.7
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
 def main() -> None:
     """Hardware-in-the-loop over CAN: stream drive tables to a CiA 402 drive."""
 

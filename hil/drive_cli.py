@@ -13,6 +13,7 @@ from types import FrameType
 import can
 import click
 
+from msic.clitools import Command
 from msic.errors import DesignError
 
 from . import od as O
@@ -26,7 +27,7 @@ from .plant_config import config_from_options, plant_options
 ONCE_QUIET_S = 1.0
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.command(cls=Command, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--interface", default=None,
               help="python-can interface, e.g. socketcan. Default: python-can's configuration.")
 @click.option("--channel", default=None, help="Channel, e.g. vcan0.")

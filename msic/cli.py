@@ -14,7 +14,7 @@ from typing import Any
 
 import click
 
-from msic.clitools import usage_errors
+from msic.clitools import Group, usage_errors
 from msic.errors import DesignError
 from msic.spec import (
     NOMINAL_A_MAX,
@@ -29,7 +29,7 @@ from msic.spec import (
 )
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="msic")
 def main() -> None:
     """Multi-step input commands: move a swinging, sloshing load fast and leave it still."""

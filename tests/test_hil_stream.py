@@ -94,7 +94,8 @@ def test_bad_feedback_is_rejected_and_counted_by_the_bridge(short: object) -> No
 
 
 def test_a_gap_in_the_settle_window_leaves_the_residual_unmeasured(short: object) -> None:
-    k = short.ticks_total + 10                               # type: ignore[attr-defined]
+    # counted from the stream's tick 0 on the bridge, which runs up to 50 cycles ahead
+    k = short.ticks_total + 100                              # type: ignore[attr-defined]
     s = run_embedded(short, uplink=[Fault("drop", TPDO2, k)], options=fast()).summary
     assert s.stop_reason is None and s.final_position_error_counts == 0
     assert s.residual_samples == s.settle_ticks - 1 and s.residual_theta is None
