@@ -11,6 +11,7 @@ from pathlib import Path
 import can
 import click
 
+from msic.atomic import check_output_path
 from msic.clitools import Group
 from msic.errors import DesignError
 
@@ -104,6 +105,10 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     try:
         if log_path and Path(log_path).suffix.lower() not in LOG_SUFFIXES:
             raise DesignError("log", log_path, "a file ending in " + ", ".join(LOG_SUFFIXES))
+        if log_path:
+            check_output_path(log_path, "log")
+        if plot_path:
+            check_output_path(plot_path, "plot")      # now, not after the whole stream
         if not 1 <= node <= 127:
             raise DesignError("node", node, "a CANopen node ID 1..127")
         if not 0 < response_timeout <= 3600:      # NaN fails too

@@ -12,9 +12,13 @@ from pathlib import Path
 
 from msic.errors import DesignError
 
+PSEUDO_FS = ("/proc", "/sys", "/dev")
+
 
 def check_output_path(path: str | os.PathLike[str], name: str = "output") -> Path:
-    """The target as a Path, or a DesignError if its folder does not exist."""
+    """The target as a Path, or a DesignError if it cannot be written: its folder missing,
+    read-only or a kernel pseudo-filesystem, or the target a folder.  Called before the
+    work starts, so a long run does not end in a write that fails."""
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     if not folder.is_dir():
@@ -22,6 +26,13 @@ def check_output_path(path: str | os.PathLike[str], name: str = "output") -> Pat
                           f"({folder} does not exist)")
     if p.is_dir():
         raise DesignError(name, str(path), "a file path, not a folder")
+    real = folder.resolve()
+    if any(real == Path(v) or Path(v) in real.parents for v in PSEUDO_FS):
+        raise DesignError(name, str(path), "a path on a real filesystem",
+                          f"{real} is under a kernel pseudo-filesystem")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise DesignError(name, str(path), "a path in a folder this process can write",
+                          f"{folder} is read-only or not ours")
     return p
 
 

@@ -262,3 +262,25 @@ def test_two_ctrl_c_50_ms_apart_still_end_at_rest_with_a_complete_log(
     assert len(frames) == s["frames_sent"] + s["frames_received"]
     tpdo1 = [f for f in frames if f.arbitration_id == 0x181][-3:]
     assert len({bytes(f.data)[2:6] for f in tpdo1}) == 1         # at rest: position constant
+
+
+def test_cli_output_paths_are_checked_before_the_stream(header: Path, tmp_path: Path) -> None:
+    """--plot in a missing folder used to fail only after the whole stream, losing it."""
+    cases = [("--plot", str(tmp_path / "no" / "run.png"), "error: plot="),
+             ("--log", "/proc/run.log", "error: log=/proc/run.log: a path on a real filesystem")]
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    mounted = os.geteuid() == 0 and subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(ro)],
+        capture_output=True).returncode == 0
+    if mounted:
+        cases.append(("--log", str(ro / "run.log"), "error: log="))
+    try:
+        for opt, path, want in cases:
+            t = time.monotonic()
+            p = _cli("stream", str(header), opt, path)
+            assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
+            assert "streaming" not in p.stderr and time.monotonic() - t < 20
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(ro)], capture_output=True)
