@@ -45,6 +45,9 @@ PLANT_SLOSH_MODES = 6
 """The crane model kept in full (swing + 6 sloshing modes), as msic.simulate uses it."""
 
 
+INT32_MAX = 2**31 - 1
+
+
 def _plant_model(h_over_w: float, l_over_h: float, n_modes: int) -> Any:
     """The crane model's ``n_modes`` lowest modes (what a designer models: ``.first(n)``)."""
     from msic.plant import CraneParams
@@ -242,6 +245,10 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
     v_max = check_positive("v_max", v_max, "m/s")
     distance = check_positive("distance", distance, "m")
     c = check_positive("counts_per_m", counts_per_m, "counts/m")
+    if c * distance > INT32_MAX:       # the drive's position objects (0x607A, 0x6064) are int32
+        raise DesignError("counts_per_m", c, f"at most {INT32_MAX / distance:.6g} counts/m, so "
+                          f"the {distance:g} m target fits a drive's int32 position "
+                          f"({INT32_MAX} counts)")
     d = target_counts(distance, c) / c if units == "counts" else distance
     ref = plan_move(dm, a_max, v_max, d)
     exact = quantize_exact(dm, r, a_max, v_max, d, reference=ref)

@@ -212,6 +212,10 @@ class StepCommand:
         return modal_state(self.profile, self.modes.omegas, self.modes.zetas)
 
 
+TAU_A_MAX = 1e6
+"""Longest acceleration stage designed, s (11.6 days)."""
+
+
 def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
                  zetas: ArrayLike | None = None, zvd_modes: ArrayLike | str | None = None,
                  virtual: ArrayLike | None = None) -> StepCommand:
@@ -223,6 +227,8 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
     dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
                                                                       virtual)
     tau_a = check_positive("tau_a", tau_a, "s")
+    if tau_a > TAU_A_MAX:      # steps of 1e300 s: their amplitudes underflow to zero
+        raise DesignError("tau_a", tau_a, f"an acceleration stage up to {TAU_A_MAX:g} s")
     v_f = check_positive("v_f", v_f, "m/s")
     M = system_matrix(dm, tau_a)
     sv = np.linalg.svd(M, compute_uv=False)

@@ -27,11 +27,15 @@ from msic.design import (
     design_modes,
     design_steps,
 )
-from msic.errors import InfeasibleError, check_positive
+from msic.errors import DesignError, InfeasibleError, check_positive
 
 GRID_PER_PERIOD = 128
 CHUNK = 256
 MAX_SPAN_PERIODS = 400.0
+MAX_EVALS = 2_000_000
+"""Trial lengths scanned at most (a few seconds): the search is bounded whatever the input."""
+TAU_LO_RANGE = (1e-6, 1e5)
+"""v_f / a_max, s: the time to cruise at a_max that the designer takes."""
 
 
 @dataclass(frozen=True)
@@ -61,9 +65,14 @@ def fastest_tau_a(omegas: ArrayLike | DesignModes, a_max: float, v_f: float,
     a_max = check_positive("a_max", a_max, "m/s^2")
     v_f = check_positive("v_f", v_f, "m/s")
     tau_lo = v_f / a_max
+    if not TAU_LO_RANGE[0] <= tau_lo <= TAU_LO_RANGE[1]:
+        raise DesignError("a_max/v_max", f"{a_max:g}/{v_f:g}", f"limits that reach the "
+                          f"velocity at a_max in {TAU_LO_RANGE[0]:g} s to "
+                          f"{TAU_LO_RANGE[1]:g} s (v / a_max is {tau_lo:.3g} s)")
     period_min = 2 * np.pi / float(dm.omegas.max())
     period_max = 2 * np.pi / float(dm.omegas.min())
-    h = min(period_min, tau_lo) / GRID_PER_PERIOD
+    # below a tenth of the fastest period the limit hardly binds: no finer grid than that
+    h = min(period_min, max(tau_lo, 0.1 * period_min)) / GRID_PER_PERIOD
     tau_stop = tau_lo + MAX_SPAN_PERIODS * max(period_max, tau_lo)
     evals = 0
 
@@ -73,6 +82,10 @@ def fastest_tau_a(omegas: ArrayLike | DesignModes, a_max: float, v_f: float,
     start = tau_lo
     prev_tail: tuple[float, float] | None = None     # last grid point of the previous chunk
     while start < tau_stop:
+        if evals >= MAX_EVALS:
+            raise InfeasibleError("a_max", a_max, f"an acceleration limit an MSIC of length "
+                                  f"<= {start:.3g} s keeps while reaching v_f={v_f:g} m/s (the "
+                                  f"search stops after {MAX_EVALS:.0e} trial lengths)")
         taus = start + h * np.arange(CHUNK)
         g = _peak(dm, taus, v_f) - a_max
         evals += taus.size

@@ -42,6 +42,10 @@ the bar every zero-vibration design here must meet, in continuous time or on the
 FloatArray = NDArray[np.float64]
 
 
+W_RANGE = (1e-3, 1e5)
+"""Natural frequencies the designer takes, rad/s: periods from 63 us to 1.7 h."""
+
+
 def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
                 name: str = "freqs") -> tuple[FloatArray, FloatArray]:
     """Validated (omegas, zetas) arrays: positive, finite, distinct; 0 <= zeta < 1."""
@@ -54,6 +58,11 @@ def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
     bad = ~np.isfinite(w) | (w <= 0)
     if bad.any():
         raise DesignError(name, float(w[bad][0]), "positive, finite frequencies in rad/s")
+    out = (w < W_RANGE[0]) | (w > W_RANGE[1])
+    if out.any():
+        raise DesignError(name, float(w[out][0]),
+                          f"frequencies from {W_RANGE[0]:g} to {W_RANGE[1]:g} rad/s (a slower "
+                          "mode needs a move of hours, a faster one a drive rate above 100 kHz)")
     ws = np.sort(w)
     close = np.flatnonzero(np.diff(ws) <= 1e-9 * ws[1:])
     if close.size:

@@ -62,6 +62,10 @@ def _rect(name: str, rho: float, depth: float, bx: float, bz: float, s: float,
     return RigidPart(name, m, s, x, m * (bx**2 + bz**2) / 12.0)
 
 
+RATIOS = {"h_over_w": (0.01, 0.49), "l_over_h": (0.1, 100.0)}
+"""The ranges ``CraneParams.from_ratios`` takes (h/W below H/W = 0.5: the tank holds it)."""
+
+
 @dataclass(frozen=True)
 class CraneParams:
     """The plant: container, link, liquid, gravity (SI units; defaults: Table 1)."""
@@ -107,7 +111,13 @@ class CraneParams:
 
     @classmethod
     def from_ratios(cls, h_over_w: float = 0.1, l_over_h: float = 3.0, **kw: Any) -> CraneParams:
-        """The paper's parametrization: h = (h/W) W and l = (l/H) H."""
+        """The paper's parametrization: h = (h/W) W and l = (l/H) H (the paper sweeps
+        h/W 0.1-0.4 and l/H around 3; outside RATIOS the model's modes leave the range the
+        designer takes, or the liquid is a film)."""
+        for name, v in (("h_over_w", h_over_w), ("l_over_h", l_over_h)):
+            lo, hi = RATIOS[name]
+            if not lo <= v <= hi:      # NaN fails too
+                raise DesignError(name.replace("_", "-"), v, f"a ratio from {lo:g} to {hi:g}")
         base = cls(**kw)
         return replace(base, h=h_over_w * base.W, l=l_over_h * base.H)
 

@@ -1,0 +1,81 @@
+"""msic-codegen and msic design under random finite, non-finite and extreme option values:
+every run ends in bounded time with exit 0 or 2, and never a traceback."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from codegen.cli import main as codegen_main
+from msic.cli import main as msic_main
+
+WILD = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "0", "-1", "1e-300", "1e300", "1e-12", "1e12",
+                     "abc", "", "1,", ",", "3,5,", "1e5", "1e-3"]),
+    st.floats(allow_nan=False, allow_infinity=False, min_value=-1e6, max_value=1e6)
+    .map(lambda x: f"{x:g}"),
+)
+EXAMPLES = int(os.environ.get("MSIC_FUZZ_EXAMPLES", "60"))
+"""Examples per run (CI: 60; MSIC_FUZZ_EXAMPLES=400 for a longer hunt)."""
+BOUND_S = 30.0
+"""Wall seconds one run may take (a default run is well under one)."""
+
+
+def _args(draw: st.DrawFn, options: tuple[str, ...]) -> list[str]:
+    chosen = draw(st.lists(st.sampled_from(options), min_size=1, max_size=3, unique=True))
+    out: list[str] = []
+    for opt in chosen:
+        out += [opt, draw(WILD)]
+    return out
+
+
+@st.composite
+def codegen_args(draw: st.DrawFn) -> list[str]:
+    return _args(draw, ("--rate", "--a-max", "--v-max", "--distance", "--freqs", "--zeta",
+                        "--counts-per-m", "--h-over-w", "--l-over-h", "--plant-modes"))
+
+
+@st.composite
+def design_args(draw: st.DrawFn) -> list[str]:
+    return _args(draw, ("--freqs", "--zeta", "--a-max", "--v-max", "--distance", "--tau-a"))
+
+
+def _check(cli: object, args: list[str]) -> None:
+    t = time.monotonic()
+    r = CliRunner().invoke(cli, args)   # type: ignore[arg-type]
+    took = time.monotonic() - t
+    assert r.exception is None or isinstance(r.exception, SystemExit), (args, r.exception)
+    assert r.exit_code in (0, 2), (args, r.exit_code, r.output)
+    assert "Traceback" not in r.output and took < BOUND_S, (args, took)
+    if r.exit_code == 2:
+        assert r.stderr.startswith("error: ") and r.stderr.count("\n") == 1, (args, r.stderr)
+
+
+@settings(max_examples=EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(args=codegen_args())
+def test_msic_codegen_under_wild_options(tmp_path: Path, args: list[str]) -> None:
+    _check(codegen_main, ["-o", str(tmp_path / "t.h"), *args])
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(args=design_args())
+def test_msic_design_under_wild_options(args: list[str]) -> None:
+    _check(msic_main, ["design", *args])
+
+
+@pytest.mark.parametrize("args", [["--freqs", "1e-8"], ["--freqs", "1e20"],
+                                  ["--freqs", "1e300"], ["--a-max", "1e-12"],
+                                  ["--a-max", "1e12"], ["--v-max", "1e-12"]])
+def test_inputs_that_used_to_hang_are_refused_quickly(args: list[str], tmp_path: Path) -> None:
+    for cli, pre in ((msic_main, ["design"]), (codegen_main, ["-o", str(tmp_path / "x.h")])):
+        t = time.monotonic()
+        r = CliRunner().invoke(cli, [*pre, *args])   # type: ignore[arg-type]
+        assert r.exit_code == 2 and r.stderr.startswith("error: "), (args, r.output)
+        assert time.monotonic() - t < 5.0
