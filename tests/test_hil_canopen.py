@@ -48,6 +48,11 @@ def rig() -> Iterator[Rig]:
     net = canopen.Network(can.Bus(interface="virtual", channel=channel))
     net.connect()
     node = canopen.BaseNode402(1, str(O.eds_path()))
+    # the library's own timeouts (0.2-0.8 s) are for a real bus; a loaded CI host with three
+    # Python threads needs more: its documented knobs, not a change of its code
+    node.TIMEOUT_SWITCH_STATE_FINAL = node.TIMEOUT_SWITCH_OP_MODE = 5.0
+    node.TIMEOUT_SWITCH_STATE_SINGLE = node.TIMEOUT_CHECK_TPDO = 2.0
+    node.sdo.RESPONSE_TIMEOUT = 2.0
     net.add_node(node)
     thread.start()
     try:
