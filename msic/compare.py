@@ -65,6 +65,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msic.errors import DesignError, check_positive
+from msic.fastest import check_limits
 from msic.modal import RESIDUAL_LIMIT, check_modes, normalized_residual
 from msic.playback import sampled_profile
 from msic.profile import Profile
@@ -415,6 +416,7 @@ def measure(name: str, b: Built, spec: CompareSpec, T_torb: float, design_time: 
 
 def compare(spec: CompareSpec, progress: Callable[[str], None] | None = None) -> Comparison:
     """Build and measure every wanted row (failures become rows with ``error``)."""
+    check_limits(spec.a_max, spec.v_max)
     T_torb = torb(spec.a_max, spec.v_max, spec.distance).T
     built: list[tuple[str, Built | None, float, str | None]] = []
     for name in spec.wanted():

@@ -48,6 +48,19 @@ class FastestResult:
     evaluations: int
 
 
+def check_limits(a_max: float, v: float) -> float:
+    """v / a_max, the time to reach v at a_max, refused outside TAU_LO_RANGE (every command
+    built from such limits would be sampled or scanned beyond any memory or time)."""
+    a_max = check_positive("a_max", a_max, "m/s^2")
+    v = check_positive("v_max", v, "m/s")
+    tau_lo = v / a_max
+    if not TAU_LO_RANGE[0] <= tau_lo <= TAU_LO_RANGE[1]:
+        raise DesignError("a_max/v_max", f"{a_max:g}/{v:g}", f"limits that reach the "
+                          f"velocity at a_max in {TAU_LO_RANGE[0]:g} s to "
+                          f"{TAU_LO_RANGE[1]:g} s (v / a_max is {tau_lo:.3g} s)")
+    return tau_lo
+
+
 def _peak(dm: DesignModes, taus: ArrayLike, v_f: float) -> np.ndarray:
     amps = amplitudes_batch(dm, taus, v_f)
     g = np.max(np.abs(amps), axis=-1)
@@ -64,11 +77,7 @@ def fastest_tau_a(omegas: ArrayLike | DesignModes, a_max: float, v_f: float,
                                                                       virtual)
     a_max = check_positive("a_max", a_max, "m/s^2")
     v_f = check_positive("v_f", v_f, "m/s")
-    tau_lo = v_f / a_max
-    if not TAU_LO_RANGE[0] <= tau_lo <= TAU_LO_RANGE[1]:
-        raise DesignError("a_max/v_max", f"{a_max:g}/{v_f:g}", f"limits that reach the "
-                          f"velocity at a_max in {TAU_LO_RANGE[0]:g} s to "
-                          f"{TAU_LO_RANGE[1]:g} s (v / a_max is {tau_lo:.3g} s)")
+    tau_lo = check_limits(a_max, v_f)
     period_min = 2 * np.pi / float(dm.omegas.max())
     period_max = 2 * np.pi / float(dm.omegas.min())
     # below a tenth of the fastest period the limit hardly binds: no finer grid than that

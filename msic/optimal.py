@@ -668,6 +668,10 @@ def optimal_stage(omegas: ArrayLike, a_max: float, v_f: float, rate: float = 100
     ts = 1.0 / rate
     search = _Search(w, z, a_max, v_f, v_lim, rate, opts)
     n_lo = int(np.ceil(v_f / (a_max * ts) - 1e-9)) - 1     # fewer ticks cannot reach v_f
+    if n_lo > MAX_TICKS:                                     # before any LP is built
+        raise DesignError("a_max", a_max, f"an acceleration that reaches v_f={v_f:g} m/s "
+                          f"within {MAX_TICKS} ticks at {rate:g} Hz "
+                          f"(>= {v_f * rate / MAX_TICKS:.3g} m/s^2)")
     if opts.band is not None or opts.j_max is not None:
         # fewer constraints, fewer ticks: the plain (ZV or ZVD) relaxation is a lower bound
         plain = _Search(w, z, a_max, v_f, v_lim, rate,

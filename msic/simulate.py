@@ -54,6 +54,10 @@ RECORD_DT = 0.01
 _BLOCK_DECAY = 30.0
 
 
+MAX_SAMPLES = 10_000_000
+"""Samples of one record at most (80 MB per signal)."""
+
+
 def record_times(t_end: float = RECORD_T_END, dt: float = RECORD_DT, t0: float = 0.0) -> FloatArray:
     """Sample times t0, t0 + dt, ..., t_end (801 for the paper's defaults)."""
     if not (np.isfinite(dt) and dt > 0):
@@ -61,6 +65,13 @@ def record_times(t_end: float = RECORD_T_END, dt: float = RECORD_DT, t0: float =
     if not (np.isfinite(t_end) and t_end > t0):
         raise DesignError("t_end", t_end, f"a finite end time after t0={t0:g} s")
     n = int(np.floor((t_end - t0) / dt + 1e-9)) + 1
+    if n > MAX_SAMPLES:            # decided before allocating: 8 bytes per sample per array
+        raise DesignError("dt", dt, f"a sample interval giving at most {MAX_SAMPLES:.0e} "
+                          f"samples over {t_end - t0:g} s (this gives {n:.3g}; dt >= "
+                          f"{(t_end - t0) / (MAX_SAMPLES - 1):.3g} s)")
+    if n < 2:
+        raise DesignError("dt", dt, f"a sample interval shorter than the record "
+                          f"({t_end - t0:g} s)")
     return t0 + dt * np.arange(n)
 
 

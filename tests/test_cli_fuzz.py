@@ -79,3 +79,17 @@ def test_inputs_that_used_to_hang_are_refused_quickly(args: list[str], tmp_path:
         r = CliRunner().invoke(cli, [*pre, *args])   # type: ignore[arg-type]
         assert r.exit_code == 2 and r.stderr.startswith("error: "), (args, r.output)
         assert time.monotonic() - t < 5.0
+
+
+@pytest.mark.parametrize("args,want", [
+    (["simulate", "--dt", "1e-9"], "error: dt=1e-09: "),            # was a 60 GiB MemoryError
+    (["simulate", "--t-end", "1e9"], "error: dt=0.01: "),
+    (["simulate", "--dt", "10", "--t-end", "1"], "error: dt=10: "),  # was accepted silently
+    (["compare", "--a-max", "1e-12"], "error: a_max/v_max="),        # was a 183 GiB array
+])
+def test_records_and_comparisons_too_big_are_refused_before_allocating(
+        args: list[str], want: str) -> None:
+    t = time.monotonic()
+    r = CliRunner().invoke(msic_main, args)
+    assert r.exit_code == 2 and r.stderr.startswith(want), r.output
+    assert time.monotonic() - t < 10.0
