@@ -176,6 +176,9 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     from msic.atomic import atomic_write_text, check_output_path
 
     out = check_output_path(output, "output")
+    if quantize != "optimal" and ctx.get_parameter_source("time_limit") \
+            is click.core.ParameterSource.COMMANDLINE:      # would be ignored: say so instead
+        raise DesignError("time_limit", time_limit, "a time limit only with --quantize optimal")
     summary = generate(rate=rate, freqs=freqs, from_file=from_file, zeta=zeta, plant=plant,
                        h_over_w=h_over_w, l_over_h=l_over_h, plant_modes=plant_modes,
                        a_max=a_max, v_max=v_max, distance=distance, robust=robust,

@@ -41,6 +41,9 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
         z = None if zeta is None else parse_floats("zeta", zeta)
         model = modal_model(CraneParams(h=h, l=l_link), n_slosh,
                             None if z is None else (z[0] if len(z) == 1 else z))
+    if design_zeta is not None and freqs is None:
+        raise DesignError("design-zeta", design_zeta, "only with --freqs (the plant's modes "
+                          "bring their own damping)")
     if freqs is not None:
         w = parse_floats("freqs", freqs)
         zz = None if design_zeta is None else parse_floats("design_zeta", design_zeta)
@@ -52,8 +55,11 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
         sub = model.first(design_modes)
         w, zz = list(sub.omegas), list(sub.zetas)
     names = None
-    if rows:
+    if rows is not None:
         names = tuple(r.strip() for r in rows.split(",") if r.strip())
+        if not names:
+            raise DesignError("rows", rows, "one or more row names, comma-separated (omit "
+                              "--rows for all)")
         for flag, name in ((optimal_zvd, "optimal-ZVD"), (whole_move, "optimal-whole")):
             if flag and name not in names:
                 names = (*names, name)

@@ -65,13 +65,16 @@ def _indices(name: str, idx: tuple[int, ...] | None, n: int) -> list[int]:
 
 def parse_floats(name: str, text: str) -> tuple[float, ...]:
     """'4.707,6.275' -> (4.707, 6.275), or a DesignError naming ``name``."""
+    items = text.replace(" ", "").split(",")
+    if not any(items):
+        raise DesignError(name, text, "at least one number")
+    if "" in items:
+        raise DesignError(name, text, "comma-separated numbers with none left out (a stray "
+                          "comma?), e.g. 4.707,6.275,10.98")
     try:
-        vals = tuple(float(x) for x in text.replace(" ", "").split(",") if x != "")
+        return tuple(float(x) for x in items)
     except ValueError:
         raise DesignError(name, text, "comma-separated numbers, e.g. 4.707,6.275,10.98") from None
-    if not vals:
-        raise DesignError(name, text, "at least one number")
-    return vals
 
 
 def parse_ints(name: str, text: str) -> tuple[int, ...]:

@@ -93,3 +93,18 @@ def test_records_and_comparisons_too_big_are_refused_before_allocating(
     r = CliRunner().invoke(msic_main, args)
     assert r.exit_code == 2 and r.stderr.startswith(want), r.output
     assert time.monotonic() - t < 10.0
+
+
+@pytest.mark.parametrize("cli,args,want", [
+    (codegen_main, ["--freqs", "3,5,"], "error: freqs=3,5,: comma-separated numbers with none"),
+    (codegen_main, ["--time-limit", "5"], "error: time_limit=5: a time limit only with"),
+    (msic_main, ["compare", "--rows", ""], "error: rows=: one or more row names"),
+    (msic_main, ["compare", "--design-zeta", "0.01"], "error: design-zeta=0.01: only with"),
+    (codegen_main, ["--counts-per-m", "1e300"], "error: counts_per_m=1e+300: at most"),
+    (codegen_main, ["--h-over-w", "1e-300"], "error: h-over-w=1e-300: a ratio from"),
+])
+def test_values_once_accepted_silently_are_refused(cli: object, args: list[str], want: str,
+                                                   tmp_path: Path) -> None:
+    pre = ["-o", str(tmp_path / "t.h")] if cli is codegen_main else []
+    r = CliRunner().invoke(cli, [*pre, *args])   # type: ignore[arg-type]
+    assert r.exit_code == 2 and r.stderr.startswith(want), r.output
