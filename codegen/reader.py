@@ -81,9 +81,14 @@ def _values(name: str, body: str, kind: str) -> np.ndarray:
     try:
         if kind == "int":
             return np.array([int(s) for s in parts], dtype=np.int64)
-        return np.array([float(s) for s in parts], dtype=np.float64)
+        vals = np.array([float(s) for s in parts], dtype=np.float64)
     except ValueError:
         raise TableError(f"array {name} has a value that is not a number") from None
+    bad = np.flatnonzero(~np.isfinite(vals))
+    if bad.size:        # float("nan") parses: a NaN or inf table is broken, not bad input
+        raise TableError(f"array {name} has a non-finite value ({parts[bad[0]]} at index "
+                         f"{int(bad[0])})")
+    return vals
 
 
 def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:

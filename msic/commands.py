@@ -54,6 +54,23 @@ def msic_command(model: ModalModel, design_modes: int = 3, a_max: float = 1.0,
     return Command(label or f"MSIC-{kind}", mv.profile, mv.T, mv.tau_a, mv.stage.m)
 
 
+A_LIMIT = 1e3
+"""m/s^2: the largest command acceleration simulated (100 g; beyond, the linear crane model
+means nothing and the figures overflow)."""
+T_LIMIT = 1e5
+"""s: the longest command simulated."""
+
+
+def _bounded(cmd: Command, source: str) -> Command:
+    a_pk = float(np.max(np.abs(cmd.profile.a))) if cmd.profile.a.size else 0.0
+    if not a_pk <= A_LIMIT:          # NaN fails too
+        raise DesignError(source, f"|a| up to {a_pk:g} m/s^2", f"accelerations up to "
+                          f"{A_LIMIT:g} m/s^2")
+    if not cmd.T <= T_LIMIT:
+        raise DesignError(source, f"{cmd.T:g} s long", f"a command up to {T_LIMIT:g} s")
+    return cmd
+
+
 def command_from_json(data: Any, source: str = "command") -> Command:
     """A command from ``msic design --json`` output, or a generic {"t": edges, "a": values}.
 
@@ -80,10 +97,11 @@ def command_from_json(data: Any, source: str = "command") -> Command:
                                   f"steps that reach v_cruise={float(v):.6g} m/s")
             down = Profile(np.append(times, tau_a), -amps)
             prof = stage.then(cruise_profile(max(tau_c, 0.0))).then(down)
-            return Command(f"design ({len(amps)} steps)", prof, prof.duration, tau_a, len(amps))
+            return _bounded(Command(f"design ({len(amps)} steps)", prof, prof.duration, tau_a,
+                                    len(amps)), source)
         if "t" in data and "a" in data:
             prof = Profile(np.asarray(data["t"], dtype=float), np.asarray(data["a"], dtype=float))
-            return Command("profile", prof, prof.duration)
+            return _bounded(Command("profile", prof, prof.duration), source)
     except (KeyError, TypeError, ValueError) as exc:
         if isinstance(exc, DesignError):
             raise

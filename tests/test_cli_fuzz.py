@@ -108,3 +108,15 @@ def test_values_once_accepted_silently_are_refused(cli: object, args: list[str],
     pre = ["-o", str(tmp_path / "t.h")] if cli is codegen_main else []
     r = CliRunner().invoke(cli, [*pre, *args])   # type: ignore[arg-type]
     assert r.exit_code == 2 and r.stderr.startswith(want), r.output
+
+
+def test_a_command_beyond_the_model_is_refused_not_printed_as_inf(tmp_path: Path) -> None:
+    import json
+
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"t": [0, 1, 2], "a": [1e300, -1e300]}))
+    r = CliRunner().invoke(msic_main, ["simulate", "--command", str(path)])
+    assert r.exit_code == 2 and r.stderr.startswith("error: command=|a| up to 1e+300")
+    path.write_text(json.dumps({"t": [0, 1, 2], "a": [0.5, -0.5]}))
+    r = CliRunner().invoke(msic_main, ["simulate", "--command", str(path)])
+    assert r.exit_code == 0 and "inf" not in r.output

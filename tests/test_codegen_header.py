@@ -183,6 +183,17 @@ def test_two_headers_in_one_file_or_text_after_the_end_are_refused(header, tmp_p
     assert read_header(ok).rate == read_header(header).rate
 
 
+@pytest.mark.parametrize("value", ["NAN", "nan", "INFINITY", "inf", "-inf"])
+def test_a_non_finite_table_value_is_a_broken_table(tmp_path, value):
+    text = write(tmp_path, float_table()).read_text()
+    start = text.index("{", text.index("MSIC_ACCEL[MSIC_M] = "))
+    first = text.index(",", start)
+    bad = tmp_path / "bad.h"
+    bad.write_text(text[:start + 1] + " " + value + text[first:])
+    with pytest.raises(TableError, match="non-finite value"):
+        read_header(bad)
+
+
 def test_edited_tick_count_is_named(header, tmp_path):
     text = header.read_text()
     bad = tmp_path / "bad.h"
