@@ -44,6 +44,8 @@ from .cyclic import SYNC_SOURCES, Cyclic, StreamStopped
 from .master import DriveLink, LinkError, LinkOptions
 from .plant_stepper import ModalPlant
 from .report import Summary
+from .stopping import confirm_rest_by_sdo
+from .summarize import summarize
 from .table import StreamTable
 
 
@@ -90,7 +92,7 @@ class Bridge(Cyclic):
         self.link = DriveLink(bus, self.od, LinkOptions(  # type: ignore[arg-type]
             node=opt.node, master_id=opt.master_id, heartbeat_timeout_s=opt.heartbeat_timeout_s,
             response_timeout_s=opt.handshake_timeout_s, velocity_ff=opt.velocity_ff),
-            on_frame=lambda msg, sent: self._frame(msg, sent))
+            on_frame=lambda msg, sent: self.take_frame(msg, sent))
         self._own_interrupt = interrupt is None
         Cyclic.__init__(self, bus, self.link, opt, table.period, logger, clock, interrupt)
         self.on_cycle = on_cycle
@@ -185,7 +187,7 @@ class Bridge(Cyclic):
         """Quick stop to rest, then disable (a faulted drive stays in fault)."""
         self._counting = False
         if self.fb.left_operational:
-            self._stop_without_pdos()
+            confirm_rest_by_sdo(self)     # no PDOs: SYNC and SDO only
             return
         if faulted or self.fb.state in (State.FAULT_REACTION_ACTIVE, State.FAULT):
             self._until((State.FAULT, State.SWITCH_ON_DISABLED), cia402.QUICK_STOP,
@@ -194,13 +196,6 @@ class Bridge(Cyclic):
         self._until((State.SWITCH_ON_DISABLED, State.FAULT), cia402.QUICK_STOP,
                     "rest after quick stop", self.opt.ramp_timeout_s)
         self.disable()
-
-    def _stop_without_pdos(self) -> None:
-        """The drive left NMT operational (no PDOs): it ramps to rest by itself (0x6007);
-        clock it, then confirm rest by SDO in pre-operational."""
-        from .stopping import confirm_rest_by_sdo
-
-        confirm_rest_by_sdo(self)
 
     def disable(self) -> None:
         """Disable voltage (at least one cycle, so the command is on the bus and in the log)."""
@@ -276,8 +271,6 @@ class Bridge(Cyclic):
         self.link.close()
 
     def summary(self, stop_reason: str | None = None) -> Summary:
-        from .summarize import summarize
-
         return summarize(self, stop_reason)
 
 

@@ -1,6 +1,6 @@
 """The bridge's cycle: one RPDO per SYNC, on the bridge's schedule or the bus's SYNC.
 
-Every frame the bridge sends or sees goes through :meth:`Cyclic._frame`
+Every frame the bridge sends or sees goes through :meth:`Cyclic.take_frame`
 (counted, logged, decoded into :class:`~hil.feedback.Feedback`).  Cycle n
 is RPDO n, applied by the drive at SYNC n (see :mod:`hil.bridge` for the two
 SYNC sources).
@@ -14,7 +14,9 @@ from collections.abc import Callable
 from typing import Any
 
 import can
+import numpy as np
 
+from .busload import bus_load
 from .cia402 import State
 from .conet import send_retrying
 from .feedback import Feedback
@@ -66,9 +68,10 @@ class Cyclic:
         """Kernel SYNC: cycles whose RPDO was not sent because their SYNC had gone by."""
         self.log_error: str | None = None
         self._log_failed = False
+        self._jitter_from: tuple[int, int, int] | None = None
 
     # ---- bus I/O -------------------------------------------------------------------
-    def _frame(self, msg: can.Message, sent: bool) -> None:
+    def take_frame(self, msg: can.Message, sent: bool) -> None:
         """Every frame the bridge sends or sees: count, log, decode (any thread)."""
         with self._io:
             # SocketCAN loops the broadcast manager's frames (SYNC, our heartbeat) back to us
@@ -104,7 +107,7 @@ class Cyclic:
     def _send(self, msg: can.Message) -> None:
         msg.timestamp = time.time()
         send_retrying(self.bus, msg)
-        self._frame(msg, True)
+        self.take_frame(msg, True)
 
     def _check_interrupt(self) -> None:
         """Raise a deferred Ctrl-C here, between frames, never inside a count-and-log."""
@@ -119,7 +122,7 @@ class Cyclic:
     def _poll(self, timeout: float) -> None:
         frame = self.bus.recv(timeout=timeout)
         if frame is not None:
-            self._frame(frame, False)
+            self.take_frame(frame, False)
 
     def _receive_until(self, deadline: float) -> None:
         # block in recv until SPIN_S before the deadline, then poll: a blocking wait's wake-up
@@ -133,7 +136,7 @@ class Cyclic:
         while True:
             frame = self.bus.recv(timeout=0.0)
             if frame is not None:
-                self._frame(frame, False)
+                self.take_frame(frame, False)
             elif self.clock() >= deadline:
                 return
             else:
@@ -181,7 +184,7 @@ class Cyclic:
         """Kernel SYNC: wait until RPDO n may go; True if its SYNC has gone by (skipped)."""
         n, lead = self.n, KERNEL_LEAD if self.link.ahead else 0
         while (frame := self.bus.recv(timeout=0.0)) is not None:
-            self._frame(frame, False)            # what came while we were away: SYNCs too
+            self.take_frame(frame, False)            # what came while we were away: SYNCs too
         if lead:
             # RPDO n names its SYNC: it may go as soon as SYNC n-1-lead has been seen
             self._wait(lambda: len(self._sync_times) >= n - lead,
@@ -226,3 +229,20 @@ class Cyclic:
                 raise StreamStopped(f"drive {self.opt.node} did not reach {what} ({got})")
             self.cycle(controlword, self._hold_target())
 
+    def period_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The stream's period samples (send or SYNC times) and each cycle's lateness."""
+        c0 = self._jitter_from
+        if c0 is None:
+            return np.empty(0), np.empty(0)
+        late = np.asarray(self._lateness[c0[2]:])
+        if self.opt.sync == "kernel":
+            return np.asarray(self._sync_times[c0[1]:]), late
+        return np.asarray(self._send_times[c0[0]:]), late
+
+    def window_load(self) -> float:
+        """Bus load of the frames of the stream, over its cycles at the wall period."""
+        a, b = self._bits_window
+        if b <= a:
+            return float("nan")
+        per = self.wall_period if np.isfinite(self.wall_period) else self.period
+        return bus_load(self._window_frames, (b - a) * per, self.opt.bitrate)

@@ -111,6 +111,7 @@ class CanopenDrive:
         self._hb_seen: float | None = None
         self._hb_lost = False
         self._errors: list[int] = []
+        self._length_code = EMCY_CODES[Reason.PDO_LENGTH]   # short (0x8210) or long (0x8220)
         self._error_code = 0
         self._nmt_prev = "INITIALISING"
         self._live = {
@@ -427,7 +428,7 @@ class CanopenDrive:
     def _on_fault(self, reason: Reason) -> None:
         code = EMCY_CODES.get(reason, 0x1000)
         if reason is Reason.PDO_LENGTH:
-            code = getattr(self, "_length_code", code)
+            code = self._length_code
         self._emcy(code, reason)
 
     def _emcy(self, code: int, reason: Reason) -> None:

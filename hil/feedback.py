@@ -48,7 +48,6 @@ class Feedback:
         self.rejected = 0
         self.lost = 0
         self.rejected_by: dict[str, int] = {}
-        self.positions: list[int] = []
 
     @property
     def state(self) -> State | None:
@@ -82,9 +81,6 @@ class Feedback:
             self.operational, self.nmt_state = True, 5   # TPDOs only come in operational
             self.last_cycle = max(self.last_cycle, cycle)
             self._cur = cycle
-            if len(self.positions) > 1:
-                del self.positions[0]
-            self.positions.append(pos)
         elif cid in (c.tpdo_swing, c.tpdo_slosh):
             if len(data) != 8:
                 self._reject(f"tpdo{2 if cid == c.tpdo_swing else 3}:length")
@@ -108,7 +104,3 @@ class Feedback:
     @property
     def left_operational(self) -> bool:
         return self.operational and self.nmt_state not in (None, 5)
-
-    def velocity_counts_per_cycle(self) -> int:
-        p = self.positions
-        return abs(p[-1] - p[-2]) if len(p) == 2 else 0

@@ -143,7 +143,7 @@ class DriveLink:
 
     def check_identity(self) -> None:
         """0x1000 must name a CiA 402 drive; 0x1018 must match the EDS's device info."""
-        dtype = self._read(O.DEVICE_TYPE)
+        dtype = self.read(O.DEVICE_TYPE)
         if dtype & 0xFFFF != 402:
             raise LinkError(f"drive node {self.opt.node}: device type 0x{dtype:08X} is not a "
                             "CiA 402 drive (0x1000 low word 402)")
@@ -151,11 +151,11 @@ class DriveLink:
         for sub, want, what in ((1, info.vendor_number, "vendor ID"),
                                 (2, info.product_number, "product code")):
             if want:
-                got = self._read(O.IDENTITY, sub)
+                got = self.read(O.IDENTITY, sub)
                 if got != want:
                     raise LinkError(f"drive node {self.opt.node}: {what} 0x{got:08X} in 0x1018 "
                                     f"is not the EDS's 0x{want:08X} (wrong EDS or node ID?)")
-        if not self._read(O.SUPPORTED_MODES) & O.SUPPORTED_CSP:
+        if not self.read(O.SUPPORTED_MODES) & O.SUPPORTED_CSP:
             raise LinkError(f"drive node {self.opt.node} does not support cyclic synchronous "
                             "position mode (0x6502 bit 7)")
 
@@ -177,40 +177,31 @@ class DriveLink:
     def configure(self, rate: float, sync_period_s: float) -> None:
         """PDO mappings and transmission types, CSP, interpolation period, heartbeats."""
         sdo = self.node.sdo
-        rp = self.node.rpdo
-        rp.map[1].clear()
-        rp.map[1].add_variable(O.CONTROLWORD)
-        rp.map[1].add_variable(O.TARGET_POSITION)
-        if self.ahead:
-            rp.map[1].add_variable(O.TARGET_CYCLE)
-        self._pdo(rp.map[1], self.cobs.rpdo, True)
-        if 2 in rp.map:
-            if self.opt.velocity_ff:
-                rp.map[2].clear()
-                rp.map[2].add_variable(O.VELOCITY_OFFSET)
-            self._pdo(rp.map[2], self.cobs.rpdo_ff, self.opt.velocity_ff)
-        for k in (3, 4):
-            if k in rp.map:
-                self._pdo(rp.map[k], 0x200 + 0x100 * (k - 1) + self.opt.node, False)
-        tp = self.node.tpdo
-        tp.map[1].clear()
-        tp.map[1].add_variable(O.STATUSWORD)
-        tp.map[1].add_variable(O.POSITION_ACTUAL)
-        if self.sensors:
-            tp.map[1].add_variable(O.SYNC_COUNTER)
-        self._pdo(tp.map[1], self.cobs.tpdo_status, True)
-        for k, index in ((2, O.SWING_ANGLE), (3, O.WALL_ELEVATION)):
-            if k in tp.map:
-                if self.sensors:
-                    tp.map[k].clear()
-                    tp.map[k].add_variable(index)
-                self._pdo(tp.map[k], 0x180 + 0x100 * (k - 1) + self.opt.node, self.sensors)
-        if 4 in tp.map:
-            self._pdo(tp.map[4], 0x480 + self.opt.node, False)
+        rp, tp, n = self.node.rpdo, self.node.tpdo, self.opt.node
+        plan = (  # (maps, number, COB-ID, objects mapped; None: disabled as it is)
+            (rp, 1, self.cobs.rpdo, (O.CONTROLWORD, O.TARGET_POSITION)
+             + ((O.TARGET_CYCLE,) if self.ahead else ())),
+            (rp, 2, self.cobs.rpdo_ff, (O.VELOCITY_OFFSET,) if self.opt.velocity_ff else None),
+            (rp, 3, 0x400 + n, None), (rp, 4, 0x500 + n, None),
+            (tp, 1, self.cobs.tpdo_status, (O.STATUSWORD, O.POSITION_ACTUAL)
+             + ((O.SYNC_COUNTER,) if self.sensors else ())),
+            (tp, 2, 0x280 + n, (O.SWING_ANGLE,) if self.sensors else None),
+            (tp, 3, 0x380 + n, (O.WALL_ELEVATION,) if self.sensors else None),
+            (tp, 4, 0x480 + n, None))
+        for maps, k, cob, objects in plan:
+            if k not in maps.map:
+                continue
+            m = maps.map[k]
+            if objects:
+                m.clear()
+                for index in objects:
+                    m.add_variable(index)
+            m.cob_id, m.trans_type, m.enabled = cob, 1, bool(objects)
+            m.save()
         sdo[O.MODES].raw = 8
-        if self._read(O.MODES_DISPLAY) != 8:
+        if self.read(O.MODES_DISPLAY) != 8:
             raise LinkError(f"drive node {self.opt.node} did not take mode 8 (CSP): 0x6061 = "
-                            f"{self._read(O.MODES_DISPLAY)}")
+                            f"{self.read(O.MODES_DISPLAY)}")
         value, index = O.interpolation_period(rate)
         sdo[O.INTERPOLATION_PERIOD][1].raw = value
         sdo[O.INTERPOLATION_PERIOD][2].raw = index
@@ -219,13 +210,8 @@ class DriveLink:
         hb_ms = max(round(self.opt.heartbeat_timeout_s * 1000), 1)
         sdo[O.CONSUMER_HEARTBEAT][1].raw = (self.opt.master_id << 16) | min(hb_ms, 0xFFFF)
 
-    def _pdo(self, m: canopen.pdo.PdoMap, cob: int, enabled: bool) -> None:
-        m.cob_id = cob
-        m.trans_type = 1
-        m.enabled = enabled
-        m.save()
-
-    def _read(self, index: int, sub: int = 0) -> int:
+    def read(self, index: int, sub: int = 0) -> int:
+        """An object's value by SDO upload, decoded with the EDS."""
         obj = self.od[index]
         var = obj if isinstance(obj, ODVariable) else obj[sub]
         return int(var.decode_raw(self.node.sdo.upload(index, sub)))
@@ -235,7 +221,7 @@ class DriveLink:
         if index not in self.od:
             return None
         try:
-            return self._read(index)
+            return self.read(index)
         except (SdoAbortedError, SdoCommunicationError, KeyError):
             return None
 
@@ -247,7 +233,7 @@ class DriveLink:
         self.node.nmt.send_command(0x01)
         # an SDO answer after the start command: the drive took it (SDO and NMT go out on one
         # socket, in order), so the first SYNC the master counts is the drive's first too
-        self._read(O.STATUSWORD)
+        self.read(O.STATUSWORD)
 
     def stop_monitoring(self) -> None:
         """Before the master goes quiet: the drive stops watching its heartbeat."""

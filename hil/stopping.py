@@ -39,12 +39,12 @@ def confirm_rest_by_sdo(bridge: Bridge, polls_every: int = 20) -> None:
                     msg = link.sync_message()
                     msg.timestamp = time.time()
                     bridge.bus.send(msg)
-                    bridge._frame(msg, True)
+                    bridge.take_frame(msg, True)
             else:
                 time.sleep(polls_every * bridge.wall_period)
             try:
-                sw = link._read(O.STATUSWORD)
-                pos = link._read(O.POSITION_ACTUAL)
+                sw = link.read(O.STATUSWORD)
+                pos = link.read(O.POSITION_ACTUAL)
             except (SdoAbortedError, SdoCommunicationError, can.CanError):
                 continue
             bridge.fb.statusword, bridge.fb.position = sw, pos

@@ -7,7 +7,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import od as O
-from .busload import bus_load
 from .report import Summary
 from .residual import Residual, predict_residual, profile_residual, settle_window
 
@@ -72,27 +71,8 @@ def summarize(bridge: Bridge, stop_reason: str | None) -> Summary:
     return s
 
 
-def _samples(bridge: Bridge) -> tuple[np.ndarray, np.ndarray]:
-    """The stream's period samples (send or SYNC times) and lateness."""
-    c0 = getattr(bridge, "_jitter_from", None)
-    if c0 is None:
-        return np.empty(0), np.empty(0)
-    late = np.asarray(bridge._lateness[c0[2]:])
-    if bridge.opt.sync == "kernel":
-        return np.asarray(bridge._sync_times[c0[1]:]), late
-    return np.asarray(bridge._send_times[c0[0]:]), late
-
-
-def _window_load(bridge: Bridge) -> float:
-    a, b = bridge._bits_window
-    if b <= a:
-        return float("nan")
-    per = bridge.wall_period if np.isfinite(bridge.wall_period) else bridge.period
-    return bus_load(bridge._window_frames, (b - a) * per, bridge.opt.bitrate)
-
-
 def _timing(bridge: Bridge, s: Summary) -> None:
-    t, late = _samples(bridge)
+    t, late = bridge.period_samples()
     if t.size >= 2:
         jit = np.abs(np.diff(t) - bridge.wall_period)
         s.jitter_p50_s = float(np.percentile(jit, 50))
@@ -101,4 +81,4 @@ def _timing(bridge: Bridge, s: Summary) -> None:
     if late.size:
         s.lateness_max_s = float(late.max())
         s.missed_deadlines = int(np.sum(late > bridge.opt.missed_fraction * bridge.wall_period))
-    s.bus_load = _window_load(bridge)
+    s.bus_load = bridge.window_load()
