@@ -34,6 +34,7 @@ from msic.commands import Command, command_from_json, msic_command, torb_command
 from msic.errors import DesignError
 from msic.merit import Merit, merit_of, sweep_vib_amp
 from msic.plant import CraneParams
+from msic.record import FIT_SAMPLES
 from msic.simulate import Response, record_times, simulate, simulate_nonlinear
 from msic.slosh_model import ModalModel, modal_model
 from msic.spec import parse_floats
@@ -399,7 +400,8 @@ def _plot_sweep(path: str, param: str, values: FloatArray, nominal: float,
 @click.option("--fmin", type=float, default=None,
               help="Lowest frequency of interest, rad/s [one period in the record].")
 @click.option("--fmax", type=float, default=None,
-              help="Highest frequency of interest, rad/s [0.8 x Nyquist].")
+              help="Highest frequency of interest, rad/s [0.8 x Nyquist; a record longer "
+                   f"than {FIT_SAMPLES} samples is decimated to that and its Nyquist is lowered].")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
               help="Write the JSON (for msic design --from).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -435,5 +437,10 @@ def identify_cmd(record: str, signals: tuple[str, ...], t_start: float | None,
                    f"{w / (2 * np.pi):8.5f}")
     click.echo(f"  plain FFT bin: {res.fft.bin_spacing:.4g} rad/s; Hann-FFT peaks: "
                + (", ".join(f"{f:.4g}" for f in res.fft.freqs) or "none") + " rad/s")
+    if res.decimation > 1:
+        click.echo(f"  decimated by {res.decimation} to {res.fit_samples} samples per signal "
+                   "for the fit")
+    for w in res.warnings:
+        click.echo(f"warning: {w}", err=True)
     if out_path:
         click.echo(f"wrote {out_path}")
