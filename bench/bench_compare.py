@@ -18,15 +18,15 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from msic.design import design_modes
-from msic.fastest import fastest_tau_a
-from msic.mmzv import mmzv
-from msic.move import plan_move
-from msic.optimal import OptimalOptions, optimal_move, optimal_stage
-from msic.quantize import quantize_exact
-from msic.scurve import jerk_from_first_mode, scurve
-from msic.shapers import multimode, shaped_torb
-from msic.tozv import tozv_stage
+from msic.baselines.mmzv import mmzv
+from msic.baselines.scurve import jerk_from_first_mode, scurve
+from msic.baselines.shapers import multimode, shaped_torb
+from msic.baselines.tozv import tozv_stage
+from msic.core.design import design_modes
+from msic.core.fastest import fastest_tau_a
+from msic.core.move import plan_move
+from msic.grid.optimal import OptimalOptions, optimal_move, optimal_stage
+from msic.grid.quantize import quantize_exact
 
 W3 = (4.707, 6.275, 10.98)
 A, V, D, RATE = 1.0, 0.4, 1.5, 1000.0
@@ -56,7 +56,7 @@ def main() -> None:
         "MSIC-ZV, fastest tau_a (Eq. 6-7)": best(lambda: fastest_tau_a(W3, A, V), 20),
         "MSIC-ZV move (plan_move)": best(lambda: plan_move(W3, A, V, D), 20),
         "MSIC-ZVD move (13 steps)": best(lambda: plan_move(W3, A, V, D, zvd_modes="all"), 10),
-        "MSIC-ZV tick-exact move, 1 kHz (msic.quantize)":
+        "MSIC-ZV tick-exact move, 1 kHz (msic.grid.quantize)":
             best(lambda: quantize_exact(design_modes(W3), int(RATE), A, V, D), 10),
         "optimal digital stage, 1 kHz": best(lambda: optimal_stage(W3, A, V, RATE), 3),
         "optimal digital move, 1 kHz": best(lambda: optimal_move(W3, A, V, D, RATE), 3),

@@ -10,9 +10,9 @@ import timeit
 
 import numpy as np
 
-from msic.design import design_modes, design_steps
-from msic.fastest import fastest_tau_a
-from msic.robust import sensitivity_curve
+from msic.core.design import design_modes, design_steps
+from msic.core.fastest import fastest_tau_a
+from msic.core.robust import sensitivity_curve
 
 W3 = (4.707, 6.275, 10.98)
 

@@ -17,7 +17,7 @@ import tracemalloc
 import numpy as np
 
 from msic.errors import DesignError
-from msic.identify import free_response_record, identify
+from msic.plant.identify import free_response_record, identify
 
 W = np.array([4.7, 5.17])
 Z = np.array([0.01, 0.02])

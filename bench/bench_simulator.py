@@ -15,12 +15,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from msic.commands import msic_command
-from msic.merit import sweep_vib_amp
-from msic.plant import CraneParams
-from msic.profile import Profile
-from msic.simulate import record_times, simulate, simulate_linear_ode, simulate_nonlinear
-from msic.slosh_model import modal_model
+from msic.core.profile import Profile
+from msic.plant.crane import CraneParams
+from msic.plant.merit import sweep_vib_amp
+from msic.plant.simulate import record_times, simulate, simulate_linear_ode, simulate_nonlinear
+from msic.plant.slosh_model import modal_model
+from msic.studies.inputs import msic_command
 
 
 def timed(fn: Callable[[], object], repeat: int) -> tuple[float, float, object]:

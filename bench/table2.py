@@ -11,12 +11,12 @@ plant: what a design from slightly wrong frequencies costs here.
 
 from __future__ import annotations
 
-from msic.commands import torb_command
-from msic.merit import figures_of_merit
-from msic.move import plan_move
-from msic.plant import CraneParams
-from msic.slosh_model import modal_model
-from msic.table2 import PAPER_FREQS, format_table2, table2_rows
+from msic.core.move import plan_move
+from msic.plant.crane import CraneParams
+from msic.plant.merit import figures_of_merit
+from msic.plant.slosh_model import modal_model
+from msic.studies.inputs import torb_command
+from msic.studies.table2 import PAPER_FREQS, format_table2, table2_rows
 
 
 def main() -> None:

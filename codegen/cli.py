@@ -23,9 +23,9 @@ from typing import Any
 import click
 
 from codegen.version import __version__
-from msic.clitools import Group, usage_errors
+from msic.cli.tools import Group, usage_errors
 from msic.errors import DesignError
-from msic.spec import (
+from msic.io.spec import (
     NOMINAL_A_MAX,
     NOMINAL_DISTANCE,
     NOMINAL_FREQS,
@@ -42,7 +42,7 @@ def _warn(msg: str) -> None:
 
 
 PLANT_SLOSH_MODES = 6
-"""The crane model kept in full (swing + 6 sloshing modes), as msic.simulate uses it."""
+"""The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
 
 
 INT32_MAX = 2**31 - 1
@@ -50,8 +50,8 @@ INT32_MAX = 2**31 - 1
 
 def _plant_model(h_over_w: float, l_over_h: float, n_modes: int) -> Any:
     """The crane model's ``n_modes`` lowest modes (what a designer models: ``.first(n)``)."""
-    from msic.plant import CraneParams
-    from msic.slosh_model import modal_model
+    from msic.plant.crane import CraneParams
+    from msic.plant.slosh_model import modal_model
 
     if not 1 <= n_modes <= PLANT_SLOSH_MODES + 1:
         raise DesignError("plant_modes", n_modes,
@@ -105,7 +105,7 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
               help="JSON with 'freqs' (rad/s) and 'zeta', as `msic identify` writes.")
 @click.option("--zeta", default=None, help="Damping ratio(s): one, or one per frequency [0].")
 @click.option("--plant", is_flag=True,
-              help="Take the frequencies from the crane model (msic.slosh_model): the "
+              help="Take the frequencies from the crane model (msic.plant.slosh_model): the "
                    "default when neither --freqs nor --from is given, so the table fits the "
                    "crane the built-in virtual drive moves.")
 @click.option("--h-over-w", type=float, default=0.1, show_default=True,
@@ -144,7 +144,7 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
               show_default=True, help="exact: steps re-solved on whole ticks (zero vibration "
                                       "on the grid); round: continuous step times rounded "
                                       "(for comparison only); optimal: not an MSIC but the "
-                                      "optimal digital command (per-tick LP, msic.optimal), "
+                                      "optimal digital command (per-tick LP, msic.grid.optimal), "
                                       "the shortest command at rest on the grid (zv or zvd "
                                       "on every mode; seconds for zvd).")
 @click.option("--time-limit", type=float, default=60.0, show_default=True,
@@ -173,7 +173,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     """
     if ctx.invoked_subcommand is not None:
         return
-    from msic.atomic import atomic_write_text, check_output_path
+    from msic.io.atomic import atomic_write_text, check_output_path
 
     out = check_output_path(output, "output")
     if quantize != "optimal" and ctx.get_parameter_source("time_limit") \
@@ -211,9 +211,9 @@ def generate(*, rate: str | int = 1000, freqs: str | None = None, from_file: str
 
     from codegen.render import comment_block, render_header
     from codegen.table import build_table
+    from msic.core.move import plan_move
     from msic.errors import check_positive
-    from msic.move import plan_move
-    from msic.quantize import (
+    from msic.grid.quantize import (
         check_nyquist,
         check_rate,
         check_resolution,
@@ -385,7 +385,7 @@ def format_summary(s: dict[str, Any]) -> str:
                    "mode, e.g. -0.2,0.3 (checked against --tol).")
 @click.option("--tol", type=float, default=0.05, show_default=True,
               help="Residual tolerance for --freqs, --band.")
-@click.option("--plant", is_flag=True, help="Also run the crane simulator (msic.simulate).")
+@click.option("--plant", is_flag=True, help="Also run the crane simulator (msic.plant.simulate).")
 @click.option("--h-over-w", type=float, default=0.1, show_default=True,
               help="With --plant: h/W.")
 @click.option("--l-over-h", type=float, default=3.0, show_default=True,

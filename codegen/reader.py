@@ -26,7 +26,7 @@ from codegen.table import (
     SampleTables,
     replace_table,
 )
-from msic.quantize import MAX_PLAYBACK_TICKS
+from msic.grid.quantize import MAX_PLAYBACK_TICKS
 
 
 class TableError(ValueError):

@@ -259,7 +259,7 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
         for w, r, r2 in zip(tab.freqs, record["residual"], rr, strict=True):
             lines.append(f"  {w:<14.8g}  {r:.3e}      " + ("" if r2 is None else f"{r2:.3e}"))
     lines += record.get("notes", [])
-    source = ("the optimal digital command, msic.optimal; the MSIC of Alshaya et al. for "
+    source = ("the optimal digital command, msic.grid.optimal; the MSIC of Alshaya et al. for "
               "reference" if tab.quantize == "optimal" else "Alshaya et al., MSIC, Eq. 2-8")
     lines += ["", f"Generator: msic-codegen {__version__} ({source})"]
     return lines

@@ -1,6 +1,6 @@
 """The drive table: what the header holds, its tick-by-tick playback and its CRC.
 
-A :class:`DriveTable` is built from a :class:`msic.quantize.QuantizedDesign`
+A :class:`DriveTable` is built from a :class:`msic.grid.quantize.QuantizedDesign`
 (:func:`build_table`) or read back from a header (:mod:`codegen.reader`); both
 give the same object, so the playback below is the reference the C routine is
 checked against, tick for tick.
@@ -11,7 +11,7 @@ tick k, ``accel[k]`` is held over [k, k+1), the last one is 0):
 - ``int32`` tables (drive counts): exact integer state ``v`` (1/Q count/tick)
   and ``x2`` (1/(2Q) count): ``x2 += 2 v + a; v += a``, computed here as
   cumulative sums of the exact integer increments (numpy int64, no overflow by
-  construction, see :func:`msic.quantize.encode_counts`), setpoint
+  construction, see :func:`msic.grid.quantize.encode_counts`), setpoint
   ``floor((x2 + Q) / (2Q))``;
 - ``float`` tables (IEEE double): ``x += (v + 0.5 a h) h; v += a h`` with
   ``h = 1 / rate``, the same operations in the same order as the C routine
@@ -29,11 +29,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from codegen.version import __version__
-from msic.design import DesignModes, design_modes
+from msic.core.design import DesignModes, design_modes
+from msic.core.modal import modal_state
+from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.modal import modal_state
-from msic.profile import Profile
-from msic.quantize import MAX_PLAYBACK_TICKS, CountsEncoding, QuantizedDesign, TickTiming
+from msic.grid.quantize import MAX_PLAYBACK_TICKS, CountsEncoding, QuantizedDesign, TickTiming
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

@@ -32,11 +32,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from codegen.table import DriveTable, build_table
+from msic.core.modal import RESIDUAL_LIMIT, check_modes, modal_state
+from msic.core.move import Move, plan_move
+from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.modal import RESIDUAL_LIMIT, check_modes, modal_state
-from msic.move import Move, plan_move
-from msic.profile import Profile
-from msic.quantize import (
+from msic.grid.quantize import (
     REL_TOL,
     QuantizedDesign,
     check_nyquist,
@@ -121,7 +121,7 @@ def jerk_limit(tab: DriveTable) -> float:
     """The table's j_max (to rounding), or for int32 tables also 4 units of ACCEL_Q per tick.
 
     Each step rounds by half a unit and the count rounding moves a one-tick step by
-    one more (:func:`msic.quantize.encode_counts`): a jump grows by at most 3 units.
+    one more (:func:`msic.grid.quantize.encode_counts`): a jump grows by at most 3 units.
     """
     lim = tab.j_max * (1 + 1e-9)
     if tab.dtype == "int32":
@@ -145,7 +145,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
                    band: tuple[float, float] | None = None, tol: float = 0.05,
                    compile_header: str | Path | None = None,
                    plant: Any = None) -> ValidationReport:
-    """Every check of the module docstring (``plant``: a :class:`msic.slosh_model.ModalModel`)."""
+    """Every check of the module docstring (``plant``: a ``slosh_model.ModalModel``)."""
     rep = ValidationReport(file)
     crc_problems = [p for p in problems if p.startswith("CRC")]
     rep.add("crc", not crc_problems, f"0x{tab.crc32():08X}", f"0x{declared_crc:08X}",
@@ -299,7 +299,7 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
 
 def _band_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref: Move,
                  alt_tab: DriveTable, band: tuple[float, float], tol: float) -> None:
-    from msic.robust import sensitivity_curve
+    from msic.core.robust import sensitivity_curve
 
     lo, hi = band
     ratios = np.unique(np.concatenate((np.linspace(1 + lo, 1 + hi, 401), [1.0])))
@@ -318,7 +318,7 @@ def _band_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref: Mov
 
 def _plant_check(rep: ValidationReport, tab: DriveTable, prof: Profile, model: Any) -> None:
     """The crane simulator's modes (with their participation), after the move."""
-    from msic.simulate import modal_response
+    from msic.plant.simulate import modal_response
 
     w, z, p = model.omegas, model.zetas, model.p
     t_end = float(prof.t[-1])

@@ -11,9 +11,9 @@ from pathlib import Path
 import can
 import click
 
-from msic.atomic import check_output_path
-from msic.clitools import Group
+from msic.cli.tools import Group
 from msic.errors import DesignError
+from msic.io.atomic import check_output_path
 
 from . import od as O
 from .axis import DriveConfig

@@ -13,7 +13,7 @@ from types import FrameType
 import can
 import click
 
-from msic.clitools import Command
+from msic.cli.tools import Command
 from msic.errors import DesignError
 
 from . import od as O

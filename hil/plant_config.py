@@ -16,9 +16,9 @@ import click
 import numpy as np
 
 from msic.errors import DesignError
-from msic.plant import CraneParams
-from msic.slosh_model import modal_model
-from msic.spec import parse_floats
+from msic.io.spec import parse_floats
+from msic.plant.crane import CraneParams
+from msic.plant.slosh_model import modal_model
 
 from .plant_stepper import ModalPlant
 
@@ -74,7 +74,7 @@ def plant_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """The plant's click options, identical on msic-drive and msic-hil."""
     opts = [
         click.option("--crane", multiple=True, metavar="KEY=VALUE",
-                     help="Override a crane parameter (msic.plant.CraneParams, SI units), "
+                     help="Override a crane parameter (msic.plant.crane.CraneParams, SI units), "
                           "e.g. --crane h=0.03; repeatable. Default: the paper's Table 1."),
         click.option("--n-slosh", type=int, default=6, show_default=True,
                      help="Sloshing modes of the simulated liquid."),

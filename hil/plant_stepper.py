@@ -4,7 +4,7 @@ Each mode obeys ``q'' + 2 zeta w q' + w^2 q = p a`` with the jib acceleration
 ``a`` constant over the tick, so one period is exactly ``x+ = Phi x + Gamma a``
 with ``[Phi Gamma] = expm([[A, B], [0, 0]] T)`` (computed once).  Stepping
 with the acceleration the axis really had reproduces the closed form of
-``msic.modal`` to rounding, whatever the host's timing: time here is virtual.
+``msic.core.modal`` to rounding, whatever the host's timing: time here is virtual.
 
 Swing angle and wall elevation are linear in the modal coordinates:
 ``y = c . q + d . q'``.
@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
+from msic.core.modal import check_modes
 from msic.errors import check_positive
-from msic.modal import check_modes
 
 FloatArray = NDArray[np.float64]
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from msic.atomic import atomic_write
+from msic.io.atomic import atomic_write
 
 from .bridge import Bridge
 from .residual import predicted_outputs

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from msic.profile import Profile
-from msic.simulate import modal_response
+from msic.core.profile import Profile
+from msic.plant.simulate import modal_response
 
 from .plant_stepper import ModalPlant
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from msic.core.profile import Profile
 from msic.errors import DesignError, check_positive
-from msic.profile import Profile
 
 INT32 = (-(2**31), 2**31 - 1)
 

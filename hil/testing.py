@@ -10,8 +10,8 @@ from pathlib import Path
 
 import can
 
-from msic.move import plan_move
-from msic.spec import NOMINAL_A_MAX, NOMINAL_FREQS, NOMINAL_V_MAX
+from msic.core.move import plan_move
+from msic.io.spec import NOMINAL_A_MAX, NOMINAL_FREQS, NOMINAL_V_MAX
 
 from .axis import DriveConfig
 from .bridge import Bridge, BridgeOptions, Summary
@@ -46,8 +46,8 @@ def write_default_header(path: Path) -> Path:
 def _header_from_api(path: Path) -> Path:
     from codegen.render import render_header
     from codegen.table import build_table
-    from msic.design import design_modes
-    from msic.quantize import quantize_exact
+    from msic.core.design import design_modes
+    from msic.grid.quantize import quantize_exact
 
     qd = quantize_exact(design_modes(NOMINAL_FREQS), 1000, NOMINAL_A_MAX, NOMINAL_V_MAX, 1.5)
     path.write_text(render_header(build_table(qd)), encoding="utf-8")

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from msic.cli import main
-from msic.cli_sim import identify_cmd, simulate_cmd, sweep_cmd
-from msic.commands import command_from_json
+from msic.cli.main import main
+from msic.cli.sim import identify_cmd, simulate_cmd, sweep_cmd
 from msic.errors import DesignError
+from msic.studies.inputs import command_from_json
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

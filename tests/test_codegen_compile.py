@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 from codegen.compile import compile_check
 from codegen.render import comment_block, render_header
 from codegen.table import build_table
-from msic.design import design_modes
-from msic.move import plan_move
-from msic.quantize import encode_counts, quantize_exact, quantize_round, target_counts
+from msic.core.design import design_modes
+from msic.core.move import plan_move
+from msic.grid.quantize import encode_counts, quantize_exact, quantize_round, target_counts
 
 NOMINAL = (4.707, 6.275, 10.98)
 GCC, GXX = shutil.which("gcc"), shutil.which("g++")

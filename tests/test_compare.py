@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from msic.cli import main
-from msic.compare import CompareSpec, compare
+from msic.baselines.scurve import jerk_from_first_mode, scurve
+from msic.baselines.torb import torb
+from msic.cli.main import main
+from msic.core.modal import normalized_residual
+from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.modal import normalized_residual
-from msic.plant import CraneParams
-from msic.playback import sampled_profile
-from msic.profile import Profile
-from msic.scurve import jerk_from_first_mode, scurve
-from msic.slosh_model import modal_model
-from msic.torb import torb
+from msic.grid.playback import sampled_profile
+from msic.plant.crane import CraneParams
+from msic.plant.slosh_model import modal_model
+from msic.studies.compare import CompareSpec, compare
 
 W3 = (4.707, 6.275, 10.98)
 RATE = 1000.0

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from msic.cli import main
-from msic.design import design_steps
+from msic.cli.main import main
+from msic.core.design import design_steps
+from msic.core.move import plan_move
 from msic.errors import DesignError, IllConditionedError, InfeasibleError
-from msic.move import plan_move
 
 
 @pytest.mark.parametrize("freqs, needle", [

@@ -5,11 +5,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from msic.design import design_steps
+from msic.core.design import design_steps
+from msic.core.fastest import fastest_tau_a
+from msic.core.modal import residual_amplitude, step_terms
+from msic.core.move import move_from_stage
 from msic.errors import IllConditionedError
-from msic.fastest import fastest_tau_a
-from msic.modal import residual_amplitude, step_terms
-from msic.move import move_from_stage
 
 
 @st.composite
@@ -92,7 +92,7 @@ def test_fastest_is_first_feasible(modes, a_max, v_f):
     assert cmd.a_peak <= a_max * (1 + 1e-9)
     assert abs(cmd.amplitudes[res.binding_step - 1]) == pytest.approx(cmd.a_peak)
     # an independent dense scan below the answer finds nothing feasible
-    from msic.design import amplitudes_batch, design_modes
+    from msic.core.design import amplitudes_batch, design_modes
 
     dm = design_modes(w, z)
     taus = np.linspace(v_f / a_max, res.tau_a - 1e-6, 4000)

@@ -11,7 +11,7 @@ from hil.cia402 import State
 from hil.plant_stepper import ModalPlant, PlantStepper
 from hil.residual import axis_profile, predicted_outputs
 from hil.testing import default_plant
-from msic.simulate import modal_response
+from msic.plant.simulate import modal_response
 
 
 def test_state_machine_enable_sequence_and_statusword_round_trip() -> None:

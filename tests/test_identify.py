@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
+from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.identify import free_response_record, identify, make_record, read_record
-from msic.plant import CraneParams
-from msic.profile import Profile
-from msic.simulate import simulate
-from msic.slosh_model import modal_model
-from msic.spec import load_modes_file
+from msic.io.spec import load_modes_file
+from msic.plant.crane import CraneParams
+from msic.plant.identify import free_response_record, identify, make_record, read_record
+from msic.plant.simulate import simulate
+from msic.plant.slosh_model import modal_model
 
 KICK = Profile(np.array([0.0, 0.15, 0.3]), np.array([1.0, -1.0]))
 """The disturbance: a short push and pull of the jib; the record starts after it."""

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from msic.cli_sim import identify_cmd, simulate_cmd
+from msic.cli.sim import identify_cmd, simulate_cmd
 from msic.errors import DesignError
-from msic.identify import free_response_record, identify, make_record
-from msic.modal_fit import PENCIL_SAMPLES
-from msic.record import FIT_SAMPLES, band_limit, decimate, filter_gain
+from msic.plant.identify import free_response_record, identify, make_record
+from msic.plant.modal_fit import PENCIL_SAMPLES
+from msic.plant.record import FIT_SAMPLES, band_limit, decimate, filter_gain
 
 W = np.array([4.7, 5.17])            # two modes 10 % apart, as swing and sloshing can be
 Z = np.array([0.01, 0.02])

@@ -3,14 +3,9 @@
 import numpy as np
 import pytest
 
-from msic.errors import DesignError, InfeasibleError
-from msic.fastest import fastest_tau_a
-from msic.mmzv import eq9_jacobian, eq9_residual, mmzv
-from msic.modal import modal_state, normalized_residual
-from msic.optimal import optimal_stage
-from msic.profile import Profile
-from msic.shapers import shaped_torb
-from msic.tozv import (
+from msic.baselines.mmzv import eq9_jacobian, eq9_residual, mmzv
+from msic.baselines.shapers import shaped_torb
+from msic.baselines.tozv import (
     NoSolutionError,
     _Problem,
     bang_bang_from,
@@ -18,6 +13,11 @@ from msic.tozv import (
     tozv_move,
     tozv_stage,
 )
+from msic.core.fastest import fastest_tau_a
+from msic.core.modal import modal_state, normalized_residual
+from msic.core.profile import Profile
+from msic.errors import DesignError, InfeasibleError
+from msic.grid.optimal import optimal_stage
 
 W3 = np.array([4.707, 6.275, 10.98])
 
@@ -64,7 +64,7 @@ def test_eq9_jacobian_matches_finite_differences():
 
 def test_mmzv_reports_no_solution(monkeypatch):
     """When no start converges the search says so rather than returning a shaper."""
-    import msic.mmzv as mod
+    import msic.baselines.mmzv as mod
 
     class NotConverged:
         cost = 1.0

@@ -4,10 +4,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from msic.design import design_modes
+from msic.baselines.torb import torb
+from msic.core.design import design_modes
+from msic.core.move import plan_move
 from msic.errors import IllConditionedError, InfeasibleError
-from msic.move import plan_move
-from msic.torb import torb
 
 
 @st.composite
@@ -52,7 +52,7 @@ def test_zvd_overshoot_lowers_the_cruise_to_keep_v_max():
     assert move.limited_by == "v_peak" and move.v_cruise <= 0.4
     assert max(abs(move.profile._v_edges)) == pytest.approx(0.4, rel=1e-9)
     # the fastest stage at v_max overshoots: slowing it down would take longer
-    from msic.fastest import fastest_tau_a
+    from msic.core.fastest import fastest_tau_a
 
     fast = fastest_tau_a(w, 1.0, 0.4, zvd_modes=[1, 2]).command
     r = max(abs(fast.profile._v_edges)) / 0.4

@@ -5,12 +5,14 @@ import time
 import numpy as np
 import pytest
 
-from msic.compare import CompareSpec, spec_band
+from msic.baselines.torb import torb
+from msic.baselines.tozv import tozv_stage
+from msic.core.fastest import fastest_tau_a
+from msic.core.modal import jump_state, normalized_residual, residual_amplitude
+from msic.core.move import plan_move
+from msic.core.robust import insensitive_range, sensitivity_curve
 from msic.errors import DesignError
-from msic.fastest import fastest_tau_a
-from msic.modal import jump_state, normalized_residual, residual_amplitude
-from msic.move import plan_move
-from msic.optimal import (
+from msic.grid.optimal import (
     OptimalOptions,
     SolverTimeLimitError,
     _build_lp,
@@ -20,10 +22,8 @@ from msic.optimal import (
     optimal_stage,
     tick_profile,
 )
-from msic.playback import sampled_profile
-from msic.robust import insensitive_range, sensitivity_curve
-from msic.torb import torb
-from msic.tozv import tozv_stage
+from msic.grid.playback import sampled_profile
+from msic.studies.compare import CompareSpec, spec_band
 
 W3 = np.array([4.707, 6.275, 10.98])
 
@@ -163,7 +163,7 @@ def test_time_limit_is_reported(monkeypatch):
     with pytest.raises(SolverTimeLimitError, match="ran out before the LP at 30000 ticks"):
         _solve(lp, time.perf_counter() - 1.0)
     # whatever the machine's speed: HiGHS's time-limit status is always reported
-    import msic.optimal as mod
+    import msic.grid.optimal as mod
 
     class Stopped:
         status = 1
@@ -209,7 +209,7 @@ def test_whole_move_from_half_rate_is_the_bisections_answer(monkeypatch):
     """Bracketed by the 100 Hz move (each tick played twice), the 200 Hz whole move has the
     tick count of the bisection from TORB to the stage variant, one tick fewer fails, and
     it takes far fewer LPs at 200 Hz (the costly ones at a high rate)."""
-    import msic.optimal as mod
+    import msic.grid.optimal as mod
 
     rate = 200.0
     sizes: list[int] = []

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from msic.fastest import fastest_tau_a
-from msic.move import plan_move
-from msic.robust import sensitivity_curve
-from msic.torb import torb
+from msic.baselines.torb import torb
+from msic.core.fastest import fastest_tau_a
+from msic.core.move import plan_move
+from msic.core.robust import sensitivity_curve
 
 W3 = (4.707, 6.275, 10.98)
 

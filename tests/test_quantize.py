@@ -1,4 +1,4 @@
-"""Tick-exact quantization (msic.quantize): whole ticks, smallest, zero-vibration, exact end."""
+"""Tick-exact quantization (msic.grid.quantize): whole ticks, smallest, zero-vibration."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from codegen.table import build_table
-from msic.design import amplitudes_batch, design_modes
+from msic.core.design import amplitudes_batch, design_modes
+from msic.core.modal import modal_state
+from msic.core.move import plan_move
 from msic.errors import DesignError
-from msic.modal import modal_state
-from msic.move import plan_move
-from msic.quantize import (
+from msic.grid.quantize import (
     _round_to_weighted_sum,
     check_nyquist,
     check_rate,

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from msic.core.fastest import fastest_tau_a
+from msic.core.modal import modal_state
+from msic.core.robust import ei_frequencies, insensitive_range, sensitivity_curve
 from msic.errors import DesignError
-from msic.fastest import fastest_tau_a
-from msic.modal import modal_state
-from msic.robust import ei_frequencies, insensitive_range, sensitivity_curve
-from msic.spec import DesignSpec
+from msic.io.spec import DesignSpec
 
 W3 = (4.707, 6.275, 10.98)
 
@@ -60,7 +60,7 @@ def test_sensitivity_curve_is_normalized_by_an_unshaped_step():
     got = sensitivity_curve(cmd.profile, [np.pi], [1.37]).residual[0, 0]
     assert got == pytest.approx(expected, rel=1e-12)
     # an unshaped rectangular pulse far shorter than a period is nearly an impulse: ~1
-    from msic.profile import steps_profile
+    from msic.core.profile import steps_profile
 
     pulse = steps_profile([1e4], 1e-4 * 0.4)
     assert sensitivity_curve(pulse, [np.pi], [1.0]).residual[0, 0] == pytest.approx(1, rel=1e-4)

@@ -5,11 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from msic.errors import DesignError
-from msic.modal import normalized_residual
-from msic.playback import sampled_profile
-from msic.profile import Profile
-from msic.shapers import (
+from msic.baselines.shapers import (
     Shaper,
     ei,
     merge_events,
@@ -19,7 +15,11 @@ from msic.shapers import (
     zv,
     zvd,
 )
-from msic.torb import torb
+from msic.baselines.torb import torb
+from msic.core.modal import normalized_residual
+from msic.core.profile import Profile
+from msic.errors import DesignError
+from msic.grid.playback import sampled_profile
 
 W3 = (4.707, 6.275, 10.98)
 ZETAS = (0.0, 0.02, 0.1, 0.3)

@@ -3,21 +3,28 @@
 import numpy as np
 import pytest
 
-from msic.commands import msic_command, torb_command
+from msic.core.modal import modal_state, step_terms
+from msic.core.profile import Profile, steps_profile
 from msic.errors import DesignError
-from msic.merit import figures_of_merit, merit_of, residual_envelopes, rms, sweep_vib_amp, vib_amp
-from msic.modal import modal_state, step_terms
-from msic.plant import CraneParams
-from msic.profile import Profile, steps_profile
-from msic.simulate import (
+from msic.plant.crane import CraneParams
+from msic.plant.merit import (
+    figures_of_merit,
+    merit_of,
+    residual_envelopes,
+    rms,
+    sweep_vib_amp,
+    vib_amp,
+)
+from msic.plant.simulate import (
     modal_response,
     record_times,
     simulate,
     simulate_linear_ode,
     simulate_nonlinear,
 )
-from msic.slosh_model import modal_model
-from msic.table2 import table2_rows
+from msic.plant.slosh_model import modal_model
+from msic.studies.inputs import msic_command, torb_command
+from msic.studies.table2 import table2_rows
 
 G = 9.81
 
@@ -37,7 +44,7 @@ def relerr(a, b):
 
 
 def direct_sum(profile, w, z, p, t):
-    """The O(samples x jumps) Duhamel sum of msic.modal, as an independent reference."""
+    """The O(samples x jumps) Duhamel sum of msic.core.modal, as an independent reference."""
     tj, cj = profile.jumps()
     S, D = step_terms(w[:, None, None], z[:, None, None], t[None, :, None] - tj[None, None, :])
     return (p / w**2)[:, None] * (S @ cj), (p / w)[:, None] * (D @ cj)

@@ -1,0 +1,1 @@
+"""The commands the paper compares with: TORB, shapers, MMZV, TOZV, S-curve."""

@@ -1,0 +1,260 @@
+"""``msic compare``: every command side by side on one move (the paper's section 4.3, and more).
+
+The commands are designed from the plant's lowest ``--design-modes`` modes
+(:mod:`msic.plant.slosh_model`, plant options as for ``msic simulate``) or from
+``--freqs``, and simulated on the plant as played back at ``--rate``.  See
+:mod:`msic.studies.compare` for what each column means.  Bad input prints
+``error: <message>`` on stderr and exits 2; a comparator that cannot be built
+(no TOZV solution, an LP past its time limit) is reported in its row and on
+stderr, and with ``--strict`` also exits 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import click
+import numpy as np
+
+from msic.cli.tools import usage_errors
+from msic.errors import DesignError
+from msic.io.spec import parse_floats
+from msic.studies.compare import ROW_NAMES, CompareRow, CompareSpec, Comparison, compare
+
+PLOT_ROWS = ("TORB", "MSIC-ZV", "MMZV", "TOZV", "optimal", "optimal-whole")
+"""The paper's Figure 10 compares MSIC, MMZV and TOZV; TORB and ours are added."""
+
+
+def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: float,
+               n_slosh: int, zeta: str | None, design_modes: int, a_max: float, v_max: float,
+               distance: float, rate: float, rows: str | None, whole_move: bool,
+               time_limit: float, tol: float, simulate: bool,
+               optimal_zvd: bool = False) -> CompareSpec:
+    """The comparison the options describe (the plant is built here, nothing is run)."""
+    from msic.plant.crane import CraneParams
+    from msic.plant.slosh_model import modal_model
+
+    model = None
+    if simulate or freqs is None:
+        z = None if zeta is None else parse_floats("zeta", zeta)
+        model = modal_model(CraneParams(h=h, l=l_link), n_slosh,
+                            None if z is None else (z[0] if len(z) == 1 else z))
+    if design_zeta is not None and freqs is None:
+        raise DesignError("design-zeta", design_zeta, "only with --freqs (the plant's modes "
+                          "bring their own damping)")
+    if freqs is not None:
+        w = parse_floats("freqs", freqs)
+        zz = None if design_zeta is None else parse_floats("design_zeta", design_zeta)
+    else:
+        assert model is not None
+        if not (isinstance(design_modes, int) and 1 <= design_modes <= model.n_modes):
+            raise DesignError("design_modes", design_modes,
+                              f"between 1 and the plant's {model.n_modes} modes")
+        sub = model.first(design_modes)
+        w, zz = list(sub.omegas), list(sub.zetas)
+    names = None
+    if rows is not None:
+        names = tuple(r.strip() for r in rows.split(",") if r.strip())
+        if not names:
+            raise DesignError("rows", rows, "one or more row names, comma-separated (omit "
+                              "--rows for all)")
+        for flag, name in ((optimal_zvd, "optimal-ZVD"), (whole_move, "optimal-whole")):
+            if flag and name not in names:
+                names = (*names, name)
+    return CompareSpec(tuple(w), None if zz is None else tuple(zz), a_max, v_max, distance,
+                       rate, model if simulate else None, tol=tol, time_limit=time_limit,
+                       whole_move=whole_move, optimal_zvd=optimal_zvd, rows=names)
+
+
+def _f(x: float | None, fmt: str, scale: float = 1.0) -> str:
+    """``x * scale`` formatted, or a right-aligned '-' of the same width."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        width = int("".join(ch for ch in fmt.split(".")[0] if ch.isdigit()) or 1)
+        return "-".rjust(width)
+    return format(x * scale, fmt)
+
+
+def format_table(cmp: Comparison) -> str:
+    """The comparison as text: one line per command, then the residuals per mode."""
+    sp = cmp.spec
+    head = (f"{len(sp.omegas)} modes (rad/s): " + ", ".join(f"{w:.4f}" for w in sp.omegas)
+            + f"   a_max={sp.a_max:g} m/s^2  v_max={sp.v_max:g} m/s  d={sp.distance:g} m  "
+            f"rate={sp.rate:g} Hz   T_TORB={cmp.T_torb:.4f} s")
+    cols = (f"{'command':<14}{'ZV':>3}{'@r':>3}{'T (s)':>9}{'+T %':>7}{'tau_a':>8}{'a_pk':>6}"
+            f"{'res':>9}{'res@rate':>9}{'th_rms':>8}{'eta_rms':>8}{'|eta|pk':>8}"
+            f"{'res_eta':>8}{'sw':>5}{'min gap':>9}{'design':>9}")
+    units = (f"{'':<14}{'':>3}{'':>3}{'':>9}{'':>7}{'(s)':>8}{'':>6}{'max':>9}{'max':>9}"
+             f"{'(deg)':>8}{'(mm)':>8}{'(mm)':>8}{'(mm)':>8}{'':>5}{'(ms)':>9}{'(ms)':>9}")
+    lines = [head, "", cols, units]
+    for r in cmp.rows:
+        if not r.ok:
+            lines.append(f"{r.name:<14}{'y' if r.zero_vibration else 'n':>3}{'':>3}   "
+                         f"not built: {r.error}")
+            continue
+        lines.append(
+            f"{r.name:<14}{'y' if r.zero_vibration else 'n':>3}"
+            f"{'y' if r.zero_vibration_sampled else 'n':>3}{_f(r.T, '9.4f')}"
+            f"{_f(r.penalty, '7.1f', 100)}{_f(r.tau_a, '8.4f')}{_f(r.a_peak, '6.3f')}"
+            f"{_f(max(r.residual or [np.nan]), '9.1e')}"
+            f"{_f(max(r.residual_sampled or [np.nan]), '9.1e')}"
+            f"{_f(r.theta_rms, '8.3f', 180 / np.pi)}{_f(r.eta_rms, '8.4f', 1e3)}"
+            f"{_f(r.eta_peak, '8.3f', 1e3)}{_f(r.residual_eta, '8.4f', 1e3)}"
+            f"{r.n_switches:>5d} {_f(r.min_interval, '8.4g', 1e3)}"
+            f"{_f(r.design_time_s, '9.1f', 1e3)}")
+    lines += ["", "ZV: designed to leave the modes at rest; @r: at rest (<= 1e-9) as played at "
+              "the rate", *shortest_at_rate(cmp)]
+    lines += ["", "residual per mode (amplitude w / v_max; 1 = unshaped step): "
+              "continuous | after playback at the rate"]
+    for r in cmp.rows:
+        if r.ok:
+            cont = " ".join(f"{x:8.1e}" for x in r.residual or [])
+            samp = " ".join(f"{x:8.1e}" for x in r.residual_sampled or [])
+            lines.append(f"  {r.name:<14}{cont} | {samp}")
+    lines += ["", f"insensitive range per mode at {100 * sp.tol:g} % (acceleration stage)"]
+    for r in cmp.rows:
+        if r.ok and r.insensitive is not None:
+            lines.append(f"  {r.name:<14}" + "  ".join(
+                f"{100 * lo:+6.1f}..{100 * hi:+6.1f} %" if hi > lo else f"{'none':>17}"
+                for lo, hi in r.insensitive))
+    notes = [f"  {r.name}: {r.note}" for r in cmp.rows if r.ok and r.note]
+    if notes:
+        lines += ["", "notes:", *notes]
+    return "\n".join(lines)
+
+
+def shortest_at_rate(cmp: Comparison) -> list[str]:
+    """The shortest command at rest as played, and the continuous ones shorter than it."""
+    at_rate = [r for r in cmp.rows if r.ok and r.zero_vibration_sampled]
+    if not at_rate:
+        return []
+    best = min(at_rate, key=lambda r: r.T or np.inf)
+    tick = 1e3 / cmp.spec.rate
+    lines = [f"shortest at rest at {cmp.spec.rate:g} Hz: {best.name}, T = {best.T:.4f} s"]
+    for r in cmp.rows:
+        if r.ok and r.zero_vibration and not r.zero_vibration_sampled and r.T < best.T:
+            gap = 1e3 * (best.T - r.T)
+            lines.append(f"  {r.name} (continuous) is {gap:.3g} ms ({gap / tick:.2g} tick) "
+                         f"shorter but leaves {max(r.residual_sampled or [0]):.1e} "
+                         f"as played: its switching instants fall between ticks")
+    return lines
+
+
+def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = PLOT_ROWS) -> None:
+    """The paper's Figure 10: swing, wall elevation, jib acceleration, jib velocity."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from msic.io.atomic import atomic_write, check_output_path
+    from msic.plant.simulate import record_times, simulate
+
+    check_output_path(path, "plot")
+    rows = [r for r in cmp.rows if r.ok and r.name in names]
+    model = cmp.spec.model
+    t_end = max([cmp.spec.record_t_end] + [r.T + 1.0 for r in rows if r.T])
+    t = record_times(t_end, 0.002)
+    n_panels = 4 if model is not None else 2
+    fig, ax = plt.subplots(n_panels, 1, figsize=(8, 2.6 * n_panels), sharex=True,
+                           constrained_layout=True)
+    k = 0
+    styles = dict(zip([r.name for r in rows], ["-", "--", "-.", ":", (0, (5, 1)),
+                                                (0, (3, 1, 1, 1))] * 3, strict=False))
+    if model is not None:
+        for r in rows:
+            resp = simulate(model, r.played, t)
+            ax[0].plot(t, np.degrees(resp.theta), label=r.name, lw=1, ls=styles[r.name])
+            ax[1].plot(t, 1e3 * resp.eta_rel, label=r.name, lw=1, ls=styles[r.name])
+        ax[0].set_ylabel("(a) swing angle (deg)")
+        ax[1].set_ylabel("(b) $\\eta(W/2)$ (mm)")
+        ax[0].legend(fontsize=8, ncol=3)
+        k = 2
+    for r in rows:
+        ax[k].plot(t, r.played.accel(t), drawstyle="steps-post", label=r.name, lw=1,
+                   ls=styles[r.name])
+        ax[k + 1].plot(t, r.played.velocity(t), label=r.name, lw=1, ls=styles[r.name])
+    ax[k].set_ylabel("(c) jib acceleration (m/s$^2$)")
+    ax[k + 1].set_ylabel("(d) jib velocity (m/s)")
+    ax[k + 1].set_xlabel("t (s)")
+    if model is None:
+        ax[0].legend(fontsize=8, ncol=3)
+    sp = cmp.spec
+    ax[0].set_title(f"v_max={sp.v_max:g} m/s, d={sp.distance:g} m, a_max={sp.a_max:g} m/s$^2$, "
+                    f"{len(sp.omegas)} modes, played back at {sp.rate:g} Hz")
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), name="plot")
+    finally:
+        plt.close(fig)
+
+
+@click.command("compare")
+@click.option("--freqs", default=None,
+              help="Design from these frequencies (rad/s, comma-separated) instead of the "
+                   "plant's lowest modes.")
+@click.option("--design-zeta", default=None, help="With --freqs: their damping ratio(s) [0].")
+@click.option("--h", "h", type=float, default=0.025, show_default=True,
+              help="Plant: liquid depth h, m (h/W = 0.1).")
+@click.option("--l", "l_link", type=float, default=0.375, show_default=True,
+              help="Plant: link length l, m (l/H = 3).")
+@click.option("--n-slosh", type=int, default=6, show_default=True,
+              help="Plant: sloshing modes in the model.")
+@click.option("--zeta", default=None, help="Plant modal damping: one ratio or one per mode [0].")
+@click.option("--design-modes", type=int, default=3, show_default=True,
+              help="Lowest plant modes the commands are designed for (the paper's section "
+                   "4.3 used 4).")
+@click.option("--a-max", type=float, default=1.0, show_default=True, help="m/s^2.")
+@click.option("--v-max", type=float, default=0.4, show_default=True, help="m/s.")
+@click.option("--distance", type=float, default=1.5, show_default=True, help="m.")
+@click.option("--rate", type=float, default=1000.0, show_default=True,
+              help="Drive rate for playback and for the optimal digital command, Hz.")
+@click.option("--rows", default=None,
+              help="Comma-separated subset of: " + ", ".join(ROW_NAMES) + ".")
+@click.option("--optimal-zvd", is_flag=True,
+              help="Add the optimal digital command with ZVD rows and MSIC-ZVD's insensitive "
+                   "ranges as its robustness band (seconds to minutes).")
+@click.option("--whole-move", is_flag=True,
+              help="Add the optimal digital command's whole-move variant (seconds).")
+@click.option("--time-limit", type=float, default=60.0, show_default=True,
+              help="Seconds each optimal command's LP bisection may take.")
+@click.option("--tol", type=float, default=0.05, show_default=True,
+              help="Tolerance of the insensitive ranges.")
+@click.option("--no-sim", is_flag=True, help="Skip the plant simulation (no theta/eta columns).")
+@click.option("--plot", type=click.Path(dir_okay=False), default=None,
+              help="Write a PNG like the paper's Figure 10.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON list of rows.")
+@click.option("--strict", is_flag=True, help="Exit 2 if any command could not be built.")
+@usage_errors
+def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: float,
+                n_slosh: int, zeta: str | None, design_modes: int, a_max: float, v_max: float,
+                distance: float, rate: float, rows: str | None, optimal_zvd: bool,
+                whole_move: bool, time_limit: float, tol: float, no_sim: bool,
+                plot: str | None, as_json: bool, strict: bool) -> None:
+    """Compare TORB, input shapers, MMZV, TOZV, an S-curve, MSIC and the optimal digital command.
+
+    Residuals are per designed mode at the end of the move, as a fraction of an
+    unshaped velocity step's; theta/eta come from the plant simulator, with
+    every command played back at --rate.
+    """
+    spec = build_spec(freqs, design_zeta, h, l_link, n_slosh, zeta, design_modes, a_max,
+                      v_max, distance, rate, rows, whole_move, time_limit, tol, not no_sim,
+                      optimal_zvd)
+    if plot:
+        from msic.io.atomic import check_output_path
+
+        check_output_path(plot, "plot")
+    result = compare(spec)
+    failed: list[CompareRow] = [r for r in result.rows if not r.ok]
+    for r in failed:
+        click.echo(f"{'error' if strict else 'warning'}: {r.name}: {r.error}", err=True)
+    if plot:
+        plot_comparison(result, plot)
+    if as_json:
+        click.echo(json.dumps([r.to_dict() for r in result.rows], indent=2))
+    else:
+        click.echo(format_table(result))
+        if plot:
+            click.echo(f"\nplot: {plot}")
+    if strict and failed:
+        sys.exit(2)

@@ -1,0 +1,1 @@
+"""The designer: the MSIC (Eq. 6-7), its move, robustness and fastest stage."""

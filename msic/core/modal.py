@@ -1,0 +1,189 @@
+"""Closed-form modal response to piecewise-constant jib acceleration.
+
+Each mode obeys Eq. 1 of the paper, extended with modal damping ``zeta``::
+
+    q'' + 2 zeta w q' + w^2 q = p u''(t)
+
+A piecewise-constant ``u''`` is a sum of steps of size ``c_j`` at times
+``t_j`` (Eq. 2), so by Duhamel's integral (Eq. 3-4, here damped)::
+
+    q(t)  = p / w^2 * sum_j c_j S(w, zeta, t - t_j)
+    q'(t) = p / w   * sum_j c_j D(w, zeta, t - t_j)
+
+with the dimensionless unit-step terms (w_d = w sqrt(1 - zeta^2))::
+
+    S = 1 - exp(-zeta w s) (cos(w_d s) + zeta / sqrt(1 - zeta^2) sin(w_d s))
+    D = exp(-zeta w s) sin(w_d s) / sqrt(1 - zeta^2)
+
+which reduce to Eq. 7a (1 - cos) and Eq. 7b (sin) for zeta = 0.  Everything
+broadcasts: many frequencies times many steps in one numpy expression.
+
+The residual amplitude of a mode left with state (q, q') and no further input
+is the envelope of its free oscillation, ``sqrt(q^2 + ((q' + zeta w q)/w_d)^2)``,
+Eq. 11's term for zeta = 0.  It is normalized, where a ratio is wanted, by
+``|p| v / w``: the residual of an instant velocity step to ``v`` (an unshaped
+jib), so a normalized residual of 0.05 is the 5 % of input-shaping practice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from msic.core.profile import Profile
+from msic.errors import DesignError
+
+RESIDUAL_LIMIT = 1e-9
+"""A mode counts as at rest when its normalized residual is at most this (of v / w):
+the bar every zero-vibration design here must meet, in continuous time or on the grid."""
+
+FloatArray = NDArray[np.float64]
+
+
+W_RANGE = (1e-3, 1e5)
+"""Natural frequencies the designer takes, rad/s: periods from 63 us to 1.7 h."""
+
+
+def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
+                name: str = "freqs") -> tuple[FloatArray, FloatArray]:
+    """Validated (omegas, zetas) arrays: positive, finite, distinct; 0 <= zeta < 1."""
+    try:
+        w = np.atleast_1d(np.asarray(omegas, dtype=float))
+    except (TypeError, ValueError):
+        raise DesignError(name, omegas, "a list of numbers in rad/s") from None
+    if w.ndim != 1 or w.size == 0:
+        raise DesignError(name, omegas, "at least one natural frequency in rad/s")
+    bad = ~np.isfinite(w) | (w <= 0)
+    if bad.any():
+        raise DesignError(name, float(w[bad][0]), "positive, finite frequencies in rad/s")
+    out = (w < W_RANGE[0]) | (w > W_RANGE[1])
+    if out.any():
+        raise DesignError(name, float(w[out][0]),
+                          f"frequencies from {W_RANGE[0]:g} to {W_RANGE[1]:g} rad/s (a slower "
+                          "mode needs a move of hours, a faster one a drive rate above 100 kHz)")
+    ws = np.sort(w)
+    close = np.flatnonzero(np.diff(ws) <= 1e-9 * ws[1:])
+    if close.size:
+        raise DesignError(name, float(ws[close[0]]), "distinct frequencies (this one is repeated)")
+    if zetas is None:
+        z = np.zeros_like(w)
+    else:
+        z = np.atleast_1d(np.asarray(zetas, dtype=float))
+        if z.size == 1:
+            z = np.full_like(w, z[0])
+        if z.shape != w.shape:
+            raise DesignError("zeta", zetas, f"one damping ratio, or one per frequency ({w.size})")
+        badz = ~np.isfinite(z) | (z < 0) | (z >= 1)
+        if badz.any():
+            raise DesignError("zeta", float(z[badz][0]), "damping ratios with 0 <= zeta < 1")
+    return w, z
+
+
+def step_terms(w: ArrayLike, zeta: ArrayLike, s: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(S, D) of the module docstring; zero for s < 0 (the Heaviside factor)."""
+    w, zeta, s = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (w, zeta, s)))
+    beta = np.sqrt(1.0 - zeta**2)
+    sp = np.maximum(s, 0.0)
+    decay = np.exp(-zeta * w * sp)
+    phase = w * beta * sp
+    c, sn = np.cos(phase), np.sin(phase)
+    on = s > 0
+    S = np.where(on, 1.0 - decay * (c + zeta / beta * sn), 0.0)
+    D = np.where(on, decay * sn / beta, 0.0)
+    return S, D
+
+
+def step_terms_dw(w: ArrayLike, zeta: ArrayLike, s: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """d/dw of (S, D) at fixed zeta: the ZVD rows of Eq. 12-13, times w.
+
+    With mu = -zeta + i beta, exp(mu w s) has d/dw = mu s exp(mu w s).  The
+    factor w keeps the rows dimensionless (d/d ln w); the constraint is the same.
+    For zeta = 0 they are w s sin(w s) and w s cos(w s), Eq. 13's rows times w.
+    """
+    w, zeta, s = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (w, zeta, s)))
+    beta = np.sqrt(1.0 - zeta**2)
+    sp = np.maximum(s, 0.0)
+    e = np.exp((-zeta + 1j * beta) * w * sp)
+    de = (-zeta + 1j * beta) * w * sp * e
+    on = s > 0
+    dS = np.where(on, -(de.real + zeta / beta * de.imag), 0.0)
+    dD = np.where(on, de.imag / beta, 0.0)
+    return dS, dD
+
+
+@dataclass(frozen=True)
+class ModalState:
+    """Modal coordinates at ``t`` per unit participation (p = 1), one per frequency."""
+
+    t: float
+    omegas: FloatArray
+    zetas: FloatArray
+    q: FloatArray
+    qdot: FloatArray
+
+    @property
+    def amplitude(self) -> FloatArray:
+        """Free-oscillation envelope (Eq. 11's per-mode term for zeta = 0)."""
+        return residual_amplitude(self.q, self.qdot, self.omegas, self.zetas)
+
+
+def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: ArrayLike,
+               t: float) -> tuple[FloatArray, FloatArray]:
+    """q(t), q'(t) (p = 1) for acceleration jumps ``sizes`` at ``times``.
+
+    Broadcasts ``omegas``/``zetas`` (any shape) against the jumps on a new last
+    axis.  One complex exponential per (frequency, jump): with
+    Z = sum_j c_j exp((-zeta + i beta) w s_j), sum_j c_j S_j = sum c - Re Z - zeta/beta Im Z
+    and sum_j c_j D_j = Im Z / beta (jumps after ``t`` are dropped: Heaviside).
+    """
+    w = np.asarray(omegas, dtype=float)
+    z = np.asarray(zetas, dtype=float)
+    s = t - np.asarray(times, dtype=float)
+    c = np.where(s >= 0, np.asarray(sizes, dtype=float), 0.0)
+    s = np.maximum(s, 0.0)
+    beta = np.sqrt(1.0 - z**2)
+    lam = (-z + 1j * beta) * w
+    if np.any(z):
+        Z = np.exp(lam[..., None] * s) @ c
+    else:                                   # undamped: skip the real part of the exponent
+        Z = np.exp(1j * (w[..., None] * s)) @ c
+    q = (c.sum() - Z.real - (z / beta) * Z.imag) / w**2
+    return q, Z.imag / (beta * w)
+
+
+def modal_state(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = None,
+                t: float | None = None) -> ModalState:
+    """State of every mode at ``t`` (default: the profile's end), input zero after it."""
+    w = np.asarray(omegas, dtype=float)
+    z = np.zeros_like(w) if zetas is None else np.broadcast_to(np.asarray(zetas, float), w.shape)
+    t_eval = profile.t[-1] if t is None else float(t)
+    times, sizes = profile.jumps()
+    q, qd = jump_state(times, sizes, w, z, t_eval)
+    return ModalState(t_eval, w, np.asarray(z), q, qd)
+
+
+def residual_amplitude(q: ArrayLike, qdot: ArrayLike, omegas: ArrayLike,
+                       zetas: ArrayLike) -> FloatArray:
+    """Envelope of the free oscillation from (q, q'): sqrt(q^2 + ((q' + zeta w q)/w_d)^2)."""
+    q = np.asarray(q, float)
+    w = np.asarray(omegas, float)
+    z = np.asarray(zetas, float)
+    wd = w * np.sqrt(1.0 - z**2)
+    return np.hypot(q, (np.asarray(qdot, float) + z * w * q) / wd)
+
+
+def normalized_residual(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = None,
+                        v_ref: float | None = None) -> FloatArray:
+    """Residual amplitude over that of an instant velocity step to ``v_ref`` (|p| v / w).
+
+    ``v_ref`` defaults to the largest |velocity| the profile reaches.
+    """
+    w = np.asarray(omegas, float)
+    st = modal_state(profile, w, zetas)
+    if v_ref is None:
+        v_ref = float(np.max(np.abs(profile._v_edges)))
+    if not v_ref > 0:
+        raise DesignError("v_ref", v_ref, "a positive reference velocity")
+    return st.amplitude * w / v_ref

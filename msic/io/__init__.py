@@ -1,0 +1,1 @@
+"""Files: atomic writes, plots, specification parsing."""

@@ -1,0 +1,41 @@
+"""PNG plots (matplotlib, Agg), written atomically."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from msic.core.move import Move
+from msic.core.robust import sensitivity_curve
+from msic.io.atomic import atomic_write
+
+
+def plot_design(move: Move, path: str) -> None:
+    """Jib acceleration and velocity of the whole move; sensitivity of each mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    prof = move.profile
+    t, a, v, _ = prof.sample(1000.0)
+    dm = move.stage.modes
+    ratios = np.linspace(0.3, 2.0, 1500)
+    curve = sensitivity_curve(move.stage.profile, dm.omegas[: dm.n_modes], ratios,
+                              dm.zetas[: dm.n_modes])
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), constrained_layout=True)
+    axes[0].step(np.append(prof.t[:-1], prof.t[-1]), np.append(prof.a, 0.0), where="post")
+    axes[0].set_ylabel("jib acceleration (m/s$^2$)")
+    axes[1].plot(t, v)
+    axes[1].set_ylabel("jib velocity (m/s)")
+    axes[1].set_xlabel("t (s)")
+    for w, res in zip(curve.omegas, curve.residual, strict=True):
+        axes[2].plot(ratios, 100 * res, label=f"w = {w:.4g} rad/s")
+    axes[2].axhline(5.0, color="grey", lw=0.8, ls="--")
+    axes[2].set_ylim(0, 60)
+    axes[2].set_xlabel("actual / modelled frequency")
+    axes[2].set_ylabel("residual (% of unshaped)")
+    axes[2].legend()
+    axes[0].set_title(f"MSIC: tau_a = {move.tau_a:.4f} s, T = {move.T:.4f} s, "
+                      f"{move.stage.m} steps")
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), name="plot")
+    plt.close(fig)

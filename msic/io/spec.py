@@ -1,0 +1,104 @@
+"""From user-level choices (robust variant, band, ZVD modes) to the designer's inputs.
+
+Shared by ``msic design``, ``msic-codegen`` and ``msic compare`` so that the
+same words mean the same command everywhere:
+
+- ``robust="zv"``: the modes alone (m = 2N + 1);
+- ``robust="zvd"``: plus derivative rows for ``zvd_modes`` (default all: 4N + 1);
+- ``robust="ei"``: plus two virtual frequencies per mode in ``ei_modes``
+  (default all) at the limits of ``band`` (section 4.4.2).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from msic.core.design import DesignModes, design_modes
+from msic.core.robust import ei_frequencies
+from msic.errors import DesignError
+
+NOMINAL_FREQS = (4.707, 6.275, 10.98)
+"""The paper's h/W = 0.1, l/H = 3 case (section 4.2.1), rad/s."""
+NOMINAL_A_MAX = 1.0
+NOMINAL_V_MAX = 0.4
+NOMINAL_DISTANCE = 1.5
+ROBUST = ("zv", "zvd", "ei")
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    freqs: tuple[float, ...] = NOMINAL_FREQS
+    zetas: tuple[float, ...] | None = None
+    robust: str = "zv"
+    zvd_modes: tuple[int, ...] | None = None
+    band: tuple[float, float] = (-0.3, 0.5)
+    ei_modes: tuple[int, ...] | None = None
+
+    def modes(self) -> DesignModes:
+        if self.robust not in ROBUST:
+            raise DesignError("robust", self.robust, "one of " + ", ".join(ROBUST))
+        base = design_modes(self.freqs, self.zetas)
+        if self.robust == "zv":
+            if self.zvd_modes:
+                raise DesignError("zvd_modes", list(self.zvd_modes), "only with robust=zvd")
+            return base
+        if self.robust == "zvd":
+            return design_modes(self.freqs, self.zetas,
+                                "all" if self.zvd_modes is None else list(self.zvd_modes))
+        which = _indices("ei_modes", self.ei_modes, base.omegas.size)
+        virtual = np.concatenate([ei_frequencies(base.omegas[i], self.band) for i in which])
+        return design_modes(self.freqs, self.zetas, list(self.zvd_modes or []) or None, virtual)
+
+
+def _indices(name: str, idx: tuple[int, ...] | None, n: int) -> list[int]:
+    if idx is None:
+        return list(range(n))
+    bad = [i for i in idx if not 1 <= i <= n]
+    if bad:
+        raise DesignError(name, list(idx), f"1-based mode indices between 1 and {n}")
+    return [i - 1 for i in idx]
+
+
+def parse_floats(name: str, text: str) -> tuple[float, ...]:
+    """'4.707,6.275' -> (4.707, 6.275), or a DesignError naming ``name``."""
+    items = text.replace(" ", "").split(",")
+    if not any(items):
+        raise DesignError(name, text, "at least one number")
+    if "" in items:
+        raise DesignError(name, text, "comma-separated numbers with none left out (a stray "
+                          "comma?), e.g. 4.707,6.275,10.98")
+    try:
+        return tuple(float(x) for x in items)
+    except ValueError:
+        raise DesignError(name, text, "comma-separated numbers, e.g. 4.707,6.275,10.98") from None
+
+
+def parse_ints(name: str, text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(x) for x in text.replace(" ", "").split(",") if x != "")
+    except ValueError:
+        raise DesignError(name, text, "comma-separated 1-based mode indices, e.g. 1,2") from None
+
+
+def load_modes_file(path: str | Path) -> tuple[tuple[float, ...], tuple[float, ...] | None]:
+    """``freqs`` (rad/s) and ``zeta`` from a JSON file such as ``msic identify`` writes."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise DesignError("from", str(path), f"a readable JSON file ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise DesignError("from", str(path), f"valid JSON ({exc.msg} at line {exc.lineno})"
+                          ) from None
+    if not isinstance(data, dict) or "freqs" not in data:
+        raise DesignError("from", str(path), "a JSON object with a 'freqs' list in rad/s")
+    try:
+        freqs = tuple(float(f) for f in data["freqs"])
+        zeta = data.get("zeta")
+        zetas = None if zeta is None else tuple(float(z) for z in np.atleast_1d(zeta))
+    except (TypeError, ValueError):
+        raise DesignError("from", str(path), "numeric 'freqs' and 'zeta' lists") from None
+    return freqs, zetas

@@ -1,0 +1,1 @@
+"""The crane-and-sloshing plant: model, simulation, figures of merit, identification."""

@@ -1,0 +1,129 @@
+"""The paper's figures of merit for a move on the plant.
+
+- ``theta_rms``, ``eta_rms``: rms over the record, 801 samples at 0.01 s from
+  the move's start (section 4.2.1), eta the free surface at the right wall
+  relative to the container, eta(W/2, t);
+- ``eta_peak``: the largest |eta| in the record (the transient, section 4.2.2);
+- the residual after the move: the envelope of the free oscillation each mode
+  is left with at T (Eq. 11's terms, damped form of :mod:`msic.core.modal`), summed
+  with the output coefficients into a bound on |theta| and |eta| thereafter;
+- ``vib_amp``: Eq. 14, ``theta_rms + eta_rms / h_a`` (h_a the actual depth).
+
+:func:`sweep_vib_amp` evaluates one command on many plants (Figure 15).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from msic.core.modal import modal_state
+from msic.core.profile import Profile
+from msic.errors import DesignError
+from msic.plant.crane import CraneParams
+from msic.plant.simulate import RECORD_DT, RECORD_T_END, Response, record_times, simulate
+from msic.plant.slosh_model import ModalModel, modal_model
+
+FloatArray = NDArray[np.float64]
+
+
+def rms(x: ArrayLike) -> float:
+    a = np.asarray(x, dtype=float)
+    if a.size == 0:
+        raise DesignError("record", "empty", "at least one sample")
+    return float(np.sqrt(np.mean(a**2)))
+
+
+def vib_amp(theta_rms: float, eta_rms: float, h: float) -> float:
+    """Eq. 14: theta_rms (rad) + eta_rms / h_a."""
+    return float(theta_rms + eta_rms / h)
+
+
+@dataclass(frozen=True)
+class Merit:
+    """Figures of merit of one move on one plant (SI units: rad, m, s)."""
+
+    T: float
+    theta_rms: float
+    eta_rms: float
+    eta_peak: float
+    theta_peak: float
+    residual_theta: float
+    """Bound on |theta| after T: sum_i |coef_i| * envelope_i."""
+    residual_eta: float
+    residual_amp: float
+    """Eq. 11: sum_i sqrt(q_i^2 + (q_i'/w_i)^2) at T (damped envelope), q_i as in Eq. 1."""
+    vib_amp: float
+    eta_abs_rms: float
+    record_end: float
+    n_samples: int
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def residual_envelopes(model: ModalModel, profile: Profile) -> FloatArray:
+    """Each mode's free-oscillation envelope after the profile ends (m or rad per q_i)."""
+    st = modal_state(profile, model.omegas, model.zetas)
+    return np.abs(model.p) * st.amplitude
+
+
+def merit_of(model: ModalModel, profile: Profile, response: Response) -> Merit:
+    """The figures of merit of an already simulated ``response``."""
+    env = residual_envelopes(model, profile)
+    th, eta = response.theta, response.eta_rel
+    return Merit(
+        T=profile.duration,
+        theta_rms=rms(th),
+        eta_rms=rms(eta),
+        eta_peak=float(np.max(np.abs(eta))),
+        theta_peak=float(np.max(np.abs(th))),
+        residual_theta=float(np.abs(model.theta) @ env),
+        residual_eta=float(np.abs(model.eta_rel) @ env),
+        residual_amp=float(env.sum()),
+        vib_amp=vib_amp(rms(th), rms(eta), model.params.h),
+        eta_abs_rms=rms(response.eta_abs),
+        record_end=float(response.t[-1]),
+        n_samples=int(response.t.size),
+    )
+
+
+def figures_of_merit(model: ModalModel, profile: Profile, t_end: float = RECORD_T_END,
+                     dt: float = RECORD_DT) -> Merit:
+    """Simulate ``profile`` on ``model`` over the paper's record and measure it."""
+    return merit_of(model, profile, simulate(model, profile, record_times(t_end, dt)))
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Eq. 14 (and its parts) of one command across plants."""
+
+    params: tuple[CraneParams, ...]
+    vib_amp: FloatArray
+    theta_rms: FloatArray
+    eta_rms: FloatArray
+    residual_eta: FloatArray
+
+
+def sweep_vib_amp(profile: Profile, plants: Iterable[CraneParams], n_slosh: int = 6,
+                  zetas: ArrayLike | None = None, t_end: float = RECORD_T_END,
+                  dt: float = RECORD_DT,
+                  progress: Callable[[int], None] | None = None) -> SweepResult:
+    """One command, many plants: the study of the paper's Figure 15.
+
+    ``progress(1)`` is called after each plant (e.g. a click progress bar's update).
+    """
+    times = record_times(t_end, dt)
+    rows = []
+    plist = tuple(plants)
+    for prm in plist:
+        mdl = modal_model(prm, n_slosh, zetas)
+        m = merit_of(mdl, profile, simulate(mdl, profile, times))
+        rows.append((m.vib_amp, m.theta_rms, m.eta_rms, m.residual_eta))
+        if progress is not None:
+            progress(1)
+    arr = np.array(rows, dtype=float).reshape(-1, 4)
+    return SweepResult(plist, arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])

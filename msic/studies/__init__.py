@@ -1,0 +1,1 @@
+"""Studies over commands and plants: comparison, the paper's Table 2, sweeps."""
