@@ -12,11 +12,12 @@ plant: what a design from slightly wrong frequencies costs here.
 from __future__ import annotations
 
 from msic.core.move import plan_move
+from msic.core.nominal import NOMINAL_FREQS
 from msic.plant.crane import CraneParams
 from msic.plant.merit import figures_of_merit
 from msic.plant.slosh_model import modal_model
 from msic.studies.inputs import torb_command
-from msic.studies.table2 import PAPER_FREQS, format_table2, table2_rows
+from msic.studies.table2 import format_table2, table2_rows
 
 
 def main() -> None:
@@ -26,7 +27,7 @@ def main() -> None:
     print("\nthe paper's own h/W = 0.1 commands (designed from 4.707, 6.275, 10.98 rad/s) on "
           "this plant:")
     for tau in (None, 1.50, 1.60):
-        mv = plan_move(PAPER_FREQS, 1.0, 0.4, 1.5, tau_a=tau)
+        mv = plan_move(NOMINAL_FREQS, 1.0, 0.4, 1.5, tau_a=tau)
         m = figures_of_merit(plant, mv.profile)
         print(f"  tau_a = {mv.tau_a:.4f} s, T = {mv.T:.2f} s: eta_rms = {1e3 * m.eta_rms:.4f} mm "
               f"(reduction {100 * (1 - m.eta_rms / base):.1f} %), residual |eta| <= "

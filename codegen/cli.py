@@ -24,12 +24,10 @@ import click
 
 from codegen.version import __version__
 from msic.cli.tools import Group, usage_errors
+from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
+from msic.core.robust import ROBUST_VARIANTS, robust_help
 from msic.errors import DesignError
 from msic.io.spec import (
-    NOMINAL_A_MAX,
-    NOMINAL_DISTANCE,
-    NOMINAL_FREQS,
-    NOMINAL_V_MAX,
     DesignSpec,
     load_modes_file,
     parse_floats,
@@ -120,9 +118,8 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
               help="Velocity limit (cruise velocity), m/s.")
 @click.option("--distance", type=float, default=NOMINAL_DISTANCE, show_default=True,
               help="Move distance, m.")
-@click.option("--robust", type=click.Choice(["zv", "zvd", "ei"]), default="zv",
-              show_default=True, help="zv: Eq. 6-7; zvd: derivative rows (Eq. 12-13); ei: "
-                                      "virtual frequencies at the --band limits.")
+@click.option("--robust", type=click.Choice(list(ROBUST_VARIANTS)), default="zv",
+              show_default=True, help=robust_help())
 @click.option("--zvd-modes", default=None, help="With zvd: 1-based modes with derivative rows.")
 @click.option("--band", default="-0.3,0.5", show_default=True,
               help="With ei: fractional frequency uncertainty lo,hi.")

@@ -32,6 +32,7 @@ from codegen.version import __version__
 from msic.core.design import DesignModes, design_modes
 from msic.core.modal import modal_state
 from msic.core.profile import Profile
+from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import DesignError
 from msic.grid.quantize import MAX_PLAYBACK_TICKS, CountsEncoding, QuantizedDesign, TickTiming
 
@@ -42,7 +43,7 @@ UNITS = ("si", "counts")
 DTYPES = ("float", "int32")
 FORMATS = ("steps", "samples", "both")
 QUANTIZE = ("exact", "round", "optimal")
-ROBUST = ("zv", "zvd", "ei")
+ROBUST = tuple(ROBUST_VARIANTS)
 MAX_SAMPLES = 2_000_000
 """Per-tick tables beyond this many setpoints are refused (header of hundreds of MB)."""
 

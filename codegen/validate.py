@@ -35,7 +35,7 @@ from codegen.table import DriveTable, build_table
 from msic.core.modal import RESIDUAL_LIMIT, check_modes, modal_state
 from msic.core.move import Move, plan_move
 from msic.core.profile import Profile
-from msic.errors import DesignError
+from msic.errors import DesignError, MsicError
 from msic.grid.quantize import (
     REL_TOL,
     QuantizedDesign,
@@ -209,7 +209,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     alt_name = "round" if tab.quantize == "exact" else "exact"
     try:
         ref, alt = _reference(tab)
-    except DesignError as exc:
+    except MsicError as exc:
         # a table whose inputs no longer design (edited frequencies or limits): say so
         rep.add("reference", False, None, None, f"the table's design inputs do not give a "
                 f"continuous design to compare with: {exc}")

@@ -12,7 +12,7 @@ import can
 import click
 
 from msic.cli.tools import Group
-from msic.errors import DesignError
+from msic.errors import DesignError, MsicError
 from msic.io.atomic import check_output_path
 
 from . import od as O
@@ -144,7 +144,7 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         # the drive's limits are its own configuration, never the table's
         drive_cfg = DriveConfig(node=node, rate=tab.rate, counts_per_m=tab.counts_per_m,
                                 a_max=drive_a_max, v_max=drive_v_max, bandwidth=bandwidth)
-    except DesignError as exc:
+    except MsicError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_USAGE)
     # from here on Ctrl-C only sets a flag: the bridge stops at a clean point, says at which

@@ -14,7 +14,7 @@ import can
 import click
 
 from msic.cli.tools import Command
-from msic.errors import DesignError
+from msic.errors import DesignError, MsicError
 
 from . import od as O
 from .axis import DriveConfig
@@ -84,7 +84,7 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
             raise DesignError("interface", interface, "a python-can interface (e.g. "
                               "--interface socketcan --channel vcan0) or python-can's "
                               "configuration naming one")
-    except DesignError as exc:
+    except MsicError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
     node_ = drive

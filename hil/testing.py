@@ -11,7 +11,7 @@ from pathlib import Path
 import can
 
 from msic.core.move import plan_move
-from msic.io.spec import NOMINAL_A_MAX, NOMINAL_FREQS, NOMINAL_V_MAX
+from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_FREQS, NOMINAL_V_MAX
 
 from .axis import DriveConfig
 from .bridge import Bridge, BridgeOptions, Summary

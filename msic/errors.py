@@ -1,15 +1,27 @@
 """Errors that name the parameter, the value given and what is allowed.
 
-Every user-facing check in the project raises one of these; the CLIs turn
-them into a one-line message and exit code 2.
+One hierarchy under :class:`MsicError`; every user-facing check in the project
+raises one of its kinds, and the CLIs turn any of them into the one-line
+``error: <parameter>=<value>: <allowed>`` and exit code 2:
+
+- :class:`InputError`: an option, argument, file or path that is not usable
+  (a number out of range, an unreadable record, an output folder missing);
+- :class:`DesignError`: inputs that are valid one by one but admit no
+  command (:class:`IllConditionedError`, :class:`InfeasibleError`);
+- :class:`TableError`: a drive table (header) that is malformed or fails a check;
+- :class:`BusError`: CAN and CANopen: interfaces, node ids, object
+  dictionaries, a drive that does not answer as configured.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+__all__ = ["BusError", "DesignError", "IllConditionedError", "InfeasibleError", "InputError",
+           "MsicError", "TableError", "check_positive"]
 
-class DesignError(ValueError):
+
+class MsicError(ValueError):
     """A bad input: ``parameter`` got ``value``; ``allowed`` says what would do."""
 
     def __init__(self, parameter: str, value: Any, allowed: str, hint: str = "") -> None:
@@ -21,6 +33,22 @@ class DesignError(ValueError):
         if hint:
             msg += f" ({hint})"
         super().__init__(msg)
+
+
+class InputError(MsicError):
+    """An option, argument, file or path that cannot be used as given."""
+
+
+class DesignError(MsicError):
+    """Inputs valid one by one that admit no command as asked."""
+
+
+class TableError(MsicError):
+    """A drive table that is malformed or fails a check."""
+
+
+class BusError(MsicError):
+    """CAN / CANopen: an interface, node, object dictionary or drive that does not serve."""
 
 
 class IllConditionedError(DesignError):
@@ -40,12 +68,12 @@ def _fmt(value: Any) -> str:
 
 
 def check_positive(name: str, value: float, unit: str = "") -> float:
-    """``value`` as a float if it is finite and > 0, else a DesignError naming ``name``."""
+    """``value`` as a float if it is finite and > 0, else an InputError naming ``name``."""
     where = f" in {unit}" if unit else ""
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise DesignError(name, value, f"a positive number{where}") from None
+        raise InputError(name, value, f"a positive number{where}") from None
     if not (x > 0 and x < float("inf")):
-        raise DesignError(name, value, f"a positive, finite number{where}")
+        raise InputError(name, value, f"a positive, finite number{where}")
     return x

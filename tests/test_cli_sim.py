@@ -8,7 +8,7 @@ from click.testing import CliRunner
 
 from msic.cli.main import main
 from msic.cli.sim import identify_cmd, simulate_cmd, sweep_cmd
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.studies.inputs import command_from_json
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -195,6 +195,6 @@ def test_identify_missing_file():
 def test_design_json_whose_steps_miss_v_cruise_is_refused():
     d = {"tau_a": 1.0, "T": 5.0, "v_cruise": 0.5,
          "steps": [{"t": 0.0, "a": 0.2}, {"t": 0.5, "a": 0.6}]}
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         command_from_json(d)
     assert "v_cruise" in str(exc.value)

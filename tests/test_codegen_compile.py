@@ -19,9 +19,10 @@ from codegen.render import comment_block, render_header
 from codegen.table import build_table
 from msic.core.design import design_modes
 from msic.core.move import plan_move
+from msic.core.nominal import NOMINAL_FREQS
 from msic.grid.quantize import encode_counts, quantize_exact, quantize_round, target_counts
 
-NOMINAL = (4.707, 6.275, 10.98)
+NOMINAL = NOMINAL_FREQS
 GCC, GXX = shutil.which("gcc"), shutil.which("g++")
 needs_gcc = pytest.mark.skipif(GCC is None, reason="gcc not on PATH")
 needs_gxx = pytest.mark.skipif(GXX is None, reason="g++ not on PATH")

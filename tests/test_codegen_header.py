@@ -14,9 +14,10 @@ from codegen.render import comment_block, render_header, template_text
 from codegen.table import build_table
 from msic.core.design import design_modes
 from msic.core.move import plan_move
+from msic.core.nominal import NOMINAL_FREQS
 from msic.grid.quantize import encode_counts, quantize_exact, quantize_round, target_counts
 
-NOMINAL = (4.707, 6.275, 10.98)
+NOMINAL = NOMINAL_FREQS
 
 
 def float_table(rate=1000, fmt="steps", robust_virtual=None, quantize="exact"):

@@ -11,14 +11,15 @@ from msic.baselines.scurve import jerk_from_first_mode, scurve
 from msic.baselines.torb import torb
 from msic.cli.main import main
 from msic.core.modal import normalized_residual
+from msic.core.nominal import NOMINAL_FREQS
 from msic.core.profile import Profile
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.grid.playback import sampled_profile
 from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import modal_model
 from msic.studies.compare import CompareSpec, compare
 
-W3 = (4.707, 6.275, 10.98)
+W3 = NOMINAL_FREQS
 RATE = 1000.0
 FAST_ROWS = ("TORB", "ZV", "ZVD", "EI", "MMZV", "TOZV", "S-curve", "MSIC-ZV", "MSIC-ZVD",
              "MSIC-ZV@rate", "MSIC-ZVD@rate", "optimal", "optimal-jerk")
@@ -181,9 +182,9 @@ def test_failed_rows_are_reported_not_replaced():
 
 
 def test_bad_spec():
-    with pytest.raises(DesignError, match="rows"):
+    with pytest.raises(MsicError, match="rows"):
         CompareSpec(W3, rows=("nope",))
-    with pytest.raises(DesignError, match="a_max"):
+    with pytest.raises(MsicError, match="a_max"):
         CompareSpec(W3, a_max=-1.0)
 
 

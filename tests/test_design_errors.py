@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from msic.cli.main import main
 from msic.core.design import design_steps
 from msic.core.move import plan_move
-from msic.errors import DesignError, IllConditionedError, InfeasibleError
+from msic.errors import IllConditionedError, InfeasibleError, MsicError
 
 
 @pytest.mark.parametrize("freqs, needle", [
@@ -17,7 +17,7 @@ from msic.errors import DesignError, IllConditionedError, InfeasibleError
     ([4.7, float("inf")], "finite"), ([4.7, 4.7], "distinct"), ([], "at least one"),
 ])
 def test_bad_frequencies(freqs, needle):
-    with pytest.raises(DesignError, match=needle) as exc:
+    with pytest.raises(MsicError, match=needle) as exc:
         design_steps(freqs, 1.0, 0.4)
     assert exc.value.parameter == "freqs"
 
@@ -25,7 +25,7 @@ def test_bad_frequencies(freqs, needle):
 @pytest.mark.parametrize("kw", [dict(a_max=0.0), dict(a_max=-1.0), dict(v_max=0.0),
                                 dict(v_max=float("nan")), dict(distance=-1.0)])
 def test_bad_limits(kw):
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         plan_move([4.707, 6.275], **kw)
     assert exc.value.parameter in kw
 
@@ -45,12 +45,12 @@ def test_singular_tau_a_is_refused_with_a_neighbourhood():
 
 
 def test_too_many_modes():
-    with pytest.raises(DesignError, match="cannot be solved reliably"):
+    with pytest.raises(MsicError, match="cannot be solved reliably"):
         design_steps(np.linspace(1, 30, 13), 5.0, 1.0, zvd_modes="all")
 
 
 def test_damping_out_of_range():
-    with pytest.raises(DesignError, match="zeta"):
+    with pytest.raises(MsicError, match="zeta"):
         design_steps([4.7], 1.0, 0.4, zetas=[1.0])
 
 

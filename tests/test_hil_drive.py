@@ -11,6 +11,7 @@ from hil.cia402 import State
 from hil.plant_stepper import ModalPlant, PlantStepper
 from hil.residual import axis_profile, predicted_outputs
 from hil.testing import default_plant
+from msic.errors import MsicError
 from msic.plant.simulate import modal_response
 
 
@@ -145,13 +146,12 @@ def test_watchdog_counts_cycles_without_setpoint() -> None:
 
 
 def test_bad_config_is_a_design_error() -> None:
-    from msic.errors import DesignError
 
-    with pytest.raises(DesignError, match="a_max"):
+    with pytest.raises(MsicError, match="a_max"):
         DriveConfig(a_max=-1)
-    with pytest.raises(DesignError, match="node"):
+    with pytest.raises(MsicError, match="node"):
         DriveConfig(node=0)
-    with pytest.raises(DesignError, match="watchdog_cycles"):
+    with pytest.raises(MsicError, match="watchdog_cycles"):
         DriveConfig(watchdog_cycles=0)
 
 

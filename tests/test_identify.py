@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from msic.core.profile import Profile
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.io.spec import load_modes_file
 from msic.plant.crane import CraneParams
 from msic.plant.identify import free_response_record, identify, make_record, read_record
@@ -106,33 +106,33 @@ def _csv(tmp_path, text):
     ("0,1\n0.01,2,3\n", "fields"),
 ])
 def test_bad_records_raise_clearly(tmp_path, text, word):
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         read_record(_csv(tmp_path, text))
     assert word in str(exc.value)
 
 
 def test_missing_file():
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         read_record("/nonexistent/record.csv")
 
 
 def test_record_too_short_for_the_asked_range():
     _, r = free_response(0.02)
     rec = make_record(T_REC, [r.eta_rel])
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         identify(rec, fmin=1.0)         # one period of 1 rad/s is 6.3 s > 4 s
     assert "period" in str(exc.value)
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         identify(rec, fmax=400.0)       # Nyquist of 0.01 s is 314 rad/s
     assert "Nyquist" in str(exc.value)
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         identify(rec, fmin=8.0, fmax=5.0)
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         identify(rec, n_modes=0)
 
 
 def test_noise_alone_has_no_mode():
     rng = np.random.default_rng(0)
     rec = make_record(T_REC, [rng.standard_normal(T_REC.size)])
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         identify(rec, n_modes=3)

@@ -8,7 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from msic.cli.sim import identify_cmd, simulate_cmd
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.plant.identify import free_response_record, identify, make_record
 from msic.plant.modal_fit import PENCIL_SAMPLES
 from msic.plant.record import FIT_SAMPLES, band_limit, decimate, filter_gain
@@ -46,7 +46,7 @@ def test_a_100k_sample_record_is_decimated_and_fitted_in_bounded_memory():
 def test_a_band_the_decimated_record_cannot_hold_is_refused_before_the_fit():
     t = 0.001 * np.arange(100_000)
     rec = make_record(t, two_modes(t)[:1])
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         identify(rec, fmax=1000.0)
     assert exc.value.parameter == "fmax" and "359" in str(exc.value)
 

@@ -15,11 +15,12 @@ from msic.baselines.tozv import (
 )
 from msic.core.fastest import fastest_tau_a
 from msic.core.modal import modal_state, normalized_residual
+from msic.core.nominal import NOMINAL_FREQS
 from msic.core.profile import Profile
-from msic.errors import DesignError, InfeasibleError
+from msic.errors import InfeasibleError, MsicError
 from msic.grid.optimal import optimal_stage
 
-W3 = np.array([4.707, 6.275, 10.98])
+W3 = np.asarray(NOMINAL_FREQS)
 
 
 # ------------------------------------------------------------------ MMZV
@@ -169,7 +170,7 @@ def test_bang_bang_from_splits_partial_ticks():
 
 
 def test_bad_input():
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         tozv_stage(W3, -1.0, 0.4)
-    with pytest.raises(DesignError, match="v_f"):
+    with pytest.raises(MsicError, match="v_f"):
         tozv_stage(W3, 1.0, 0.5, v_max=0.4)

@@ -10,8 +10,9 @@ from msic.baselines.tozv import tozv_stage
 from msic.core.fastest import fastest_tau_a
 from msic.core.modal import jump_state, normalized_residual, residual_amplitude
 from msic.core.move import plan_move
+from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import insensitive_range, sensitivity_curve
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.grid.optimal import (
     OptimalOptions,
     SolverTimeLimitError,
@@ -25,7 +26,7 @@ from msic.grid.optimal import (
 from msic.grid.playback import sampled_profile
 from msic.studies.compare import CompareSpec, spec_band
 
-W3 = np.array([4.707, 6.275, 10.98])
+W3 = np.asarray(NOMINAL_FREQS)
 
 
 @pytest.fixture(scope="module")
@@ -179,7 +180,7 @@ def test_time_limit_is_reported(monkeypatch):
 
 
 def test_distance_too_short_for_the_stage():
-    with pytest.raises(DesignError, match="distance"):
+    with pytest.raises(MsicError, match="distance"):
         optimal_move(W3, 1.0, 1.4, 1.0, 1000.0)
 
 
@@ -187,14 +188,14 @@ def test_distance_too_short_for_the_stage():
                                 dict(j_max=-1.0), dict(time_limit=0.0), dict(v_max=0.0),
                                 dict(band=((-0.1, 0.1),) * 2)])
 def test_bad_options(kw):
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         optimal_stage(W3, 1.0, 0.4, 100.0, options=OptimalOptions(**kw))
 
 
 def test_bad_limits():
-    with pytest.raises(DesignError, match="a_max"):
+    with pytest.raises(MsicError, match="a_max"):
         optimal_stage(W3, 0.0, 0.4)
-    with pytest.raises(DesignError, match="rate"):
+    with pytest.raises(MsicError, match="rate"):
         optimal_stage(W3, 1.0, 0.4, rate=-5.0)
 
 

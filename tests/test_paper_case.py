@@ -8,9 +8,10 @@ import pytest
 from msic.baselines.torb import torb
 from msic.core.fastest import fastest_tau_a
 from msic.core.move import plan_move
+from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import sensitivity_curve
 
-W3 = (4.707, 6.275, 10.98)
+W3 = NOMINAL_FREQS
 
 
 def ceil2(x: float) -> float:

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import (
     effective_pitch_inertia,
@@ -53,15 +53,15 @@ def test_from_ratios():
     {"wall": -1e-3}, {"link_width": 1.0}, {"h": "deep"}, {"l": True},
 ])
 def test_unphysical_parameters_raise(change):
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         CraneParams(**change)
     assert list(change)[0] in str(exc.value)
 
 
 def test_with_rejects_unknown_field_and_validates():
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         CraneParams().with_(length=1.0)
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         CraneParams().with_(h=0.13)
     assert CraneParams().with_(h=0.05).h == 0.05
 
@@ -227,11 +227,11 @@ def test_damping_and_truncation():
     assert np.all(m.zetas == 0.02)
     sub = m.first(3)
     assert sub.n_modes == 3 and np.all(sub.omegas == m.omegas[:3])
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         m.first(0)
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         modal_model(CraneParams(), 6, zetas=1.5)
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         modal_model(CraneParams(), 0)
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         sub.matrices()

@@ -13,7 +13,8 @@ from codegen.table import build_table
 from msic.core.design import amplitudes_batch, design_modes
 from msic.core.modal import modal_state
 from msic.core.move import plan_move
-from msic.errors import DesignError
+from msic.core.nominal import NOMINAL_FREQS
+from msic.errors import MsicError
 from msic.grid.quantize import (
     _round_to_weighted_sum,
     check_nyquist,
@@ -26,7 +27,7 @@ from msic.grid.quantize import (
     target_counts,
 )
 
-NOMINAL = (4.707, 6.275, 10.98)
+NOMINAL = NOMINAL_FREQS
 
 
 def residual(profile, w, z, v):
@@ -98,7 +99,7 @@ def test_round_mode_rounds_the_continuous_step_times():
 
 @pytest.mark.parametrize("bad", [0, -5, 1.5, "abc", "10.5", True, 2_000_000, float("nan"), None])
 def test_rate_must_be_a_positive_whole_number(bad):
-    with pytest.raises(DesignError, match="rate=.*positive whole number"):
+    with pytest.raises(MsicError, match="rate=.*positive whole number"):
         check_rate(bad)
 
 
@@ -108,7 +109,7 @@ def test_rate_accepts_whole_numbers_given_as_text_or_float():
 
 def test_nyquist_refusal_names_the_frequency_and_the_rate_needed():
     w = np.array(NOMINAL)
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         check_nyquist(3, w)
     msg = str(exc.value)
     assert "rate=3" in msg and "at least 4 Hz" in msg and "10.98" in msg and "Nyquist" in msg
@@ -152,7 +153,7 @@ def test_vectorized_integer_playback_equals_a_tick_loop():
 
 
 def test_counts_too_coarse_says_by_how_much():
-    with pytest.raises(DesignError) as exc:
+    with pytest.raises(MsicError) as exc:
         check_resolution(100.0, np.array(NOMINAL), 0.4)
     msg = str(exc.value)
     assert "counts_per_m=100" in msg and "at least 1373 counts/m" in msg
@@ -161,9 +162,9 @@ def test_counts_too_coarse_says_by_how_much():
 
 
 def test_target_count_limits():
-    with pytest.raises(DesignError, match="less than one count"):
+    with pytest.raises(MsicError, match="less than one count"):
         target_counts(1.5, 0.2)
-    with pytest.raises(DesignError, match="int32"):
+    with pytest.raises(MsicError, match="int32"):
         target_counts(1.5, 2e9)
 
 
@@ -255,9 +256,9 @@ def test_weighted_rounding_meets_its_sum_and_moves_only_one_tick_steps_far(real,
 
 
 def test_optimal_design_refuses_ei_partial_zvd_and_short_moves():
-    with pytest.raises(DesignError, match="robust"):
+    with pytest.raises(MsicError, match="robust"):
         quantize_optimal(design_modes(NOMINAL, virtual=[4.0]), 1000)
-    with pytest.raises(DesignError, match="zvd_modes"):
+    with pytest.raises(MsicError, match="zvd_modes"):
         quantize_optimal(design_modes(NOMINAL, zvd_modes=[2]), 1000)
-    with pytest.raises(DesignError, match="distance"):
+    with pytest.raises(MsicError, match="distance"):
         quantize_optimal(design_modes(NOMINAL), 1000, 1.0, 1.4, 1.0)

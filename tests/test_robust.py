@@ -5,11 +5,12 @@ import pytest
 
 from msic.core.fastest import fastest_tau_a
 from msic.core.modal import modal_state
+from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import ei_frequencies, insensitive_range, sensitivity_curve
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.io.spec import DesignSpec
 
-W3 = (4.707, 6.275, 10.98)
+W3 = NOMINAL_FREQS
 
 
 def fastest(spec: DesignSpec):
@@ -70,7 +71,7 @@ def test_ei_band_validation():
     assert ei_frequencies(10.0, (-0.2, 0.3), inset=1.0) == pytest.approx([8.0, 13.0])
     lo, hi = ei_frequencies(10.0, (-0.2, 0.3))
     assert 8.0 < lo < 10.0 < hi < 13.0
-    with pytest.raises(DesignError, match="band"):
+    with pytest.raises(MsicError, match="band"):
         ei_frequencies(10.0, (0.2, 0.3))
-    with pytest.raises(DesignError, match="band"):
+    with pytest.raises(MsicError, match="band"):
         ei_frequencies(10.0, (-1.5, 0.3))

@@ -17,11 +17,12 @@ from msic.baselines.shapers import (
 )
 from msic.baselines.torb import torb
 from msic.core.modal import normalized_residual
+from msic.core.nominal import NOMINAL_FREQS
 from msic.core.profile import Profile
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.grid.playback import sampled_profile
 
-W3 = (4.707, 6.275, 10.98)
+W3 = NOMINAL_FREQS
 ZETAS = (0.0, 0.02, 0.1, 0.3)
 
 
@@ -169,12 +170,12 @@ def test_played_back_shaper_is_nearly_zero_vibration():
 @pytest.mark.parametrize("bad", [dict(omega=-1.0), dict(omega=2.0, zeta=1.0),
                                  dict(omega=2.0, v_tol=0.0), dict(omega=2.0, v_tol=0.7)])
 def test_bad_shaper_input(bad):
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         ei(**bad)
 
 
 def test_unknown_kind():
-    with pytest.raises(DesignError, match="shaper"):
+    with pytest.raises(MsicError, match="shaper"):
         multimode("zvdd", W3)
 
 

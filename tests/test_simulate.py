@@ -5,7 +5,7 @@ import pytest
 
 from msic.core.modal import modal_state, step_terms
 from msic.core.profile import Profile, steps_profile
-from msic.errors import DesignError
+from msic.errors import MsicError
 from msic.plant.crane import CraneParams
 from msic.plant.merit import (
     figures_of_merit,
@@ -182,9 +182,9 @@ def test_nonlinear_model_linearizes_to_the_same_equations(plant, moves):
 
 
 def test_ode_references_need_the_full_model(plant, moves):
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         simulate_linear_ode(plant.first(3), moves["torb"].profile)
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         simulate_nonlinear(modal_model(CraneParams(), 3, locked=True), moves["torb"].profile)
 
 
@@ -207,7 +207,7 @@ def test_figures_of_merit_are_what_they_say(plant, moves):
     assert np.abs(after.theta).max() <= mt.residual_theta * (1 + 1e-9)
     assert np.abs(after.theta).max() > 0.9 * mt.residual_theta
     assert figures_of_merit(plant, prof) == mt
-    with pytest.raises(DesignError):
+    with pytest.raises(MsicError):
         rms([])
 
 

@@ -34,7 +34,7 @@ from scipy.optimize import least_squares, root
 
 from msic.baselines.shapers import Shaper
 from msic.core.modal import check_modes
-from msic.errors import DesignError, InfeasibleError
+from msic.errors import InfeasibleError, MsicError
 
 FloatArray = NDArray[np.float64]
 
@@ -175,7 +175,7 @@ def mmzv(omegas: ArrayLike, zetas: ArrayLike | None = None, starts: int = 64,
         for sh in shapers:
             try:
                 times.append(shaped_torb(sh, a_max, v_max, distance).T)
-            except DesignError:
+            except MsicError:
                 times.append(np.inf)
         pick = int(np.argmin(times))
     return MMZVResult(shapers[pick], starts, len(found), found[pick][2], shapers)

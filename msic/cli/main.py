@@ -15,12 +15,10 @@ from typing import Any
 import click
 
 from msic.cli.tools import Group, usage_errors
+from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
+from msic.core.robust import robust_help
 from msic.errors import DesignError
 from msic.io.spec import (
-    NOMINAL_A_MAX,
-    NOMINAL_DISTANCE,
-    NOMINAL_FREQS,
-    NOMINAL_V_MAX,
     ROBUST,
     DesignSpec,
     load_modes_file,
@@ -66,8 +64,7 @@ def design_options(fn: Callable[..., Any]) -> Callable[..., Any]:
         click.option("--distance", type=float, default=NOMINAL_DISTANCE, show_default=True,
                      help="Travel distance d, m."),
         click.option("--robust", type=click.Choice(ROBUST), default="zv", show_default=True,
-                     help="zv: Eq. 6-7; zvd: derivative rows, Eq. 12-13; ei: virtual "
-                          "frequencies at the band's limits (section 4.4.2)."),
+                     help=robust_help()),
         click.option("--zvd-modes", default=None,
                      help="With zvd (or ei): 1-based modes given derivative rows [all for zvd]."),
         click.option("--band", default="-0.3,0.5", show_default=True,

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msic.cli.tools import usage_errors
+from msic.core.nominal import NOMINAL_FREQS
 from msic.errors import DesignError
 from msic.io.spec import parse_floats
 from msic.plant.crane import CraneParams
@@ -41,7 +42,6 @@ from msic.studies.inputs import Command, command_from_json, msic_command, torb_c
 from msic.studies.sweep import sweep_commands
 from msic.studies.table2 import (
     PAPER_FFT_HALF_BIN,
-    PAPER_FREQS,
     PAPER_TABLE2,
     PAPER_TORB_ETA_RMS,
     format_table2,
@@ -182,12 +182,13 @@ def format_simulate(s: dict[str, Any]) -> str:
         + (" ..." if len(w) > 6 else "") + "  (1: swing, then sloshing)",
     ]
     if math.isclose(s["h_over_W"], 0.1) and math.isclose(s["l_over_H"], 3.0):
-        ok = all(abs(a - b) <= PAPER_FFT_HALF_BIN for a, b in zip(w[:2], PAPER_FREQS[:2],
+        ok = all(abs(a - b) <= PAPER_FFT_HALF_BIN for a, b in zip(w[:2], NOMINAL_FREQS[:2],
                                                                  strict=True))
         lines.append(f"  paper (FEM + FFT, +-{PAPER_FFT_HALF_BIN} rad/s): "
-                     + ", ".join(f"{x:g}" for x in PAPER_FREQS)
+                     + ", ".join(f"{x:g}" for x in NOMINAL_FREQS)
                      + f"; swing and first sloshing {'within' if ok else 'OUTSIDE'} the "
-                     f"FFT resolution ({w[0] - PAPER_FREQS[0]:+.3f}, {w[1] - PAPER_FREQS[1]:+.3f})")
+                     f"FFT resolution ({w[0] - NOMINAL_FREQS[0]:+.3f}, "
+                     f"{w[1] - NOMINAL_FREQS[1]:+.3f})")
     ta = f"tau_a = {s['tau_a']:.6f} s, " if s["tau_a"] is not None else ""
     lines += [
         f"command: {s['command']}: {ta}T = {s['T']:.4f} s",

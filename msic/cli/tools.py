@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from msic.errors import DesignError
+from msic.errors import MsicError
 
 
 def usage_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -19,7 +19,7 @@ def usage_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return fn(*args, **kwargs)
-        except DesignError as exc:
+        except MsicError as exc:
             click.echo(f"error: {exc}", err=True)
             sys.exit(2)
 

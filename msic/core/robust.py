@@ -28,6 +28,20 @@ from msic.errors import DesignError, check_positive
 FloatArray = NDArray[np.float64]
 
 
+ROBUST_VARIANTS: dict[str, str] = {
+    "zv": "Eq. 6-7: every modelled mode at rest",
+    "zvd": "derivative rows (Eq. 12-13): the residual flat in frequency too",
+    "ei": "virtual frequencies 70 % of the way (in log frequency) to the band's limits "
+          "(section 4.4.2)",
+}
+"""The robust variants, the one registry the options, headers, validator and docs read."""
+
+
+def robust_help() -> str:
+    """The registry as one line of option help."""
+    return "; ".join(f"{k}: {v}" for k, v in ROBUST_VARIANTS.items()) + "."
+
+
 EI_INSET = 0.7
 """Where EI's virtual frequencies sit: ``omega (1 + lo)**EI_INSET`` and
 ``omega (1 + hi)**EI_INSET``, 70 % of the way (in log frequency) from the

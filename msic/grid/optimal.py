@@ -68,7 +68,7 @@ from msic.core.design import design_modes, design_steps
 from msic.core.fastest import fastest_tau_a
 from msic.core.modal import RESIDUAL_LIMIT, check_modes, modal_state
 from msic.core.profile import Profile
-from msic.errors import DesignError, InfeasibleError, check_positive
+from msic.errors import DesignError, InfeasibleError, MsicError, check_positive
 
 FloatArray = NDArray[np.float64]
 
@@ -428,7 +428,7 @@ def _msic_upper_bound(w: FloatArray, z: FloatArray, a_max: float, v_f: float, ts
     dm = design_modes(w, z, "all" if opts.zvd else None)
     try:
         fast = fastest_tau_a(dm, a_max, v_f)
-    except DesignError:
+    except MsicError:
         return None
     m = dm.m
     k0 = int(np.ceil(fast.tau_a / (m * ts) - 1e-12))
@@ -437,7 +437,7 @@ def _msic_upper_bound(w: FloatArray, z: FloatArray, a_max: float, v_f: float, ts
     for kk in ks:
         try:
             cmd = design_steps(dm, kk * m * ts, v_f)
-        except DesignError:
+        except MsicError:
             continue
         v = cmd.profile._v_edges
         if cmd.a_peak > a_max or np.max(v) > v_lim or np.min(v) < min(v_f - v_lim, 0.0):

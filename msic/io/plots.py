@@ -2,20 +2,31 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from msic.core.move import Move
 from msic.core.robust import sensitivity_curve
 from msic.io.atomic import atomic_write
 
+__all__ = ["plot_design", "pyplot"]
 
-def plot_design(move: Move, path: str) -> None:
-    """Jib acceleration and velocity of the whole move; sensitivity of each mode."""
+
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (files only, no display), imported on first use
+    so that no command pays for matplotlib unless it plots."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def plot_design(move: Move, path: str) -> None:
+    """Jib acceleration and velocity of the whole move; sensitivity of each mode."""
+    plt = pyplot()
     prof = move.profile
     t, a, v, _ = prof.sample(1000.0)
     dm = move.stage.modes

@@ -18,15 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from msic.core.design import DesignModes, design_modes
-from msic.core.robust import ei_frequencies
+from msic.core.nominal import NOMINAL_FREQS
+from msic.core.robust import ROBUST_VARIANTS, ei_frequencies
 from msic.errors import DesignError
 
-NOMINAL_FREQS = (4.707, 6.275, 10.98)
-"""The paper's h/W = 0.1, l/H = 3 case (section 4.2.1), rad/s."""
-NOMINAL_A_MAX = 1.0
-NOMINAL_V_MAX = 0.4
-NOMINAL_DISTANCE = 1.5
-ROBUST = ("zv", "zvd", "ei")
+ROBUST = tuple(ROBUST_VARIANTS)
 
 
 @dataclass(frozen=True)

@@ -70,7 +70,7 @@ from msic.core.fastest import check_limits
 from msic.core.modal import RESIDUAL_LIMIT, check_modes, normalized_residual
 from msic.core.profile import Profile
 from msic.core.robust import insensitive_range
-from msic.errors import DesignError, check_positive
+from msic.errors import DesignError, MsicError, check_positive
 from msic.grid.playback import sampled_profile
 
 FloatArray = NDArray[np.float64]
@@ -245,7 +245,7 @@ def _tozv(spec: CompareSpec) -> Built:
     try:                     # the optimal digital stage's sign pattern as one more start
         seed = optimal_stage(spec.w, spec.a_max, spec.v_max, spec.rate, spec.z,
                              OptimalOptions(time_limit=spec.time_limit)).profile
-    except DesignError:
+    except MsicError:
         pass
     mv = tozv_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.z,
                    starts=spec.tozv_starts, seed_profile=seed)
@@ -426,7 +426,7 @@ def compare(spec: CompareSpec, progress: Callable[[str], None] | None = None) ->
         try:
             b: Built | None = BUILDERS[name](spec)
             err = None
-        except DesignError as exc:
+        except MsicError as exc:
             b, err = None, str(exc)
         built.append((name, b, time.perf_counter() - t0, err))
     longest = max([b.T for _, b, _, _ in built if b is not None] + [0.0])

@@ -18,7 +18,6 @@ from msic.plant.simulate import record_times, simulate
 from msic.plant.slosh_model import modal_model
 from msic.studies.inputs import msic_command, torb_command
 
-PAPER_FREQS = (4.707, 6.275, 10.98)
 """The paper's FFT-identified frequencies at h/W = 0.1, l/H = 3 (section 4.2.1)."""
 PAPER_FFT_HALF_BIN = 0.78
 """Half the FFT bin of the paper's 4 s record, 2 pi / 4 / 2 rad/s."""

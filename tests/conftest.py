@@ -1,0 +1,51 @@
+"""Shared fixtures: the paper's nominal case, the built-in crane, the default drive table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
+
+
+@pytest.fixture(scope="session")
+def paper_freqs() -> np.ndarray:
+    """The paper's identified 4.707, 6.275, 10.98 rad/s (section 4.2.1)."""
+    return np.asarray(NOMINAL_FREQS, dtype=float)
+
+
+@pytest.fixture(scope="session")
+def nominal_move() -> dict[str, float]:
+    """The paper's nominal move: a_max (m/s^2), v_max (m/s), distance (m)."""
+    return {"a_max": NOMINAL_A_MAX, "v_max": NOMINAL_V_MAX, "distance": NOMINAL_DISTANCE}
+
+
+@pytest.fixture(scope="session")
+def crane():
+    """The built-in crane at the paper's geometry (h/W = 0.1, l/H = 3)."""
+    from msic.plant.crane import CraneParams
+
+    return CraneParams()
+
+
+@pytest.fixture(scope="session")
+def crane_model(crane):
+    """Its modal model with six sloshing modes (the simulator's default)."""
+    from msic.plant.slosh_model import modal_model
+
+    return modal_model(crane, 6)
+
+
+@pytest.fixture(scope="session")
+def default_header(tmp_path_factory) -> Path:
+    """``msic-codegen --rate 1000`` on its defaults, written once per session."""
+    from click.testing import CliRunner
+
+    from codegen.cli import main
+
+    path = tmp_path_factory.mktemp("default_table") / "drive_table.h"
+    res = CliRunner().invoke(main, ["--rate", "1000", "-o", str(path)])
+    assert res.exit_code == 0, res.output
+    return path
