@@ -54,7 +54,7 @@ def design_summary(move: Move, robust: str, a_max: float, tol: float = 0.05) -> 
         "a_max": a_max,
         "v_max": move.v_max,
         "a_peak": st.a_peak,
-        "v_peak": float(np.max(np.abs(move.profile._v_edges))),
+        "v_peak": float(np.max(np.abs(move.profile.v_edges))),
         "binding_step": st.binding_step,
         "limited_by": move.limited_by,
         "cond": st.cond,

@@ -165,7 +165,7 @@ def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float 
 
 def _v_peak(stage: StepCommand) -> float:
     """max |u'(t)| over the stage (at step edges: the velocity is piecewise linear)."""
-    return float(np.max(np.abs(stage.profile._v_edges)))
+    return float(np.max(np.abs(stage.profile.v_edges)))
 
 
 def _cruise_velocity(v_max: float, v_dist: float, peak_ratio: float) -> tuple[float, str]:

@@ -67,6 +67,13 @@ class Profile:
         return float(self.t[-1] - self.t[0])
 
     @property
+    def v_edges(self) -> FloatArray:
+        """Velocity at every breakpoint ``t`` (m/s), read-only."""
+        v = self._v_edges.view()
+        v.flags.writeable = False
+        return v
+
+    @property
     def v_end(self) -> float:
         return float(self._v_edges[-1])
 

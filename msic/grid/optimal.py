@@ -439,7 +439,7 @@ def _msic_upper_bound(w: FloatArray, z: FloatArray, a_max: float, v_f: float, ts
             cmd = design_steps(dm, kk * m * ts, v_f)
         except MsicError:
             continue
-        v = cmd.profile._v_edges
+        v = cmd.profile.v_edges
         if cmd.a_peak > a_max or np.max(v) > v_lim or np.min(v) < min(v_f - v_lim, 0.0):
             continue
         a = np.repeat(cmd.amplitudes, kk)
@@ -478,7 +478,7 @@ def _accept(lp: _LP, x: FloatArray, w: FloatArray, z: FloatArray, a_max: float,
         return None
     prof = tick_profile(a, rate)
     st = modal_state(prof, w, z)
-    v = prof._v_edges
+    v = prof.v_edges
     # a stage (distance None) is also played negated as the deceleration: v_f - v in range
     v_low = -v_lim if distance is not None else max(-v_lim, v_end - v_lim)
     ok = (np.max(st.amplitude * w / v_ref) <= RESIDUAL_LIMIT

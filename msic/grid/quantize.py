@@ -242,7 +242,7 @@ def _peaks_and_overshoot(dm: DesignModes, ns: NDArray[np.int64], rate: int,
 
 def _overshoot(stage: StepCommand) -> float:
     """The stage's peak |velocity| over its end velocity (>= 1; ZVD stages overshoot)."""
-    return max(float(np.max(np.abs(stage.profile._v_edges))) / stage.v_f, 1.0)
+    return max(float(np.max(np.abs(stage.profile.v_edges))) / stage.v_f, 1.0)
 
 
 def _solve(dm: DesignModes, n: int, rate: int, v: float, a_max: float) -> StepCommand | None:
