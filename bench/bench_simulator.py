@@ -18,7 +18,8 @@ import numpy as np
 from msic.core.profile import Profile
 from msic.plant.crane import CraneParams
 from msic.plant.merit import sweep_vib_amp
-from msic.plant.simulate import record_times, simulate, simulate_linear_ode, simulate_nonlinear
+from msic.plant.ode_reference import simulate_linear_ode, simulate_nonlinear
+from msic.plant.simulate import record_times, simulate
 from msic.plant.slosh_model import modal_model
 from msic.studies.inputs import msic_command
 

@@ -2,4 +2,6 @@
 
 from codegen.cli import main
 
+__all__: list[str] = []
+
 main()

@@ -21,15 +21,29 @@ import numpy as np
 
 from codegen.render import render_harness
 from codegen.table import DriveTable
-from msic.errors import DesignError
+from msic.errors import InputError
+
+__all__ = ["C_FLAGS", "FLOAT_REL_TOL", "CompileResult", "compile_check", "find_compiler"]
 
 C_FLAGS = ("-std=c99", "-O1", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
            "-Wconversion", "-Werror")
 FLOAT_REL_TOL = 1e-12
+"""Largest relative float difference still reported as agreement (a toolchain that differs)."""
 
 
 def find_compiler() -> str:
-    """``$CC``, else ``cc`` or ``gcc`` from PATH; a DesignError (usage) if there is none."""
+    """``$CC``, else ``cc`` or ``gcc`` from PATH.
+
+    Returns
+    -------
+    str
+        The compiler's path.
+
+    Raises
+    ------
+    InputError
+        No compiler (``--compile`` cannot be honoured).
+    """
     cc = os.environ.get("CC")
     if cc:
         path = shutil.which(cc.split()[0])
@@ -39,7 +53,7 @@ def find_compiler() -> str:
         path = shutil.which(name)
         if path:
             return path
-    raise DesignError("--compile", "cc", "a C compiler on PATH (cc or gcc), or set CC")
+    raise InputError("--compile", "cc", "a C compiler on PATH (cc or gcc), or set CC")
 
 
 @dataclass
@@ -78,7 +92,27 @@ def _compare(c: np.ndarray, py: list[np.ndarray], exact: bool) -> tuple[bool, fl
 
 
 def compile_check(header: str | Path, tab: DriveTable, timeout: float = 120.0) -> CompileResult:
-    """Compile ``header`` into the harness with the system compiler, run it, compare."""
+    """Compile ``header`` into the harness with the system compiler, run it, compare.
+
+    Parameters
+    ----------
+    header : str or Path
+        The generated header.
+    tab : DriveTable
+        Its table, read back (the reference playback).
+    timeout : float
+        Seconds the compiler and the harness may each take.
+
+    Returns
+    -------
+    CompileResult
+        ``ok`` and, when not, the reason.
+
+    Raises
+    ------
+    InputError
+        No C compiler.
+    """
     cc = find_compiler()
     hdr = Path(header).resolve()
     with tempfile.TemporaryDirectory(prefix="msic-codegen-") as tmp:

@@ -10,27 +10,28 @@ checked: the end marker (truncation), the CRC-32 of the table data against
 from __future__ import annotations
 
 import re
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
 from codegen.render import END_MARKER
-from codegen.table import (
-    DTYPES,
-    FORMATS,
-    QUANTIZE,
-    ROBUST,
-    UNITS,
-    DriveTable,
-    SampleTables,
-    replace_table,
-)
-from msic.grid.quantize import MAX_PLAYBACK_TICKS
+from codegen.table import DriveTable, SampleTables, replace_table
+from msic.core.robust import ROBUST_VARIANTS
+from msic.errors import TableError
+from msic.grid.tick_timing import MAX_PLAYBACK_TICKS
+
+__all__ = ["HEADER_ALLOWED", "parse_header", "read_header"]
+
+HEADER_ALLOWED = "a complete, unmodified msic-codegen header"
+"""What every :class:`~msic.errors.TableError` of the reader says is allowed."""
 
 
-class TableError(ValueError):
-    """A header that is not a complete, unmodified msic-codegen drive table."""
+def _bad(problem: str, source: str = "<text>") -> TableError:
+    """The reader's error: ``header=<source>: <allowed> (<problem>)``; ``hint`` is the problem."""
+    return TableError("header", source, HEADER_ALLOWED, problem)
 
 
 _GEN = re.compile(r'^#define (\w+)_GENERATOR "msic-codegen ([^"]*)"', re.M)
@@ -56,7 +57,7 @@ def _int(name: str, text: str) -> int:
             return int(t.rstrip("uU"), 16)
         return int(t)
     except ValueError:
-        raise TableError(f"macro {name} = {text!r} is not an integer") from None
+        raise _bad(f"macro {name} = {text!r} is not an integer") from None
 
 
 def _float(name: str, text: str) -> float:
@@ -66,13 +67,13 @@ def _float(name: str, text: str) -> float:
     try:
         return float(t)
     except ValueError:
-        raise TableError(f"macro {name} = {text!r} is not a number") from None
+        raise _bad(f"macro {name} = {text!r} is not a number") from None
 
 
-def _str(name: str, text: str, allowed: tuple[str, ...]) -> str:
+def _str(name: str, text: str, allowed: Collection[str]) -> str:
     m = re.fullmatch(r'"([^"]*)"', text.strip())
     if not m or m.group(1) not in allowed:
-        raise TableError(f"macro {name} = {text.strip()} is not one of {', '.join(allowed)}")
+        raise _bad(f"macro {name} = {text.strip()} is not one of {', '.join(allowed)}")
     return m.group(1)
 
 
@@ -83,58 +84,71 @@ def _values(name: str, body: str, kind: str) -> np.ndarray:
             return np.array([int(s) for s in parts], dtype=np.int64)
         vals = np.array([float(s) for s in parts], dtype=np.float64)
     except ValueError:
-        raise TableError(f"array {name} has a value that is not a number") from None
+        raise _bad(f"array {name} has a value that is not a number") from None
     bad = np.flatnonzero(~np.isfinite(vals))
     if bad.size:        # float("nan") parses: a NaN or inf table is broken, not bad input
-        raise TableError(f"array {name} has a non-finite value ({parts[bad[0]]} at index "
-                         f"{int(bad[0])})")
+        raise _bad(f"array {name} has a non-finite value ({parts[bad[0]]} at index "
+                   f"{int(bad[0])})")
     return vals
 
 
 def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
-    """(table, the CRC the header declares, problems found).
+    """The drive table in a header's text, and what is wrong with it short of unreadable.
 
-    Raises :class:`TableError` where the text cannot be a drive table at all
-    (truncated, a macro or array missing or malformed); returns the softer
-    problems (CRC mismatch, tick counts that disagree) for the validator to report.
+    Parameters
+    ----------
+    text : str
+        The header.
+
+    Returns
+    -------
+    (DriveTable, int, list of str)
+        The table, the CRC the header declares, and the softer problems (CRC
+        mismatch, tick counts that disagree) for the validator to report.
+
+    Raises
+    ------
+    TableError
+        The text cannot be a drive table at all (truncated, a macro or array
+        missing or malformed); its ``hint`` says what is wrong.
     """
     if END_MARKER not in text:
-        raise TableError("the file is truncated: it does not end with the end-of-table "
-                         f"marker {END_MARKER!r} (incomplete copy, or not an msic-codegen header)")
+        raise _bad("the file is truncated: it does not end with the end-of-table "
+                   f"marker {END_MARKER!r} (incomplete copy, or not an msic-codegen header)")
     gens = list(_GEN.finditer(text))
     if text.count(END_MARKER) > 1 or len(gens) > 1:
         # a C compiler would take the first table and a stream the last: refuse both
-        raise TableError(f"the file holds {max(text.count(END_MARKER), len(gens))} tables "
-                         "(headers concatenated?): one header, one table")
+        raise _bad(f"the file holds {max(text.count(END_MARKER), len(gens))} tables "
+                   "(headers concatenated?): one header, one table")
     if text[text.index(END_MARKER) + len(END_MARKER):].strip():
-        raise TableError(f"text after the end-of-table marker {END_MARKER!r}: a header ends "
-                         "there")
+        raise _bad(f"text after the end-of-table marker {END_MARKER!r}: a header ends "
+                   "there")
     g = gens[0] if gens else None
     if not g:
-        raise TableError("no <PREFIX>_GENERATOR \"msic-codegen ...\" line: not an msic-codegen "
-                         "header")
+        raise _bad("no <PREFIX>_GENERATOR \"msic-codegen ...\" line: not an msic-codegen "
+                   "header")
     P, version = g.group(1), g.group(2)
     macros = {m.group(1): m.group(2) for m in _macro_re(P).finditer(text)}
     arrays = {m.group(2): (m.group(1), m.group(3)) for m in _array_re(P).finditer(text)}
 
     def mac(name: str) -> str:
         if name not in macros:
-            raise TableError(f"macro {P}_{name} is missing")
+            raise _bad(f"macro {P}_{name} is missing")
         return macros[name]
 
     def arr(name: str, ctype: str) -> np.ndarray:
         if name not in arrays:
-            raise TableError(f"array {P}_{name} is missing")
+            raise _bad(f"array {P}_{name} is missing")
         t, body = arrays[name]
         if t != ctype:
-            raise TableError(f"array {P}_{name} is {t}, expected {ctype}")
+            raise _bad(f"array {P}_{name} is {t}, expected {ctype}")
         return _values(f"{P}_{name}", body, "int" if ctype == "int32_t" else "float")
 
     units = _str("UNITS", mac("UNITS"), UNITS)
-    dtype = _str("TYPE", mac("TYPE"), DTYPES)
-    fmt = _str("FORMAT", mac("FORMAT"), FORMATS)
-    quantize = _str("QUANTIZE", mac("QUANTIZE"), QUANTIZE)
-    robust = _str("ROBUST", mac("ROBUST"), ROBUST)
+    dtype = _str("TYPE", mac("TYPE"), TABLE_TYPES)
+    fmt = _str("FORMAT", mac("FORMAT"), TABLE_FORMATS)
+    quantize = _str("QUANTIZE", mac("QUANTIZE"), QUANTIZE_MODES)
+    robust = _str("ROBUST", mac("ROBUST"), ROBUST_VARIANTS)
     ints = {k: _int(k, mac(k)) for k in ("RATE_HZ", "M", "N_MODES", "N_FREQS", "STEP_TICKS",
                                          "TICKS_ACCEL", "TICKS_CRUISE", "TICKS_TOTAL")}
     flts = {k: _float(k, mac(k)) for k in ("TICK_S", "TAU_A_S", "T_S", "A_MAX", "V_MAX",
@@ -147,17 +161,17 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
     acc = arr("ACCEL_Q", "int32_t") if is_int else arr("ACCEL", "double")
     nm, nf, m = ints["N_MODES"], ints["N_FREQS"], ints["M"]
     if freqs.size != nf or zetas.size != nf or not 1 <= nm <= nf:
-        raise TableError(f"FREQS/ZETAS hold {freqs.size}/{zetas.size} values, N_FREQS={nf}, "
-                         f"N_MODES={nm}: the arrays were cut or edited")
+        raise _bad(f"FREQS/ZETAS hold {freqs.size}/{zetas.size} values, N_FREQS={nf}, "
+                   f"N_MODES={nm}: the arrays were cut or edited")
     if lengths.size != m or acc.size != m:
-        raise TableError(f"STEP_LEN/{'ACCEL_Q' if is_int else 'ACCEL'} hold {lengths.size}/"
-                         f"{acc.size} values for M={m} steps: the arrays were cut or edited")
+        raise _bad(f"STEP_LEN/{'ACCEL_Q' if is_int else 'ACCEL'} hold {lengths.size}/"
+                   f"{acc.size} values for M={m} steps: the arrays were cut or edited")
     if ints["RATE_HZ"] < 1 or np.any(lengths < 0) or ints["TICKS_CRUISE"] < 0:
-        raise TableError("RATE_HZ, STEP_LEN or TICKS_CRUISE is not a non-negative whole number")
+        raise _bad("RATE_HZ, STEP_LEN or TICKS_CRUISE is not a non-negative whole number")
     total = 2 * int(lengths.sum()) + ints["TICKS_CRUISE"]
     if total > MAX_PLAYBACK_TICKS:
-        raise TableError(f"the steps and cruise add up to {total} ticks, more than any table "
-                         f"msic-codegen writes ({MAX_PLAYBACK_TICKS})")
+        raise _bad(f"the steps and cruise add up to {total} ticks, more than any table "
+                   f"msic-codegen writes ({MAX_PLAYBACK_TICKS})")
     kw: dict[str, Any] = {}
     if "J_MAX" in macros:
         kw["j_max"] = _float("J_MAX", mac("J_MAX"))
@@ -165,7 +179,7 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
         kw["q_scale"] = _int("Q_SCALE", mac("Q_SCALE"))
         kw["target_counts"] = _int("TARGET_COUNTS", mac("TARGET_COUNTS"))
         if kw["q_scale"] < 1:
-            raise TableError(f"Q_SCALE = {kw['q_scale']} is not a positive integer")
+            raise _bad(f"Q_SCALE = {kw['q_scale']} is not a positive integer")
     tab = DriveTable(
         P.lower(), ints["RATE_HZ"], units, flts["COUNTS_PER_M"], dtype, fmt, quantize, robust,
         tuple(freqs[:nm].tolist()), tuple(zetas[:nm].tolist()), tuple(freqs[nm:].tolist()),
@@ -181,8 +195,8 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
         ct = "int32_t" if is_int else "double"
         pos, vel, ac = arr("POS", ct), arr("VEL", ct), arr("ACC", ct)
         if not pos.size == vel.size == ac.size == n:
-            raise TableError(f"POS/VEL/ACC hold {pos.size}/{vel.size}/{ac.size} setpoints, the "
-                             f"steps and cruise {n}: the tables were cut or edited")
+            raise _bad(f"POS/VEL/ACC hold {pos.size}/{vel.size}/{ac.size} setpoints, the "
+                       f"steps and cruise {n}: the tables were cut or edited")
         divs = ((_int("VEL_DIV", mac("VEL_DIV")), _int("ACC_DIV", mac("ACC_DIV")))
                 if is_int else (1, 1))
         tab = replace_table(tab, samples=SampleTables(pos, vel, ac, *divs))
@@ -220,19 +234,32 @@ def _consistency(tab: DriveTable, ints: dict[str, int], flts: dict[str, float],
 def read_header(path: str | Path) -> DriveTable:
     """The drive table in a generated header, verified (CRC, completeness, tick counts).
 
-    Raises :class:`TableError` with what is wrong for a tampered, truncated or
-    foreign file (and for one that cannot be read).
+    Parameters
+    ----------
+    path : str or Path
+        The header file.
+
+    Returns
+    -------
+    DriveTable
+        The table.
+
+    Raises
+    ------
+    TableError
+        ``header=<path>``: a tampered, truncated or foreign file, or one that cannot
+        be read; its ``hint`` says what is wrong.
     """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise TableError(f"{p}: cannot read it ({getattr(exc, 'strerror', None) or exc})"
-                         ) from None
+        raise _bad(f"cannot read it ({getattr(exc, 'strerror', None) or exc})", str(p)
+                   ) from None
     try:
         tab, _declared, problems = parse_header(text)
     except TableError as exc:
-        raise TableError(f"{p}: {exc}") from None
+        raise _bad(exc.hint, str(p)) from None
     if problems:
-        raise TableError(f"{p}: " + "; ".join(problems))
+        raise _bad("; ".join(problems), str(p))
     return tab

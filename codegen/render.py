@@ -14,14 +14,30 @@ from typing import Any
 import jinja2
 import numpy as np
 
+from codegen.choices import QUANTIZE_MODES, UNITS, header_note
 from codegen.table import DriveTable
 from codegen.version import __version__
+from msic.errors import TableError
+
+__all__ = ["END_MARKER", "c_double", "c_int", "command_name", "comment_block", "header_context",
+           "render_harness", "render_header", "template_text"]
 
 END_MARKER = "/* end of msic drive table */"
 
 
 def template_text(name: str) -> str:
-    """A template's source: the installed package data, else the source tree's folder."""
+    """A template's source: the installed package data, else the source tree's folder.
+
+    Parameters
+    ----------
+    name : str
+        File name in ``templates/``.
+
+    Returns
+    -------
+    str
+        Its text.
+    """
     try:
         from importlib.resources import files
 
@@ -43,14 +59,31 @@ def _template(name: str) -> jinja2.Template:
 
 
 def c_double(x: float) -> str:
-    """Exact double literal (repr round-trips; always has '.' or 'e')."""
+    """Exact double literal (repr round-trips; always has '.' or 'e').
+
+    Parameters
+    ----------
+    x : float
+        The value.
+
+    Returns
+    -------
+    str
+        C source, negative values parenthesized.
+
+    Raises
+    ------
+    TableError
+        ``x`` is not finite.
+    """
     s = repr(float(x))
     if s in ("inf", "-inf", "nan"):
-        raise ValueError(f"non-finite value {s} in a drive table")
+        raise TableError("value", s, "a finite number (a drive table holds no inf or nan)")
     return f"({s})" if s.startswith("-") else s
 
 
 def c_int(x: int) -> str:
+    """An integer literal, negative values parenthesized (safe inside any macro)."""
     return f"({int(x)})" if int(x) < 0 else str(int(x))
 
 
@@ -74,19 +107,29 @@ def _units_text(tab: DriveTable) -> dict[str, str]:
 
 
 def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
-    """Everything the template needs; macro and array names match :meth:`DriveTable.crc_items`."""
+    """Everything the template needs; macro and array names match :meth:`DriveTable.crc_items`.
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table.
+    comment_lines : list of str
+        The design record for the header's top comment (:func:`comment_block`).
+
+    Returns
+    -------
+    dict
+        The template's variables.
+    """
     P, p = tab.prefix.upper(), tab.prefix.lower()
     u = _units_text(tab)
     is_int = tab.dtype == "int32"
     macros: list[dict[str, str]] = [
         {"name": "GENERATOR", "value": f'"msic-codegen {tab.version}"', "comment": ""},
-        {"name": "UNITS", "value": f'"{tab.units}"',
-         "comment": "si: m, m/s, m/s^2; counts: drive counts (COUNTS_PER_M per metre)"},
+        {"name": "UNITS", "value": f'"{tab.units}"', "comment": header_note(UNITS)},
         {"name": "TYPE", "value": f'"{tab.dtype}"', "comment": ""},
         {"name": "FORMAT", "value": f'"{tab.format}"', "comment": ""},
-        {"name": "QUANTIZE", "value": f'"{tab.quantize}"',
-         "comment": "exact: steps solved on whole ticks; round: continuous steps rounded; "
-                    "optimal: per-tick LP"},
+        {"name": "QUANTIZE", "value": f'"{tab.quantize}"', "comment": header_note(QUANTIZE_MODES)},
         {"name": "ROBUST", "value": f'"{tab.robust}"', "comment": ""},
         {"name": "RATE_HZ", "value": c_int(tab.rate), "comment": "drive sample rate, Hz"},
         {"name": "TICK_S", "value": c_double(1.0 / tab.rate), "comment": "1 / RATE_HZ, s"},
@@ -187,19 +230,56 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
 
 
 def render_header(tab: DriveTable, comment_lines: list[str] | None = None) -> str:
-    """The header text (deterministic: same table and comments, same bytes)."""
+    """The header text (deterministic: same table and comments, same bytes).
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table.
+    comment_lines : list of str, optional
+        The design record for its top comment.
+
+    Returns
+    -------
+    str
+        The C header.
+    """
     return _template("drive_table.h.j2").render(header_context(tab, comment_lines or []))
 
 
 def render_harness(tab: DriveTable, header_path: str) -> str:
-    """A C program that prints the header's CRC and every setpoint, for --compile."""
+    """A C program that prints the header's CRC and every setpoint, for --compile.
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table the header holds.
+    header_path : str
+        Where the program includes it from.
+
+    Returns
+    -------
+    str
+        The C source.
+    """
     ctx = header_context(tab, [])
     ctx["header_path"] = header_path.replace("\\", "/").replace('"', '\\"')
     return _template("harness.c.j2").render(ctx)
 
 
 def command_name(quantize: str, robust: str) -> str:
-    """What the table plays: 'MSIC-ZV', or 'optimal digital (ZVD rows)'."""
+    """What the table plays: 'MSIC-ZV', or 'optimal digital (ZVD rows)'.
+
+    Parameters
+    ----------
+    quantize, robust : str
+        :data:`codegen.choices.QUANTIZE_MODES` and robust variant names.
+
+    Returns
+    -------
+    str
+        The command's name.
+    """
     if quantize == "optimal":
         return f"optimal digital ({robust.upper()} rows)"
     return f"MSIC-{robust.upper()}"
@@ -208,8 +288,18 @@ def command_name(quantize: str, robust: str) -> str:
 def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
     """The human-readable design record written at the top of the header.
 
-    ``record``: figures beyond the table itself (continuous design, residuals,
-    quantization cost), as :func:`codegen.cli` computes them.
+    Parameters
+    ----------
+    tab : DriveTable
+        The table.
+    record : dict
+        Figures beyond the table itself (continuous design, residuals,
+        quantization cost, notes), as :func:`codegen.service.generate` computes them.
+
+    Returns
+    -------
+    list of str
+        The comment's lines.
     """
     f = ", ".join(f"{w:.10g}" for w in tab.freqs)
     z = ", ".join(f"{x:.6g}" for x in tab.zetas)

@@ -1,6 +1,6 @@
 """The drive table: what the header holds, its tick-by-tick playback and its CRC.
 
-A :class:`DriveTable` is built from a :class:`msic.grid.quantize.QuantizedDesign`
+A :class:`DriveTable` is built from a :class:`msic.grid.tick_timing.QuantizedDesign`
 (:func:`build_table`) or read back from a header (:mod:`codegen.reader`); both
 give the same object, so the playback below is the reference the C routine is
 checked against, tick for tick.
@@ -11,7 +11,7 @@ tick k, ``accel[k]`` is held over [k, k+1), the last one is 0):
 - ``int32`` tables (drive counts): exact integer state ``v`` (1/Q count/tick)
   and ``x2`` (1/(2Q) count): ``x2 += 2 v + a; v += a``, computed here as
   cumulative sums of the exact integer increments (numpy int64, no overflow by
-  construction, see :func:`msic.grid.quantize.encode_counts`), setpoint
+  construction, see :func:`codegen.counts.encode_counts`), setpoint
   ``floor((x2 + Q) / (2Q))``;
 - ``float`` tables (IEEE double): ``x += (v + 0.5 a h) h; v += a h`` with
   ``h = 1 / rate``, the same operations in the same order as the C routine
@@ -28,22 +28,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from codegen.counts import INT32_MAX, CountsEncoding
 from codegen.version import __version__
 from msic.core.design import DesignModes, design_modes
 from msic.core.modal import modal_state
 from msic.core.profile import Profile
-from msic.core.robust import ROBUST_VARIANTS
-from msic.errors import DesignError
-from msic.grid.quantize import MAX_PLAYBACK_TICKS, CountsEncoding, QuantizedDesign, TickTiming
+from msic.errors import DesignError, InputError
+from msic.grid.tick_timing import MAX_PLAYBACK_TICKS, QuantizedDesign, TickTiming
+from msic.types import FloatArray, IntArray
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+__all__ = ["MAX_SAMPLES", "DriveTable", "Playback", "SampleTables", "build_table",
+           "crc_of_items", "replace_table"]
 
-UNITS = ("si", "counts")
-DTYPES = ("float", "int32")
-FORMATS = ("steps", "samples", "both")
-QUANTIZE = ("exact", "round", "optimal")
-ROBUST = tuple(ROBUST_VARIANTS)
 MAX_SAMPLES = 2_000_000
 """Per-tick tables beyond this many setpoints are refused (header of hundreds of MB)."""
 
@@ -136,7 +132,6 @@ class DriveTable(TickTiming):
     version: str = __version__
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
-    # ---------------------------------------------------------------- derived figures
     @property
     def scale(self) -> float:
         """Table position units per metre: counts_per_m for counts, 1 for si."""
@@ -262,6 +257,18 @@ class DriveTable(TickTiming):
 
 
 def crc_of_items(items: list[tuple[str, str, Any]]) -> int:
+    """CRC-32 (zlib's) of the items' little-endian bytes, in order.
+
+    Parameters
+    ----------
+    items : list of (kind, name, value)
+        As :meth:`DriveTable.crc_items` lists them.
+
+    Returns
+    -------
+    int
+        The CRC-32.
+    """
     crc = 0
     for kind, _name, value in items:
         if kind == "str":
@@ -307,14 +314,37 @@ def build_table(qd: QuantizedDesign, *, units: str = "si", dtype: str = "float",
                 fmt: str = "steps", prefix: str = "msic", robust: str = "zv",
                 counts_per_m: float = 1e6, encoding: CountsEncoding | None = None
                 ) -> DriveTable:
-    """The drive table of a quantized design (``encoding`` required for int32)."""
+    """The drive table of a quantized design.
+
+    Parameters
+    ----------
+    qd : QuantizedDesign
+        The move on the tick grid.
+    units, dtype, fmt, prefix, robust : str
+        Choices of :mod:`codegen.choices`; the name prefix; the robust variant.
+    counts_per_m : float
+        Counts per metre.
+    encoding : CountsEncoding, optional
+        The integer steps (required for int32).
+
+    Returns
+    -------
+    DriveTable
+        With per-tick tables when ``fmt`` asks for them.
+
+    Raises
+    ------
+    MsicError
+        int32 without an encoding (InputError); a move too long to play or tabulate,
+        positions beyond int32 / int64 (DesignError).
+    """
     dm = qd.modes
     nm = dm.n_modes
     w = tuple(float(x) for x in dm.omegas)
     z = tuple(float(x) for x in dm.zetas)
     if dtype == "int32":
         if encoding is None:
-            raise ValueError("int32 tables need a CountsEncoding")
+            raise InputError("encoding", None, "a CountsEncoding for int32 tables")
         acc_tab: tuple[float, ...] | tuple[int, ...] = tuple(int(a) for a in encoding.accel_q)
         q, p = encoding.q_scale, encoding.target_counts
         v_cruise = (p / counts_per_m) * qd.rate / (qd.ticks_accel + qd.ticks_cruise) \
@@ -334,7 +364,7 @@ def build_table(qd: QuantizedDesign, *, units: str = "si", dtype: str = "float",
                           f"{MAX_PLAYBACK_TICKS} ticks", f"this one takes {tab.ticks_total}")
     if dtype == "int32":
         pb = tab.playback()
-        if np.max(np.abs(pb.position_counts)) > 2**31 - 1:
+        if np.max(np.abs(pb.position_counts)) > INT32_MAX:
             raise DesignError("counts_per_m", counts_per_m, "a scale at which every position "
                               "setpoint fits int32")
         if np.max(np.abs(pb.raw_position)) >= 2**62:
@@ -353,5 +383,17 @@ def _fields(tab: DriveTable) -> dict[str, Any]:
 
 
 def replace_table(tab: DriveTable, **changes: Any) -> DriveTable:
-    """A copy with some fields changed (fresh playback/CRC caches)."""
+    """A copy with some fields changed (fresh playback/CRC caches).
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table.
+    **changes : Any
+        Field values to replace.
+
+    Returns
+    -------
+    DriveTable
+    """
     return DriveTable(**{**_fields(tab), **changes})

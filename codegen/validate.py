@@ -23,33 +23,35 @@ arithmetic as the C routine) and checks, each with its figure and verdict:
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from codegen.bounds import jerk_limit, residual_limit, table_jerk
 from codegen.table import DriveTable, build_table
-from msic.core.modal import RESIDUAL_LIMIT, check_modes, modal_state
+from msic.core.modal import check_modes, modal_state, residual_amplitude
 from msic.core.move import Move, plan_move
 from msic.core.profile import Profile
-from msic.errors import DesignError, MsicError
-from msic.grid.quantize import (
+from msic.errors import InputError, MsicError
+from msic.grid.quantize import quantize_exact, quantize_round
+from msic.grid.tick_timing import (
     REL_TOL,
     QuantizedDesign,
     check_nyquist,
-    quantize_exact,
-    quantize_round,
     samples_per_period,
+    tick_cost_bound,
 )
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = ["Check", "ValidationReport", "check_band", "validate_table"]
 
 
 @dataclass
 class Check:
+    """One check: its figure, the limit it is held to and the verdict."""
+
     name: str
     verdict: str  # pass | fail | warn | info
     value: Any
@@ -59,6 +61,8 @@ class Check:
 
 @dataclass
 class ValidationReport:
+    """Every check of one table, its residual rows and the design figures (``--json``)."""
+
     file: str
     checks: list[Check] = field(default_factory=list)
     residuals: list[dict[str, Any]] = field(default_factory=list)
@@ -66,18 +70,22 @@ class ValidationReport:
 
     @property
     def passed(self) -> bool:
+        """No check failed (warnings pass)."""
         return all(c.verdict != "fail" for c in self.checks)
 
     @property
     def failures(self) -> list[Check]:
+        """The failed checks."""
         return [c for c in self.checks if c.verdict == "fail"]
 
     def add(self, name: str, ok: bool | None, value: Any, limit: Any, detail: str = "",
             warn: bool = False) -> None:
+        """Record a check: ``ok`` None is information; a failure with ``warn`` only warns."""
         verdict = "info" if ok is None else ("pass" if ok else ("warn" if warn else "fail"))
         self.checks.append(Check(name, verdict, value, limit, detail))
 
     def to_json(self) -> dict[str, Any]:
+        """The report as ``msic-codegen validate --json`` prints it."""
         return {"file": self.file, "pass": self.passed,
                 "checks": [asdict(c) for c in self.checks], "residual": self.residuals,
                 "design": self.design}
@@ -99,36 +107,6 @@ def _num(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
-def residual_limit(tab: DriveTable) -> float:
-    """1e-9, or for int32 tables the proven bound of rounding each step to a unit.
-
-    Each |delta A_k| < rate^2 / (Q C) (one unit), held L_k ticks in each of the two
-    stages, so the normalized residual is below 2 rate ticks_accel / (Q C v_cruise).
-    """
-    if tab.dtype != "int32":
-        return RESIDUAL_LIMIT
-    bound = 2.0 * tab.rate * tab.ticks_accel / (tab.q_scale * tab.counts_per_m * tab.v_cruise)
-    return max(RESIDUAL_LIMIT, bound)
-
-
-def table_jerk(tab: DriveTable) -> float:
-    """Largest |a_(j+1) - a_j| * rate of the playback from rest to rest, m/s^3."""
-    a = np.concatenate(([0.0], tab.playback().accel, [0.0]))
-    return float(np.max(np.abs(np.diff(a)))) * tab.rate
-
-
-def jerk_limit(tab: DriveTable) -> float:
-    """The table's j_max (to rounding), or for int32 tables also 4 units of ACCEL_Q per tick.
-
-    Each step rounds by half a unit and the count rounding moves a one-tick step by
-    one more (:func:`msic.grid.quantize.encode_counts`): a jump grows by at most 3 units.
-    """
-    lim = tab.j_max * (1 + 1e-9)
-    if tab.dtype == "int32":
-        lim += 4.0 * tab.rate**3 / (tab.q_scale * tab.counts_per_m)
-    return lim
-
-
 def _reference(tab: DriveTable) -> tuple[Move, QuantizedDesign]:
     """The continuous design and the other quantization, from the table's design inputs."""
     dm = tab.design_modes()
@@ -145,7 +123,39 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
                    band: tuple[float, float] | None = None, tol: float = 0.05,
                    compile_header: str | Path | None = None,
                    plant: Any = None) -> ValidationReport:
-    """Every check of the module docstring (``plant``: a ``slosh_model.ModalModel``)."""
+    """Every check of the module docstring.
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table (:func:`codegen.reader.parse_header`).
+    declared_crc : int
+        The CRC the header declares.
+    problems : list of str
+        The reader's softer problems (CRC, tick counts).
+    file : str
+        Where the table came from, for the report.
+    freqs, zetas : array_like, optional
+        Plant frequencies (rad/s) and damping to check besides the design's.
+    band : (float, float), optional
+        Fractional frequency band lo, hi for the worst residual.
+    tol : float
+        Residual tolerance for ``freqs`` and ``band``.
+    compile_header : str or Path, optional
+        Build this header with the C compiler and compare its playback.
+    plant : ModalModel, optional
+        The crane model (:mod:`msic.plant.slosh_model`) to simulate.
+
+    Returns
+    -------
+    ValidationReport
+        Every check with its verdict.
+
+    Raises
+    ------
+    MsicError
+        ``freqs`` not usable (InputError) or above Nyquist (DesignError).
+    """
     rep = ValidationReport(file)
     crc_problems = [p for p in problems if p.startswith("CRC")]
     rep.add("crc", not crc_problems, f"0x{tab.crc32():08X}", f"0x{declared_crc:08X}",
@@ -235,14 +245,13 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
                          tol=tol, plant=plant, compile_header=compile_header)
         return rep
     cost = tab.ticks_total - ref.T * tab.rate
-    slack = tab.m if ref.limited_by == "v_max" else 2 * tab.m
-    bound = math.ceil(ref.T * tab.rate * (1 - REL_TOL)) + slack
+    bound = tick_cost_bound(ref.T, tab.rate, tab.m, ref.limited_by)
     # over the bound the table is still exact, only slower than the grid needs: warn
     rep.add("time_cost", tab.ticks_total <= bound if tab.quantize == "exact" else None,
             cost, bound - ref.T * tab.rate,
             f"ticks over the continuous move (T = {ref.T:.9g} s, tau_a = {ref.tau_a:.9g} s, "
             f"limited by {ref.limited_by}); {tab.ticks_total} ticks, bound ceil(T rate) + "
-            f"{'m' if slack == tab.m else '2m'} = {bound}"
+            f"{'m' if ref.limited_by == 'v_max' else '2m'} = {bound}"
             + ("" if tab.ticks_total <= bound else
                " (over it: the |A_k| <= a_max window at the continuous tau_a is narrower than "
                "the tick grid allows; the table is still exact, only slower)"), warn=True)
@@ -323,7 +332,7 @@ def _plant_check(rep: ValidationReport, tab: DriveTable, prof: Profile, model: A
     w, z, p = model.omegas, model.zetas, model.p
     t_end = float(prof.t[-1])
     q, qd = modal_response(prof, w, z, p, [t_end])
-    st_amp = np.hypot(q[:, 0], (qd[:, 0] + z * w * q[:, 0]) / (w * np.sqrt(1 - z**2)))
+    st_amp = residual_amplitude(q[:, 0], qd[:, 0], w, z)
     norm = st_amp * w / (np.abs(p) * tab.v_cruise)
     theta = float(np.sum(np.abs(model.theta) * st_amp))
     eta = float(np.sum(np.abs(model.eta_rel) * st_amp))
@@ -355,12 +364,28 @@ def _samples_check(rep: ValidationReport, tab: DriveTable) -> None:
 
 
 def check_band(text: str) -> tuple[float, float]:
-    """'-0.2,0.3' -> (-0.2, 0.3): fractional frequency variation lo < 0 < hi."""
+    """'-0.2,0.3' -> (-0.2, 0.3): fractional frequency variation lo <= 0 <= hi.
+
+    Parameters
+    ----------
+    text : str
+        ``lo,hi``.
+
+    Returns
+    -------
+    (float, float)
+        lo, hi.
+
+    Raises
+    ------
+    InputError
+        Not two numbers with -1 < lo <= 0 <= hi, lo != hi.
+    """
     try:
         parts = [float(x) for x in text.replace(" ", "").split(",") if x]
     except ValueError:
-        raise DesignError("band", text, "two fractions lo,hi, e.g. -0.2,0.3") from None
+        raise InputError("band", text, "two fractions lo,hi, e.g. -0.2,0.3") from None
     if len(parts) != 2 or not (-1 < parts[0] <= 0 <= parts[1]) or parts[0] == parts[1]:
-        raise DesignError("band", text, "two fractions lo,hi with -1 < lo <= 0 <= hi, "
+        raise InputError("band", text, "two fractions lo,hi with -1 < lo <= 0 <= hi, "
                           "e.g. -0.2,0.3 for -20 %..+30 %")
     return parts[0], parts[1]

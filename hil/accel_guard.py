@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from collections import deque
 
+__all__ = ["AccelGuard", "H_MAX", "ROUNDING"]
+
 H_MAX = 4096
 _STEPS = tuple(1 << i for i in range(H_MAX.bit_length()))
 ROUNDING = 2.0 + 1e-6

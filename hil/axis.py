@@ -21,12 +21,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
 
-from msic.errors import DesignError, check_positive
+from msic.errors import BusError, InputError, check_positive
 
 from . import cia402
 from .accel_guard import AccelGuard
 from .cia402 import RAMPING, State
 from .plant_stepper import ModalPlant, PlantStepper
+
+__all__ = ["Axis", "DriveConfig", "Reason"]
 
 
 class Reason(IntEnum):
@@ -47,7 +49,15 @@ class Reason(IntEnum):
 
 @dataclass(frozen=True)
 class DriveConfig:
-    """The drive's own configuration: its limits are never taken from a table or a master."""
+    """The drive's own configuration: its limits are never taken from a table or a master.
+
+    Raises
+    ------
+    InputError
+        A rate, scale, limit or bandwidth not positive, or watchdog cycles not 1..255.
+    BusError
+        A node ID not 1..127.
+    """
 
     node: int = 1
     rate: float = 1000.0
@@ -66,9 +76,9 @@ class DriveConfig:
         if self.bandwidth is not None:
             check_positive("bandwidth", self.bandwidth, "rad/s")
         if not isinstance(self.watchdog_cycles, int) or not 1 <= self.watchdog_cycles <= 255:
-            raise DesignError("watchdog_cycles", self.watchdog_cycles, "an integer 1..255")
+            raise InputError("watchdog_cycles", self.watchdog_cycles, "an integer 1..255")
         if not isinstance(self.node, int) or not 1 <= self.node <= 127:
-            raise DesignError("node", self.node, "a CANopen node ID 1..127")
+            raise BusError("node", self.node, "a CANopen node ID 1..127")
 
     @property
     def period(self) -> float:
@@ -147,6 +157,12 @@ class Axis:
     @property
     def at_rest(self) -> bool:
         return self._d[0] == self._d[1] and abs(self.following_error) < 0.5
+
+    @property
+    def holding(self) -> bool:
+        """In quick stop active at rest under option 6: left by enable operation
+        (transition 16) or disable voltage."""
+        return self.state is State.QUICK_STOP_ACTIVE and self._held
 
     def statusword(self) -> int:
         return cia402.statusword(self.state, target_reached=self.at_rest,

@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
+from msic.errors import InputError
+
 from . import cia402
 from . import od as O
 from .cia402 import State
@@ -85,7 +87,7 @@ class Bridge(Cyclic):
                  od: object | None = None, sync_bus: can.BusABC | None = None) -> None:
         self.opt = opt = options or BridgeOptions()
         if opt.sync not in SYNC_SOURCES:
-            raise ValueError(f"sync={opt.sync!r}: one of {', '.join(SYNC_SOURCES)}")
+            raise InputError("sync", repr(opt.sync), "one of " + ", ".join(SYNC_SOURCES))
         self.table, self.plant = table, plant
         self.od = od if od is not None else O.load_od(opt.node)
         O.check_objects(self.od)   # type: ignore[arg-type]
@@ -135,27 +137,27 @@ class Bridge(Cyclic):
 
     def enable(self) -> None:
         """Take the drive to operation enabled, from wherever it is."""
-        self._until(tuple(State), cia402.DISABLE_VOLTAGE, "any state (no feedback)")
+        self.until(tuple(State), cia402.DISABLE_VOLTAGE, "any state (no feedback)")
         if self.fb.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
             reason = self.fb.fault_reason.name.lower()
             if not self.opt.reset_fault:
                 raise StreamStopped(f"drive {self.opt.node} is in fault ({reason}); it refuses "
                                     "to stream until reset (--reset-fault)")
-            self._until((State.FAULT,), cia402.DISABLE_VOLTAGE, "fault (end of reaction)")
-            self._until((State.SWITCH_ON_DISABLED,), cia402.FAULT_RESET, "switch on disabled")
+            self.until((State.FAULT,), cia402.DISABLE_VOLTAGE, "fault (end of reaction)")
+            self.until((State.SWITCH_ON_DISABLED,), cia402.FAULT_RESET, "switch on disabled")
         elif self.fb.state is not State.SWITCH_ON_DISABLED:
-            self._until((State.SWITCH_ON_DISABLED,), cia402.DISABLE_VOLTAGE,
+            self.until((State.SWITCH_ON_DISABLED,), cia402.DISABLE_VOLTAGE,
                         "switch on disabled")
         start = int(self.table.position_counts[0])
-        here = self._hold_target()
+        here = self.hold_target()
         if self.opt.relative:
             self.offset = here - start
         elif here != start:
             raise StreamStopped(f"drive {self.opt.node} is at {here} counts, the table starts "
                                 f"at {start} (move it there, or use --relative)")
-        self._until((State.READY_TO_SWITCH_ON,), cia402.SHUTDOWN, "ready to switch on")
-        self._until((State.SWITCHED_ON,), cia402.SWITCH_ON, "switched on")
-        self._until((State.OPERATION_ENABLED,), cia402.ENABLE_OPERATION, "operation enabled")
+        self.until((State.READY_TO_SWITCH_ON,), cia402.SHUTDOWN, "ready to switch on")
+        self.until((State.SWITCHED_ON,), cia402.SWITCH_ON, "switched on")
+        self.until((State.OPERATION_ENABLED,), cia402.ENABLE_OPERATION, "operation enabled")
 
     def stream(self) -> None:
         counts = self.table.position_counts + self.offset
@@ -163,13 +165,11 @@ class Bridge(Cyclic):
         ff = np.diff(counts, prepend=counts[0]) * self.table.rate if self.opt.velocity_ff \
             else None
         self.stream_cycle0 = self.n
-        self._counting = True
-        self._bits_window = (self.n, self.n)
-        self._jitter_from = (len(self._send_times), len(self._sync_times), len(self._lateness))
+        self.open_window()
         for k in range(K + S + 1):
             if self.on_cycle is not None:
                 self.on_cycle(k)
-            self._check_nmt()
+            self.check_nmt()
             st = self.fb.state
             if st is not State.OPERATION_ENABLED:
                 reason = self.fb.fault_reason.name.lower()
@@ -179,27 +179,27 @@ class Bridge(Cyclic):
             self.cycle(cia402.ENABLE_OPERATION, int(counts[i]),
                        None if ff is None else float(ff[i]) if k <= K else 0.0)
             self.last_tick_sent = k
-        self._bits_window = (self._bits_window[0], self.n)
-        self._wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
-        self._counting = False
+        self.close_window()
+        self.wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
+        self.counting = False
 
     def stop_drive(self, faulted: bool) -> None:
         """Quick stop to rest, then disable (a faulted drive stays in fault)."""
-        self._counting = False
+        self.counting = False
         if self.fb.left_operational:
             confirm_rest_by_sdo(self)     # no PDOs: SYNC and SDO only
             return
         if faulted or self.fb.state in (State.FAULT_REACTION_ACTIVE, State.FAULT):
-            self._until((State.FAULT, State.SWITCH_ON_DISABLED), cia402.QUICK_STOP,
+            self.until((State.FAULT, State.SWITCH_ON_DISABLED), cia402.QUICK_STOP,
                         "rest after the fault reaction", self.opt.ramp_timeout_s)
             return
-        self._until((State.SWITCH_ON_DISABLED, State.FAULT), cia402.QUICK_STOP,
+        self.until((State.SWITCH_ON_DISABLED, State.FAULT), cia402.QUICK_STOP,
                     "rest after quick stop", self.opt.ramp_timeout_s)
         self.disable()
 
     def disable(self) -> None:
         """Disable voltage (at least one cycle, so the command is on the bus and in the log)."""
-        self._until((State.SWITCH_ON_DISABLED, State.FAULT), cia402.DISABLE_VOLTAGE,
+        self.until((State.SWITCH_ON_DISABLED, State.FAULT), cia402.DISABLE_VOLTAGE,
                     "switch on disabled", min_cycles=1)
 
     # ---- the whole run -------------------------------------------------------------
@@ -229,7 +229,7 @@ class Bridge(Cyclic):
                 self._safe_stop(False)
             raise
         finally:
-            self._counting = False
+            self.counting = False
             if previous is not None:
                 signal.signal(signal.SIGINT, previous)
             if gc_on:
@@ -255,7 +255,7 @@ class Bridge(Cyclic):
         """Collect late feedback, read the drive's counters, release the bus tasks."""
         try:
             if self.n > 0 and not self.fb.left_operational:
-                self._wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
+                self.wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
         except (StreamStopped, can.CanError, OSError, KeyboardInterrupt):
             pass
         if self._sync_task is not None:

@@ -13,6 +13,9 @@ from collections.abc import Iterable
 
 import can
 
+__all__ = ["CRC15_POLY", "TAIL_BITS", "bus_load", "crc15", "cycle_load", "frame_bits",
+           "stuff_count"]
+
 TAIL_BITS = 1 + 1 + 1 + 7 + 3
 CRC15_POLY = 0x4599
 
@@ -36,7 +39,18 @@ _CRC_TABLE = _crc_table()
 
 
 def crc15(bits: str) -> int:
-    """CAN's CRC-15 of a bit string (init 0, so leading zero padding changes nothing)."""
+    """CAN's CRC-15 of a bit string (init 0, so leading zero padding changes nothing).
+
+    Parameters
+    ----------
+    bits : str
+        ``"0"`` / ``"1"`` characters, SOF to the end of the data field.
+
+    Returns
+    -------
+    int
+        The 15-bit CRC.
+    """
     padded = "0" * (-len(bits) % 8) + bits
     crc = 0
     for i in range(0, len(padded), 8):
@@ -52,6 +66,16 @@ def stuff_count(bits: str) -> int:
 
     In a run of equal bits one goes in after every 5; when a run ends exactly on
     a stuff bit, that (complement) bit starts the next run, which is one longer.
+
+    Parameters
+    ----------
+    bits : str
+        The stuffed part of the frame (SOF to the CRC), unstuffed.
+
+    Returns
+    -------
+    int
+        The number of stuff bits.
     """
     count, carry = 0, 0
     for m in _RUNS.finditer(bits):
@@ -62,7 +86,23 @@ def stuff_count(bits: str) -> int:
 
 
 def frame_bits(msg: can.Message) -> int:
-    """Wire bits of ``msg`` (classic CAN, data or remote), intermission included."""
+    """Wire bits of ``msg`` (classic CAN, data or remote), intermission included.
+
+    Parameters
+    ----------
+    msg : can.Message
+        A classic CAN frame, standard or extended ID.
+
+    Returns
+    -------
+    int
+        Its bits on the wire, stuff bits included.
+
+    Raises
+    ------
+    ValueError
+        A CAN FD frame.
+    """
     if msg.is_fd:
         raise ValueError("CAN FD frames are not modelled")
     dlc = msg.dlc
@@ -79,14 +119,44 @@ def frame_bits(msg: can.Message) -> int:
 
 
 def bus_load(frames: Iterable[can.Message], duration_s: float, bitrate: float) -> float:
-    """Fraction of ``duration_s`` at ``bitrate`` the frames occupy."""
+    """Fraction of ``duration_s`` at ``bitrate`` the frames occupy.
+
+    Parameters
+    ----------
+    frames : iterable of can.Message
+        The frames on the bus in the window.
+    duration_s : float
+        The window, s.
+    bitrate : float
+        Bit/s.
+
+    Returns
+    -------
+    float
+        The bus load (NaN for an empty window).
+    """
     total = sum(frame_bits(m) for m in frames)
     return total / (duration_s * bitrate) if duration_s > 0 else float("nan")
 
 
 def cycle_load(frames: Iterable[tuple[int, int]], rate: float, bitrate: float) -> float:
     """Bus load of one (COB-ID, data bytes) set of frames per cycle at ``rate``, with the
-    stuffing of all-zero data (the most stuff bits a frame of that length can carry)."""
+    stuffing of all-zero data (the most stuff bits a frame of that length can carry).
+
+    Parameters
+    ----------
+    frames : iterable of (int, int)
+        (COB-ID, data length) of each frame of one cycle.
+    rate : float
+        Cycles per second.
+    bitrate : float
+        Bit/s.
+
+    Returns
+    -------
+    float
+        The bus load.
+    """
     bits = sum(frame_bits(can.Message(arbitration_id=cob, data=bytes(n), is_extended_id=False))
                for cob, n in frames)
     return bits * rate / bitrate

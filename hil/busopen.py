@@ -14,13 +14,17 @@ from typing import Any
 
 import can
 
-from msic.errors import DesignError
+from msic.errors import BusError, InputError
+
+__all__ = ["BusChoice", "DEFAULT_BITRATE", "choose_bus"]
 
 DEFAULT_BITRATE = 1_000_000
 
 
 @dataclass(frozen=True)
 class BusChoice:
+    """A bus to open: python-can's interface, channel and bitrate."""
+
     interface: str | None
     channel: Any
     bitrate: int | None
@@ -28,12 +32,14 @@ class BusChoice:
 
     @property
     def description(self) -> str:
+        """How the CLIs name the bus."""
         if self.embedded:
             return f"virtual bus {self.channel or ''} with the drive in this process".replace(
                 "bus  ", "bus ")
         return f"{self.interface} {self.channel}"
 
     def open(self) -> can.BusABC:
+        """The python-can bus (raises what python-can raises: CanError, OSError)."""
         kw: dict[str, Any] = {"interface": self.interface, "channel": self.channel}
         if self.bitrate is not None:
             kw["bitrate"] = self.bitrate
@@ -41,6 +47,27 @@ class BusChoice:
 
 
 def choose_bus(interface: str | None, channel: str | None, bitrate: int | None) -> BusChoice:
+    """The bus the options (or python-can's configuration) name, else the embedded drive.
+
+    Parameters
+    ----------
+    interface, channel : str, optional
+        python-can interface and channel.
+    bitrate : int, optional
+        Bit/s.
+
+    Returns
+    -------
+    BusChoice
+        What to open (``embedded``: the drive in this process on a virtual bus).
+
+    Raises
+    ------
+    InputError
+        A bitrate <= 0 or one python-can cannot parse.
+    BusError
+        An interface python-can does not know.
+    """
     given: dict[str, Any] = {}
     if interface:
         given["interface"] = interface
@@ -49,7 +76,7 @@ def choose_bus(interface: str | None, channel: str | None, bitrate: int | None) 
     if bitrate:
         given["bitrate"] = bitrate
     if bitrate is not None and bitrate <= 0:
-        raise DesignError("bitrate", bitrate, "a bitrate > 0 bit/s, e.g. 500000 or 1000000")
+        raise InputError("bitrate", bitrate, "a bitrate > 0 bit/s, e.g. 500000 or 1000000")
     named = given.get("interface") or can.util.load_environment_config().get("interface") \
         or can.util.load_file_config().get("interface")
     if not named:
@@ -59,11 +86,11 @@ def choose_bus(interface: str | None, channel: str | None, bitrate: int | None) 
     except can.CanInterfaceNotImplementedError as exc:
         # a mistyped interface (here or in CAN_INTERFACE / can.ini) must not quietly
         # stream to the simulation: the embedded drive is for no interface or "virtual"
-        raise DesignError("interface", named,
+        raise BusError("interface", named,
                           "one of " + ", ".join(sorted(can.interfaces.VALID_INTERFACES)),
                           str(exc)) from None
     except ValueError as exc:              # e.g. a bitrate python-can cannot parse
-        raise DesignError("bitrate", bitrate, "a bitrate python-can accepts",
+        raise InputError("bitrate", bitrate, "a bitrate python-can accepts",
                           str(exc)) from None
     iface = cfg.get("interface")
     if iface in (None, "virtual"):

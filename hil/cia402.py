@@ -1,8 +1,10 @@
 """The CiA 402 drive state machine, pure: controlword in, state and statusword out.
 
 States and bits follow CiA 402 (IEC 61800-7-201).  The drive reaches
-operation enabled only by shutdown -> switch on -> enable operation, and only
-in cyclic synchronous position mode (8).  Quick stop (option code 2 or 6) and the
+operation enabled only by shutdown (transition 2) -> switch on (3) -> enable
+operation (4), or 3 + 4 in one step from ready to switch on, both only in
+cyclic synchronous position mode (8, CSP); or by enable operation from a quick
+stop held at rest (16, option code 6).  Quick stop (option code 2 or 6) and the
 fault reaction both decelerate on the quick-stop ramp; the drive leaves them
 when the axis is at rest, for switch on disabled or fault respectively.  A
 fault is left only by a rising edge of the fault-reset bit.
@@ -12,10 +14,19 @@ from __future__ import annotations
 
 from enum import Enum
 
+__all__ = ["CW_ENABLE_OPERATION", "CW_ENABLE_VOLTAGE", "CW_FAULT_RESET", "CW_HALT", "CW_QUICK_STOP",
+           "CW_SWITCH_ON", "DISABLE_OPERATION", "DISABLE_VOLTAGE", "ENABLE_OPERATION",
+           "FAULT_RESET", "MODE_CSP", "QUICK_STOP", "QUICK_STOP_OPTIONS", "RAMPING", "SHUTDOWN",
+           "SWITCH_ON", "SW_FOLLOWING_ERROR", "SW_FOLLOWS_COMMAND", "SW_REMOTE",
+           "SW_TARGET_REACHED", "State", "command_of", "ramp_done", "state_of", "statusword",
+           "transition"]
+
 MODE_CSP = 8
 
 
 class State(Enum):
+    """The CiA 402 drive states (their values are the names the summaries print)."""
+
     NOT_READY_TO_SWITCH_ON = "not ready to switch on"
     SWITCH_ON_DISABLED = "switch on disabled"
     READY_TO_SWITCH_ON = "ready to switch on"
@@ -74,6 +85,20 @@ RAMPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 
 def statusword(state: State, target_reached: bool = False, following: bool = False,
                following_error: bool = False) -> int:
+    """The statusword (0x6041) of ``state`` (CiA 402 table 30) with the mode bits.
+
+    Parameters
+    ----------
+    state : State
+        The drive state.
+    target_reached, following, following_error : bool
+        Bits 10, 12 (CSP: drive follows the command value) and 13.
+
+    Returns
+    -------
+    int
+        The statusword, remote bit (9) set.
+    """
     sw = _STATE_BITS[state] | SW_REMOTE
     if target_reached:
         sw |= SW_TARGET_REACHED
@@ -85,7 +110,23 @@ def statusword(state: State, target_reached: bool = False, following: bool = Fal
 
 
 def state_of(sw: int) -> State:
-    """The state a statusword reports."""
+    """The state a statusword reports.
+
+    Parameters
+    ----------
+    sw : int
+        A statusword (0x6041).
+
+    Returns
+    -------
+    State
+        The state its bits 0-3, 5, 6 encode.
+
+    Raises
+    ------
+    ValueError
+        Bits that name no state.
+    """
     for mask, value, state in _STATE_MASKS:
         if sw & mask == value:
             return state
@@ -93,7 +134,19 @@ def state_of(sw: int) -> State:
 
 
 def command_of(cw: int) -> str:
-    """The device-control command a controlword encodes (fault reset checked by the caller)."""
+    """The device-control command a controlword encodes (fault reset checked by the caller).
+
+    Parameters
+    ----------
+    cw : int
+        A controlword (0x6040).
+
+    Returns
+    -------
+    str
+        ``"disable voltage"``, ``"quick stop"``, ``"shutdown"``, ``"switch on"`` (also
+        disable operation) or ``"enable operation"`` (CiA 402 table 31, bits 0-3).
+    """
     if not cw & CW_ENABLE_VOLTAGE:
         return "disable voltage"
     if not cw & CW_QUICK_STOP:
@@ -119,6 +172,22 @@ def transition(state: State, cw: int, prev_cw: int, mode: int = MODE_CSP,
     Ramps (quick stop, fault reaction) are left by :func:`ramp_done`, not here; a quick
     stop that has come to rest under option 6 (``holding``) is left by enable operation
     (transition 16) or disable voltage.
+
+    Parameters
+    ----------
+    state : State
+        The state before the cycle.
+    cw, prev_cw : int
+        This cycle's and the previous cycle's controlword.
+    mode : int
+        Modes of operation (0x6060); enabling needs CSP (8).
+    holding : bool
+        In quick stop active at rest under option 6.
+
+    Returns
+    -------
+    State
+        The state after the cycle's transition (at most one, or 3 + 4).
     """
     if state is State.QUICK_STOP_ACTIVE and holding:
         cmd = command_of(cw)
@@ -167,7 +236,20 @@ def transition(state: State, cw: int, prev_cw: int, mode: int = MODE_CSP,
 
 
 def ramp_done(state: State, quick_stop_option: int = 2) -> State:
-    """Where a ramp ends once the axis is at rest (option 6: quick stop active, held)."""
+    """Where a ramp ends once the axis is at rest (option 6: quick stop active, held).
+
+    Parameters
+    ----------
+    state : State
+        Quick stop active or fault reaction active (others are returned as they are).
+    quick_stop_option : int
+        0x605A: 2 ends in switch on disabled (transition 12), 6 stays in quick stop.
+
+    Returns
+    -------
+    State
+        The state at rest (fault reaction: fault, transition 14).
+    """
     if state is State.QUICK_STOP_ACTIVE:
         return state if quick_stop_option == 6 else State.SWITCH_ON_DISABLED
     if state is State.FAULT_REACTION_ACTIVE:

@@ -12,7 +12,7 @@ import can
 import click
 
 from msic.cli.tools import Group
-from msic.errors import DesignError, MsicError
+from msic.errors import BusError, InputError, MsicError
 from msic.io.atomic import check_output_path
 
 from . import od as O
@@ -22,8 +22,11 @@ from .busload import cycle_load
 from .busopen import DEFAULT_BITRATE, choose_bus
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
-from .report import Summary
+from .report import Summary, summary_text
 from .table import StreamTable, load_table
+
+__all__ = ["EXIT_INTERRUPTED", "EXIT_STOPPED", "EXIT_USAGE", "LOAD_WARN", "LOG_SUFFIXES",
+           "TEXT_LOGS", "main", "stream_cmd"]
 
 LOG_SUFFIXES = (".blf", ".asc", ".log", ".csv", ".trc", ".mf4")
 
@@ -104,17 +107,17 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     """
     try:
         if log_path and Path(log_path).suffix.lower() not in LOG_SUFFIXES:
-            raise DesignError("log", log_path, "a file ending in " + ", ".join(LOG_SUFFIXES))
+            raise InputError("log", log_path, "a file ending in " + ", ".join(LOG_SUFFIXES))
         if log_path:
             check_output_path(log_path, "log")
         if plot_path:
             check_output_path(plot_path, "plot")      # now, not after the whole stream
         if not 1 <= node <= 127:
-            raise DesignError("node", node, "a CANopen node ID 1..127")
+            raise BusError("node", node, "a CANopen node ID 1..127")
         if not 0 < response_timeout <= 3600:      # NaN fails too
-            raise DesignError("response-timeout", response_timeout, "seconds in (0, 3600]")
+            raise InputError("response-timeout", response_timeout, "seconds in (0, 3600]")
         if settle is not None and not 0 < settle <= 600:
-            raise DesignError("settle", settle, "seconds in (0, 600]")
+            raise InputError("settle", settle, "seconds in (0, 600]")
         tab = load_table(table)
         od = O.load_od(node, eds)
         O.check_objects(od)
@@ -122,14 +125,14 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         choice = choose_bus(interface, channel, bitrate)
         sync = sync or ("kernel" if choice.interface == "socketcan" else "bridge")
         if sync_period is not None and not sync_period > 0:
-            raise DesignError("sync-period", sync_period, "a period > 0 s")
+            raise InputError("sync-period", sync_period, "a period > 0 s")
         if not heartbeat_timeout > 0:
-            raise DesignError("heartbeat-timeout", heartbeat_timeout, "a time > 0 s")
+            raise InputError("heartbeat-timeout", heartbeat_timeout, "a time > 0 s")
         wall = sync_period or tab.period
         rate_bits = float(choice.bitrate or DEFAULT_BITRATE)
         load = _stream_load(tab, od, node, velocity_ff, rate_bits, wall)
         if load > 1.0:
-            raise DesignError("bitrate", int(rate_bits), "a bitrate the stream fits in",
+            raise BusError("bitrate", int(rate_bits), "a bitrate the stream fits in",
                               f"{load:.0%} bus load at {1 / wall:g} SYNC/s")
         warnings = [f"bus load {load:.0%} at {rate_bits / 1e3:g} kbit/s (over "
                     f"{LOAD_WARN:.0%}: little room for SDO, EMCY and other nodes)"] \
@@ -222,42 +225,7 @@ def _salvage_log(path: str) -> None:
 
 
 def _report(s: Summary, as_json: bool) -> None:
-    if as_json:
-        click.echo(json.dumps(s.to_json()))
-        return
-    lines = [
-        f"frames       sent {s.frames_sent}, received {s.frames_received}, lost "
-        f"{s.frames_lost}, rejected {s.frames_rejected}",
-        f"timing       jitter p50 {_us(s.jitter_p50_s)}, p99 {_us(s.jitter_p99_s)}, max "
-        f"{_us(s.jitter_max_s)}; missed deadlines {s.missed_deadlines}",
-        f"bus load     {s.bus_load * 100:.1f} % at {s.bitrate / 1e3:g} kbit/s",
-        f"final        position {s.final_position_counts} counts (target "
-        f"{s.target_position_counts}, error {s.final_position_error_counts}), following "
-        f"error {s.final_following_error_counts}",
-        f"residual     swing {_g(s.residual_theta)} rad (predicted "
-        f"{_g(s.predicted_residual_theta)}), sloshing {_g(s.residual_eta)} m (predicted "
-        f"{_g(s.predicted_residual_eta)}) over {s.residual_samples} samples",
-        f"drive        {s.drive_state}, NMT {s.drive_nmt_state}"
-        + (f", EMCY {' '.join(s.emcy)}" if s.emcy else "")
-        + (f", fault: {s.drive_fault_reason}"
-                                          + (f" at tick {s.drive_fault_tick}"
-                                             if s.drive_fault_tick is not None else "")
-                                          if s.drive_fault_reason else ""),
-    ]
-    if s.stop_reason is not None:
-        lines.append(f"STOPPED      at tick {s.stopped_at_tick}: {s.stop_reason}")
-    if s.log:
-        lines.append(f"log          {s.log}" + (f" (FAILED: {s.log_error}; the part "
-                                                 "written is readable)" if s.log_error else ""))
-    click.echo("\n".join(lines))
-
-
-def _us(x: float) -> str:
-    return "n/a" if x != x else f"{x * 1e6:.0f} us"
-
-
-def _g(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:.6g}"
+    click.echo(json.dumps(s.to_json()) if as_json else summary_text(s))
 
 
 def _stream_load(tab: StreamTable, od: object, node: int, velocity_ff: bool, bitrate: float,

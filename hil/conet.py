@@ -15,9 +15,26 @@ from collections.abc import Callable
 import can
 import canopen
 
+__all__ = ["BusNetwork", "send_retrying"]
+
 
 def send_retrying(bus: can.BusABC, msg: can.Message, attempts: int = 50) -> None:
-    """Send, retrying briefly when the interface's transmit queue is full (ENOBUFS)."""
+    """Send, retrying briefly when the interface's transmit queue is full (ENOBUFS).
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        The bus.
+    msg : can.Message
+        The frame.
+    attempts : int
+        Sends tried, 0.5 ms apart.
+
+    Raises
+    ------
+    can.CanOperationError
+        Still full after the last attempt.
+    """
     for i in range(attempts):
         try:
             bus.send(msg)

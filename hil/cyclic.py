@@ -22,6 +22,8 @@ from .conet import send_retrying
 from .feedback import Feedback
 from .master import DriveLink
 
+__all__ = ["Cyclic", "KERNEL_LEAD", "SPIN_S", "SYNC_SOURCES", "StreamStopped"]
+
 SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
                 "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
                           "manager) sends SYNC; the bridge follows it"}
@@ -56,11 +58,11 @@ class Cyclic:
         self._t0: float | None = None
         self._send_times: list[float] = []
         self._lateness: list[float] = []
-        self._sync_times: list[float] = []
+        self.sync_times: list[float] = []
         self._window_frames: list[can.Message] = []   # bus load: bits counted afterwards
         self.interrupt = interrupt or threading.Event()
         self._bits_window = (0, 0)
-        self._counting = False
+        self.counting = False
         self._io = threading.Lock()
         self.frames_sent = 0
         self.frames_received = 0
@@ -84,15 +86,15 @@ class Cyclic:
                 msg.is_rx = False                  # the log marks the bridge's own frames
             else:
                 self.frames_received += 1
-            if self._counting:
+            if self.counting:
                 self._window_frames.append(msg)
             self._log(msg)
             if own_sync:
-                self._sync_times.append(msg.timestamp)
+                self.sync_times.append(msg.timestamp)
             elif not (sent or own):
                 # the drive's 16-bit cycle counter is unwrapped against a cycle surely ahead of
                 # it: with kernel SYNC the drive runs on while the bridge is held up
-                self.fb.take(msg, max(self.n, len(self._sync_times)) + 64)
+                self.fb.take(msg, max(self.n, len(self.sync_times)) + 64)
 
     def _log(self, msg: can.Message) -> None:
         if self.logger is None:
@@ -146,13 +148,14 @@ class Cyclic:
         end = time.monotonic() + timeout
         while not done():
             self._check_interrupt()
-            self._check_nmt()
+            self.check_nmt()
             if time.monotonic() > end:
                 raise StreamStopped(f"no {what} from drive {self.opt.node} for {timeout:g} s "
                                     f"(cycle {self.n - 1})")
             self._poll(0.01)
 
-    def _wait_feedback(self, cycle: int, timeout: float) -> None:
+    def wait_feedback(self, cycle: int, timeout: float) -> None:
+        """Until the drive's feedback of ``cycle`` is in (StreamStopped after ``timeout``)."""
         self._wait(lambda: self.fb.last_cycle >= cycle, timeout, "feedback")
 
     def cycle(self, controlword: int, target: int, ff: float | None = None) -> None:
@@ -165,7 +168,7 @@ class Cyclic:
                 return
         else:
             if self.n - self.fb.last_cycle > self.opt.max_lead and self.fb.last_cycle >= 0:
-                self._wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
+                self.wait_feedback(self.n - self.opt.max_lead, self.opt.feedback_timeout_s)
             if self._t0 is None:
                 self._t0 = self.clock()
             deadline = self._t0 + self.n * self.wall_period
@@ -187,17 +190,17 @@ class Cyclic:
             self.take_frame(frame, False)            # what came while we were away: SYNCs too
         if lead:
             # RPDO n names its SYNC: it may go as soon as SYNC n-1-lead has been seen
-            self._wait(lambda: len(self._sync_times) >= n - lead,
+            self._wait(lambda: len(self.sync_times) >= n - lead,
                        self.opt.feedback_timeout_s, "SYNC")
         else:
             # after the drive's TPDO of SYNC n-1, not just SYNC n-1 itself: on a host whose
             # SocketCAN delivers one frame to two sockets at different times (an emulated
             # SMP guest), RPDO n could otherwise reach the drive before SYNC n-1 does
-            self._wait(lambda: len(self._sync_times) >= n and self.fb.last_cycle >= n - 1,
+            self._wait(lambda: len(self.sync_times) >= n and self.fb.last_cycle >= n - 1,
                        self.opt.feedback_timeout_s, "SYNC and feedback")
-        seen = len(self._sync_times)
+        seen = len(self.sync_times)
         # late once SYNC n is due, one wall period after SYNC n-1 (early: negative)
-        late = time.time() - self._sync_times[n - 1] if seen >= n else -self.wall_period
+        late = time.time() - self.sync_times[n - 1] if seen >= n else -self.wall_period
         self._lateness.append(late - self.wall_period * (1 - self.opt.missed_fraction))
         if seen > n:
             # SYNC n has gone by: this target is stale; the drive bridges the cycle (and
@@ -208,26 +211,58 @@ class Cyclic:
             return True
         return False
 
-    def _hold_target(self) -> int:
+    def hold_target(self) -> int:
+        """The target that keeps the drive where it is (its last position reported)."""
         return self.fb.position if self.fb.position is not None else 0
 
-    def _check_nmt(self) -> None:
+    def check_nmt(self) -> None:
+        """StreamStopped if the drive has left NMT operational."""
         if self.fb.left_operational:
             raise StreamStopped(f"drive {self.opt.node} left NMT operational "
                                 f"({self.fb.nmt_name})")
 
-    def _until(self, want: tuple[State, ...], controlword: int, what: str,
+    def until(self, want: tuple[State, ...], controlword: int, what: str,
                timeout: float | None = None, min_cycles: int = 0) -> None:
-        """Cycle with ``controlword`` until the drive reports one of ``want``."""
+        """Cycle with ``controlword`` until the drive reports one of ``want``.
+
+        Parameters
+        ----------
+        want : tuple of State
+            The states that end the wait.
+        controlword : int
+            Sent every cycle, with :meth:`hold_target`.
+        what : str
+            Named in the error.
+        timeout : float, optional
+            Seconds [the handshake timeout].
+        min_cycles : int
+            Cycles sent whatever the state.
+
+        Raises
+        ------
+        StreamStopped
+            Not reached in time, or the drive left NMT operational.
+        """
         end = time.monotonic() + (timeout or self.opt.handshake_timeout_s)
         for _ in range(min_cycles):
-            self.cycle(controlword, self._hold_target())
+            self.cycle(controlword, self.hold_target())
         while self.fb.state not in want:
-            self._check_nmt()
+            self.check_nmt()
             if time.monotonic() > end:
                 got = self.fb.state.value if self.fb.state else "no feedback"
                 raise StreamStopped(f"drive {self.opt.node} did not reach {what} ({got})")
-            self.cycle(controlword, self._hold_target())
+            self.cycle(controlword, self.hold_target())
+
+    def open_window(self) -> None:
+        """The stream starts at cycle ``n``: its frames (bus load) and periods (jitter)
+        are counted from here."""
+        self.counting = True
+        self._bits_window = (self.n, self.n)
+        self._jitter_from = (len(self._send_times), len(self.sync_times), len(self._lateness))
+
+    def close_window(self) -> None:
+        """The stream's last cycle has gone out: the bus-load window ends here."""
+        self._bits_window = (self._bits_window[0], self.n)
 
     def period_samples(self) -> tuple[np.ndarray, np.ndarray]:
         """The stream's period samples (send or SYNC times) and each cycle's lateness."""
@@ -236,7 +271,7 @@ class Cyclic:
             return np.empty(0), np.empty(0)
         late = np.asarray(self._lateness[c0[2]:])
         if self.opt.sync == "kernel":
-            return np.asarray(self._sync_times[c0[1]:]), late
+            return np.asarray(self.sync_times[c0[1]:]), late
         return np.asarray(self._send_times[c0[0]:]), late
 
     def window_load(self) -> float:

@@ -14,7 +14,7 @@ import can
 import click
 
 from msic.cli.tools import Command
-from msic.errors import DesignError, MsicError
+from msic.errors import BusError, InputError, MsicError
 
 from . import od as O
 from .axis import DriveConfig
@@ -23,6 +23,8 @@ from .cia402 import State
 from .drive import CanopenDrive
 from .drive_loop import run_drive
 from .plant_config import config_from_options, plant_options
+
+__all__ = ["ONCE_QUIET_S", "main"]
 
 ONCE_QUIET_S = 1.0
 
@@ -71,9 +73,9 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
     """
     try:
         if not 0 < sync_timeout <= 3600:
-            raise DesignError("sync-timeout", sync_timeout, "seconds in (0, 3600]")
+            raise InputError("sync-timeout", sync_timeout, "seconds in (0, 3600]")
         if timeout is not None and not 0 < timeout < float("inf"):
-            raise DesignError("timeout", timeout, "seconds > 0")
+            raise InputError("timeout", timeout, "seconds > 0")
         cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m, a_max=a_max,
                           v_max=v_max, watchdog_cycles=watchdog, bandwidth=bandwidth)
         drive = CanopenDrive(cfg, config_from_options(crane, n_slosh, zeta, freqs).build(),
@@ -81,7 +83,7 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
         plant = drive.axis.plant
         choice = choose_bus(interface, channel, bitrate)
         if choice.embedded and choice.interface != "virtual":
-            raise DesignError("interface", interface, "a python-can interface (e.g. "
+            raise BusError("interface", interface, "a python-can interface (e.g. "
                               "--interface socketcan --channel vcan0) or python-can's "
                               "configuration naming one")
     except MsicError as exc:

@@ -1,10 +1,14 @@
-"""The drive's PDO tables and the CiA 301 codes it answers with.
+"""The drive's PDOs (CiA 301): tables read off the dictionary, RPDOs in, TPDOs out.
 
 A PDO is read off the dictionary (communication 0x14xx / 0x18xx, mapping
-0x16xx / 0x1Axx) whenever one of those objects is written; a mapping is
-checked when its count (sub 0) is written, as CiA 301 has it: every entry an
-existing, mappable object of its full length and the right direction, 64
-bits at most.
+0x16xx / 0x1Axx) whenever one of those objects is written (the checks are
+:mod:`hil.drive_sdo`'s).  RPDOs and TPDOs run only in NMT operational.
+Synchronous RPDOs (transmission type 0..240) are held and applied at the next
+SYNC, the rest at once; an RPDO mapping 0x2007 (the SYNC it is for) is held
+until that SYNC, and dropped if it comes late (a target is never applied at a
+later SYNC than meant).  TPDOs of type 1..240 go out every n-th SYNC, 0 / 254 /
+255 when their data change.  A wrong RPDO length is rejected (EMCY 0x8210
+short, 0x8220 long) and, while operation is enabled, a fault.
 """
 
 from __future__ import annotations
@@ -12,42 +16,29 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from canopen.objectdictionary import NUMBER_TYPES, ObjectDictionary, ODVariable
-from canopen.sdo import SdoAbortedError
+from canopen.objectdictionary import ObjectDictionary, ODVariable
 
 from . import od as O
 from .axis import Reason
-from .cia402 import QUICK_STOP_OPTIONS
+from .cia402 import State
+from .drive_emcy import EMCY_CODES, EMCY_PDO_TOO_LONG
 
-# SDO abort codes (CiA 301 table 22)
-ABORT_UNSUPPORTED = 0x06010000
-ABORT_NOT_MAPPABLE = 0x06040041
-ABORT_PDO_LENGTH = 0x06040042
-ABORT_VALUE_RANGE = 0x06090030
-ABORT_VALUE_HIGH = 0x06090031
-ABORT_VALUE_LOW = 0x06090032
-ABORT_DEVICE_STATE = 0x08000022
+if TYPE_CHECKING:
+    from .drive import CanopenDrive
 
-EMCY_CODES = {Reason.PDO_LENGTH: 0x8210, Reason.WATCHDOG: 0x8250, Reason.BUS_SILENT: 0x8100,
-              Reason.HEARTBEAT: 0x8130, Reason.NMT_STOPPED: 0x8100,
-              Reason.FOLLOWING_ERROR: 0x8611, Reason.V_MAX: 0xFF05, Reason.A_MAX: 0xFF06,
-              Reason.MODE: 0xFF09}
-"""EMCY error code of each fault (CiA 301 / 402; 0xFFxx: device specific)."""
-EMCY_PDO_TOO_LONG = 0x8220
-ERROR_REGISTER_BITS = {0x81: 0x11, 0x82: 0x11, 0x86: 0x21, 0xFF: 0x81}
-"""Error register (0x1001) by the code's high byte: generic + communication / profile /
-manufacturer."""
+__all__ = ["AHEAD_MAX", "SYNCHRONOUS", "Pdo", "PdoEngine", "configured"]
 
-TRANS_TYPES = frozenset(range(241)) | {254, 255}
+AHEAD_MAX = 64
+"""RPDOs held for a later SYNC (0x2007), at most."""
 SYNCHRONOUS = range(241)
-
-ABORT_NO_OBJECT = 0x06020000
 
 
 @dataclass
 class Pdo:
+    """One valid PDO: number 1..4, COB-ID, transmission type and mapped objects."""
+
     number: int
     cob: int
     trans_type: int
@@ -59,33 +50,25 @@ class Pdo:
     """Where 0x2007 (the SYNC this RPDO is for) sits among the entries, if mapped."""
 
 
-def var_of(od: ObjectDictionary, index: int, sub: int) -> ODVariable:
-    obj = od[index]
-    return obj if isinstance(obj, ODVariable) else obj[sub]
-
-
-def check_mapping(od: ObjectDictionary, value: Callable[[int, int], Any], index: int,
-                  n: int) -> None:
-    """Refuse ``n`` entries of mapping ``index`` with CiA 301's abort code."""
-    rx = index < O.TPDO_MAP
-    bits = 0
-    for sub in range(1, n + 1):
-        entry = value(index, sub)
-        obj, osub, size = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
-        if obj not in od:
-            raise SdoAbortedError(ABORT_NO_OBJECT)
-        var = var_of(od, obj, osub)
-        if not var.pdo_mappable or len(var) != size \
-                or not (var.writable if rx else var.readable):
-            raise SdoAbortedError(ABORT_NOT_MAPPABLE)
-        bits += size
-    if bits > 64:
-        raise SdoAbortedError(ABORT_PDO_LENGTH)
-
-
 def configured(od: ObjectDictionary, value: Callable[[int, int], Any], comm: int,
                mapping: int) -> list[Pdo]:
-    """The valid PDOs of one direction, as the dictionary now says."""
+    """The valid PDOs of one direction, as the dictionary now says.
+
+    Parameters
+    ----------
+    od : ObjectDictionary
+        The drive's dictionary.
+    value : callable
+        ``value(index, sub)``: an object's present value.
+    comm, mapping : int
+        First communication and mapping object of the direction (0x1400 / 0x1600 RPDO,
+        0x1800 / 0x1A00 TPDO).
+
+    Returns
+    -------
+    list of Pdo
+        The PDOs whose COB-ID is valid (bit 31 clear), in number order.
+    """
     out = []
     for n in range(4):
         cob = value(comm + n, 1)
@@ -94,7 +77,7 @@ def configured(od: ObjectDictionary, value: Callable[[int, int], Any], comm: int
         entries = []
         for sub in range(1, value(mapping + n, 0) + 1):
             e = value(mapping + n, sub)
-            entries.append(var_of(od, e >> 16, (e >> 8) & 0xFF))
+            entries.append(O.var_of(od, e >> 16, (e >> 8) & 0xFF))
         fmt = struct.Struct("<" + "".join(v.STRUCT_TYPES[v.data_type].format[-1]
                                           for v in entries))
         at = [i for i, v in enumerate(entries) if v.index == O.TARGET_CYCLE]
@@ -103,32 +86,104 @@ def configured(od: ObjectDictionary, value: Callable[[int, int], Any], comm: int
     return out
 
 
-def check_write(od: ObjectDictionary, value: Callable[[int, int], Any], index: int,
-                subindex: int, var: ODVariable, data: bytes, enabled: bool,
-                a_max_counts: int) -> None:
-    """Refuse a write the drive cannot take, with CiA 301's abort code (raises
-    SdoAbortedError); ``enabled``: the axis is enabled; ``a_max_counts``: its own limit."""
-    v = var.decode_raw(data) if var.data_type in NUMBER_TYPES else None
-    if isinstance(v, (int, float)):
-        if var.min is not None and v < var.min:
-            raise SdoAbortedError(ABORT_VALUE_LOW)
-        if var.max is not None and v > var.max:
-            raise SdoAbortedError(ABORT_VALUE_HIGH)
-    if index == O.MODES and v not in (0, 8):
-        raise SdoAbortedError(ABORT_VALUE_RANGE)
-    if index == O.QUICK_STOP_OPTION and v not in QUICK_STOP_OPTIONS:
-        raise SdoAbortedError(ABORT_VALUE_RANGE)
-    if index == O.ABORT_CONNECTION and v not in (1, 3):
-        raise SdoAbortedError(ABORT_VALUE_RANGE)
-    if index == O.QUICK_STOP_DECEL and v is not None and v > a_max_counts:
-        raise SdoAbortedError(ABORT_VALUE_HIGH)
-    if index == O.INTERPOLATION_PERIOD and enabled:
-        raise SdoAbortedError(ABORT_DEVICE_STATE)
-    if index == O.COB_ID_SYNC and v is not None and (v & 0x40000000 or v & 0x7FF == 0):
-        raise SdoAbortedError(ABORT_VALUE_RANGE)   # this drive consumes SYNC only
-    if (O.RPDO_COMM <= index < O.RPDO_COMM + 4 or O.TPDO_COMM <= index < O.TPDO_COMM + 4) \
-            and subindex == 2 and v not in TRANS_TYPES:
-        raise SdoAbortedError(ABORT_VALUE_RANGE)
-    if (O.RPDO_MAP <= index < O.RPDO_MAP + 4 or O.TPDO_MAP <= index < O.TPDO_MAP + 4) \
-            and subindex == 0 and v:
-        check_mapping(od, value, index, int(v))
+class PdoEngine:
+    """The PDOs of one drive: subscriptions, RPDOs held for their SYNC, TPDOs sent."""
+
+    def __init__(self, drive: CanopenDrive) -> None:
+        self.drive = drive
+        self.rpdos: dict[int, Pdo] = {}
+        self.tpdos: list[Pdo] = []
+        self.pending: dict[int, bytes] = {}
+        """Synchronous RPDO data by COB-ID, for the next SYNC (the last one received)."""
+        self.ahead: dict[tuple[int, int], bytes] = {}
+        """RPDO data by (SYNC count named by 0x2007, COB-ID)."""
+
+    def rebuild(self) -> None:
+        """Tables as the dictionary now says; the RPDOs subscribed on the drive's network."""
+        d = self.drive
+        net = d.network
+        for cob in self.rpdos:
+            if net is not None and cob in net.subscribers:
+                net.unsubscribe(cob, self.on_rpdo)
+        self.rpdos = {p.cob: p for p in configured(d.od, d.value, O.RPDO_COMM, O.RPDO_MAP)}
+        self.tpdos = configured(d.od, d.value, O.TPDO_COMM, O.TPDO_MAP)
+        self.pending.clear()
+        self.ahead.clear()
+        if net is not None:
+            for cob in self.rpdos:
+                net.subscribe(cob, self.on_rpdo)
+
+    def restart(self) -> None:
+        """Entering operational: nothing held, every TPDO sent afresh."""
+        self.pending.clear()
+        self.ahead.clear()
+        for p in self.tpdos:
+            p.last = None
+
+    def on_rpdo(self, can_id: int, data: bytearray, ts: float) -> None:
+        d = self.drive
+        if d.nmt_state != "OPERATIONAL":
+            return
+        pdo = self.rpdos[can_id]
+        if len(data) != pdo.length:
+            d.stats.reject(f"rpdo{pdo.number}:length")
+            code = EMCY_PDO_TOO_LONG if len(data) > pdo.length else EMCY_CODES[Reason.PDO_LENGTH]
+            d.emcy.pdo_length_code = code
+            if d.axis.state is State.OPERATION_ENABLED:
+                d.axis.fault(Reason.PDO_LENGTH)
+            else:
+                d.emcy.send(code, Reason.PDO_LENGTH)
+            return
+        if pdo.cycle_at is not None:            # 0x2007 mapped: for the SYNC it names
+            cyc = pdo.fmt.unpack(data)[pdo.cycle_at]
+            self.ahead[(cyc, can_id)] = bytes(data)
+            while len(self.ahead) > AHEAD_MAX:
+                del self.ahead[next(iter(self.ahead))]
+        elif pdo.trans_type in SYNCHRONOUS:
+            self.pending[can_id] = bytes(data)
+        else:
+            self._apply(pdo, bytes(data))
+
+    def _apply(self, pdo: Pdo, data: bytes) -> None:
+        d = self.drive
+        store = d.local.data_store
+        for var, value in zip(pdo.entries, pdo.fmt.unpack(data), strict=True):
+            store.setdefault(var.index, {})[var.subindex] = var.encode_raw(value)
+            d.take_rx(var.index, value)
+
+    def apply_due(self, sync_count: int) -> None:
+        """At SYNC ``sync_count``: the synchronous RPDOs held, and those naming this SYNC."""
+        for cob, data in self.pending.items():
+            self._apply(self.rpdos[cob], data)
+        self.pending.clear()
+        if self.ahead:
+            self._apply_ahead(sync_count & 0xFFFF)
+
+    def _apply_ahead(self, cycle: int) -> None:
+        """RPDOs naming their SYNC (0x2007): this one's applied, late ones dropped, early
+        ones kept for theirs."""
+        rejected = self.drive.stats.rejected_by
+        for key in list(self.ahead):
+            age = (cycle - key[0]) & 0xFFFF
+            if age == 0:
+                self._apply(self.rpdos[key[1]], self.ahead.pop(key))
+            elif age < 0x8000:
+                del self.ahead[key]
+                name = f"rpdo{self.rpdos[key[1]].number}:late" if key[1] in self.rpdos \
+                    else "rpdo:late"
+                rejected[name] = rejected.get(name, 0) + 1
+
+    def send_tpdos(self, sync_count: int) -> None:
+        """The TPDOs due at SYNC ``sync_count``."""
+        d = self.drive
+        net = d.network
+        assert net is not None
+        for p in self.tpdos:
+            tt = p.trans_type
+            if 1 <= tt <= 240 and sync_count % tt:
+                continue
+            data = p.fmt.pack(*(d.value(v.index, v.subindex) for v in p.entries))
+            if (tt == 0 or tt >= 254) and data == p.last:
+                continue
+            p.last = data
+            net.send_message(p.cob, data)

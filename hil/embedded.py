@@ -9,6 +9,7 @@ the bridge's timing changes when frames go out, never what the drive computes.
 from __future__ import annotations
 
 import threading
+import time
 import uuid
 from collections.abc import Callable
 from types import TracebackType
@@ -20,16 +21,42 @@ from .drive import CanopenDrive
 from .drive_loop import run_drive
 from .plant_stepper import ModalPlant
 
+__all__ = ["EmbeddedDrive"]
+
 
 class EmbeddedDrive:
-    """Context manager: ``with EmbeddedDrive(cfg, plant) as bus:`` gives the bridge's bus end."""
+    """Context manager: ``with EmbeddedDrive(cfg, plant) as bus:`` gives the bridge's bus end.
+
+    Parameters
+    ----------
+    cfg : DriveConfig
+        The drive's own configuration.
+    plant : ModalPlant
+        The crane it moves.
+    channel : str, optional
+        The virtual bus' channel [a fresh name].
+    wrap_drive_bus : callable, optional
+        Wraps the drive's end of the bus (fault injection).
+    sync_timeout : float
+        Seconds without SYNC after which a moving drive runs on its own clock.
+    eds : str, optional
+        Another EDS for the drive to serve.
+    clock : callable
+        The drive's supervision clock (:class:`~hil.drive.CanopenDrive`) [time.monotonic].
+
+    Raises
+    ------
+    RuntimeError
+        On leaving the block, if the drive's thread failed.
+    """
 
     def __init__(self, cfg: DriveConfig, plant: ModalPlant, channel: str | None = None,
                  wrap_drive_bus: Callable[[can.BusABC], can.BusABC] | None = None,
-                 sync_timeout: float = 0.5, eds: str | None = None) -> None:
+                 sync_timeout: float = 0.5, eds: str | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         # no trailing digits: log writers read those as a channel number (BLF: < 65536)
         self.channel = channel or f"msic-hil-{uuid.uuid4().hex[:8]}-virtual"
-        self.drive = CanopenDrive(cfg, plant, eds)
+        self.drive = CanopenDrive(cfg, plant, eds, clock)
         self._wrap = wrap_drive_bus
         self._stop = threading.Event()
         self._sync_timeout = sync_timeout
@@ -55,6 +82,7 @@ class EmbeddedDrive:
             self.error = exc
 
     def sync_bus(self) -> can.BusABC:
+        """One more end of the bus (a periodic SYNC task's), closed with the others."""
         bus = can.Bus(interface="virtual", channel=self.channel)
         self._extra.append(bus)
         return bus

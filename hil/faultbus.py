@@ -13,6 +13,8 @@ from typing import Any, Literal
 
 import can
 
+__all__ = ["Fault", "FaultBus", "FaultLog"]
+
 Action = Literal["drop", "delay", "corrupt", "truncate", "replay"]
 
 

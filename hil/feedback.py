@@ -19,14 +19,19 @@ from .axis import Reason
 from .cia402 import State
 from .master import Cobs
 
+__all__ = ["NMT_NAMES", "Feedback"]
+
 NMT_NAMES = {0: "boot-up", 4: "stopped", 5: "operational", 127: "pre-operational"}
 _STATUS = struct.Struct("<Hi")
 _STATUS_COUNTER = struct.Struct("<HiH")
 _REAL64 = struct.Struct("<d")
 _EMCY = struct.Struct("<HBBI")
+_REASONS = frozenset(r.value for r in Reason)
 
 
 class Feedback:
+    """The drive as its frames tell it: state, position, sensors by cycle, EMCYs, NMT."""
+
     def __init__(self, cobs: Cobs, counter: bool) -> None:
         self.cobs = cobs
         self._status = _STATUS_COUNTER if counter else _STATUS
@@ -94,8 +99,7 @@ class Feedback:
             code, _, reason, cyc = _EMCY.unpack(data)
             self.emcy.append((code, reason, cyc - 1))
             if code and reason:
-                self.fault_reason = Reason(reason) if reason in Reason._value2member_map_ \
-                    else Reason.NONE
+                self.fault_reason = Reason(reason) if reason in _REASONS else Reason.NONE
                 self.fault_cycle = cyc - 1
         elif cid == c.heartbeat and len(data) >= 1:
             self.nmt_state = data[0] & 0x7F

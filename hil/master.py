@@ -22,15 +22,24 @@ from dataclasses import dataclass
 import can
 import canopen
 import numpy as np
-from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.objectdictionary import ObjectDictionary
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from msic.errors import BusError
 
 from . import od as O
 from .conet import BusNetwork
 
+__all__ = ["Cobs", "DriveLink", "LinkError", "LinkOptions"]
 
-class LinkError(Exception):
-    """The drive cannot be used as asked; the message names the node and the cause."""
+
+class LinkError(BusError):
+    """The drive does not answer, or not as the bridge needs; the message names the node
+    and the cause (and is the whole text: the bridge reports it as its stop reason)."""
+
+    def __init__(self, node: int, message: str) -> None:
+        super().__init__("node", node, message)
+        self.args = (message,)
 
 
 @dataclass(frozen=True)
@@ -129,7 +138,13 @@ class DriveLink:
 
     # ---- start-up (inside reading()) ------------------------------------------------
     def boot(self) -> None:
-        """Reset the drive's communication and wait for its boot-up, within the timeout."""
+        """Reset the drive's communication and wait for its boot-up, within the timeout.
+
+        Raises
+        ------
+        LinkError
+            No boot-up, heartbeat or SDO answer.
+        """
         self._booted.clear()
         self.network.nmt.send_command(0x82)      # all nodes reset communication: boot again
         if self._booted.wait(self.opt.response_timeout_s):
@@ -137,15 +152,23 @@ class DriveLink:
         try:                                      # booted before and ignores NMT? ask once
             self.node.sdo.upload(O.DEVICE_TYPE, 0)
         except (SdoCommunicationError, SdoAbortedError):
-            raise LinkError(f"drive node {self.opt.node} did not boot: no boot-up, "
+            raise LinkError(self.opt.node,
+                            f"drive node {self.opt.node} did not boot: no boot-up, "
                             f"heartbeat or SDO answer within {self.opt.response_timeout_s:g} s "
                             "(check node ID, bitrate, wiring and power)") from None
 
     def check_identity(self) -> None:
-        """0x1000 must name a CiA 402 drive; 0x1018 must match the EDS's device info."""
+        """0x1000 must name a CiA 402 drive; 0x1018 must match the EDS's device info.
+
+        Raises
+        ------
+        LinkError
+            Not a CiA 402 drive, another vendor or product, or no CSP (0x6502 bit 7).
+        """
         dtype = self.read(O.DEVICE_TYPE)
         if dtype & 0xFFFF != 402:
-            raise LinkError(f"drive node {self.opt.node}: device type 0x{dtype:08X} is not a "
+            raise LinkError(self.opt.node,
+                            f"drive node {self.opt.node}: device type 0x{dtype:08X} is not a "
                             "CiA 402 drive (0x1000 low word 402)")
         info = self.od.device_information
         for sub, want, what in ((1, info.vendor_number, "vendor ID"),
@@ -153,16 +176,31 @@ class DriveLink:
             if want:
                 got = self.read(O.IDENTITY, sub)
                 if got != want:
-                    raise LinkError(f"drive node {self.opt.node}: {what} 0x{got:08X} in 0x1018 "
+                    raise LinkError(self.opt.node,
+                                    f"drive node {self.opt.node}: {what} 0x{got:08X} in 0x1018 "
                                     f"is not the EDS's 0x{want:08X} (wrong EDS or node ID?)")
         if not self.read(O.SUPPORTED_MODES) & O.SUPPORTED_CSP:
-            raise LinkError(f"drive node {self.opt.node} does not support cyclic synchronous "
+            raise LinkError(self.opt.node,
+                            f"drive node {self.opt.node} does not support cyclic synchronous "
                             "position mode (0x6502 bit 7)")
 
     def check_limits(self, counts: np.ndarray, rate: float) -> None:
         """A table beyond the drive's own limits (0x2010 / 0x2011, where it has them) is
         refused before it moves: the drive would fault on the first tick past them.  The
-        drive allows 1 count of velocity and 2 of second difference for rounding."""
+        drive allows 1 count of velocity and 2 of second difference for rounding.
+
+        Parameters
+        ----------
+        counts : ndarray
+            The table's targets.
+        rate : float
+            Its ticks per second.
+
+        Raises
+        ------
+        LinkError
+            A peak beyond the drive's limit.
+        """
         for index, peak, what in (
                 (O.VELOCITY_LIMIT, np.abs(np.diff(counts)).max(initial=0) * rate - rate,
                  "velocity"),
@@ -171,11 +209,27 @@ class DriveLink:
             limit = self.read_optional(index)
             if limit is not None and peak > limit:
                 unit = "counts/s^2" if what == "acceleration" else "counts/s"
-                raise LinkError(f"the table's peak {what} {peak:.0f} {unit} exceeds drive "
+                raise LinkError(self.opt.node,
+                                f"the table's peak {what} {peak:.0f} {unit} exceeds drive "
                                 f"{self.opt.node}'s limit {limit} (0x{index:04X})")
 
     def configure(self, rate: float, sync_period_s: float) -> None:
-        """PDO mappings and transmission types, CSP, interpolation period, heartbeats."""
+        """PDO mappings and transmission types, CSP, interpolation period, heartbeats.
+
+        Parameters
+        ----------
+        rate : float
+            The table's rate (0x60C2).
+        sync_period_s : float
+            Wall seconds between SYNCs (0x1006).
+
+        Raises
+        ------
+        LinkError
+            The drive did not take CSP.
+        BusError
+            A rate 0x60C2 cannot hold.
+        """
         sdo = self.node.sdo
         rp, tp, n = self.node.rpdo, self.node.tpdo, self.opt.node
         plan = (  # (maps, number, COB-ID, objects mapped; None: disabled as it is)
@@ -200,7 +254,8 @@ class DriveLink:
             m.save()
         sdo[O.MODES].raw = 8
         if self.read(O.MODES_DISPLAY) != 8:
-            raise LinkError(f"drive node {self.opt.node} did not take mode 8 (CSP): 0x6061 = "
+            raise LinkError(self.opt.node,
+                            f"drive node {self.opt.node} did not take mode 8 (CSP): 0x6061 = "
                             f"{self.read(O.MODES_DISPLAY)}")
         value, index = O.interpolation_period(rate)
         sdo[O.INTERPOLATION_PERIOD][1].raw = value
@@ -212,9 +267,7 @@ class DriveLink:
 
     def read(self, index: int, sub: int = 0) -> int:
         """An object's value by SDO upload, decoded with the EDS."""
-        obj = self.od[index]
-        var = obj if isinstance(obj, ODVariable) else obj[sub]
-        return int(var.decode_raw(self.node.sdo.upload(index, sub)))
+        return int(O.var_of(self.od, index, sub).decode_raw(self.node.sdo.upload(index, sub)))
 
     def read_optional(self, index: int) -> int | None:
         """An object's value, None where the EDS has no such object or the drive refuses."""

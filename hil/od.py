@@ -2,7 +2,9 @@
 
 ``hil/msic_drive.eds`` (CiA 306) is the one definition of the virtual drive's
 objects; the drive serves it (``canopen.LocalNode``) and the bridge reads it,
-or a vendor's EDS, to address a real drive.  Indices are named here once.
+or a vendor's EDS, to address a real drive.  Indices are named here once
+(CiA 301 communication objects 0x1000-0x1FFF, the drive's own 0x2000-0x2FFF,
+CiA 402 0x6000-0x6FFF).
 """
 
 from __future__ import annotations
@@ -11,9 +13,13 @@ import math
 from pathlib import Path
 
 import canopen
-from canopen.objectdictionary import ObjectDictionary
+from canopen.objectdictionary import ObjectDictionary, ODVariable
 
-from msic.errors import DesignError
+from msic.errors import BusError
+
+__all__ = ["AHEAD_OBJECTS", "BRIDGE_OBJECTS", "NAMES", "OPTIONAL_OBJECTS", "SENSOR_OBJECTS",
+           "check_objects", "eds_path", "has_sensors", "interpolation_period", "load_od",
+           "period_of", "var_of"]
 
 DEVICE_TYPE = 0x1000
 ERROR_REGISTER = 0x1001
@@ -79,45 +85,116 @@ NAMES = {v: k.lower() for k, v in globals().items()
 
 
 def eds_path() -> Path:
-    return Path(__file__).with_name("msic_drive.eds")   # package data beside this file
+    """The virtual drive's EDS, ``hil/msic_drive.eds`` (package data beside this file)."""
+    return Path(__file__).with_name("msic_drive.eds")
 
 
 def load_od(node: int, eds: str | Path | None = None) -> ObjectDictionary:
-    """The object dictionary of ``eds`` (ours by default) for node ``node``."""
+    """The object dictionary of ``eds`` (ours by default) for node ``node``.
+
+    Parameters
+    ----------
+    node : int
+        CANopen node ID (COB-IDs with ``$NODEID`` resolve to it).
+    eds : str or Path, optional
+        A CiA 306 EDS [:func:`eds_path`].
+
+    Returns
+    -------
+    ObjectDictionary
+        canopen's dictionary of the EDS.
+
+    Raises
+    ------
+    BusError
+        The file is missing or canopen cannot read it.
+    """
     path = Path(eds) if eds is not None else eds_path()
     if not path.is_file():
-        raise DesignError("eds", str(path), "an existing CiA 306 EDS file")
+        raise BusError("eds", str(path), "an existing CiA 306 EDS file")
     try:
         return canopen.import_od(str(path), node)
     except Exception as exc:   # configparser / canopen parse errors: say which file
-        raise DesignError("eds", str(path), "an EDS canopen.import_od can read",
+        raise BusError("eds", str(path), "an EDS canopen.import_od can read",
                           f"{type(exc).__name__}: {exc}") from None
 
 
 def check_objects(od: ObjectDictionary, required: tuple[int, ...] = BRIDGE_OBJECTS,
                   source: str = "eds") -> None:
-    """Refuse an EDS missing any object the bridge needs, naming the first one missing."""
+    """Refuse an EDS missing any object the bridge needs, naming the first one missing.
+
+    Parameters
+    ----------
+    od : ObjectDictionary
+        The drive's dictionary.
+    required : tuple of int
+        The indices it must have [:data:`BRIDGE_OBJECTS`].
+    source : str
+        The parameter named in the error.
+
+    Raises
+    ------
+    BusError
+        An object is missing.
+    """
     for index in required:
         if index not in od:
-            raise DesignError(source, f"0x{index:04X} missing",
+            raise BusError(source, f"0x{index:04X} missing",
                               f"an EDS with object 0x{index:04X} "
                               f"({NAMES.get(index, 'required').replace('_', ' ')})")
 
 
 def has_sensors(od: ObjectDictionary) -> bool:
+    """Whether ``od`` has the crane's sensor objects and the SYNC counter."""
     return all(i in od for i in SENSOR_OBJECTS)
 
 
 def interpolation_period(rate: float) -> tuple[int, int]:
-    """0x60C2 (value, index): period = value * 10**index s, exact for the drive's rate."""
+    """0x60C2 (value, index): period = value * 10**index s, exact for the drive's rate.
+
+    Parameters
+    ----------
+    rate : float
+        Cycle rate, Hz.
+
+    Returns
+    -------
+    tuple of int
+        (value 1..255, index -6..-1).
+
+    Raises
+    ------
+    BusError
+        No such pair gives 1 / rate exactly (the object cannot hold the period).
+    """
     period = 1.0 / rate
     for index in range(-1, -7, -1):
         value = round(period / 10.0**index)
         if 1 <= value <= 255 and math.isclose(value * 10.0**index, period, rel_tol=1e-12):
             return value, index
-    raise DesignError("rate", rate, "a rate whose period is v * 10^i s with v 1..255, "
+    raise BusError("rate", rate, "a rate whose period is v * 10^i s with v 1..255, "
                       "i -6..-1 (CiA 402 object 0x60C2), e.g. 100, 250, 500, 1000, 2000 Hz")
 
 
 def period_of(value: int, index: int) -> float:
+    """The period (s) 0x60C2's value and index say."""
     return value * 10.0**index
+
+
+def var_of(od: ObjectDictionary, index: int, sub: int = 0) -> ODVariable:
+    """The dictionary entry of ``index`` / ``sub`` (a variable, or a record's member).
+
+    Parameters
+    ----------
+    od : ObjectDictionary
+        The dictionary.
+    index, sub : int
+        The object.
+
+    Returns
+    -------
+    ODVariable
+        Its entry (``sub`` ignored for a plain variable).
+    """
+    obj = od[index]
+    return obj if isinstance(obj, ODVariable) else obj[sub]

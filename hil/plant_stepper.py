@@ -6,8 +6,9 @@ with ``[Phi Gamma] = expm([[A, B], [0, 0]] T)`` (computed once).  Stepping
 with the acceleration the axis really had reproduces the closed form of
 ``msic.core.modal`` to rounding, whatever the host's timing: time here is virtual.
 
-Swing angle and wall elevation are linear in the modal coordinates:
-``y = c . q + d . q'``.
+Swing angle theta and wall elevation eta are linear in the modal coordinates:
+``y = c . q + d . q'``.  Names as in the paper: w the modal frequency (rad/s),
+zeta its damping ratio, p its participation factor, a the jib acceleration.
 """
 
 from __future__ import annotations
@@ -15,13 +16,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.linalg import expm
 
 from msic.core.modal import check_modes
 from msic.errors import check_positive
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = ["ModalPlant", "PlantStepper", "zoh_matrices"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,23 @@ class ModalPlant:
         """Stand-in crane from bare modes: p = 1, swing = mode 1, elevation = the others.
 
         Used until (or unless) the crane simulator provides participation factors.
+
+        Parameters
+        ----------
+        freqs : array_like
+            Modes, rad/s.
+        zetas : array_like, optional
+            Damping ratios, one or one per mode [0].
+
+        Returns
+        -------
+        ModalPlant
+            The stand-in plant.
+
+        Raises
+        ------
+        MsicError
+            Modes or damping that ``msic.core.modal.check_modes`` refuses.
         """
         w, z = check_modes(freqs, zetas)
         ones = np.ones_like(w)
@@ -52,13 +71,32 @@ class ModalPlant:
         return ModalPlant(w, z, ones, first, rest, zero, zero.copy(), "freqs")
 
     def outputs(self, q: FloatArray, qd: FloatArray) -> tuple[float, float]:
+        """Swing angle theta (rad) and wall elevation eta (m) of the modal state."""
         theta = float(self.c_theta @ q + self.d_theta @ qd)
         eta = float(self.c_eta @ q + self.d_eta @ qd)
         return theta, eta
 
 
 def zoh_matrices(plant: ModalPlant, period: float) -> tuple[FloatArray, FloatArray]:
-    """Phi (m, 2, 2) and Gamma (m, 2) of every mode over one period."""
+    """Phi (m, 2, 2) and Gamma (m, 2) of every mode over one period.
+
+    Parameters
+    ----------
+    plant : ModalPlant
+        The modes.
+    period : float
+        The drive period T, s.
+
+    Returns
+    -------
+    tuple of FloatArray
+        Phi and Gamma of ``x+ = Phi x + Gamma a`` per mode.
+
+    Raises
+    ------
+    InputError
+        A period that is not positive and finite.
+    """
     T = check_positive("period", period, "s")
     m = plant.omegas.size
     phi = np.empty((m, 2, 2))
@@ -101,6 +139,7 @@ class PlantStepper:
 
     @property
     def qd(self) -> FloatArray:
+        """Modal velocities."""
         return self._state()[1]
 
     @qd.setter
@@ -114,6 +153,7 @@ class PlantStepper:
         return self._arrays
 
     def step(self, accel: float) -> None:
+        """One period with jib acceleration ``accel`` (m/s^2) held over it."""
         accel = float(accel)
         q: list[float] = []
         qd: list[float] = []
@@ -125,6 +165,7 @@ class PlantStepper:
         self.steps += 1
 
     def outputs(self) -> tuple[float, float]:
+        """Swing angle theta (rad) and wall elevation eta (m) now."""
         q, qd = self._state()
         pl = self.plant
         return (float(pl.c_theta @ q + pl.d_theta @ qd), float(pl.c_eta @ q + pl.d_eta @ qd))

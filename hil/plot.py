@@ -1,4 +1,5 @@
-"""A run's plot: sensor frames against the offline prediction, and the axis."""
+"""A run's plot: sensor frames (swing angle theta, wall elevation eta) against the offline
+prediction, and the axis' targets."""
 
 from __future__ import annotations
 
@@ -7,16 +8,25 @@ from pathlib import Path
 import numpy as np
 
 from msic.io.atomic import atomic_write
+from msic.io.plots import pyplot
 
 from .bridge import Bridge
 from .residual import predicted_outputs
 
+__all__ = ["plot_run"]
+
 
 def plot_run(bridge: Bridge, path: str | Path) -> None:
-    import matplotlib
+    """PNG of ``bridge``'s run at ``path`` (written atomically).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Parameters
+    ----------
+    bridge : Bridge
+        A bridge after :meth:`~hil.bridge.Bridge.run`.
+    path : str or Path
+        The PNG written.
+    """
+    plt = pyplot()
 
     fb, tab = bridge.fb, bridge.table
     c0 = bridge.stream_cycle0 or 0

@@ -1,4 +1,8 @@
-"""The stream's summary: its JSON keys are a contract (docs/hil.md)."""
+"""The stream's summary: its JSON keys are a contract (docs/hil.md); its text form.
+
+Residual names as in the paper: theta the swing angle (rad), eta the wall
+elevation of the sloshing liquid (m).
+"""
 
 from __future__ import annotations
 
@@ -7,9 +11,13 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["Summary", "summary_text"]
+
 
 @dataclass
 class Summary:
+    """Counts, timing, end state and residual of one stream (keys: docs/hil.md)."""
+
     frames_sent: int = 0
     frames_received: int = 0
     frames_lost: int = 0
@@ -60,3 +68,50 @@ class Summary:
     def to_json(self) -> dict[str, Any]:
         return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
                 for k, v in asdict(self).items()}
+
+
+def summary_text(s: Summary) -> str:
+    """The summary as ``msic-hil stream`` prints it without ``--json``.
+
+    Parameters
+    ----------
+    s : Summary
+        A run's summary.
+
+    Returns
+    -------
+    str
+        One line per aspect (frames, timing, bus load, final, residual, drive, stop, log).
+    """
+    lines = [
+        f"frames       sent {s.frames_sent}, received {s.frames_received}, lost "
+        f"{s.frames_lost}, rejected {s.frames_rejected}",
+        f"timing       jitter p50 {_us(s.jitter_p50_s)}, p99 {_us(s.jitter_p99_s)}, max "
+        f"{_us(s.jitter_max_s)}; missed deadlines {s.missed_deadlines}",
+        f"bus load     {s.bus_load * 100:.1f} % at {s.bitrate / 1e3:g} kbit/s",
+        f"final        position {s.final_position_counts} counts (target "
+        f"{s.target_position_counts}, error {s.final_position_error_counts}), following "
+        f"error {s.final_following_error_counts}",
+        f"residual     swing {_g(s.residual_theta)} rad (predicted "
+        f"{_g(s.predicted_residual_theta)}), sloshing {_g(s.residual_eta)} m (predicted "
+        f"{_g(s.predicted_residual_eta)}) over {s.residual_samples} samples",
+        f"drive        {s.drive_state}, NMT {s.drive_nmt_state}"
+        + (f", EMCY {' '.join(s.emcy)}" if s.emcy else "")
+        + (f", fault: {s.drive_fault_reason}"
+           + (f" at tick {s.drive_fault_tick}" if s.drive_fault_tick is not None else "")
+           if s.drive_fault_reason else ""),
+    ]
+    if s.stop_reason is not None:
+        lines.append(f"STOPPED      at tick {s.stopped_at_tick}: {s.stop_reason}")
+    if s.log:
+        lines.append(f"log          {s.log}" + (f" (FAILED: {s.log_error}; the part "
+                                                 "written is readable)" if s.log_error else ""))
+    return "\n".join(lines)
+
+
+def _us(x: float) -> str:
+    return "n/a" if x != x else f"{x * 1e6:.0f} us"
+
+
+def _g(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.6g}"

@@ -23,11 +23,22 @@ from .cia402 import State
 if TYPE_CHECKING:
     from .bridge import Bridge
 
+__all__ = ["confirm_rest_by_sdo"]
+
 _AT_REST = (State.FAULT, State.SWITCH_ON_DISABLED, State.QUICK_STOP_ACTIVE,
             State.READY_TO_SWITCH_ON, State.SWITCHED_ON)
 
 
 def confirm_rest_by_sdo(bridge: Bridge, polls_every: int = 20) -> None:
+    """Keep SYNC going and read the drive by SDO until it is stopped and at rest.
+
+    Parameters
+    ----------
+    bridge : Bridge
+        The bridge whose drive left NMT operational.
+    polls_every : int
+        SYNCs between two SDO reads (bridge SYNC), or periods slept (kernel SYNC).
+    """
     link = bridge.link
     end = time.monotonic() + bridge.opt.ramp_timeout_s
     last: int | None = None

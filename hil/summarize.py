@@ -13,6 +13,8 @@ from .residual import Residual, predict_residual, profile_residual, settle_windo
 if TYPE_CHECKING:
     from .bridge import Bridge
 
+__all__ = ["summarize"]
+
 
 def _delta(bridge: Bridge, index: int) -> int:
     end, start = bridge.figures.get(index), bridge.figures.get(-index)
@@ -20,6 +22,20 @@ def _delta(bridge: Bridge, index: int) -> int:
 
 
 def summarize(bridge: Bridge, stop_reason: str | None) -> Summary:
+    """The run's summary: frames, timing, end state, residual beside the prediction.
+
+    Parameters
+    ----------
+    bridge : Bridge
+        The bridge after its run.
+    stop_reason : str, optional
+        Why the stream stopped early (None: it ran to the end).
+
+    Returns
+    -------
+    Summary
+        Every field of the JSON contract.
+    """
     fb, tab = bridge.fb, bridge.table
     K, S = tab.ticks_total, bridge.settle_ticks
     target = int(tab.position_counts[-1]) + bridge.offset

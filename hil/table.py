@@ -11,19 +11,31 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from msic.core.profile import Profile
-from msic.errors import DesignError, check_positive
+from msic.errors import InputError, TableError, check_positive
+from msic.types import IntArray
+
+__all__ = ["INT32", "StreamTable", "load_table", "table_from_profile"]
 
 INT32 = (-(2**31), 2**31 - 1)
 
 
 @dataclass(frozen=True)
 class StreamTable:
+    """Targets (counts) at ``rate``, with the table's limits and modes where known.
+
+    Raises
+    ------
+    InputError
+        A rate or scale that is not positive.
+    TableError
+        Targets that are not a non-empty 1-D array fitting int32.
+    """
+
     rate: float
     counts_per_m: float
-    position_counts: NDArray[np.int64]
+    position_counts: IntArray
     a_max: float | None = None
     v_max: float | None = None
     freqs: tuple[float, ...] | None = None
@@ -36,9 +48,9 @@ class StreamTable:
         check_positive("counts_per_m", self.counts_per_m, "counts/m")
         c = np.asarray(self.position_counts)
         if c.ndim != 1 or c.size < 1:
-            raise DesignError("position_counts", c.shape, "a non-empty 1-D array")
+            raise TableError("position_counts", c.shape, "a non-empty 1-D array")
         if c.min() < INT32[0] or c.max() > INT32[1]:
-            raise DesignError("position_counts", int(np.max(np.abs(c))),
+            raise TableError("position_counts", int(np.max(np.abs(c))),
                               "targets that fit the setpoint frame's int32")
         object.__setattr__(self, "position_counts", c.astype(np.int64))
 
@@ -49,13 +61,31 @@ class StreamTable:
 
     @property
     def period(self) -> float:
+        """Seconds per tick."""
         return 1.0 / self.rate
 
 
 def table_from_profile(profile: Profile, rate: float = 1000.0, counts_per_m: float = 1e6,
                        a_max: float | None = None, v_max: float | None = None,
                        source: str = "profile") -> StreamTable:
-    """Targets round(x(k / rate) * counts_per_m), k = 0 .. ceil(duration * rate)."""
+    """Targets round(x(k / rate) * counts_per_m), k = 0 .. ceil(duration * rate).
+
+    Parameters
+    ----------
+    profile : Profile
+        The motion.
+    rate, counts_per_m : float
+        Ticks per second, position scale.
+    a_max, v_max : float, optional
+        The table's limits, recorded.
+    source : str
+        Where it came from.
+
+    Returns
+    -------
+    StreamTable
+        The sampled table (its profile kept).
+    """
     n = int(np.ceil(profile.duration * rate - 1e-9))
     t = profile.t[0] + np.arange(n + 1) / rate
     counts = np.rint(profile.position(t) * counts_per_m).astype(np.int64)
@@ -63,24 +93,39 @@ def table_from_profile(profile: Profile, rate: float = 1000.0, counts_per_m: flo
 
 
 def load_table(path: str | Path) -> StreamTable:
-    """The table in a header written by ``msic-codegen`` (read by its validating reader)."""
+    """The table in a header written by ``msic-codegen`` (read by its validating reader).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``drive_table.h``.
+
+    Returns
+    -------
+    StreamTable
+        Its targets, rate, scale, limits and modes.
+
+    Raises
+    ------
+    InputError
+        No such file.
+    TableError
+        A header the reader refuses, or without a positive position scale.
+    """
     p = Path(path)
     if not p.is_file():
-        raise DesignError("table", str(p), "an existing drive_table.h written by msic-codegen")
-    try:
-        from codegen.reader import read_header
-    except ImportError as exc:   # the code generator is a sibling package of this project
-        raise DesignError("table", str(p), "a header the codegen reader can read",
-                          f"codegen.reader is not importable: {exc}") from None
+        raise InputError("table", str(p), "an existing drive_table.h written by msic-codegen")
+    from codegen.reader import read_header
+
     try:
         dt = read_header(p)
-    except ValueError as exc:      # codegen.reader.TableError: says what is wrong
-        raise DesignError("table", str(p), "a complete, unmodified msic-codegen header",
-                          str(exc)) from None
+    except TableError as exc:      # the reader's own: its hint says what is wrong
+        raise TableError("table", str(p), "a complete, unmodified msic-codegen header",
+                          f"{exc.value}: {exc.hint}") from None
     pb = dt.playback()
     cpm = float(getattr(dt, "counts_per_m", None) or 0.0)
     if not cpm > 0:
-        raise DesignError("counts_per_m", cpm, "a positive position scale in the header")
+        raise TableError("counts_per_m", cpm, "a positive position scale in the header")
     freqs = getattr(dt, "freqs", None)
     return StreamTable(float(dt.rate), cpm, np.asarray(pb.position_counts, dtype=np.int64),
                        _opt_float(getattr(dt, "a_max", None)),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -23,17 +24,46 @@ from .plant_config import PlantConfig
 from .plant_stepper import ModalPlant
 from .table import StreamTable, table_from_profile
 
+__all__ = ["Run", "default_plant", "fast", "held_clock", "move_table", "run_embedded",
+           "write_default_header"]
+
 
 def move_table(distance: float = 0.3, rate: float = 1000.0, counts_per_m: float = 1e6,
                freqs: Sequence[float] = NOMINAL_FREQS) -> StreamTable:
-    """An MSIC move for the nominal modes, sampled to counts at ``rate``."""
+    """An MSIC move for the nominal modes, sampled to counts at ``rate``.
+
+    Parameters
+    ----------
+    distance : float
+        Travel, m.
+    rate, counts_per_m : float
+        Ticks per second, position scale.
+    freqs : sequence of float
+        Modes, rad/s.
+
+    Returns
+    -------
+    StreamTable
+        The move's table.
+    """
     mv = plan_move(tuple(freqs), NOMINAL_A_MAX, NOMINAL_V_MAX, distance)
     return table_from_profile(mv.profile, rate, counts_per_m, NOMINAL_A_MAX, NOMINAL_V_MAX,
                               f"msic move {distance:g} m")
 
 
 def write_default_header(path: Path) -> Path:
-    """What ``msic-codegen --rate 1000 -o path`` writes (through its CLI when present)."""
+    """What ``msic-codegen --rate 1000 -o path`` writes (through its CLI when present).
+
+    Parameters
+    ----------
+    path : Path
+        The header written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     cmd = [sys.executable, "-m", "codegen", "--rate", "1000", "-o", str(path)]
     try:
         from codegen import cli  # noqa: F401
@@ -58,6 +88,7 @@ _PLANT: dict[PlantConfig, ModalPlant] = {}
 
 
 def default_plant(cfg: PlantConfig | None = None) -> ModalPlant:
+    """The plant of ``cfg`` [the default crane], built once per configuration."""
     key = cfg or PlantConfig()
     if key not in _PLANT:
         _PLANT[key] = key.build()
@@ -66,6 +97,8 @@ def default_plant(cfg: PlantConfig | None = None) -> ModalPlant:
 
 @dataclass
 class Run:
+    """What :func:`run_embedded` ran: the summary, both ends, the fault wrappers."""
+
     summary: Summary
     bridge: Bridge
     drive: CanopenDrive
@@ -79,9 +112,38 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
                  logger: can.Listener | None = None,
                  on_cycle: Callable[[int], None] | None = None,
                  before: Callable[[Bridge], None] | None = None,
-                 eds: str | None = None) -> Run:
+                 eds: str | None = None,
+                 drive_clock: Callable[[], float] | None = None) -> Run:
     """Bridge and virtual drive in this process; faults on the way down or up; ``eds``:
-    another EDS, served by the drive and read by the bridge."""
+    another EDS, served by the drive and read by the bridge; ``drive_clock``: the drive's
+    supervision clock (:func:`held_clock`: none of its wall-clock checks can trip).
+
+    Parameters
+    ----------
+    table : StreamTable
+        What to stream.
+    downlink, uplink : sequence of Fault
+        Faults on the bridge's and the drive's sends, counted from stream tick 0.
+    options : BridgeOptions, optional
+        [settle 0.3 s, real time].
+    drive : DriveConfig, optional
+        [the table's rate and scale].
+    plant : ModalPlant, optional
+        [the default crane].
+    logger : can.Listener, optional
+        Every frame.
+    on_cycle, before : callable, optional
+        Called at each stream tick / with the bridge before it runs.
+    eds : str, optional
+        Another EDS.
+    drive_clock : callable, optional
+        [time.monotonic].
+
+    Returns
+    -------
+    Run
+        The run.
+    """
     pl = plant or default_plant()
     cfg = drive or DriveConfig(rate=table.rate, counts_per_m=table.counts_per_m)
     opts = options or BridgeOptions(settle_s=0.3)
@@ -91,7 +153,8 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
         holder["up"] = FaultBus(bus, list(uplink), armed=False)
         return holder["up"]
 
-    emb = EmbeddedDrive(cfg, pl, wrap_drive_bus=wrap, eds=eds)
+    emb = EmbeddedDrive(cfg, pl, wrap_drive_bus=wrap, eds=eds,
+                        clock=drive_clock or time.monotonic)
     with emb as bus:
         down = FaultBus(bus, list(downlink), armed=False)
 
@@ -114,6 +177,25 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
     return Run(summary, bridge, emb.drive, holder.get("up"), down)
 
 
+def held_clock() -> float:
+    """A drive clock that never advances: the drive moves by SYNC alone (virtual time), so
+    a stalled host cannot look like a silent bus or a lost heartbeat to it."""
+    return 0.0
+
+
 def fast(options: BridgeOptions | None = None, **changes: object) -> BridgeOptions:
-    """Options that stream as fast as flow control allows (tests: virtual time is exact)."""
+    """Options that stream as fast as flow control allows (tests: virtual time is exact).
+
+    Parameters
+    ----------
+    options : BridgeOptions, optional
+        [settle 0.3 s].
+    **changes
+        Other fields replaced.
+
+    Returns
+    -------
+    BridgeOptions
+        With ``speedup`` inf.
+    """
     return replace(options or BridgeOptions(settle_s=0.3), speedup=float("inf"), **changes)

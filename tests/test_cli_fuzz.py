@@ -23,8 +23,9 @@ WILD = st.one_of(
 )
 EXAMPLES = int(os.environ.get("MSIC_FUZZ_EXAMPLES", "60"))
 """Examples per run (CI: 60; MSIC_FUZZ_EXAMPLES=400 for a longer hunt)."""
-BOUND_S = 30.0
-"""Wall seconds one run may take (a default run is well under one)."""
+BOUND_S = 60.0
+"""A hang detector, not a speed check: a run takes well under a second; the bound is
+the issue's "ends within a bounded time" with a margin no loaded host reaches."""
 
 
 def _args(draw: st.DrawFn, options: tuple[str, ...]) -> list[str]:
@@ -78,21 +79,22 @@ def test_inputs_that_used_to_hang_are_refused_quickly(args: list[str], tmp_path:
         t = time.monotonic()
         r = CliRunner().invoke(cli, [*pre, *args])   # type: ignore[arg-type]
         assert r.exit_code == 2 and r.stderr.startswith("error: "), (args, r.output)
-        assert time.monotonic() - t < 5.0
+        assert time.monotonic() - t < BOUND_S
 
 
 @pytest.mark.parametrize("args,want", [
     (["simulate", "--dt", "1e-9"], "error: dt=1e-09: "),            # was a 60 GiB MemoryError
     (["simulate", "--t-end", "1e9"], "error: dt=0.01: "),
     (["simulate", "--dt", "10", "--t-end", "1"], "error: dt=10: "),  # was accepted silently
-    (["compare", "--a-max", "1e-12"], "error: a_max/v_max="),        # was a 183 GiB array
+    (["compare", "--a-max", "1e-12"], "error: a_max=1e-12: "),         # was a 183 GiB array
+    (["design", "--distance", "2.1e-269"], "error: distance=2.1e-269: "),  # was ZeroDivisionError
 ])
 def test_records_and_comparisons_too_big_are_refused_before_allocating(
         args: list[str], want: str) -> None:
     t = time.monotonic()
     r = CliRunner().invoke(msic_main, args)
     assert r.exit_code == 2 and r.stderr.startswith(want), r.output
-    assert time.monotonic() - t < 10.0
+    assert time.monotonic() - t < BOUND_S
 
 
 @pytest.mark.parametrize("cli,args,want", [

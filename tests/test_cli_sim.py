@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from msic.cli.identify import identify_cmd
 from msic.cli.main import main
-from msic.cli.sim import identify_cmd, simulate_cmd, sweep_cmd
+from msic.cli.sim import simulate_cmd
+from msic.cli.sweep import sweep_cmd
 from msic.errors import MsicError
 from msic.studies.inputs import command_from_json
 

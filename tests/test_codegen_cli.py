@@ -267,8 +267,8 @@ def test_optimal_refuses_what_its_lp_does_not_model(tmp_path):
 
 @pytest.mark.parametrize("units", ["si", "counts"])
 def test_jerk_limited_optimal_table_keeps_j_max_at_every_tick(tmp_path, units):
+    from codegen.bounds import table_jerk
     from codegen.reader import parse_header
-    from codegen.validate import table_jerk
 
     extra = ("--units", "counts") if units == "counts" else ()
     out, s = gen(tmp_path, *extra, "--quantize", "optimal", "--j-max", "5", name="j.h")

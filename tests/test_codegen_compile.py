@@ -15,12 +15,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from codegen.compile import compile_check
+from codegen.counts import encode_counts, target_counts
 from codegen.render import comment_block, render_header
 from codegen.table import build_table
 from msic.core.design import design_modes
 from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS
-from msic.grid.quantize import encode_counts, quantize_exact, quantize_round, target_counts
+from msic.grid.quantize import quantize_exact, quantize_round
 
 NOMINAL = NOMINAL_FREQS
 GCC, GXX = shutil.which("gcc"), shutil.which("g++")

@@ -9,13 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.reader import TableError, parse_header, read_header
+from codegen.counts import encode_counts, target_counts
+from codegen.reader import parse_header, read_header
 from codegen.render import comment_block, render_header, template_text
 from codegen.table import build_table
 from msic.core.design import design_modes
 from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS
-from msic.grid.quantize import encode_counts, quantize_exact, quantize_round, target_counts
+from msic.errors import TableError
+from msic.grid.quantize import quantize_exact, quantize_round
 
 NOMINAL = NOMINAL_FREQS
 

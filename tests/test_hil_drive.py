@@ -11,7 +11,7 @@ from hil.cia402 import State
 from hil.plant_stepper import ModalPlant, PlantStepper
 from hil.residual import axis_profile, predicted_outputs
 from hil.testing import default_plant
-from msic.errors import MsicError
+from msic.errors import BusError, InputError
 from msic.plant.simulate import modal_response
 
 
@@ -145,13 +145,13 @@ def test_watchdog_counts_cycles_without_setpoint() -> None:
     _ramp_checks(node, 1.0)
 
 
-def test_bad_config_is_a_design_error() -> None:
+def test_bad_config_is_an_input_or_bus_error() -> None:
 
-    with pytest.raises(MsicError, match="a_max"):
+    with pytest.raises(InputError, match="a_max"):
         DriveConfig(a_max=-1)
-    with pytest.raises(MsicError, match="node"):
+    with pytest.raises(BusError, match="node"):
         DriveConfig(node=0)
-    with pytest.raises(MsicError, match="watchdog_cycles"):
+    with pytest.raises(InputError, match="watchdog_cycles"):
         DriveConfig(watchdog_cycles=0)
 
 

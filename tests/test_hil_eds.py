@@ -10,7 +10,7 @@ import pytest
 from canopen.objectdictionary import ODVariable
 
 from hil import od as O
-from msic.errors import MsicError
+from msic.errors import BusError
 
 CIA301 = (0x1000, 0x1001, 0x1003, 0x1005, 0x1006, 0x1014, 0x1017, 0x1018,
           *range(0x1400, 0x1404), *range(0x1600, 0x1604), *range(0x1800, 0x1804),
@@ -60,9 +60,9 @@ def test_an_eds_missing_an_object_the_bridge_needs_names_it(tmp_path: Path) -> N
         path.write_text(cut)
         od = O.load_od(1, path)
         assert index not in od
-        with pytest.raises(MsicError, match=f"0x{index:04X}"):
+        with pytest.raises(BusError, match=f"0x{index:04X}"):
             O.check_objects(od)
-    with pytest.raises(MsicError, match="eds="):
+    with pytest.raises(BusError, match="eds="):
         O.load_od(1, tmp_path / "absent.eds")
 
 
@@ -74,7 +74,7 @@ def test_interpolation_period_is_exact(rate: float, want: tuple[int, int]) -> No
 
 
 def test_a_rate_0x60c2_cannot_express_is_refused() -> None:
-    with pytest.raises(MsicError, match="rate=3000"):
+    with pytest.raises(BusError, match="rate=3000"):
         O.interpolation_period(3000)
 
 

@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import can
@@ -21,7 +22,14 @@ from hil.cia402 import State
 from hil.embedded import EmbeddedDrive
 from hil.faultbus import Fault
 from hil.table import load_table
-from hil.testing import default_plant, fast, move_table, run_embedded, write_default_header
+from hil.testing import (
+    default_plant,
+    fast,
+    held_clock,
+    move_table,
+    run_embedded,
+    write_default_header,
+)
 
 SP = 0x201           # RPDO1 of node 1: controlword + target position
 TPDO1, TPDO2, SYNC = 0x181, 0x281, 0x080
@@ -38,8 +46,18 @@ def short() -> object:
 
 
 def test_default_table_end_to_end_matches_the_offline_prediction(header: Path) -> None:
+    """Whatever the host's speed: the drive's supervision clock is held (it moves by SYNC
+    alone), the bridge's timeouts only catch a hang, and a stall of the master longer than
+    the drive's SYNC timeout (as a loaded host makes) changes nothing."""
     tab = load_table(header)
-    run = run_embedded(tab, options=fast(BridgeOptions()))
+
+    def stall(k: int) -> None:
+        if k == tab.ticks_total // 2:
+            time.sleep(0.6)
+
+    run = run_embedded(tab, options=fast(BridgeOptions(handshake_timeout_s=600.0,
+                                                       feedback_timeout_s=600.0)),
+                       on_cycle=stall, drive_clock=held_clock)
     s = run.summary
     assert s.stop_reason is None and s.stopped_at_tick is None
     assert s.frames_lost == 0 and s.frames_rejected == 0
@@ -211,8 +229,6 @@ def test_cli_sigint_stops_at_a_tick_and_closes_the_log(header: Path, tmp_path: P
     assert p.stderr is not None
     line = p.stderr.readline()          # printed once the bus is up, before the handshake
     assert "streaming" in line
-    import time
-
     time.sleep(1.5)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
@@ -305,8 +321,6 @@ def test_kernel_sync_in_process_and_a_stalled_master(monkeypatch: pytest.MonkeyP
     are skipped, never applied a cycle late, and the drive keeps the velocity for them
     (exact in the cruise, where the stall is put; elsewhere the return to the table would
     be a step beyond a_max, and the drive faults)."""
-    import time
-
     from hil import cyclic
 
     tab = move_table(0.8, rate=50.0)
@@ -324,7 +338,7 @@ def test_kernel_sync_in_process_and_a_stalled_master(monkeypatch: pytest.MonkeyP
         run = run_embedded(tab, options=opts, on_cycle=stall(seconds))
         s, skipped = run.summary, run.bridge.skipped
         assert s.sync_source == "kernel" and s.stop_reason is None, lead
-        assert 0.016 < np.median(np.diff(run.bridge._sync_times)) < 0.024
+        assert 0.016 < np.median(np.diff(run.bridge.sync_times)) < 0.024
         assert s.final_position_error_counts == 0 and s.emcy == []
         assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
         if lead:

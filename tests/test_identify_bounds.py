@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from msic.cli.sim import identify_cmd, simulate_cmd
+from msic.cli.identify import identify_cmd
+from msic.cli.sim import simulate_cmd
 from msic.errors import MsicError
 from msic.plant.identify import free_response_record, identify, make_record
 from msic.plant.modal_fit import PENCIL_SAMPLES

@@ -13,16 +13,16 @@ from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import insensitive_range, sensitivity_curve
 from msic.errors import MsicError
+from msic.grid import optimal, optimal_lp, optimal_search
 from msic.grid.optimal import (
     OptimalOptions,
     SolverTimeLimitError,
-    _build_lp,
-    _Search,
-    _solve,
     optimal_move,
     optimal_stage,
     tick_profile,
 )
+from msic.grid.optimal_lp import build_lp, solve_lp
+from msic.grid.optimal_search import TickSearch
 from msic.grid.playback import sampled_profile
 from msic.studies.compare import CompareSpec, spec_band
 
@@ -53,7 +53,7 @@ def test_fewest_ticks(nominal):
     """n - 1 ticks are infeasible (the LP says so), n are: the bisection's answer is the edge."""
     n = nominal.n
     assert nominal.n_lo == n - 1
-    s = _Search(W3, np.zeros(3), 1.0, 0.4, 0.4, 1000.0, OptimalOptions())
+    s = TickSearch(W3, np.zeros(3), 1.0, 0.4, 0.4, 1000.0, OptimalOptions())
     assert s.feasible(n) is not None
     assert s.feasible(n - 1) is None
 
@@ -157,22 +157,20 @@ def test_whole_move_variant():
 
 def test_time_limit_is_reported(monkeypatch):
     # a feasible 30 000-tick LP (3 s at 10 kHz) that HiGHS cannot finish in 0.1 ms
-    lp = _build_lp(W3, np.zeros(3), 30000, 1e-4, 1.0, 0.4, 0.4, OptimalOptions(zvd=True))
+    lp = build_lp(W3, np.zeros(3), 30000, 1e-4, 1.0, 0.4, 0.4, OptimalOptions(zvd=True))
     with pytest.raises(SolverTimeLimitError, match="HiGHS stopped at 30000 ticks"):
-        _solve(lp, time.perf_counter() + 1e-4)
+        solve_lp(lp, time.perf_counter() + 1e-4)
     # the bisection's budget spent before the next LP
     with pytest.raises(SolverTimeLimitError, match="ran out before the LP at 30000 ticks"):
-        _solve(lp, time.perf_counter() - 1.0)
+        solve_lp(lp, time.perf_counter() - 1.0)
     # whatever the machine's speed: HiGHS's time-limit status is always reported
-    import msic.grid.optimal as mod
-
     class Stopped:
         status = 1
         message = "Time limit reached."
 
-    monkeypatch.setattr(mod, "linprog", lambda *a, **k: Stopped())
+    monkeypatch.setattr(optimal_lp, "linprog", lambda *a, **k: Stopped())
     with pytest.raises(SolverTimeLimitError, match="Time limit reached"):
-        _solve(lp, time.perf_counter() + 10.0, 10.0)
+        solve_lp(lp, time.perf_counter() + 10.0, 10.0)
     monkeypatch.undo()
     # and through the public function
     with pytest.raises(SolverTimeLimitError):
@@ -210,24 +208,22 @@ def test_whole_move_from_half_rate_is_the_bisections_answer(monkeypatch):
     """Bracketed by the 100 Hz move (each tick played twice), the 200 Hz whole move has the
     tick count of the bisection from TORB to the stage variant, one tick fewer fails, and
     it takes far fewer LPs at 200 Hz (the costly ones at a high rate)."""
-    import msic.grid.optimal as mod
-
     rate = 200.0
     sizes: list[int] = []
-    solve = mod._solve
+    solve = optimal_search.solve_lp
 
     def counted(lp, *args):
         sizes.append(lp.n_a)
         return solve(lp, *args)
 
-    monkeypatch.setattr(mod, "_solve", counted)
+    monkeypatch.setattr(optimal_search, "solve_lp", counted)
     mv = optimal_move(W3, 1.0, 0.4, 1.5, rate, whole=True)
     top = sum(n > 0.8 * mv.n for n in sizes)          # LPs at 200 Hz (100 Hz ones: ~mv.n / 2)
-    s = _Search(W3, np.zeros(3), 1.0, 0.4, 0.4, rate, OptimalOptions(), 1.5)
+    s = TickSearch(W3, np.zeros(3), 1.0, 0.4, 0.4, rate, OptimalOptions(), 1.5)
     assert s.feasible(mv.n - 1) is None
     assert mv.n <= 2 * optimal_move(W3, 1.0, 0.4, 1.5, rate / 2, whole=True).n
     sizes.clear()
-    monkeypatch.setattr(mod, "COARSE_TICKS", 10**9)        # the plain bisection
+    monkeypatch.setattr(optimal, "COARSE_TICKS", 10**9)        # the plain bisection
     plain = optimal_move(W3, 1.0, 0.4, 1.5, rate, whole=True)
     assert plain.n == mv.n
     assert top <= 2 < sum(n > 0.8 * mv.n for n in sizes)

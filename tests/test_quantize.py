@@ -1,4 +1,4 @@
-"""Tick-exact quantization (msic.grid.quantize): whole ticks, smallest, zero-vibration."""
+"""Tick-exact quantization (msic.grid.quantize) and the counts encoding (codegen.counts)."""
 
 from __future__ import annotations
 
@@ -9,23 +9,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from codegen.count_rounding import round_to_weighted_sum
+from codegen.counts import check_resolution, encode_counts, target_counts
 from codegen.table import build_table
 from msic.core.design import amplitudes_batch, design_modes
 from msic.core.modal import modal_state
 from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS
 from msic.errors import MsicError
-from msic.grid.quantize import (
-    _round_to_weighted_sum,
-    check_nyquist,
-    check_rate,
-    check_resolution,
-    encode_counts,
-    quantize_exact,
-    quantize_optimal,
-    quantize_round,
-    target_counts,
-)
+from msic.grid.quantize import quantize_exact, quantize_optimal, quantize_round
+from msic.grid.tick_timing import check_nyquist, check_rate
 
 NOMINAL = NOMINAL_FREQS
 
@@ -212,7 +205,7 @@ def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
 
 @pytest.mark.parametrize("seed", range(5))
 def test_optimal_design_is_a_shorter_exact_table_float_and_int32(seed):
-    from codegen.validate import residual_limit
+    from codegen.bounds import residual_limit
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 4))
@@ -243,7 +236,7 @@ def test_weighted_rounding_meets_its_sum_and_moves_only_one_tick_steps_far(real,
     u[data.draw(st.integers(0, len(real) - 1))] = 1
     r = np.array(real)
     total = int(round(float(np.dot(r, u)))) + data.draw(st.integers(-3, 3))
-    alpha = np.array(_round_to_weighted_sum(r, u, total, 2**31 - 1))
+    alpha = np.array(round_to_weighted_sum(r, u, total, 2**31 - 1))
     assert int(np.dot(alpha, u)) == total
     far = np.abs(alpha - r) > 0.5 + 1e-9
     assert np.all(u[far] == 1)

@@ -15,13 +15,8 @@ from msic.plant.merit import (
     sweep_vib_amp,
     vib_amp,
 )
-from msic.plant.simulate import (
-    modal_response,
-    record_times,
-    simulate,
-    simulate_linear_ode,
-    simulate_nonlinear,
-)
+from msic.plant.ode_reference import simulate_linear_ode, simulate_nonlinear
+from msic.plant.simulate import modal_response, record_times, simulate
 from msic.plant.slosh_model import modal_model
 from msic.studies.inputs import msic_command, torb_command
 from msic.studies.table2 import table2_rows

@@ -29,14 +29,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.optimize import least_squares, root
 
 from msic.baselines.shapers import Shaper
 from msic.core.modal import check_modes
 from msic.errors import InfeasibleError, MsicError
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = ["EQ_TOL", "MIN_GAP", "MMZVResult", "eq9_jacobian", "eq9_residual", "mmzv"]
 
 EQ_TOL = 1e-11
 """Largest Eq. 9 residual (scaled as in :func:`eq9_residual`) accepted for a solution."""

@@ -28,12 +28,12 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numpy.typing import NDArray
 
 from msic.core.profile import Profile
 from msic.errors import DesignError, check_positive
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = ["FINE_RATE", "SCurve", "jerk_from_first_mode", "scurve"]
 
 FINE_RATE = 10_000.0
 
@@ -77,7 +77,7 @@ class SCurve:
     def a_peak(self) -> float:
         return float(np.max(np.abs(self.a0)))
 
-    def velocity(self, t: NDArray[np.float64]) -> FloatArray:
+    def velocity(self, t: FloatArray) -> FloatArray:
         """Exact velocity from the phase polynomials (constant outside [0, T])."""
         tt = np.clip(np.asarray(t, float), 0.0, self.T)
         k = np.clip(np.searchsorted(self.phase_starts, tt, side="right") - 1, 0,

@@ -45,15 +45,20 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.optimize import root
 
 from msic.baselines.torb import Torb, torb
 from msic.core.modal import check_modes
 from msic.core.profile import Profile
 from msic.errors import DesignError, check_positive
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = [
+    "EIShaper", "MERGE_TOL", "SHAPER_KINDS", "ShapedMove", "Shaper", "ei", "merge_events",
+    "multimode", "percentage_vibration", "shape_profile", "shaped_torb", "single_shaper", "zv",
+    "zvd",
+]
 
 SHAPER_KINDS = ("zv", "zvd", "ei")
 MERGE_TOL = 1e-12

@@ -17,6 +17,8 @@ from msic.core.move import RestToRestTiming, rest_to_rest
 from msic.core.profile import Profile
 from msic.errors import check_positive
 
+__all__ = ["Torb", "torb"]
+
 
 @dataclass(frozen=True)
 class Torb(RestToRestTiming):

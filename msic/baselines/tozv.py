@@ -45,15 +45,19 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.optimize import least_squares, minimize, root
 
 from msic.core.modal import check_modes
 from msic.core.move import StageMove
 from msic.core.profile import Profile
 from msic.errors import DesignError, InfeasibleError, check_positive
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = [
+    "NoSolutionError", "TOL", "TozvMove", "TozvStage", "ZERO_INTERVAL", "bang_bang_from",
+    "tozv_conditions", "tozv_move", "tozv_stage",
+]
 
 TOL = 1e-9
 """The conditions (normalized residual, relative velocity error) a solution must meet."""

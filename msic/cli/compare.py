@@ -14,17 +14,30 @@ from __future__ import annotations
 import json
 import math
 import sys
+from typing import TYPE_CHECKING
 
 import click
 import numpy as np
 
+from msic.cli.options import float_list, move_options, plant_from_options, plant_options
 from msic.cli.tools import usage_errors
-from msic.errors import DesignError
+from msic.errors import InputError
 from msic.io.spec import parse_floats
-from msic.studies.compare import ROW_NAMES, CompareRow, CompareSpec, Comparison, compare
+from msic.studies.comparators import COMPARATORS, FIGURE10_ROWS, ROW_NAMES
 
-PLOT_ROWS = ("TORB", "MSIC-ZV", "MMZV", "TOZV", "optimal", "optimal-whole")
-"""The paper's Figure 10 compares MSIC, MMZV and TOZV; TORB and ours are added."""
+if TYPE_CHECKING:
+    from msic.studies.compare import CompareRow, CompareSpec, Comparison
+
+__all__ = ["build_spec", "compare_cmd", "format_table", "plot_comparison", "shortest_at_rate"]
+
+COMPARE_PLANT_HELP = {
+    "h": "Plant: liquid depth h, m (h/W = 0.1).",
+    "l_link": "Plant: link length l, m (l/H = 3).",
+    "n_slosh": "Plant: sloshing modes in the model.",
+    "design_modes": "Lowest plant modes the commands are designed for (the paper's section "
+                    "4.3 used 4).",
+}
+"""``msic compare`` words the plant options as the plant (beside ``--freqs``)."""
 
 
 def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: float,
@@ -32,36 +45,64 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
                distance: float, rate: float, rows: str | None, whole_move: bool,
                time_limit: float, tol: float, simulate: bool,
                optimal_zvd: bool = False) -> CompareSpec:
-    """The comparison the options describe (the plant is built here, nothing is run)."""
-    from msic.plant.crane import CraneParams
-    from msic.plant.slosh_model import modal_model
+    """The comparison the options describe (the plant is built here, nothing is run).
+
+    Parameters
+    ----------
+    freqs, design_zeta : str or None
+        Design frequencies (rad/s) and their damping, instead of the plant's modes.
+    h, l_link, n_slosh, zeta, design_modes
+        The plant options (:func:`msic.cli.options.plant_options`).
+    a_max, v_max, distance : float
+        The move: m/s^2, m/s (v_f), m.
+    rate : float
+        Drive rate, Hz.
+    rows : str or None
+        Comma-separated comparator names (None: the default ones).
+    whole_move, optimal_zvd : bool
+        Add the optional rows.
+    time_limit, tol : float
+        Seconds per optimal command's LP bisection; insensitive-range tolerance.
+    simulate : bool
+        Keep the plant for theta/eta columns.
+
+    Returns
+    -------
+    CompareSpec
+
+    Raises
+    ------
+    MsicError
+        An option that does not parse or is out of range.
+    """
+    from msic.studies.compare import CompareSpec
 
     model = None
     if simulate or freqs is None:
-        z = None if zeta is None else parse_floats("zeta", zeta)
-        model = modal_model(CraneParams(h=h, l=l_link), n_slosh,
-                            None if z is None else (z[0] if len(z) == 1 else z))
+        float_list("zeta", zeta)              # before the plant's checks, as ever
+        model = plant_from_options(h, l_link, zeta, n_slosh)
     if design_zeta is not None and freqs is None:
-        raise DesignError("design-zeta", design_zeta, "only with --freqs (the plant's modes "
-                          "bring their own damping)")
+        raise InputError("design-zeta", design_zeta, "only with --freqs (the plant's modes "
+                         "bring their own damping)")
     if freqs is not None:
         w = parse_floats("freqs", freqs)
         zz = None if design_zeta is None else parse_floats("design_zeta", design_zeta)
     else:
         assert model is not None
         if not (isinstance(design_modes, int) and 1 <= design_modes <= model.n_modes):
-            raise DesignError("design_modes", design_modes,
-                              f"between 1 and the plant's {model.n_modes} modes")
+            raise InputError("design_modes", design_modes,
+                             f"between 1 and the plant's {model.n_modes} modes")
         sub = model.first(design_modes)
         w, zz = list(sub.omegas), list(sub.zetas)
     names = None
     if rows is not None:
         names = tuple(r.strip() for r in rows.split(",") if r.strip())
         if not names:
-            raise DesignError("rows", rows, "one or more row names, comma-separated (omit "
-                              "--rows for all)")
-        for flag, name in ((optimal_zvd, "optimal-ZVD"), (whole_move, "optimal-whole")):
-            if flag and name not in names:
+            raise InputError("rows", rows, "one or more row names, comma-separated (omit "
+                             "--rows for all)")
+        flags = {"optimal_zvd": optimal_zvd, "whole_move": whole_move}
+        for name, c in COMPARATORS.items():
+            if c.added_by is not None and flags[c.added_by] and name not in names:
                 names = (*names, name)
     return CompareSpec(tuple(w), None if zz is None else tuple(zz), a_max, v_max, distance,
                        rate, model if simulate else None, tol=tol, time_limit=time_limit,
@@ -77,7 +118,16 @@ def _f(x: float | None, fmt: str, scale: float = 1.0) -> str:
 
 
 def format_table(cmp: Comparison) -> str:
-    """The comparison as text: one line per command, then the residuals per mode."""
+    """The comparison as text: one line per command, then the residuals per mode.
+
+    Parameters
+    ----------
+    cmp : Comparison
+
+    Returns
+    -------
+    str
+    """
     sp = cmp.spec
     head = (f"{len(sp.omegas)} modes (rad/s): " + ", ".join(f"{w:.4f}" for w in sp.omegas)
             + f"   a_max={sp.a_max:g} m/s^2  v_max={sp.v_max:g} m/s  d={sp.distance:g} m  "
@@ -125,7 +175,17 @@ def format_table(cmp: Comparison) -> str:
 
 
 def shortest_at_rate(cmp: Comparison) -> list[str]:
-    """The shortest command at rest as played, and the continuous ones shorter than it."""
+    """The shortest command at rest as played, and the continuous ones shorter than it.
+
+    Parameters
+    ----------
+    cmp : Comparison
+
+    Returns
+    -------
+    list of str
+        Report lines (none if no row is at rest as played).
+    """
     at_rate = [r for r in cmp.rows if r.ok and r.zero_vibration_sampled]
     if not at_rate:
         return []
@@ -141,14 +201,24 @@ def shortest_at_rate(cmp: Comparison) -> list[str]:
     return lines
 
 
-def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = PLOT_ROWS) -> None:
-    """The paper's Figure 10: swing, wall elevation, jib acceleration, jib velocity."""
-    import matplotlib
+def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = FIGURE10_ROWS) -> None:
+    """The paper's Figure 10: swing, wall elevation, jib acceleration, jib velocity.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Parameters
+    ----------
+    cmp : Comparison
+    path : str
+        The PNG to write.
+    names : tuple of str
+        The rows drawn (default: the registry's Figure 10 rows).
 
-    from msic.io.atomic import atomic_write, check_output_path
+    Raises
+    ------
+    InputError
+        ``path`` cannot be written.
+    """
+    from msic.io.atomic import check_output_path
+    from msic.io.plots import pyplot, save_png
     from msic.plant.simulate import record_times, simulate
 
     check_output_path(path, "plot")
@@ -157,7 +227,7 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = PLOT_RO
     t_end = max([cmp.spec.record_t_end] + [r.T + 1.0 for r in rows if r.T])
     t = record_times(t_end, 0.002)
     n_panels = 4 if model is not None else 2
-    fig, ax = plt.subplots(n_panels, 1, figsize=(8, 2.6 * n_panels), sharex=True,
+    fig, ax = pyplot().subplots(n_panels, 1, figsize=(8, 2.6 * n_panels), sharex=True,
                            constrained_layout=True)
     k = 0
     styles = dict(zip([r.name for r in rows], ["-", "--", "-.", ":", (0, (5, 1)),
@@ -183,10 +253,7 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = PLOT_RO
     sp = cmp.spec
     ax[0].set_title(f"v_max={sp.v_max:g} m/s, d={sp.distance:g} m, a_max={sp.a_max:g} m/s$^2$, "
                     f"{len(sp.omegas)} modes, played back at {sp.rate:g} Hz")
-    try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), name="plot")
-    finally:
-        plt.close(fig)
+    save_png(fig, path)
 
 
 @click.command("compare")
@@ -194,19 +261,8 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = PLOT_RO
               help="Design from these frequencies (rad/s, comma-separated) instead of the "
                    "plant's lowest modes.")
 @click.option("--design-zeta", default=None, help="With --freqs: their damping ratio(s) [0].")
-@click.option("--h", "h", type=float, default=0.025, show_default=True,
-              help="Plant: liquid depth h, m (h/W = 0.1).")
-@click.option("--l", "l_link", type=float, default=0.375, show_default=True,
-              help="Plant: link length l, m (l/H = 3).")
-@click.option("--n-slosh", type=int, default=6, show_default=True,
-              help="Plant: sloshing modes in the model.")
-@click.option("--zeta", default=None, help="Plant modal damping: one ratio or one per mode [0].")
-@click.option("--design-modes", type=int, default=3, show_default=True,
-              help="Lowest plant modes the commands are designed for (the paper's section "
-                   "4.3 used 4).")
-@click.option("--a-max", type=float, default=1.0, show_default=True, help="m/s^2.")
-@click.option("--v-max", type=float, default=0.4, show_default=True, help="m/s.")
-@click.option("--distance", type=float, default=1.5, show_default=True, help="m.")
+@plant_options(COMPARE_PLANT_HELP)
+@move_options()
 @click.option("--rate", type=float, default=1000.0, show_default=True,
               help="Drive rate for playback and for the optimal digital command, Hz.")
 @click.option("--rows", default=None,
@@ -237,6 +293,8 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
     unshaped velocity step's; theta/eta come from the plant simulator, with
     every command played back at --rate.
     """
+    from msic.studies.compare import compare
+
     spec = build_spec(freqs, design_zeta, h, l_link, n_slosh, zeta, design_modes, a_max,
                       v_max, distance, rate, rows, whole_move, time_limit, tol, not no_sim,
                       optimal_zvd)

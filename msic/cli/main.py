@@ -6,18 +6,21 @@ stderr and exit code 2.
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import json
 from collections.abc import Callable
 from typing import Any
 
 import click
 
+from msic.cli.compare import compare_cmd
+from msic.cli.identify import identify_cmd
+from msic.cli.options import move_options
+from msic.cli.sim import simulate_cmd
+from msic.cli.sweep import sweep_cmd
 from msic.cli.tools import Group, usage_errors
-from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
+from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import robust_help
-from msic.errors import DesignError
+from msic.errors import InputError
 from msic.io.spec import (
     ROBUST,
     DesignSpec,
@@ -25,6 +28,13 @@ from msic.io.spec import (
     parse_floats,
     parse_ints,
 )
+
+__all__ = ["design_cmd", "design_options", "format_design", "main", "spec_from_options"]
+
+DESIGN_MOVE_HELP = {"a_max": "Acceleration limit a_max, m/s^2.",
+                    "v_max": "Cruise velocity v_f (the velocity limit), m/s.",
+                    "distance": "Travel distance d, m."}
+"""``msic design`` words the move options in the paper's symbols."""
 
 
 @click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -35,6 +45,32 @@ def main() -> None:
 
 def spec_from_options(freqs: str, from_file: str | None, zeta: str | None, robust: str,
                       zvd_modes: str | None, band: str, ei_modes: str | None) -> DesignSpec:
+    """The design the options of :func:`design_options` describe.
+
+    Parameters
+    ----------
+    freqs : str
+        Natural frequencies, rad/s, comma-separated (ignored with ``from_file``).
+    from_file : str or None
+        JSON with ``freqs`` and ``zeta`` (:func:`msic.io.spec.load_modes_file`).
+    zeta : str or None
+        Damping ratio(s), overriding the file's.
+    robust : str
+        A :data:`msic.core.robust.ROBUST_VARIANTS` name.
+    zvd_modes, ei_modes : str or None
+        1-based mode indices, comma-separated.
+    band : str
+        EI's fractional frequency band ``lo,hi``.
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    InputError
+        An option that does not parse, or a band that is not two numbers.
+    """
     if from_file:
         f, z = load_modes_file(from_file)
     else:
@@ -43,13 +79,24 @@ def spec_from_options(freqs: str, from_file: str | None, zeta: str | None, robus
         z = parse_floats("zeta", zeta)
     b = parse_floats("band", band)
     if len(b) != 2:
-        raise DesignError("band", band, "two fractions lo,hi, e.g. -0.3,0.5")
+        raise InputError("band", band, "two fractions lo,hi, e.g. -0.3,0.5")
     return DesignSpec(f, z, robust, parse_ints("zvd_modes", zvd_modes) if zvd_modes else None,
                       (b[0], b[1]), parse_ints("ei_modes", ei_modes) if ei_modes else None)
 
 
 def design_options(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """The options every command that designs an MSIC shares (paper's nominal defaults)."""
+    """The options every command that designs an MSIC shares (paper's nominal defaults).
+
+    Parameters
+    ----------
+    fn : callable
+        The click command.
+
+    Returns
+    -------
+    callable
+        ``fn`` with the options, in help order.
+    """
     opts = [
         click.option("--freqs", default=",".join(map(str, NOMINAL_FREQS)), show_default=True,
                      help="Modal natural frequencies in rad/s, comma-separated."),
@@ -57,12 +104,7 @@ def design_options(fn: Callable[..., Any]) -> Callable[..., Any]:
                      help="JSON with 'freqs' (rad/s) and 'zeta', e.g. from `msic identify`."),
         click.option("--zeta", default=None,
                      help="Modal damping ratio(s): one value or one per frequency [0]."),
-        click.option("--a-max", type=float, default=NOMINAL_A_MAX, show_default=True,
-                     help="Acceleration limit a_max, m/s^2."),
-        click.option("--v-max", type=float, default=NOMINAL_V_MAX, show_default=True,
-                     help="Cruise velocity v_f (the velocity limit), m/s."),
-        click.option("--distance", type=float, default=NOMINAL_DISTANCE, show_default=True,
-                     help="Travel distance d, m."),
+        move_options(DESIGN_MOVE_HELP),
         click.option("--robust", type=click.Choice(ROBUST), default="zv", show_default=True,
                      help=robust_help()),
         click.option("--zvd-modes", default=None,
@@ -113,6 +155,16 @@ def design_cmd(freqs: str, from_file: str | None, zeta: str | None, a_max: float
 
 
 def format_design(s: dict[str, Any]) -> str:
+    """The text ``msic design`` prints, from :func:`msic.cli.summary.design_summary`'s dict.
+
+    Parameters
+    ----------
+    s : dict
+
+    Returns
+    -------
+    str
+    """
     lines = [
         f"MSIC-{s['robust'].upper()}: {s['m']} steps for modes "
         + ", ".join(f"{w:.4g}" for w in s["freqs"]) + " rad/s"
@@ -136,20 +188,8 @@ def format_design(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _register_optional() -> None:
-    """Subcommands that live in their own modules (simulator, comparison)."""
-    for mod, names in (("msic.cli.sim", ("simulate_cmd", "sweep_cmd", "identify_cmd")),
-                       ("msic.cli.compare", ("compare_cmd",))):
-        if importlib.util.find_spec(mod) is None:
-            continue
-        module = importlib.import_module(mod)
-        for name in names:
-            cmd = getattr(module, name, None)
-            if cmd is not None:
-                main.add_command(cmd)
-
-
-_register_optional()
+for _cmd in (simulate_cmd, sweep_cmd, identify_cmd, compare_cmd):
+    main.add_command(_cmd)
 
 if __name__ == "__main__":
     main()

@@ -10,6 +10,8 @@ from msic.baselines.torb import torb
 from msic.core.move import Move
 from msic.core.robust import insensitive_range
 
+__all__ = ["design_summary"]
+
 
 def design_summary(move: Move, robust: str, a_max: float, tol: float = 0.05) -> dict[str, Any]:
     """Keys ``tau_a``, ``T``, ``s_a``, ``v_cruise``, ``steps``, ``residual`` are a contract.
@@ -18,6 +20,20 @@ def design_summary(move: Move, robust: str, a_max: float, tol: float = 0.05) -> 
     residual of an unshaped velocity step (amplitude * w / v_cruise, see msic.core.modal).
     ``residual_q``/``residual_qdot`` and Eq. 11's ``amp_eq11`` are per unit
     participation factor (p_i = 1), in m and m/s.
+
+    Parameters
+    ----------
+    move : Move
+    robust : str
+        The robust variant's name.
+    a_max : float
+        Acceleration limit, m/s^2.
+    tol : float
+        Tolerance of the insensitive ranges.
+
+    Returns
+    -------
+    dict
     """
     st = move.stage
     dm = st.modes

@@ -11,9 +11,21 @@ import click
 
 from msic.errors import MsicError
 
+__all__ = ["Command", "Group", "OneErrorFormat", "usage_errors", "usage_message"]
+
 
 def usage_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """A DesignError becomes ``error: <parameter>=<value>: <allowed>`` on stderr, exit 2."""
+    """Any MsicError becomes ``error: <parameter>=<value>: <allowed>`` on stderr, exit 2.
+
+    Parameters
+    ----------
+    fn : callable
+        A click command's callback.
+
+    Returns
+    -------
+    callable
+    """
 
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -38,7 +50,18 @@ def _value_of(opts: list[str], args: list[str]) -> str | None:
 
 
 def usage_message(exc: click.ClickException, args: list[str]) -> str:
-    """click's own errors in the project's format: ``<parameter>=<value>: <what>``."""
+    """click's own errors in the project's format: ``<parameter>=<value>: <what>``.
+
+    Parameters
+    ----------
+    exc : click.ClickException
+    args : list of str
+        The command line, to recover the value given.
+
+    Returns
+    -------
+    str
+    """
     if isinstance(exc, click.MissingParameter) and exc.param is not None:
         return f"{exc.param.name}: missing: {exc.format_message()}"
     if isinstance(exc, click.BadParameter) and exc.param is not None:

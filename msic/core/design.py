@@ -30,11 +30,15 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from msic.core.modal import RESIDUAL_LIMIT, check_modes, modal_state, residual_amplitude
+from msic.core.modal import RESIDUAL_LIMIT, check_modes, residual_amplitude
 from msic.core.profile import Profile, steps_profile
 from msic.errors import DesignError, IllConditionedError, check_positive
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = [
+    "COND_LIMIT", "DesignModes", "GAIN_LIMIT", "MAX_STEPS", "StepCommand", "TAU_A_MAX",
+    "amplitudes_batch", "design_modes", "design_steps", "system_matrix",
+]
 
 MAX_STEPS = 49
 """Beyond this many steps the equidistant system loses too much precision to trust."""
@@ -75,6 +79,27 @@ def design_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
     ``zvd_modes``: None (plain ZV), ``"all"``, or 1-based indices into the
     modes (then the virtual frequencies, if any).  ``virtual``: EI's extra
     frequencies, damped like the mode nearest to each.
+
+    Parameters
+    ----------
+    omegas : array_like
+        The modes' natural frequencies w_i, rad/s.
+    zetas : array_like, optional
+        Their damping ratios: one, or one per mode [0].
+    zvd_modes : array_like or "all", optional
+        Frequencies given derivative rows (Eq. 12-13).
+    virtual : array_like, optional
+        EI's virtual frequencies, rad/s.
+
+    Returns
+    -------
+    DesignModes
+
+    Raises
+    ------
+    DesignError
+        Frequencies or damping out of range, bad ZVD indices, or more than
+        ``MAX_STEPS`` steps.
     """
     w, z = check_modes(omegas, zetas)
     n_modes = w.size
@@ -112,6 +137,17 @@ def system_matrix(dm: DesignModes, tau_a: ArrayLike) -> FloatArray:
     dS, dD (Eq. 13's third and fourth rows, scaled by w); last row Eq. 7c / m.
     The terms are those of :func:`msic.core.modal.step_terms` (all ``s >= 0`` here),
     computed from one complex exponential per entry.
+
+    Parameters
+    ----------
+    dm : DesignModes
+    tau_a : array_like
+        Stage length(s), s.
+
+    Returns
+    -------
+    ndarray
+        ``M``, shape ``(*tau_a.shape, m, m)``.
     """
     taus = np.asarray(tau_a, dtype=float)
     m = dm.m
@@ -146,6 +182,19 @@ def amplitudes_batch(dm: DesignModes, taus: ArrayLike, v_f: float = 1.0) -> Floa
     """Step amplitudes ``A_k`` for many ``tau_a`` at once (rows of NaN where singular).
 
     For scans only: a single design goes through :func:`design_steps`, which checks.
+
+    Parameters
+    ----------
+    dm : DesignModes
+    taus : array_like
+        Stage lengths tau_a, s.
+    v_f : float
+        End velocity, m/s.
+
+    Returns
+    -------
+    ndarray
+        ``A_k`` per ``tau_a``, shape ``(len(taus), m)``, m/s^2.
     """
     taus = np.atleast_1d(np.asarray(taus, dtype=float))
     M = system_matrix(dm, taus)
@@ -207,10 +256,6 @@ class StepCommand:
         """The same stage reaching ``v`` instead (Eq. 6 is linear in b)."""
         return StepCommand(self.amplitudes * (v / self.v_f), self.tau_a, v, self.modes, self.cond)
 
-    def residual_state(self):
-        """Modal state of every design frequency at tau_a (p = 1)."""
-        return modal_state(self.profile, self.modes.omegas, self.modes.zetas)
-
 
 TAU_A_MAX = 1e6
 """Longest acceleration stage designed, s (11.6 days)."""
@@ -223,6 +268,28 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
 
     Raises :class:`IllConditionedError` where ``M`` is singular or too
     ill-conditioned to give a command that is zero-vibration to 1e-9.
+
+    Parameters
+    ----------
+    omegas : array_like or DesignModes
+        Natural frequencies w_i (rad/s), or modes already assembled.
+    tau_a : float
+        Stage length, s.
+    v_f : float
+        Velocity reached at tau_a, m/s.
+    zetas, zvd_modes, virtual
+        As for :func:`design_modes` (ignored with a DesignModes).
+
+    Returns
+    -------
+    StepCommand
+
+    Raises
+    ------
+    InputError
+        ``tau_a`` or ``v_f`` not positive.
+    DesignError
+        ``tau_a`` beyond ``TAU_A_MAX``; :class:`IllConditionedError` as above.
     """
     dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
                                                                       virtual)

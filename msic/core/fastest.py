@@ -27,7 +27,12 @@ from msic.core.design import (
     design_modes,
     design_steps,
 )
-from msic.errors import DesignError, InfeasibleError, check_positive
+from msic.errors import DesignError, InfeasibleError, InputError, check_positive
+
+__all__ = [
+    "CHUNK", "FastestResult", "GRID_PER_PERIOD", "MAX_EVALS", "MAX_SPAN_PERIODS", "TAU_LO_RANGE",
+    "MAGNITUDE_RANGE", "check_limits", "check_magnitude", "fastest_tau_a",
+]
 
 GRID_PER_PERIOD = 128
 CHUNK = 256
@@ -36,6 +41,18 @@ MAX_EVALS = 2_000_000
 """Trial lengths scanned at most (a few seconds): the search is bounded whatever the input."""
 TAU_LO_RANGE = (1e-6, 1e5)
 """v_f / a_max, s: the time to cruise at a_max that the designer takes."""
+MAGNITUDE_RANGE = (1e-9, 1e9)
+"""a_max (m/s^2), v_max (m/s) and the distance d (m): beyond these, products of them
+under- or overflow double precision (a cruise velocity of 0, a time of inf)."""
+
+
+def check_magnitude(name: str, value: float, unit: str) -> float:
+    """``value`` positive and within ``MAGNITUDE_RANGE``, else an InputError naming ``name``."""
+    x = check_positive(name, value, unit)
+    lo, hi = MAGNITUDE_RANGE
+    if not lo <= x <= hi:
+        raise InputError(name, value, f"{lo:g} to {hi:g} {unit}")
+    return x
 
 
 @dataclass(frozen=True)
@@ -50,9 +67,29 @@ class FastestResult:
 
 def check_limits(a_max: float, v: float) -> float:
     """v / a_max, the time to reach v at a_max, refused outside TAU_LO_RANGE (every command
-    built from such limits would be sampled or scanned beyond any memory or time)."""
-    a_max = check_positive("a_max", a_max, "m/s^2")
-    v = check_positive("v_max", v, "m/s")
+    built from such limits would be sampled or scanned beyond any memory or time).
+
+    Parameters
+    ----------
+    a_max : float
+        Acceleration limit, m/s^2.
+    v : float
+        Velocity to reach, m/s.
+
+    Returns
+    -------
+    float
+        ``v / a_max``, s.
+
+    Raises
+    ------
+    InputError
+        A limit not positive.
+    DesignError
+        ``v / a_max`` outside ``TAU_LO_RANGE``.
+    """
+    a_max = check_magnitude("a_max", a_max, "m/s^2")
+    v = check_magnitude("v_max", v, "m/s")
     tau_lo = v / a_max
     if not TAU_LO_RANGE[0] <= tau_lo <= TAU_LO_RANGE[1]:
         raise DesignError("a_max/v_max", f"{a_max:g}/{v:g}", f"limits that reach the "
@@ -70,7 +107,32 @@ def _peak(dm: DesignModes, taus: ArrayLike, v_f: float) -> np.ndarray:
 def fastest_tau_a(omegas: ArrayLike | DesignModes, a_max: float, v_f: float,
                   zetas: ArrayLike | None = None, zvd_modes: ArrayLike | str | None = None,
                   virtual: ArrayLike | None = None, tol: float = 1e-9) -> FastestResult:
-    """Smallest ``tau_a`` whose MSIC keeps |A_k| <= ``a_max`` while reaching ``v_f``."""
+    """Smallest ``tau_a`` whose MSIC keeps |A_k| <= ``a_max`` while reaching ``v_f``.
+
+    Parameters
+    ----------
+    omegas : array_like or DesignModes
+        Natural frequencies w_i (rad/s), or modes already assembled.
+    a_max : float
+        Acceleration limit, m/s^2.
+    v_f : float
+        Velocity the stage reaches, m/s.
+    zetas, zvd_modes, virtual
+        As for :func:`msic.core.design.design_modes`.
+    tol : float
+        Relative tolerance on tau_a.
+
+    Returns
+    -------
+    FastestResult
+
+    Raises
+    ------
+    InputError
+        A limit not positive.
+    InfeasibleError
+        No stage within the scanned span keeps |A_k| <= a_max.
+    """
     from scipy.optimize import brentq, minimize_scalar  # lazy: keeps CLI start-up short
 
     dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,

@@ -30,16 +30,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
+from msic.types import FloatArray
+
+__all__ = [
+    "ModalState", "RESIDUAL_LIMIT", "W_RANGE", "check_modes", "jump_state", "modal_state",
+    "normalized_residual", "residual_amplitude", "step_terms",
+]
 
 RESIDUAL_LIMIT = 1e-9
 """A mode counts as at rest when its normalized residual is at most this (of v / w):
 the bar every zero-vibration design here must meet, in continuous time or on the grid."""
-
-FloatArray = NDArray[np.float64]
 
 
 W_RANGE = (1e-3, 1e5)
@@ -48,7 +52,27 @@ W_RANGE = (1e-3, 1e5)
 
 def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
                 name: str = "freqs") -> tuple[FloatArray, FloatArray]:
-    """Validated (omegas, zetas) arrays: positive, finite, distinct; 0 <= zeta < 1."""
+    """Validated (omegas, zetas) arrays: positive, finite, distinct; 0 <= zeta < 1.
+
+    Parameters
+    ----------
+    omegas : array_like
+        Natural frequencies, rad/s.
+    zetas : array_like, optional
+        One damping ratio, or one per frequency [0].
+    name : str
+        The parameter named in errors.
+
+    Returns
+    -------
+    (omegas, zetas) : tuple of ndarray
+
+    Raises
+    ------
+    DesignError
+        Not numbers, not positive and finite, outside ``W_RANGE``, repeated, or
+        damping outside [0, 1).
+    """
     try:
         w = np.atleast_1d(np.asarray(omegas, dtype=float))
     except (TypeError, ValueError):
@@ -82,7 +106,17 @@ def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
 
 
 def step_terms(w: ArrayLike, zeta: ArrayLike, s: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """(S, D) of the module docstring; zero for s < 0 (the Heaviside factor)."""
+    """(S, D) of the module docstring; zero for s < 0 (the Heaviside factor).
+
+    Parameters
+    ----------
+    w, zeta, s : array_like
+        Frequency (rad/s), damping ratio, time since the step (s); broadcast.
+
+    Returns
+    -------
+    (S, D) : tuple of ndarray
+    """
     w, zeta, s = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (w, zeta, s)))
     beta = np.sqrt(1.0 - zeta**2)
     sp = np.maximum(s, 0.0)
@@ -93,24 +127,6 @@ def step_terms(w: ArrayLike, zeta: ArrayLike, s: ArrayLike) -> tuple[FloatArray,
     S = np.where(on, 1.0 - decay * (c + zeta / beta * sn), 0.0)
     D = np.where(on, decay * sn / beta, 0.0)
     return S, D
-
-
-def step_terms_dw(w: ArrayLike, zeta: ArrayLike, s: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """d/dw of (S, D) at fixed zeta: the ZVD rows of Eq. 12-13, times w.
-
-    With mu = -zeta + i beta, exp(mu w s) has d/dw = mu s exp(mu w s).  The
-    factor w keeps the rows dimensionless (d/d ln w); the constraint is the same.
-    For zeta = 0 they are w s sin(w s) and w s cos(w s), Eq. 13's rows times w.
-    """
-    w, zeta, s = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (w, zeta, s)))
-    beta = np.sqrt(1.0 - zeta**2)
-    sp = np.maximum(s, 0.0)
-    e = np.exp((-zeta + 1j * beta) * w * sp)
-    de = (-zeta + 1j * beta) * w * sp * e
-    on = s > 0
-    dS = np.where(on, -(de.real + zeta / beta * de.imag), 0.0)
-    dD = np.where(on, de.imag / beta, 0.0)
-    return dS, dD
 
 
 @dataclass(frozen=True)
@@ -137,6 +153,20 @@ def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: Arr
     axis.  One complex exponential per (frequency, jump): with
     Z = sum_j c_j exp((-zeta + i beta) w s_j), sum_j c_j S_j = sum c - Re Z - zeta/beta Im Z
     and sum_j c_j D_j = Im Z / beta (jumps after ``t`` are dropped: Heaviside).
+
+    Parameters
+    ----------
+    times, sizes : array_like
+        Jump instants (s) and sizes (m/s^2).
+    omegas, zetas : array_like
+        Frequencies (rad/s) and damping ratios.
+    t : float
+        Evaluation time, s.
+
+    Returns
+    -------
+    (q, qdot) : tuple of ndarray
+        Shaped like ``omegas``.
     """
     w = np.asarray(omegas, dtype=float)
     z = np.asarray(zetas, dtype=float)
@@ -155,7 +185,22 @@ def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: Arr
 
 def modal_state(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = None,
                 t: float | None = None) -> ModalState:
-    """State of every mode at ``t`` (default: the profile's end), input zero after it."""
+    """State of every mode at ``t`` (default: the profile's end), input zero after it.
+
+    Parameters
+    ----------
+    profile : Profile
+    omegas : array_like
+        Frequencies, rad/s.
+    zetas : array_like, optional
+        Damping ratios [0].
+    t : float, optional
+        Evaluation time, s.
+
+    Returns
+    -------
+    ModalState
+    """
     w = np.asarray(omegas, dtype=float)
     z = np.zeros_like(w) if zetas is None else np.broadcast_to(np.asarray(zetas, float), w.shape)
     t_eval = profile.t[-1] if t is None else float(t)
@@ -166,7 +211,19 @@ def modal_state(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = N
 
 def residual_amplitude(q: ArrayLike, qdot: ArrayLike, omegas: ArrayLike,
                        zetas: ArrayLike) -> FloatArray:
-    """Envelope of the free oscillation from (q, q'): sqrt(q^2 + ((q' + zeta w q)/w_d)^2)."""
+    """Envelope of the free oscillation from (q, q'): sqrt(q^2 + ((q' + zeta w q)/w_d)^2).
+
+    Parameters
+    ----------
+    q, qdot : array_like
+        Modal displacement and velocity (p = 1).
+    omegas, zetas : array_like
+        Frequencies (rad/s) and damping ratios.
+
+    Returns
+    -------
+    ndarray
+    """
     q = np.asarray(q, float)
     w = np.asarray(omegas, float)
     z = np.asarray(zetas, float)
@@ -179,6 +236,26 @@ def normalized_residual(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | 
     """Residual amplitude over that of an instant velocity step to ``v_ref`` (|p| v / w).
 
     ``v_ref`` defaults to the largest |velocity| the profile reaches.
+
+    Parameters
+    ----------
+    profile : Profile
+    omegas : array_like
+        Frequencies, rad/s.
+    zetas : array_like, optional
+        Damping ratios [0].
+    v_ref : float, optional
+        Reference velocity, m/s.
+
+    Returns
+    -------
+    ndarray
+        One ratio per frequency.
+
+    Raises
+    ------
+    DesignError
+        ``v_ref`` (given or found) not positive.
     """
     w = np.asarray(omegas, float)
     st = modal_state(profile, w, zetas)

@@ -24,10 +24,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from msic.core.design import DesignModes, StepCommand, amplitudes_batch, design_modes, design_steps
-from msic.core.fastest import fastest_tau_a
+from msic.core.fastest import check_magnitude, fastest_tau_a
 from msic.core.modal import ModalState, modal_state
 from msic.core.profile import Profile, cruise_profile
 from msic.errors import DesignError, InfeasibleError, check_positive
+
+__all__ = [
+    "CRUISE_SNAP", "Move", "RestToRestTiming", "Stage", "StageMove", "move_from_stage",
+    "plan_move", "rest_to_rest",
+]
 
 
 class RestToRestTiming:
@@ -110,6 +115,18 @@ def rest_to_rest(stage: Profile, distance: float) -> Profile:
     """The stage, a cruise at its end velocity, the stage negated: covers ``distance``.
 
     Shared by every command built from one acceleration stage (MSIC, TOZV, TORB).
+
+    Parameters
+    ----------
+    stage : Profile
+        Acceleration stage from rest to its end velocity.
+    distance : float
+        Travel d, m (at least twice the stage's own distance).
+
+    Returns
+    -------
+    Profile
+        The whole move.
     """
     v = stage.v_end
     tau_c = max(distance - v * stage.duration, 0.0) / v
@@ -119,8 +136,30 @@ def rest_to_rest(stage: Profile, distance: float) -> Profile:
 
 def move_from_stage(stage: StepCommand, distance: float, v_max: float | None = None,
                     limited_by: str = "v_max") -> Move:
-    """The move over ``distance`` with this acceleration stage (no search)."""
-    d = check_positive("distance", distance, "m")
+    """The move over ``distance`` with this acceleration stage (no search).
+
+    Parameters
+    ----------
+    stage : StepCommand
+    distance : float
+        Travel d, m.
+    v_max : float, optional
+        The velocity limit asked for, m/s [the stage's v_f].
+    limited_by : str
+        What set the cruise velocity, for the report.
+
+    Returns
+    -------
+    Move
+
+    Raises
+    ------
+    InputError
+        ``distance`` not positive.
+    DesignError
+        ``distance`` too short for the stage and its mirror.
+    """
+    d = check_magnitude("distance", distance, "m")
     if d < stage.v_f * stage.tau_a * (1 - 1e-12):
         raise DesignError("distance", d, f"at least v_cruise*tau_a = "
                           f"{stage.v_f * stage.tau_a:.6g} m for this stage")
@@ -135,12 +174,38 @@ def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float 
 
     A given ``tau_a`` that breaks ``a_max`` raises :class:`InfeasibleError`
     naming the smallest feasible length.
+
+    Parameters
+    ----------
+    omegas : array_like or DesignModes
+        Natural frequencies w_i (rad/s), or modes already assembled.
+    a_max : float
+        Acceleration limit, m/s^2.
+    v_max : float
+        Cruise velocity v_f (the velocity limit), m/s.
+    distance : float
+        Travel d, m.
+    zetas, zvd_modes, virtual
+        As for :func:`msic.core.design.design_modes`.
+    tau_a : float, optional
+        Stage length, s [the fastest].
+
+    Returns
+    -------
+    Move
+
+    Raises
+    ------
+    InputError
+        A limit not positive.
+    InfeasibleError
+        ``tau_a`` breaks ``a_max``, or no cruise fits the distance.
     """
     dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
                                                                       virtual)
     a_max = check_positive("a_max", a_max, "m/s^2")
     v_max = check_positive("v_max", v_max, "m/s")
-    d = check_positive("distance", distance, "m")
+    d = check_magnitude("distance", distance, "m")
     if tau_a is not None:
         tau_a = check_positive("tau_a", tau_a, "s")
         unit = design_steps(dm, tau_a, 1.0)

@@ -17,9 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from msic.errors import DesignError
+from msic.errors import InputError
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = ["Profile", "cruise_profile", "steps_profile"]
 
 
 @dataclass(frozen=True)
@@ -40,17 +41,17 @@ class Profile:
         t = np.asarray(self.t, dtype=float)
         a = np.asarray(self.a, dtype=float)
         if t.ndim != 1 or a.ndim != 1 or t.size != a.size + 1:
-            raise DesignError("profile", f"{t.size} edges / {a.size} values",
+            raise InputError("profile", f"{t.size} edges / {a.size} values",
                               "n + 1 breakpoints for n acceleration values")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
-            raise DesignError("profile", "non-finite entry", "finite times and accelerations")
+            raise InputError("profile", "non-finite entry", "finite times and accelerations")
         if np.any(np.diff(t) < 0):
-            raise DesignError("profile.t", "decreasing breakpoints", "non-decreasing times")
+            raise InputError("profile.t", "decreasing breakpoints", "non-decreasing times")
         # accumulate in extended precision: steps of a large command cancel to a small
         # velocity, and the end velocity / distance must still be exact to ~1e-15
         h = np.diff(t) if self.h is None else np.asarray(self.h, dtype=float)
         if h.shape != a.shape:
-            raise DesignError("profile.h", f"{h.size} lengths", f"{a.size} interval lengths")
+            raise InputError("profile.h", f"{h.size} lengths", f"{a.size} interval lengths")
         object.__setattr__(self, "h", h)
         h = h.astype(np.longdouble)
         al = a.astype(np.longdouble)
@@ -116,7 +117,7 @@ class Profile:
     def sample(self, rate: float, t_end: float | None = None) -> tuple[FloatArray, ...]:
         """Times, acceleration, velocity and position at ``rate`` Hz from ``t[0]``."""
         if not (np.isfinite(rate) and rate > 0):
-            raise DesignError("rate", rate, "a positive, finite sample rate in Hz")
+            raise InputError("rate", rate, "a positive, finite sample rate in Hz")
         stop = self.t[-1] if t_end is None else t_end
         n = int(np.floor((stop - self.t[0]) * rate + 1e-9)) + 1
         times = self.t[0] + np.arange(n) / rate
@@ -131,11 +132,35 @@ class Profile:
 
 
 def steps_profile(amplitudes: ArrayLike, dtau: float, t0: float = 0.0) -> Profile:
-    """Equidistant steps of length ``dtau`` (the MSIC of Eq. 2, tau_k = (k-1) dtau)."""
+    """Equidistant steps of length ``dtau`` (the MSIC of Eq. 2, tau_k = (k-1) dtau).
+
+    Parameters
+    ----------
+    amplitudes : array_like
+        ``A_k``, m/s^2.
+    dtau : float
+        Step length, s.
+    t0 : float
+        Start time, s.
+
+    Returns
+    -------
+    Profile
+    """
     amps = np.asarray(amplitudes, dtype=float)
     return Profile(t0 + dtau * np.arange(amps.size + 1), amps, h=np.full(amps.size, float(dtau)))
 
 
 def cruise_profile(duration: float) -> Profile:
-    """Zero acceleration for ``duration`` seconds (a one-interval placeholder)."""
+    """Zero acceleration for ``duration`` seconds (a one-interval placeholder).
+
+    Parameters
+    ----------
+    duration : float
+        Seconds (negative counts as 0).
+
+    Returns
+    -------
+    Profile
+    """
     return Profile(np.array([0.0, max(duration, 0.0)]), np.array([0.0]))

@@ -19,14 +19,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from msic.core.modal import jump_state, residual_amplitude
 from msic.core.profile import Profile
 from msic.errors import DesignError, check_positive
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
-
+__all__ = [
+    "EI_INSET", "InsensitiveRange", "ROBUST_VARIANTS", "SensitivityCurve", "ei_frequencies",
+    "insensitive_range", "robust_help", "sensitivity_curve",
+]
 
 ROBUST_VARIANTS: dict[str, str] = {
     "zv": "Eq. 6-7: every modelled mode at rest",
@@ -38,7 +41,12 @@ ROBUST_VARIANTS: dict[str, str] = {
 
 
 def robust_help() -> str:
-    """The registry as one line of option help."""
+    """The registry as one line of option help.
+
+    Returns
+    -------
+    str
+    """
     return "; ".join(f"{k}: {v}" for k, v in ROBUST_VARIANTS.items()) + "."
 
 
@@ -56,6 +64,27 @@ def ei_frequencies(omega: float, band: tuple[float, float] = (-0.3, 0.5),
     """EI's two virtual frequencies (section 4.4.2) for a nominal ``omega`` and a band
     of fractional variation ``(lo, hi)``: ``band=(-0.3, 0.5)`` means the real
     frequency lies in ``[0.7 omega, 1.5 omega]``.  See :data:`EI_INSET`.
+
+    Parameters
+    ----------
+    omega : float
+        Nominal frequency, rad/s.
+    band : (lo, hi)
+        Fractional variation, lo < 0 < hi.
+    inset : float
+        Fraction of the way (in log frequency) to the band's limits.
+
+    Returns
+    -------
+    ndarray
+        The two virtual frequencies, rad/s.
+
+    Raises
+    ------
+    InputError
+        ``omega`` not positive.
+    DesignError
+        A band that does not bracket 0 or reaches -100 %, or an inset outside (0, 1].
     """
     omega = check_positive("omega", omega, "rad/s")
     lo, hi = (float(b) for b in band)
@@ -79,7 +108,30 @@ class SensitivityCurve:
 def sensitivity_curve(profile: Profile, omegas: ArrayLike, ratios: ArrayLike,
                       zetas: ArrayLike | None = None, v_ref: float | None = None
                       ) -> SensitivityCurve:
-    """The curve of the module docstring, vectorized over modes x ratios x steps."""
+    """The curve of the module docstring, vectorized over modes x ratios x steps.
+
+    Parameters
+    ----------
+    profile : Profile
+        The command (usually its acceleration stage).
+    omegas : array_like
+        Modelled frequencies, rad/s.
+    ratios : array_like
+        Actual / modelled frequency ratios.
+    zetas : array_like, optional
+        Damping ratios [0].
+    v_ref : float, optional
+        Reference velocity, m/s [the profile's peak].
+
+    Returns
+    -------
+    SensitivityCurve
+
+    Raises
+    ------
+    DesignError
+        ``v_ref`` or a ratio not positive.
+    """
     w = np.atleast_1d(np.asarray(omegas, float))
     r = np.atleast_1d(np.asarray(ratios, float))
     if np.any(~np.isfinite(r) | (r <= 0)):
@@ -118,7 +170,33 @@ class InsensitiveRange:
 def insensitive_range(profile: Profile, omega: float, tol: float = 0.05,
                       zeta: float = 0.0, v_ref: float | None = None,
                       r_min: float = 0.05, r_max: float = 5.0, n: int = 4001) -> InsensitiveRange:
-    """Interval around ratio 1 where the curve of ``omega`` is <= ``tol``, edges to 1e-9."""
+    """Interval around ratio 1 where the curve of ``omega`` is <= ``tol``, edges to 1e-9.
+
+    Parameters
+    ----------
+    profile : Profile
+    omega : float
+        Modelled frequency, rad/s.
+    tol : float
+        Residual tolerance (0.05: 5 %).
+    zeta : float
+        Damping ratio.
+    v_ref : float, optional
+        Reference velocity, m/s.
+    r_min, r_max : float
+        Ratios scanned.
+    n : int
+        Scan points.
+
+    Returns
+    -------
+    InsensitiveRange
+
+    Raises
+    ------
+    InputError
+        ``tol`` or ``omega`` not positive.
+    """
     from scipy.optimize import brentq
     tol = check_positive("tol", tol)
 

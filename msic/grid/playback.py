@@ -35,12 +35,32 @@ import numpy as np
 from msic.core.profile import Profile
 from msic.errors import check_positive
 
+__all__ = ["GRID_TOL", "sampled_profile", "tick_count"]
+
 GRID_TOL = 1e-9
 """A command end within this many ticks of a tick edge ends on that edge."""
 
 
 def tick_count(profile: Profile, rate: float) -> int:
-    """Ticks needed to play ``profile`` back: ceil(duration * rate), grid-tolerant."""
+    """Ticks needed to play ``profile`` back: ceil(duration * rate), grid-tolerant.
+
+    Parameters
+    ----------
+    profile : Profile
+        The command.
+    rate : float
+        Hz.
+
+    Returns
+    -------
+    int
+        At least 1.
+
+    Raises
+    ------
+    InputError
+        ``rate`` not a positive number.
+    """
     rate = check_positive("rate", rate, "Hz")
     return max(int(np.ceil(profile.duration * rate - GRID_TOL)), 1)
 
@@ -50,6 +70,23 @@ def sampled_profile(profile: Profile, rate: float) -> Profile:
 
     The grid starts at ``profile.t[0]`` and covers the command (its last tick
     may run past the end, where the command's acceleration is zero).
+
+    Parameters
+    ----------
+    profile : Profile
+        The command.
+    rate : float
+        Hz.
+
+    Returns
+    -------
+    Profile
+        One held acceleration per tick, same initial velocity and position.
+
+    Raises
+    ------
+    InputError
+        ``rate`` not a positive number.
     """
     rate = check_positive("rate", rate, "Hz")
     n = tick_count(profile, rate)

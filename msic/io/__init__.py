@@ -1,1 +1,3 @@
 """Files: atomic writes, plots, specification parsing."""
+
+__all__: list[str] = []

@@ -1,4 +1,10 @@
-"""PNG plots (matplotlib, Agg), written atomically."""
+"""PNG plots (matplotlib, Agg), written atomically.
+
+:func:`pyplot` is the one place matplotlib is set up; :func:`save_png` the one
+place a figure becomes a file.  :func:`plot_design` draws an MSIC (the steps
+``A_k`` of Eq. 2 over the stage ``tau_a``, the whole move) and the residual of
+each mode against the actual / modelled frequency ratio.
+"""
 
 from __future__ import annotations
 
@@ -10,12 +16,18 @@ from msic.core.move import Move
 from msic.core.robust import sensitivity_curve
 from msic.io.atomic import atomic_write
 
-__all__ = ["plot_design", "pyplot"]
+__all__ = ["plot_design", "pyplot", "save_png"]
 
 
 def pyplot() -> Any:
     """matplotlib.pyplot on the Agg backend (files only, no display), imported on first use
-    so that no command pays for matplotlib unless it plots."""
+    so that no command pays for matplotlib unless it plots.
+
+    Returns
+    -------
+    module
+        ``matplotlib.pyplot``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -24,8 +36,43 @@ def pyplot() -> Any:
     return plt
 
 
+def save_png(fig: Any, path: str, name: str = "plot") -> None:
+    """Write ``fig`` as a PNG (110 dpi) atomically, then close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str
+        The PNG to write.
+    name : str
+        The option that named ``path``, for the error message.
+
+    Raises
+    ------
+    InputError
+        ``path`` cannot be written (:func:`msic.io.atomic.check_output_path`).
+    """
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), name=name)
+    finally:
+        pyplot().close(fig)
+
+
 def plot_design(move: Move, path: str) -> None:
-    """Jib acceleration and velocity of the whole move; sensitivity of each mode."""
+    """Jib acceleration and velocity of the whole move; sensitivity of each mode.
+
+    Parameters
+    ----------
+    move : Move
+        The designed move (:func:`msic.core.move.plan_move`).
+    path : str
+        The PNG to write.
+
+    Raises
+    ------
+    InputError
+        ``path`` cannot be written.
+    """
     plt = pyplot()
     prof = move.profile
     t, a, v, _ = prof.sample(1000.0)
@@ -48,5 +95,4 @@ def plot_design(move: Move, path: str) -> None:
     axes[2].legend()
     axes[0].set_title(f"MSIC: tau_a = {move.tau_a:.4f} s, T = {move.T:.4f} s, "
                       f"{move.stage.m} steps")
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), name="plot")
-    plt.close(fig)
+    save_png(fig, path)

@@ -20,7 +20,9 @@ import numpy as np
 from msic.core.design import DesignModes, design_modes
 from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import ROBUST_VARIANTS, ei_frequencies
-from msic.errors import DesignError
+from msic.errors import InputError
+
+__all__ = ["DesignSpec", "ROBUST", "load_modes_file", "parse_floats", "parse_ints"]
 
 ROBUST = tuple(ROBUST_VARIANTS)
 
@@ -36,11 +38,11 @@ class DesignSpec:
 
     def modes(self) -> DesignModes:
         if self.robust not in ROBUST:
-            raise DesignError("robust", self.robust, "one of " + ", ".join(ROBUST))
+            raise InputError("robust", self.robust, "one of " + ", ".join(ROBUST))
         base = design_modes(self.freqs, self.zetas)
         if self.robust == "zv":
             if self.zvd_modes:
-                raise DesignError("zvd_modes", list(self.zvd_modes), "only with robust=zvd")
+                raise InputError("zvd_modes", list(self.zvd_modes), "only with robust=zvd")
             return base
         if self.robust == "zvd":
             return design_modes(self.freqs, self.zetas,
@@ -55,46 +57,89 @@ def _indices(name: str, idx: tuple[int, ...] | None, n: int) -> list[int]:
         return list(range(n))
     bad = [i for i in idx if not 1 <= i <= n]
     if bad:
-        raise DesignError(name, list(idx), f"1-based mode indices between 1 and {n}")
+        raise InputError(name, list(idx), f"1-based mode indices between 1 and {n}")
     return [i - 1 for i in idx]
 
 
 def parse_floats(name: str, text: str) -> tuple[float, ...]:
-    """'4.707,6.275' -> (4.707, 6.275), or a DesignError naming ``name``."""
+    """'4.707,6.275' -> (4.707, 6.275), or an InputError naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+    text : str
+
+    Returns
+    -------
+    tuple of float
+
+    Raises
+    ------
+    InputError
+    """
     items = text.replace(" ", "").split(",")
     if not any(items):
-        raise DesignError(name, text, "at least one number")
+        raise InputError(name, text, "at least one number")
     if "" in items:
-        raise DesignError(name, text, "comma-separated numbers with none left out (a stray "
+        raise InputError(name, text, "comma-separated numbers with none left out (a stray "
                           "comma?), e.g. 4.707,6.275,10.98")
     try:
         return tuple(float(x) for x in items)
     except ValueError:
-        raise DesignError(name, text, "comma-separated numbers, e.g. 4.707,6.275,10.98") from None
+        raise InputError(name, text, "comma-separated numbers, e.g. 4.707,6.275,10.98") from None
 
 
 def parse_ints(name: str, text: str) -> tuple[int, ...]:
+    """'1,2' -> (1, 2): 1-based mode indices.
+
+    Parameters
+    ----------
+    name : str
+    text : str
+
+    Returns
+    -------
+    tuple of int
+
+    Raises
+    ------
+    InputError
+    """
     try:
         return tuple(int(x) for x in text.replace(" ", "").split(",") if x != "")
     except ValueError:
-        raise DesignError(name, text, "comma-separated 1-based mode indices, e.g. 1,2") from None
+        raise InputError(name, text, "comma-separated 1-based mode indices, e.g. 1,2") from None
 
 
 def load_modes_file(path: str | Path) -> tuple[tuple[float, ...], tuple[float, ...] | None]:
-    """``freqs`` (rad/s) and ``zeta`` from a JSON file such as ``msic identify`` writes."""
+    """``freqs`` (rad/s) and ``zeta`` from a JSON file such as ``msic identify`` writes.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    (freqs, zetas) : tuple
+
+    Raises
+    ------
+    InputError
+        Unreadable, not JSON, or without numeric ``freqs``.
+    """
     try:
         data = json.loads(Path(path).read_text())
     except OSError as exc:
-        raise DesignError("from", str(path), f"a readable JSON file ({exc.strerror})") from None
+        raise InputError("from", str(path), f"a readable JSON file ({exc.strerror})") from None
     except json.JSONDecodeError as exc:
-        raise DesignError("from", str(path), f"valid JSON ({exc.msg} at line {exc.lineno})"
+        raise InputError("from", str(path), f"valid JSON ({exc.msg} at line {exc.lineno})"
                           ) from None
     if not isinstance(data, dict) or "freqs" not in data:
-        raise DesignError("from", str(path), "a JSON object with a 'freqs' list in rad/s")
+        raise InputError("from", str(path), "a JSON object with a 'freqs' list in rad/s")
     try:
         freqs = tuple(float(f) for f in data["freqs"])
         zeta = data.get("zeta")
         zetas = None if zeta is None else tuple(float(z) for z in np.atleast_1d(zeta))
     except (TypeError, ValueError):
-        raise DesignError("from", str(path), "numeric 'freqs' and 'zeta' lists") from None
+        raise InputError("from", str(path), "numeric 'freqs' and 'zeta' lists") from None
     return freqs, zetas

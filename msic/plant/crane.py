@@ -29,6 +29,8 @@ from typing import Any
 
 from msic.errors import DesignError
 
+__all__ = ["CraneParams", "RATIOS", "RigidPart"]
+
 
 @dataclass(frozen=True)
 class RigidPart:

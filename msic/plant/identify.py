@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from msic.errors import DesignError
 from msic.plant import modal_fit
@@ -52,11 +51,10 @@ from msic.plant.record import (
     read_record,
     scaled_std,
 )
+from msic.types import FloatArray
 
 __all__ = ["FftPeaks", "Identification", "Record", "fft_peaks", "free_response_record",
            "identify", "make_record", "read_record"]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -69,7 +67,22 @@ class FftPeaks:
 
 def fft_peaks(record: Record, fmin: float, fmax: float, rel_height: float = 0.05,
               pad: int = 16) -> FftPeaks:
-    """Hann window, zero-padding x``pad``, parabolic interpolation of the log magnitude."""
+    """Hann window, zero-padding x``pad``, parabolic interpolation of the log magnitude.
+
+    Parameters
+    ----------
+    record : Record
+    fmin, fmax : float
+        Band searched, rad/s.
+    rel_height : float
+        Peaks below this fraction of the highest are dropped.
+    pad : int
+        Zero-padding factor.
+
+    Returns
+    -------
+    FftPeaks
+    """
     y = record.signals / np.max(np.abs(record.signals), axis=1, keepdims=True)
     y = y - y.mean(axis=1, keepdims=True)
     y = y / np.std(y, axis=1, keepdims=True)
@@ -182,6 +195,27 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     ``FIT_SAMPLES`` samples is decimated, see :mod:`msic.plant.record`).  Memory
     and time are bounded by ``FIT_SAMPLES``, ``modal_fit.PENCIL_SAMPLES`` and
     ``modal_fit.MAX_ORDER`` whatever the record's length.
+
+    Parameters
+    ----------
+    record : Record
+        The free response (time, signals).
+    n_modes : int, optional
+        Modes to report.
+    fmin, fmax : float, optional
+        Band of interest, rad/s.
+    max_zeta : float
+        Poles damped more than this are not modes.
+
+    Returns
+    -------
+    Identification
+        As JSON (``to_json``): what ``msic design --from`` reads.
+
+    Raises
+    ------
+    DesignError
+        A band the record cannot serve, or no (or too few) significant modes.
     """
     lo, hi = _check_range(record, fmin, fmax)
     if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, int)

@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from msic.core.modal import modal_state
 from msic.core.profile import Profile
@@ -26,11 +26,30 @@ from msic.errors import DesignError
 from msic.plant.crane import CraneParams
 from msic.plant.simulate import RECORD_DT, RECORD_T_END, Response, record_times, simulate
 from msic.plant.slosh_model import ModalModel, modal_model
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = [
+    "Merit", "SweepResult", "figures_of_merit", "merit_of", "residual_envelopes", "rms",
+    "sweep_vib_amp", "vib_amp",
+]
 
 
 def rms(x: ArrayLike) -> float:
+    """Root mean square of the samples ``x``.
+
+    Parameters
+    ----------
+    x : array_like
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    DesignError
+        ``x`` empty.
+    """
     a = np.asarray(x, dtype=float)
     if a.size == 0:
         raise DesignError("record", "empty", "at least one sample")
@@ -38,7 +57,21 @@ def rms(x: ArrayLike) -> float:
 
 
 def vib_amp(theta_rms: float, eta_rms: float, h: float) -> float:
-    """Eq. 14: theta_rms (rad) + eta_rms / h_a."""
+    """Eq. 14: theta_rms (rad) + eta_rms / h_a.
+
+    Parameters
+    ----------
+    theta_rms : float
+        Swing angle rms, rad.
+    eta_rms : float
+        Wall elevation rms, m.
+    h : float
+        The liquid depth h_a that normalizes eta, m.
+
+    Returns
+    -------
+    float
+    """
     return float(theta_rms + eta_rms / h)
 
 
@@ -66,13 +99,37 @@ class Merit:
 
 
 def residual_envelopes(model: ModalModel, profile: Profile) -> FloatArray:
-    """Each mode's free-oscillation envelope after the profile ends (m or rad per q_i)."""
+    """Each mode's free-oscillation envelope after the profile ends (m or rad per q_i).
+
+    Parameters
+    ----------
+    model : ModalModel
+    profile : Profile
+
+    Returns
+    -------
+    ndarray
+        One envelope per mode.
+    """
     st = modal_state(profile, model.omegas, model.zetas)
     return np.abs(model.p) * st.amplitude
 
 
 def merit_of(model: ModalModel, profile: Profile, response: Response) -> Merit:
-    """The figures of merit of an already simulated ``response``."""
+    """The figures of merit of an already simulated ``response``.
+
+    Parameters
+    ----------
+    model : ModalModel
+    profile : Profile
+        The command simulated.
+    response : Response
+        Its simulation on ``model`` (:func:`msic.plant.simulate.simulate`).
+
+    Returns
+    -------
+    Merit
+    """
     env = residual_envelopes(model, profile)
     th, eta = response.theta, response.eta_rel
     return Merit(
@@ -93,7 +150,24 @@ def merit_of(model: ModalModel, profile: Profile, response: Response) -> Merit:
 
 def figures_of_merit(model: ModalModel, profile: Profile, t_end: float = RECORD_T_END,
                      dt: float = RECORD_DT) -> Merit:
-    """Simulate ``profile`` on ``model`` over the paper's record and measure it."""
+    """Simulate ``profile`` on ``model`` over the paper's record and measure it.
+
+    Parameters
+    ----------
+    model : ModalModel
+    profile : Profile
+    t_end, dt : float
+        Record length and sample interval, s.
+
+    Returns
+    -------
+    Merit
+
+    Raises
+    ------
+    InputError
+        A record that cannot be sampled (:func:`msic.plant.simulate.record_times`).
+    """
     return merit_of(model, profile, simulate(model, profile, record_times(t_end, dt)))
 
 
@@ -115,6 +189,30 @@ def sweep_vib_amp(profile: Profile, plants: Iterable[CraneParams], n_slosh: int 
     """One command, many plants: the study of the paper's Figure 15.
 
     ``progress(1)`` is called after each plant (e.g. a click progress bar's update).
+
+    Parameters
+    ----------
+    profile : Profile
+        The command, designed once.
+    plants : iterable of CraneParams
+        The plants it runs on.
+    n_slosh : int
+        Sloshing modes per plant model.
+    zetas : array_like, optional
+        Modal damping [0].
+    t_end, dt : float
+        Record length and sample interval, s.
+    progress : callable, optional
+
+    Returns
+    -------
+    SweepResult
+        Eq. 14 and the rms values per plant.
+
+    Raises
+    ------
+    MsicError
+        A plant or record out of range.
     """
     times = record_times(t_end, dt)
     rows = []

@@ -29,7 +29,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-FloatArray = NDArray[np.float64]
+from msic.types import FloatArray
+
+__all__ = [
+    "Fit", "MAX_ORDER", "PENCIL_SAMPLES", "Poles", "SIGNIFICANCE", "amp_std", "basis", "fit",
+    "pencil", "screen",
+]
 
 SIGNIFICANCE = 3.0
 MAX_ORDER = 60
@@ -46,7 +51,21 @@ class Poles:
 
 
 def pencil(y: FloatArray, dt: float, order: int | None) -> Poles:
-    """Poles lambda = log(z) / dt of the stacked-Hankel pencil of ``y`` (signals, n)."""
+    """Poles lambda = log(z) / dt of the stacked-Hankel pencil of ``y`` (signals, n).
+
+    Parameters
+    ----------
+    y : ndarray
+        Signals, shape (S, n).
+    dt : float
+        Sample interval, s.
+    order : int or None
+        Model order [from the singular values].
+
+    Returns
+    -------
+    Poles
+    """
     y = y[:, :PENCIL_SAMPLES]
     n = y.shape[1]
     L = n // 2
@@ -64,7 +83,19 @@ def pencil(y: FloatArray, dt: float, order: int | None) -> Poles:
 
 
 def basis(t: FloatArray, sig: FloatArray, wd: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """exp(-sigma t) cos(w_d t) and ... sin(w_d t), (n, K) each."""
+    """exp(-sigma t) cos(w_d t) and ... sin(w_d t), (n, K) each.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s.
+    sig, wd : ndarray
+        Decay rates sigma (1/s) and damped frequencies w_d (rad/s) of K modes.
+
+    Returns
+    -------
+    (cos, sin) : tuple of ndarray
+    """
     e = np.exp(-np.outer(t, sig))
     return e * np.cos(np.outer(t, wd)), e * np.sin(np.outer(t, wd))
 
@@ -77,7 +108,22 @@ def _design(c: FloatArray, s: FloatArray) -> FloatArray:
 
 def screen(t: FloatArray, y: FloatArray, sig: FloatArray,
            wd: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Drop the pencil's noise poles by a cheap linear fit: weakest insignificant first."""
+    """Drop the pencil's noise poles by a cheap linear fit: weakest insignificant first.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s.
+    y : ndarray
+        Signals, (S, n).
+    sig, wd : ndarray
+        The pencil's poles: decay rates (1/s), damped frequencies (rad/s).
+
+    Returns
+    -------
+    (sig, wd) : tuple of ndarray
+        The significant poles.
+    """
     while sig.size > 1:
         B = _design(*basis(t, sig, wd))
         coef, *_ = np.linalg.lstsq(B, y.T, rcond=None)
@@ -144,7 +190,21 @@ class _Projection:
 
 
 def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray) -> Fit:
-    """Joint least squares of every signal in ``y`` (S, n) from the poles (sig0, wd0)."""
+    """Joint least squares of every signal in ``y`` (S, n) from the poles (sig0, wd0).
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s.
+    y : ndarray
+        Signals, (S, n).
+    sig0, wd0 : ndarray
+        Starting poles: decay rates (1/s), damped frequencies (rad/s).
+
+    Returns
+    -------
+    Fit
+    """
     S, n = y.shape
     K = sig0.size
     proj = _Projection(t, y)
@@ -194,7 +254,24 @@ def _inverse(N: FloatArray) -> FloatArray:
 
 
 def amp_std(cov: FloatArray, lin: FloatArray, K: int, n_sig: int) -> FloatArray:
-    """Standard error of each mode's amplitude norm over all signals (delta method)."""
+    """Standard error of each mode's amplitude norm over all signals (delta method).
+
+    Parameters
+    ----------
+    cov : ndarray
+        Covariance of the linear coefficients.
+    lin : ndarray
+        The linear coefficients.
+    K : int
+        Modes.
+    n_sig : int
+        Signals.
+
+    Returns
+    -------
+    ndarray
+        One standard error per mode.
+    """
     out = np.empty(K)
     for k in range(K):
         rows, grad = [], []

@@ -24,9 +24,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from msic.errors import DesignError
+from msic.errors import InputError
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = [
+    "BAND_FRACTION", "Decimated", "FIT_SAMPLES", "MIN_SAMPLES", "Record", "STOPBAND_DB",
+    "UNIFORM_TOL", "anti_alias_taps", "band_limit", "decimate", "decimation_factor", "filter_gain",
+    "free_response_record", "make_record", "read_record", "scaled_rms", "scaled_std",
+]
 
 MIN_SAMPLES = 16
 UNIFORM_TOL = 1e-3
@@ -63,42 +68,62 @@ class Record:
         idx = []
         for nm in names:
             if nm not in self.names:
-                raise DesignError("signal", nm, "one of the record's columns: "
+                raise InputError("signal", nm, "one of the record's columns: "
                                   + ", ".join(self.names))
             idx.append(self.names.index(nm))
         return Record(self.t, self.signals[idx], tuple(names))
 
 
 def make_record(t: ArrayLike, signals: ArrayLike, names: Sequence[str] | None = None) -> Record:
-    """A validated record: at least 16 samples, strictly increasing, uniformly sampled."""
+    """A validated record: at least 16 samples, strictly increasing, uniformly sampled.
+
+    Parameters
+    ----------
+    t : array_like
+        Times, s.
+    signals : array_like
+        One row per signal (or one signal).
+    names : sequence of str, optional
+        Signal names [y1, y2, ...].
+
+    Returns
+    -------
+    Record
+
+    Raises
+    ------
+    InputError
+        Too few samples, non-finite values, times not increasing or not uniform,
+        a constant signal, or names that do not match.
+    """
     tt = np.asarray(t, dtype=float)
     ys = np.atleast_2d(np.asarray(signals, dtype=float))
     if tt.ndim != 1 or tt.size == 0:
-        raise DesignError("record", "empty", "a time column with samples")
+        raise InputError("record", "empty", "a time column with samples")
     if ys.shape[1] != tt.size:
-        raise DesignError("record", f"{ys.shape[1]} signal samples / {tt.size} times",
+        raise InputError("record", f"{ys.shape[1]} signal samples / {tt.size} times",
                           "one value per time in every signal")
     if ys.shape[0] == 0:
-        raise DesignError("record", "no signals", "a time column and at least one signal")
+        raise InputError("record", "no signals", "a time column and at least one signal")
     if tt.size < MIN_SAMPLES:
-        raise DesignError("record", f"{tt.size} samples", f"at least {MIN_SAMPLES} samples")
+        raise InputError("record", f"{tt.size} samples", f"at least {MIN_SAMPLES} samples")
     if not (np.all(np.isfinite(tt)) and np.all(np.isfinite(ys))):
-        raise DesignError("record", "non-finite value", "finite times and signal values")
+        raise InputError("record", "non-finite value", "finite times and signal values")
     d = np.diff(tt)
     if np.any(d <= 0):
         i = int(np.flatnonzero(d <= 0)[0])
-        raise DesignError("record.t", f"t[{i + 1}]={tt[i + 1]:.6g} after {tt[i]:.6g}",
+        raise InputError("record.t", f"t[{i + 1}]={tt[i + 1]:.6g} after {tt[i]:.6g}",
                           "strictly increasing times")
     dt = (tt[-1] - tt[0]) / (tt.size - 1)
     if np.max(np.abs(d - dt)) > UNIFORM_TOL * dt:
-        raise DesignError("record.t", f"intervals {d.min():.6g}..{d.max():.6g} s",
+        raise InputError("record.t", f"intervals {d.min():.6g}..{d.max():.6g} s",
                           "uniform sampling", "resample the record onto a uniform grid")
     flat = [i for i in range(ys.shape[0]) if np.ptp(ys[i]) == 0]
     nm = tuple(names) if names is not None else tuple(f"y{i + 1}" for i in range(ys.shape[0]))
     if len(nm) != ys.shape[0]:
-        raise DesignError("record", f"{len(nm)} names / {ys.shape[0]} signals", "one name each")
+        raise InputError("record", f"{len(nm)} names / {ys.shape[0]} signals", "one name each")
     if flat:
-        raise DesignError("signal", nm[flat[0]], "a signal that varies (this one is constant)")
+        raise InputError("signal", nm[flat[0]], "a signal that varies (this one is constant)")
     return Record(tt, ys, nm)
 
 
@@ -107,20 +132,33 @@ def read_record(path: str | Path) -> Record:
 
     Lines starting with '#' are comments.  Columns are named from the header
     (else y1, y2, ...).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Record
+
+    Raises
+    ------
+    InputError
+        The file unreadable, not CSV, empty, or its rows not numbers.
     """
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             header, width, values = _parse(csv.reader(fh), str(path))
     except OSError as exc:
-        raise DesignError("record", str(path), f"a readable CSV file ({exc.strerror})") from None
+        raise InputError("record", str(path), f"a readable CSV file ({exc.strerror})") from None
     except UnicodeDecodeError:
-        raise DesignError("record", str(path), "a text CSV file") from None
+        raise InputError("record", str(path), "a text CSV file") from None
     if width == 0:
-        raise DesignError("record", str(path), "a CSV with a time column and samples (it is empty)")
+        raise InputError("record", str(path), "a CSV with a time column and samples (it is empty)")
     if not values:
-        raise DesignError("record", str(path), "samples below the header (none found)")
+        raise InputError("record", str(path), "samples below the header (none found)")
     if width < 2:
-        raise DesignError("record", str(path), "a time column and at least one signal column")
+        raise InputError("record", str(path), "a time column and at least one signal column")
     data = np.frombuffer(values, dtype=float).reshape(-1, width)
     names = header[1:] if header is not None and len(header) == width else None
     return make_record(data[:, 0], data[:, 1:].T, names)
@@ -147,12 +185,12 @@ def _parse(reader: Iterator[list[str]], path: str) -> tuple[list[str] | None, in
             width = len(r)
         i += 1
         if len(r) != width:
-            raise DesignError("record", f"line with {len(r)} fields",
+            raise InputError("record", f"line with {len(r)} fields",
                               f"{width} fields on every line (data row {i})")
         try:
             values.extend([float(c) for c in r])
         except ValueError:
-            raise DesignError("record", f"data row {i}: {','.join(r)}",
+            raise InputError("record", f"data row {i}: {','.join(r)}",
                               "numbers only below the header") from None
     if width == -1:
         width = len(header or ())
@@ -169,7 +207,28 @@ def _numeric(row: Sequence[str]) -> bool:
 
 def free_response_record(t: ArrayLike, signals: ArrayLike, noise: float = 0.0,
                          seed: int | None = 0, names: Sequence[str] | None = None) -> Record:
-    """A record with white noise of std ``noise`` x each signal's rms added (for tests, demos)."""
+    """A record with white noise of std ``noise`` x each signal's rms added (for tests, demos).
+
+    Parameters
+    ----------
+    t : array_like
+        Times, s.
+    signals : array_like
+        Clean signals.
+    noise : float
+        Noise std as a fraction of each signal's rms.
+    seed : int, optional
+    names : sequence of str, optional
+
+    Returns
+    -------
+    Record
+
+    Raises
+    ------
+    InputError
+        As for :func:`make_record`.
+    """
     ys = np.atleast_2d(np.asarray(signals, dtype=float))
     rng = np.random.default_rng(seed)
     rmsv = scaled_rms(ys)[:, None]
@@ -182,30 +241,78 @@ def _peak(signals: FloatArray) -> FloatArray:
 
 
 def scaled_rms(signals: FloatArray) -> FloatArray:
-    """Each row's rms, without under- or overflow of the squares (signals of 1e-300, 1e300)."""
+    """Each row's rms, without under- or overflow of the squares (signals of 1e-300, 1e300).
+
+    Parameters
+    ----------
+    signals : ndarray, (S, n)
+
+    Returns
+    -------
+    ndarray
+    """
     peak = _peak(signals)
     return peak * np.sqrt(np.mean((signals / peak[:, None]) ** 2, axis=1))
 
 
 def scaled_std(signals: FloatArray) -> FloatArray:
-    """Each row's standard deviation, computed the same way."""
+    """Each row's standard deviation, computed the same way.
+
+    Parameters
+    ----------
+    signals : ndarray, (S, n)
+
+    Returns
+    -------
+    ndarray
+    """
     peak = _peak(signals)
     return peak * np.std(signals / peak[:, None], axis=1)
 
 
 def decimation_factor(n: int) -> int:
-    """The integer factor that brings ``n`` samples within ``FIT_SAMPLES``."""
+    """The integer factor that brings ``n`` samples within ``FIT_SAMPLES``.
+
+    Parameters
+    ----------
+    n : int
+
+    Returns
+    -------
+    int
+        1 if no decimation is needed.
+    """
     return max(1, math.ceil(n / FIT_SAMPLES))
 
 
 def band_limit(record: Record) -> float:
-    """Highest fmax (rad/s) the fit can serve on this record, after any decimation."""
+    """Highest fmax (rad/s) the fit can serve on this record, after any decimation.
+
+    Parameters
+    ----------
+    record : Record
+
+    Returns
+    -------
+    float
+    """
     return BAND_FRACTION * np.pi / (record.dt * decimation_factor(record.n))
 
 
 def anti_alias_taps(q: int) -> FloatArray:
     """Kaiser-window lowpass for decimation by ``q``: flat to BAND_FRACTION of the
-    new Nyquist, ``STOPBAND_DB`` down where aliases would land in that band."""
+    new Nyquist, ``STOPBAND_DB`` down where aliases would land in that band.
+
+    Parameters
+    ----------
+    q : int
+        Decimation factor.
+
+    Returns
+    -------
+    ndarray
+        FIR taps.
+    """
     from scipy.signal import firwin, kaiserord
 
     edge = BAND_FRACTION / q                        # passband edge, x original Nyquist
@@ -231,6 +338,21 @@ def decimate(record: Record, q: int | None = None) -> Decimated:
     q k + m - 1 (m taps): the transient where the filter hangs over the
     record's start is dropped, so every kept sample is exactly the record's
     damped sinusoids seen through the filter.
+
+    Parameters
+    ----------
+    record : Record
+    q : int, optional
+        Decimation factor.
+
+    Returns
+    -------
+    Decimated
+
+    Raises
+    ------
+    InputError
+        ``q`` that leaves too few samples.
     """
     q = decimation_factor(record.n) if q is None else int(q)
     if q <= 1:
@@ -242,7 +364,7 @@ def decimate(record: Record, q: int | None = None) -> Decimated:
     first = math.ceil((m - 1) / q)                  # first output index fully inside
     last = (record.n - 1) // q                      # last one that uses only real samples
     if last - first + 1 < MIN_SAMPLES:
-        raise DesignError("record", f"{record.n} samples",
+        raise InputError("record", f"{record.n} samples",
                           f"at least {(MIN_SAMPLES + first) * q} samples to decimate by {q}")
     y = upfirdn(h, record.signals, up=1, down=q, axis=1)[:, first:last + 1]
     t = record.t[np.arange(first, last + 1) * q]
@@ -254,6 +376,20 @@ def filter_gain(taps: FloatArray, lam: ArrayLike, dt: float) -> NDArray[np.compl
 
     y_f[k] = sum_j h_j y[k - j]; for y = A exp(lam k dt) that is A exp(lam k dt) H,
     H = sum_j h_j exp(-lam j dt).
+
+    Parameters
+    ----------
+    taps : ndarray
+        FIR taps (empty: no filter).
+    lam : array_like
+        Mode exponents, 1/s (complex).
+    dt : float
+        Sample interval, s.
+
+    Returns
+    -------
+    ndarray
+        Complex gains.
     """
     lam = np.asarray(lam, dtype=complex)
     if taps.size == 0:

@@ -19,16 +19,8 @@ G of the last jump before it, so the cost is O((jumps + samples) x modes),
 not their product: a drive's 1 kHz tick grid is as cheap as the seven steps
 of an MSIC.
 
-References (scipy.integrate.solve_ivp, integrated interval by interval so no
-step straddles a discontinuity of u''):
-
-- the same linear equations in physical coordinates, ``M x'' + C x' + K x
-  = -b u''`` (:func:`simulate_linear_ode`), to check the closed form;
-- the full large-angle equations of the mechanical model of
-  :mod:`msic.plant.slosh_model` (sin/cos of theta, the centripetal and Coriolis
-  terms of the sliding masses, Lagrange's equations; the sloshing itself stays
-  the linear mechanical model of Graham & Rodriguez 1952 / Ibrahim 2005 ch. 7),
-  :func:`simulate_nonlinear`, to show where the linear design stops being valid.
+References by scipy.integrate.solve_ivp (the linear equations in physical
+coordinates, and the large-angle equations) live in :mod:`msic.plant.ode_reference`.
 """
 
 from __future__ import annotations
@@ -38,14 +30,16 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
 
 from msic.core.modal import check_modes
 from msic.core.profile import Profile
-from msic.errors import DesignError
+from msic.errors import DesignError, InputError
 from msic.plant.slosh_model import ModalModel
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = ["ComplexArray", "MAX_SAMPLES", "RECORD_DT", "RECORD_T_END", "Response",
+           "default_times", "modal_response", "record_times", "simulate"]
+
 ComplexArray = NDArray[np.complex128]
 
 RECORD_T_END = 8.0
@@ -59,19 +53,35 @@ MAX_SAMPLES = 10_000_000
 
 
 def record_times(t_end: float = RECORD_T_END, dt: float = RECORD_DT, t0: float = 0.0) -> FloatArray:
-    """Sample times t0, t0 + dt, ..., t_end (801 for the paper's defaults)."""
+    """Sample times t0, t0 + dt, ..., t_end (801 for the paper's defaults).
+
+    Parameters
+    ----------
+    t_end, dt, t0 : float
+        End, interval and start, s.
+
+    Returns
+    -------
+    ndarray
+
+    Raises
+    ------
+    InputError
+        ``dt`` not positive, ``t_end`` not after ``t0``, or more than
+        ``MAX_SAMPLES`` samples.
+    """
     if not (np.isfinite(dt) and dt > 0):
-        raise DesignError("dt", dt, "a positive, finite sample interval in s")
+        raise InputError("dt", dt, "a positive, finite sample interval in s")
     if not (np.isfinite(t_end) and t_end > t0):
-        raise DesignError("t_end", t_end, f"a finite end time after t0={t0:g} s")
+        raise InputError("t_end", t_end, f"a finite end time after t0={t0:g} s")
     n = int(np.floor((t_end - t0) / dt + 1e-9)) + 1
     if n > MAX_SAMPLES:            # decided before allocating: 8 bytes per sample per array
-        raise DesignError("dt", dt, f"a sample interval giving at most {MAX_SAMPLES:.0e} "
-                          f"samples over {t_end - t0:g} s (this gives {n:.3g}; dt >= "
-                          f"{(t_end - t0) / (MAX_SAMPLES - 1):.3g} s)")
+        raise InputError("dt", dt, f"a sample interval giving at most {MAX_SAMPLES:.0e} "
+                         f"samples over {t_end - t0:g} s (this gives {n:.3g}; dt >= "
+                         f"{(t_end - t0) / (MAX_SAMPLES - 1):.3g} s)")
     if n < 2:
-        raise DesignError("dt", dt, f"a sample interval shorter than the record "
-                          f"({t_end - t0:g} s)")
+        raise InputError("dt", dt, f"a sample interval shorter than the record "
+                         f"({t_end - t0:g} s)")
     return t0 + dt * np.arange(n)
 
 
@@ -155,6 +165,29 @@ def modal_response(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None,
 
     ``q0``, ``qd0``: the modal state at ``profile.t[0]`` (default rest); the
     input is zero outside the profile.  Any breakpoints; vectorized over samples.
+
+    Parameters
+    ----------
+    profile : Profile
+    omegas : array_like
+        Frequencies, rad/s.
+    zetas : array_like or None
+        Damping ratios [0].
+    p : array_like
+        Participation factors.
+    times : array_like
+        Sample times, s.
+    q0, qd0 : array_like, optional
+        Initial modal state.
+
+    Returns
+    -------
+    (q, qdot) : tuple of ndarray
+
+    Raises
+    ------
+    DesignError
+        Bad modes (:func:`msic.core.modal.check_modes`) or sample times.
     """
     w, z = check_modes(omegas, zetas)
     pv = np.broadcast_to(np.asarray(p, dtype=float), w.shape)
@@ -237,148 +270,44 @@ class Response:
 
 def default_times(profile: Profile, t_end: float | None = None,
                   dt: float = RECORD_DT) -> FloatArray:
-    """The paper's record from t = 0 (8 s at 0.01 s), stretched to cover a longer move."""
+    """The paper's record from t = 0 (8 s at 0.01 s), stretched to cover a longer move.
+
+    Parameters
+    ----------
+    profile : Profile
+    t_end : float, optional
+        Record end, s [8 s, or the move's end + 2 s].
+    dt : float
+        Sample interval, s.
+
+    Returns
+    -------
+    ndarray
+    """
     end = max(RECORD_T_END, float(profile.t[-1])) if t_end is None else t_end
     return record_times(end, dt, float(min(profile.t[0], 0.0)))
 
 
 def simulate(model: ModalModel, profile: Profile, times: ArrayLike | None = None,
              q0: ArrayLike | None = None, qd0: ArrayLike | None = None) -> Response:
-    """Exact linear response of ``model`` to ``profile`` at ``times`` [the paper's record]."""
+    """Exact linear response of ``model`` to ``profile`` at ``times`` [the paper's record].
+
+    Parameters
+    ----------
+    model : ModalModel
+    profile : Profile
+        Jib acceleration u''.
+    times : array_like, optional
+        Sample times, s.
+    q0, qd0 : array_like, optional
+        Initial modal state [rest].
+
+    Returns
+    -------
+    Response
+        theta, eta and the jib motion at ``times``.
+    """
     t = default_times(profile) if times is None else np.atleast_1d(np.asarray(times, float))
     q, qd = modal_response(profile, model.omegas, model.zetas, model.p, t, q0, qd0)
     return Response(t, model.theta @ q, model.eta_rel @ q, model.eta_abs @ q, profile, q, qd,
                     shapes=model.shapes)
-
-
-def _segments(profile: Profile, merge: bool = True) -> tuple[FloatArray, FloatArray]:
-    """Edges where u'' changes and the value after each (the last is 0: the final drop).
-
-    ``merge=False`` keeps every breakpoint (a solver restarted at each drive tick).
-    """
-    after = np.concatenate((profile.a, [0.0]))
-    before = np.concatenate(([0.0], profile.a))
-    keep = (after != before) | (not merge)
-    keep[-1] = True
-    return profile.t[keep], after[keep]
-
-
-def _integrate(rhs, n: int, profile: Profile, times: FloatArray, rtol: float,
-               atol: float | FloatArray, method: str, merge: bool = True) -> FloatArray:
-    """State (2n, samples) from rest, one solve_ivp per constant-u'' interval."""
-    edges, vals = _segments(profile, merge)
-    t_stop = max(float(times.max()), float(edges[-1]))
-    bounds = np.concatenate((edges, [t_stop]))
-    out = np.zeros((2 * n, times.size))
-    y = np.zeros(2 * n)
-    for i, a in enumerate(vals):
-        t_a, t_b = bounds[i], bounds[i + 1]
-        last = i == vals.size - 1
-        sel = np.flatnonzero((times >= t_a) & ((times <= t_b) if last else (times < t_b)))
-        if t_b <= t_a:
-            out[:, sel] = y[:, None]
-            continue
-        # the interval's end is always evaluated: it is the next interval's start
-        ends_on_sample = bool(sel.size) and times[sel[-1]] == t_b
-        t_eval = times[sel] if ends_on_sample else np.append(times[sel], t_b)
-        sol = solve_ivp(rhs, (t_a, t_b), y, method=method, t_eval=t_eval, rtol=rtol,
-                        atol=atol, args=(a,))
-        if not sol.success:
-            raise DesignError("solve_ivp", sol.message, "a successful integration",
-                              "loosen rtol or shorten the record")
-        out[:, sel] = sol.y[:, :sel.size]
-        y = sol.y[:, -1]
-    return out
-
-
-def _atol(model: ModalModel, profile: Profile, rtol: float, atol: float | None) -> FloatArray:
-    """Absolute tolerance scaled to each coordinate's static deflection under a_peak."""
-    if atol is not None:
-        return np.asarray(atol, dtype=float)
-    M, K, b = model.matrices()
-    xs = np.abs(np.linalg.solve(K, b)) * max(profile.a_peak, 1e-12)
-    scale = np.maximum(xs, 1e-6 * xs.max())
-    w = float(model.omegas.max())
-    return rtol * 1e-3 * np.concatenate((scale, w * scale))
-
-
-def _check_full(model: ModalModel) -> None:
-    if model.locked or model.pendulum is None or model.shapes.shape[0] != model.n_modes:
-        raise DesignError("model", "truncated or locked",
-                          "the full swinging model (msic.plant.slosh_model.modal_model)")
-
-
-def simulate_linear_ode(model: ModalModel, profile: Profile, times: ArrayLike | None = None,
-                        rtol: float = 1e-10, atol: float | None = None,
-                        method: str = "DOP853", merge: bool = True) -> Response:
-    """The linear equations ``M x'' + C x' + K x = -b u''`` integrated by solve_ivp.
-
-    ``merge``: integrate across breakpoints where u'' does not change (else one
-    solve per interval of the profile, as for a drive's tick grid taken as given).
-    """
-    _check_full(model)
-    t = default_times(profile) if times is None else np.atleast_1d(np.asarray(times, float))
-    M, K, b = model.matrices()
-    C = model.damping_matrix()
-    n = b.size
-    Minv = np.linalg.inv(M)
-    A_k, A_c, A_b = Minv @ K, Minv @ C, Minv @ b
-
-    def rhs(_t: float, y: FloatArray, a: float) -> FloatArray:
-        x, v = y[:n], y[n:]
-        return np.concatenate((v, -A_k @ x - A_c @ v - A_b * a))
-
-    st = _integrate(rhs, n, profile, t, rtol, _atol(model, profile, rtol, atol), method, merge)
-    x = st[:n]
-    liq = model.pendulum.liquid  # type: ignore[union-attr]
-    eta = liq.wall_gain @ x[1:]
-    return Response(t, x[0], eta, eta + model.params.W / 2 * x[0], profile, x_given=x)
-
-
-def simulate_nonlinear(model: ModalModel, profile: Profile, times: ArrayLike | None = None,
-                       rtol: float = 1e-9, atol: float | None = None,
-                       method: str = "DOP853") -> Response:
-    """The large-angle pendulum with the sloshing masses (module docstring), by solve_ivp.
-
-    Lagrange's equations of the mechanical model, x = (theta, y_1..y_N)::
-
-        [J_b + sum m (y^2 + s^2)] theta'' + sum m s y'' + 2 theta' sum m y y'
-            + u'' (S cos theta - sum m y sin theta) + g (S sin theta + sum m y cos theta) = 0
-        m_n (y_n'' + s_n theta'' + u'' cos theta - theta'^2 y_n + g sin theta) + k_n y_n = 0
-
-    plus the linear model's modal damping.  ``eta_abs`` is the exact vertical
-    displacement of the wall's surface point, ``eta_rel`` the linear sloshing's.
-    """
-    _check_full(model)
-    pend = model.pendulum
-    assert pend is not None
-    t = default_times(profile) if times is None else np.atleast_1d(np.asarray(times, float))
-    liq, g = pend.liquid, model.params.g
-    m, s, kn = liq.masses, pend.s_n, liq.stiffness
-    S, Jb = pend.first_moment, pend.j_body
-    C = model.damping_matrix()
-    n = m.size + 1
-
-    def rhs(_t: float, y: FloatArray, a: float) -> FloatArray:
-        th, yy = y[0], y[1:n]
-        thd, yd = y[n], y[n + 1:]
-        c, sn = np.cos(th), np.sin(th)
-        M = np.zeros((n, n))
-        M[0, 0] = Jb + m @ (yy**2 + s**2)
-        M[0, 1:] = M[1:, 0] = m * s
-        M[1:, 1:] = np.diag(m)
-        f = np.empty(n)
-        f[0] = -(2 * thd * (m @ (yy * yd)) + a * (S * c - (m @ yy) * sn)
-                 + g * (S * sn + (m @ yy) * c))
-        f[1:] = -m * (a * c - thd**2 * yy + g * sn) - kn * yy
-        f -= C @ y[n:]
-        return np.concatenate((y[n:], np.linalg.solve(M, f)))
-
-    st = _integrate(rhs, n, profile, t, rtol, _atol(model, profile, rtol, atol), method)
-    x = st[:n]
-    th = x[0]
-    eta = liq.wall_gain @ x[1:]
-    depth_surface = model.params.hinge_to_bottom - model.params.h
-    eta_abs = (model.params.W / 2 * np.sin(th) + depth_surface * (1 - np.cos(th))
-               + eta * np.cos(th))
-    return Response(t, th, eta, eta_abs, profile, x_given=x)

@@ -52,26 +52,56 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.linalg import eigh
 from scipy.special import zeta as hurwitz_zeta
 
 from msic.core.modal import check_modes
 from msic.errors import DesignError
 from msic.plant.crane import CraneParams
+from msic.types import FloatArray
 
-FloatArray = NDArray[np.float64]
+__all__ = [
+    "LiquidModel", "MAX_SLOSH_MODES", "ModalModel", "Pendulum", "effective_pitch_inertia",
+    "liquid_model", "modal_model", "pendulum", "tank_frequencies", "wavenumbers",
+]
 
 MAX_SLOSH_MODES = 200
 
 
 def wavenumbers(W: float, n_modes: int) -> FloatArray:
-    """k_n = (2n - 1) pi / W, n = 1..N (the antisymmetric modes a lateral motion excites)."""
+    """k_n = (2n - 1) pi / W, n = 1..N (the antisymmetric modes a lateral motion excites).
+
+    Parameters
+    ----------
+    W : float
+        Tank width, m.
+    n_modes : int
+
+    Returns
+    -------
+    ndarray
+        1/m.
+    """
     return (2 * np.arange(1, n_modes + 1) - 1) * np.pi / W
 
 
 def tank_frequencies(W: float, h: float, g: float, n_modes: int) -> FloatArray:
-    """w_n of the tank alone (Graham & Rodriguez 1952): w_n^2 = g k_n tanh(k_n h)."""
+    """w_n of the tank alone (Graham & Rodriguez 1952): w_n^2 = g k_n tanh(k_n h).
+
+    Parameters
+    ----------
+    W, h : float
+        Tank width and liquid depth, m.
+    g : float
+        Gravity, m/s^2.
+    n_modes : int
+
+    Returns
+    -------
+    ndarray
+        rad/s.
+    """
     k = wavenumbers(W, n_modes)
     return np.sqrt(g * k * np.tanh(k * h))
 
@@ -81,6 +111,20 @@ def effective_pitch_inertia(W: float, h: float, rho: float, depth: float) -> flo
 
     Terms up to k_n h / 2 = 20 are summed; beyond, tanh = 1 to double precision
     and sum 1/(2n-1)^5 for n > n0 is hurwitz_zeta(5, n0 + 1/2) / 32.
+
+    Parameters
+    ----------
+    W, h : float
+        Tank width and liquid depth, m.
+    rho : float
+        Liquid density, kg/m^3.
+    depth : float
+        Out-of-plane depth, m.
+
+    Returns
+    -------
+    float
+        kg m^2.
     """
     n0 = int(np.ceil(20.0 * W / (np.pi * h))) + 8
     k = wavenumbers(W, n0)
@@ -119,7 +163,22 @@ class LiquidModel:
 
 def liquid_model(W: float, h: float, depth: float, rho: float, g: float,
                  n_modes: int) -> LiquidModel:
-    """m_n, z_n, m_0, z_0, I_0 of the module docstring for the first ``n_modes`` modes."""
+    """m_n, z_n, m_0, z_0, I_0 of the module docstring for the first ``n_modes`` modes.
+
+    Parameters
+    ----------
+    W, h, depth : float
+        Tank width, liquid depth, out-of-plane depth, m.
+    rho : float
+        Liquid density, kg/m^3.
+    g : float
+        Gravity, m/s^2.
+    n_modes : int
+
+    Returns
+    -------
+    LiquidModel
+    """
     k = wavenumbers(W, n_modes)
     th = np.tanh(k * h)
     mass = rho * W * h * depth
@@ -177,7 +236,22 @@ class Pendulum:
 
 
 def pendulum(params: CraneParams, n_slosh: int = 6) -> Pendulum:
-    """Assemble the pendulum of ``params`` with ``n_slosh`` sloshing modes."""
+    """Assemble the pendulum of ``params`` with ``n_slosh`` sloshing modes.
+
+    Parameters
+    ----------
+    params : CraneParams
+    n_slosh : int
+
+    Returns
+    -------
+    Pendulum
+
+    Raises
+    ------
+    DesignError
+        ``n_slosh`` outside 1..``MAX_SLOSH_MODES``.
+    """
     n = _check_n(n_slosh)
     liq = liquid_model(params.W, params.h, params.depth, params.rho_liquid, params.g, n)
     d_o = params.hinge_to_bottom
@@ -274,6 +348,27 @@ def modal_model(params: CraneParams | None = None, n_slosh: int = 6,
     ``locked=True``: the container translates with the jib without swinging
     (a tank on a cart): the N tank-alone sloshing modes, q_n = y_n, p_n = -1.
     ``zetas``: one modal damping ratio for all modes or one per mode [0].
+
+    Parameters
+    ----------
+    params : CraneParams, optional
+        The plant [Table 1].
+    n_slosh : int
+        Sloshing modes N.
+    zetas : array_like, optional
+        Modal damping.
+    locked : bool
+
+    Returns
+    -------
+    ModalModel
+        Frequencies ``omegas`` (rad/s), damping, participation factors ``p`` and
+        the outputs theta, eta per mode.
+
+    Raises
+    ------
+    DesignError
+        ``n_slosh`` out of range, bad damping, or an unstable pendulum.
     """
     prm = CraneParams() if params is None else params
     n = _check_n(n_slosh)

@@ -1,1 +1,3 @@
 """Studies over commands and plants: comparison, the paper's Table 2, sweeps."""
+
+__all__: list[str] = []

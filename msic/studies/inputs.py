@@ -20,6 +20,8 @@ from msic.core.profile import Profile, cruise_profile
 from msic.errors import DesignError
 from msic.plant.slosh_model import ModalModel
 
+__all__ = ["A_LIMIT", "Command", "T_LIMIT", "command_from_json", "msic_command", "torb_command"]
+
 
 @dataclass(frozen=True)
 class Command:
@@ -33,6 +35,17 @@ class Command:
 
 
 def torb_command(a_max: float = 1.0, v_max: float = 0.4, distance: float = 1.5) -> Command:
+    """TORB (section 4.1) as a command.
+
+    Parameters
+    ----------
+    a_max, v_max, distance : float
+        m/s^2, m/s, m.
+
+    Returns
+    -------
+    Command
+    """
     from msic.baselines.torb import torb
 
     tb = torb(a_max, v_max, distance)
@@ -43,7 +56,29 @@ def msic_command(model: ModalModel, design_modes: int = 3, a_max: float = 1.0,
                  v_max: float = 0.4, distance: float = 1.5, tau_a: float | None = None,
                  zvd_modes: Sequence[int] | None = None,
                  virtual: Sequence[float] | None = None, label: str | None = None) -> Command:
-    """The fastest (or given-length) MSIC move designed from the plant's lowest modes."""
+    """The fastest (or given-length) MSIC move designed from the plant's lowest modes.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The plant; the MSIC is designed from its lowest ``design_modes`` modes.
+    design_modes : int
+    a_max, v_max, distance : float
+        m/s^2, m/s (v_f), m.
+    tau_a : float, optional
+        Stage length, s [fastest].
+    zvd_modes, virtual : optional
+        As for :func:`msic.core.design.design_modes`.
+
+    Returns
+    -------
+    Command
+
+    Raises
+    ------
+    MsicError
+        No MSIC for these limits.
+    """
     from msic.core.move import plan_move
 
     sub = model.first(design_modes)
@@ -76,6 +111,22 @@ def command_from_json(data: Any, source: str = "command") -> Command:
 
     A design: the acceleration steps ``steps`` (t, a), ``tau_a``, then a cruise
     to ``T - tau_a`` at ``v_cruise`` and the negated steps (section 2.2).
+
+    Parameters
+    ----------
+    data : object
+        Parsed JSON.
+    source : str
+        The parameter named in errors.
+
+    Returns
+    -------
+    Command
+
+    Raises
+    ------
+    DesignError
+        Not a command, or one beyond the limits ``A_LIMIT`` / ``T_LIMIT``.
     """
     if not isinstance(data, dict):
         raise DesignError(source, type(data).__name__, "a JSON object")

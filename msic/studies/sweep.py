@@ -13,11 +13,39 @@ from collections.abc import Sequence
 from msic.plant.slosh_model import ModalModel, modal_model
 from msic.studies.inputs import Command, msic_command
 
+__all__ = ["sweep_commands"]
+
 
 def sweep_commands(nominal: ModalModel, param: str, spread: float, design_modes: int,
                    tau_extra: Sequence[float], zvd: bool, ei: bool, a_max: float,
                    v_max: float, distance: float) -> list[Command]:
-    """The commands of Figure 15, all designed on the nominal plant."""
+    """The commands of Figure 15, all designed on the nominal plant.
+
+    Parameters
+    ----------
+    nominal : ModalModel
+        The plant at the design values.
+    param : str
+        ``h`` or ``l``.
+    spread : float
+        Fractional range of the parameter.
+    design_modes : int
+    tau_extra : sequence of float
+        Extra seconds of tau_a per MSIC-ZV command.
+    zvd, ei : bool
+        Add MSIC-ZVD, MSIC-EI.
+    a_max, v_max, distance : float
+        m/s^2, m/s, m.
+
+    Returns
+    -------
+    list of Command
+
+    Raises
+    ------
+    MsicError
+        A command that cannot be designed.
+    """
     fast = msic_command(nominal, design_modes, a_max, v_max, distance)
     cmds = []
     for ex in tau_extra:

@@ -18,6 +18,11 @@ from msic.plant.simulate import record_times, simulate
 from msic.plant.slosh_model import modal_model
 from msic.studies.inputs import msic_command, torb_command
 
+__all__ = [
+    "PAPER_FFT_HALF_BIN", "PAPER_TABLE2", "PAPER_TORB_ETA_RMS", "Table2Row", "format_table2",
+    "table2_rows",
+]
+
 """The paper's FFT-identified frequencies at h/W = 0.1, l/H = 3 (section 4.2.1)."""
 PAPER_FFT_HALF_BIN = 0.78
 """Half the FFT bin of the paper's 4 s record, 2 pi / 4 / 2 rad/s."""
@@ -59,7 +64,23 @@ class Table2Row:
 def table2_rows(h_over_w: Sequence[float] = (0.1, 0.2, 0.3, 0.4), l_over_h: float = 3.0,
                 extras: Sequence[float] = (0.0, 0.1, 0.2), design_modes: int = 3,
                 n_slosh: int = 6, base: CraneParams | None = None) -> list[Table2Row]:
-    """TORB vs the fastest MSIC (and longer ones) at each depth ratio, eta over the 8 s record."""
+    """TORB vs the fastest MSIC (and longer ones) at each depth ratio, eta over the 8 s record.
+
+    Parameters
+    ----------
+    h_over_w : sequence of float
+        Depth ratios h/W.
+    l_over_h : float
+        Link ratio l/H.
+    extras : sequence of float
+        Extra seconds of tau_a over the fastest.
+    design_modes, n_slosh : int
+    base : CraneParams, optional
+
+    Returns
+    -------
+    list of Table2Row
+    """
     base = CraneParams() if base is None else base
     times = record_times()
     tb = torb_command()
@@ -79,6 +100,16 @@ def table2_rows(h_over_w: Sequence[float] = (0.1, 0.2, 0.3, 0.4), l_over_h: floa
 
 
 def format_table2(rows: Sequence[Table2Row]) -> str:
+    """The rows as text, beside the paper's FEM values.
+
+    Parameters
+    ----------
+    rows : sequence of Table2Row
+
+    Returns
+    -------
+    str
+    """
     out = ["Table 2 on the modal plant (l/H = 3, eta(W/2) relative to the container, 801 "
            "samples at 0.01 s), beside the paper's FEM values",
            "  h/W  | this plant:  tau_a      T   incr%  eta_rms mm  red.%  | paper:  tau_a     "

@@ -1,0 +1,391 @@
+"""The code generator as a pure service: a typed spec in, the header text and its summary out.
+
+:func:`generate` designs the MSIC (Alshaya et al., Eq. 2-8: ``m`` steps of
+amplitude ``A_k``, the acceleration stage ``tau_a``, cruise at ``v_cruise``,
+the whole move ``T``) for the modes ``w_i`` (rad/s) and damping ``zeta_i`` of
+a :class:`TableSpec`, puts it on the drive's tick grid
+(:mod:`msic.grid.quantize`), encodes it (:mod:`codegen.counts`), builds the
+table (:mod:`codegen.table`) and renders the header (:mod:`codegen.render`).
+:func:`validate_header` reads a header back and runs every check
+(:mod:`codegen.validate`).  Neither writes a file or prints; the command line
+(:mod:`codegen.cli`) only turns options into specs and writes what comes back.
+
+Residuals everywhere are per mode, normalized as the project does:
+amplitude * w_i / v_cruise (0: at rest; 1: an unshaped velocity step).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from codegen.choices import DEFAULT_TYPE, QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
+from codegen.counts import check_position_scale
+from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
+from msic.core.robust import ROBUST_VARIANTS
+from msic.errors import InputError, check_positive
+from msic.grid.tick_timing import check_nyquist, check_rate
+from msic.io.spec import DesignSpec
+
+if TYPE_CHECKING:
+    from codegen.validate import ValidationReport
+    from msic.core.design import DesignModes
+    from msic.plant.slosh_model import ModalModel
+
+__all__ = ["DEFAULT_TIME_LIMIT", "PLANT_SLOSH_MODES", "Generated", "PlantModes", "TableSpec",
+           "ValidateSpec", "generate", "validate_header"]
+
+PLANT_SLOSH_MODES = 6
+"""The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
+DEFAULT_TIME_LIMIT = 60.0
+"""Seconds the optimal command's LP bisection may take when no limit is given."""
+
+
+def _one_of(name: str, value: str, registry: dict[str, Any]) -> None:
+    if value not in registry:
+        raise InputError(name, value, "one of " + ", ".join(registry))
+
+
+@dataclass(frozen=True)
+class PlantModes:
+    """The crane model's ``n_modes`` lowest modes at ``h/W``, ``l/H`` (what a designer models)."""
+
+    h_over_w: float = 0.1
+    l_over_h: float = 3.0
+    n_modes: int = 3
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.n_modes <= PLANT_SLOSH_MODES + 1:
+            raise InputError("plant_modes", self.n_modes,
+                             f"1 to {PLANT_SLOSH_MODES + 1} modes of the crane model")
+
+    def model(self) -> ModalModel:
+        """The modal model (:mod:`msic.plant.slosh_model`), cut to ``n_modes``.
+
+        Returns
+        -------
+        ModalModel
+            Its omegas (rad/s), zetas, participations.
+
+        Raises
+        ------
+        DesignError
+            A ratio outside the range the crane model covers.
+        """
+        from msic.plant.crane import CraneParams
+        from msic.plant.slosh_model import modal_model
+
+        full = modal_model(CraneParams.from_ratios(self.h_over_w, self.l_over_h),
+                           n_slosh=PLANT_SLOSH_MODES)
+        return full.first(self.n_modes)
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """Everything a drive table is generated from, validated on construction.
+
+    ``freqs`` (rad/s) None: the modes of ``plant``; ``zetas`` None: the plant's
+    damping, or 0.  ``dtype`` None: :data:`codegen.choices.DEFAULT_TYPE` of the
+    units.  ``time_limit`` None: :data:`DEFAULT_TIME_LIMIT` (a limit given is only
+    allowed with ``quantize='optimal'``).  ``j_max`` m/s^3, None: no jerk limit.
+
+    Raises
+    ------
+    InputError
+        A value out of range or a combination that does not go together.
+    DesignError
+        Modes the designer refuses, or above the Nyquist frequency.
+    """
+
+    rate: int = 1000
+    freqs: tuple[float, ...] | None = None
+    zetas: tuple[float, ...] | None = None
+    plant: PlantModes = PlantModes()
+    a_max: float = NOMINAL_A_MAX
+    v_max: float = NOMINAL_V_MAX
+    distance: float = NOMINAL_DISTANCE
+    robust: str = "zv"
+    zvd_modes: tuple[int, ...] | None = None
+    band: tuple[float, float] = (-0.3, 0.5)
+    ei_modes: tuple[int, ...] | None = None
+    fmt: str = "steps"
+    units: str = "si"
+    dtype: str | None = None
+    counts_per_m: float = 1e6
+    prefix: str = "msic"
+    quantize: str = "exact"
+    time_limit: float | None = None
+    j_max: float | None = None
+    modes: DesignModes = field(init=False, repr=False, compare=False)
+    """The designer's modes (Eq. 6 rows), resolved and checked below Nyquist on construction."""
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        if self.time_limit is not None and self.quantize != "optimal":
+            raise InputError("time_limit", self.time_limit,
+                             "a time limit only with --quantize optimal")
+        put("rate", check_rate(self.rate))
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,30}", self.prefix or ""):
+            raise InputError("prefix", self.prefix, "a C identifier (letters, digits, _; not "
+                             "starting with a digit; at most 31 characters)")
+        if self.j_max is not None:
+            put("j_max", check_positive("j_max", self.j_max, "m/s^3"))
+            if self.quantize != "optimal":
+                raise InputError("j_max", self.j_max, "a jerk limit only with --quantize "
+                                 "optimal (an MSIC's acceleration jumps at every step)")
+        for name, value, registry in (("format", self.fmt, TABLE_FORMATS),
+                                      ("units", self.units, UNITS),
+                                      ("quantize", self.quantize, QUANTIZE_MODES),
+                                      ("robust", self.robust, ROBUST_VARIANTS)):
+            _one_of(name, value, registry)
+        put("dtype", self.dtype or DEFAULT_TYPE[self.units])
+        _one_of("type", self.dtype, TABLE_TYPES)
+        if self.dtype == "int32" and self.units != "counts":
+            raise InputError("type", self.dtype, "float with --units si (int32 tables are "
+                             "drive counts: add --units counts --counts-per-m N)")
+        dm = self.design_spec().modes()
+        check_nyquist(self.rate, dm.omegas)
+        put("modes", dm)
+        put("a_max", check_positive("a_max", self.a_max, "m/s^2"))
+        put("v_max", check_positive("v_max", self.v_max, "m/s"))
+        put("distance", check_positive("distance", self.distance, "m"))
+        put("counts_per_m", check_position_scale(self.counts_per_m, self.distance))
+        if self.time_limit is not None:
+            put("time_limit", check_positive("time_limit", self.time_limit, "s"))
+
+    def design_spec(self) -> DesignSpec:
+        """The designer's inputs (:class:`msic.io.spec.DesignSpec`), the plant's modes resolved.
+
+        Returns
+        -------
+        DesignSpec
+            Frequencies, damping, robust variant and its options.
+
+        Raises
+        ------
+        DesignError
+            The crane model's ratios out of range.
+        """
+        f, z = self.freqs, self.zetas
+        if f is None:
+            model = self.plant.model()
+            f = tuple(float(w) for w in model.omegas)
+            if z is None:
+                z = tuple(float(x) for x in model.zetas)
+        return DesignSpec(f, z, self.robust, self.zvd_modes, self.band, self.ei_modes)
+
+
+@dataclass(frozen=True)
+class Generated:
+    """The header's text and the summary ``msic-codegen --json`` prints (less output, bytes)."""
+
+    text: str
+    summary: dict[str, Any]
+
+
+def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
+           jerk_peak: float) -> list[str]:
+    """The header's resolution and jerk notes (empty when there is nothing to say)."""
+    from codegen.bounds import residual_limit
+
+    notes = []
+    if count_res is not None:
+        notes.append(f"  count rounding: half a count is {100 * count_res:.3g} % of the smallest "
+                     "unshaped residual v/w")
+    if enc is not None:
+        notes.append(f"  int32 steps: 1 unit = {enc.resolution():.2e} of the binding step; "
+                     f"residual bound {residual_limit(tab):.2e}")
+    out = ["", "Resolution", *notes] if notes else []
+    if spec.j_max is not None:
+        out += ["", "Jerk", f"  j_max {spec.j_max:.10g} m/s^3; largest |a_(j+1) - a_j| * rate "
+                f"{jerk_peak:.10g} m/s^3"]
+    return out
+
+
+_PREAMBLE = {
+    "round": ["QUANTIZE=round: the continuous step times rounded to ticks, for comparison",
+              "only; this table is not zero-vibration and does not end exactly at the",
+              "distance.", ""],
+    "optimal": ["QUANTIZE=optimal: the optimal digital command, not an MSIC: per-tick",
+                "accelerations from linear programs on this grid, the fewest ticks of any",
+                "command at this rate that leaves the modes at rest within a_max and v_max;",
+                "its runs of equal acceleration are the steps.", ""],
+}
+"""What the header says first about a table that is not the tick-exact MSIC."""
+
+
+def generate(spec: TableSpec) -> Generated:
+    """Design, quantize, encode and render the drive table of ``spec``.
+
+    Parameters
+    ----------
+    spec : TableSpec
+        The inputs.
+
+    Returns
+    -------
+    Generated
+        The header text and the JSON summary (every key ``msic-codegen --json``
+        prints but ``output`` and ``bytes``; ``warnings`` lists what to warn about).
+
+    Raises
+    ------
+    MsicError
+        Inputs the designer refuses (InputError), or no table as asked (DesignError).
+    """
+    from codegen.bounds import jerk_limit, table_jerk
+    from codegen.counts import check_resolution, encode_counts, target_counts
+    from codegen.render import comment_block, render_header
+    from codegen.table import build_table
+    from msic.core.move import plan_move
+    from msic.errors import DesignError
+    from msic.grid.quantize import quantize_exact, quantize_optimal, quantize_round
+    from msic.grid.tick_timing import sparse_frequencies
+
+    r, c, distance, units = spec.rate, spec.counts_per_m, spec.distance, spec.units
+    dm = spec.modes
+    d = target_counts(distance, c) / c if units == "counts" else distance
+    ref = plan_move(dm, spec.a_max, spec.v_max, d)
+    exact = quantize_exact(dm, r, spec.a_max, spec.v_max, d, reference=ref)
+    if spec.quantize == "optimal":
+        qd = quantize_optimal(dm, r, spec.a_max, spec.v_max, d, reference=ref,
+                              time_limit=spec.time_limit or DEFAULT_TIME_LIMIT, j_max=spec.j_max)
+        alt = exact
+    else:
+        rounded = quantize_round(ref, r, spec.a_max)
+        qd, alt = (exact, rounded) if spec.quantize == "exact" else (rounded, exact)
+    modes_w = dm.omegas[:dm.n_modes]
+    count_res = enc = None
+    if units == "counts":
+        count_res = check_resolution(c, modes_w, qd.v_cruise)
+    if spec.dtype == "int32":
+        enc = encode_counts(qd, c)
+    tab = build_table(qd, units=units, dtype=spec.dtype, fmt=spec.fmt, prefix=spec.prefix,
+                      robust=spec.robust, counts_per_m=c, encoding=enc)
+    res, amp = tab.residual()
+    alt_res, _ = build_table(alt).residual()
+    warnings = [f"{w:.6g} rad/s has only {s:.3g} samples per period at {r} Hz (< 10)"
+                for w, s in sparse_frequencies(r, dm.omegas)]
+    played = float(tab.playback().position[-1])
+    if abs(played - distance) > 1e-9 * max(distance, 1.0):
+        where = "short of" if played < distance else "past"
+        warnings.append(f"the table ends at {played:.9g} m, {1e3 * abs(distance - played):.4g}"
+                        f" mm {where} the distance {distance:g} m (--quantize {spec.quantize})")
+    jerk_peak = table_jerk(tab)
+    if spec.j_max is not None and jerk_peak > jerk_limit(tab):
+        raise DesignError("j_max", spec.j_max, "a jerk limit the table keeps to its resolution",
+                          f"the rounded table jumps by {jerk_peak:.10g} m/s^3 (internal)")
+    record: dict[str, Any] = {
+        "tau_a_continuous": ref.tau_a, "T_continuous": ref.T,
+        "cost_ticks": tab.ticks_total - ref.T * r, "residual": [float(x) for x in res],
+        "residual_alt": [float(x) for x in alt_res], "alt_name": alt.quantize}
+    notes = _notes(spec, tab, enc, count_res, jerk_peak)
+    if notes:
+        record["notes"] = notes
+    text = render_header(tab, [*_PREAMBLE.get(spec.quantize, []), *comment_block(tab, record)])
+    out: dict[str, Any] = {
+        "rate": r, "freqs": list(tab.freqs), "zeta": list(tab.zetas),
+        "virtual_freqs": list(tab.virtual), "robust": spec.robust, "quantize": spec.quantize,
+        "units": units, "type": spec.dtype, "format": spec.fmt, "prefix": spec.prefix,
+        "m": tab.m, "step_ticks": tab.step_ticks, "step_lengths": list(tab.step_lengths),
+        "accel": list(tab.accel), "ticks_accel": tab.ticks_accel,
+        "ticks_cruise": tab.ticks_cruise, "ticks_total": tab.ticks_total,
+        "tau_a": tab.tau_a, "T": tab.T, "v_cruise": tab.v_cruise, "distance": tab.distance,
+        "distance_played": played,
+        "a_max": spec.a_max, "v_max": spec.v_max, "j_max": spec.j_max, "jerk_peak": jerk_peak,
+        "limited_by": qd.limited_by,
+        "residual": [float(x) for x in res],
+        "residual_abs_m": [float(x) for x in amp],
+        "residual_note": "per mode: amplitude * w / v_cruise (fraction of an unshaped velocity "
+                         "step's); residual_abs_m: amplitude per unit participation, m",
+        ("residual_round" if spec.quantize == "exact" else "residual_exact"):
+            [float(x) for x in alt_res],
+        "continuous": {"tau_a": ref.tau_a, "T": ref.T, "v_cruise": ref.v_cruise},
+        "cost_ticks": tab.ticks_total - ref.T * r,
+        "cost_bound_ticks": exact.cost_bound_ticks - ref.T * r,
+        "counts_per_m": c, "crc32": f"0x{tab.crc32():08X}", "warnings": warnings,
+    }
+    if enc is not None:
+        out.update({"accel_q": list(enc.accel_q), "q_scale": enc.q_scale,
+                    "target_counts": enc.target_counts,
+                    "accel_resolution": enc.resolution()})
+    if count_res is not None:
+        out["count_resolution"] = float(count_res)
+    return Generated(text, out)
+
+
+@dataclass(frozen=True)
+class ValidateSpec:
+    """What to check a header against besides its own design, validated on construction.
+
+    ``freqs``/``zetas``: other plant frequencies (rad/s) and their damping;
+    ``band``: fractional band lo, hi for the worst residual; ``tol``: the residual
+    tolerance of both; ``plant``: also simulate the crane model; ``compile``: also
+    build the header with the C compiler.
+
+    Raises
+    ------
+    InputError
+        ``tol`` not positive.
+    """
+
+    freqs: tuple[float, ...] | None = None
+    zetas: tuple[float, ...] | None = None
+    band: tuple[float, float] | None = None
+    tol: float = 0.05
+    plant: PlantModes | None = None
+    compile: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tol", check_positive("tol", self.tol))
+
+
+def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
+    """Read a header back and run every check of :mod:`codegen.validate` on it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The header.
+    spec : ValidateSpec
+        The extra checks.
+
+    Returns
+    -------
+    ValidationReport
+        Every check; a header that cannot be parsed gives one failed ``parse`` check.
+
+    Raises
+    ------
+    InputError
+        No compiler (with ``compile``), or the file cannot be read as text.
+    DesignError
+        The crane model's ratios out of range.
+    """
+    from codegen.reader import parse_header
+    from codegen.validate import ValidationReport, validate_table
+    from msic.errors import TableError
+
+    p = Path(path)
+    if spec.compile:
+        from codegen.compile import find_compiler
+
+        find_compiler()
+    model = spec.plant.model() if spec.plant is not None else None
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("header", str(path), f"a readable text file ({exc})") from None
+    try:
+        tab, declared, problems = parse_header(text)
+    except TableError as exc:
+        rep = ValidationReport(str(p))
+        rep.add("parse", False, None, None, exc.hint)
+        return rep
+    return validate_table(tab, declared, problems, file=str(p), freqs=spec.freqs,
+                          zetas=spec.zetas, band=spec.band, tol=spec.tol,
+                          compile_header=p if spec.compile else None, plant=model)

@@ -1,0 +1,257 @@
+"""The comparators of ``msic compare``: one registry, name -> how to build the command.
+
+Every row of :func:`msic.studies.compare.compare` is one entry of
+:data:`COMPARATORS`, and the ``--rows`` choices, the validation of
+:class:`~msic.studies.compare.CompareSpec`, the report and the Figure 10 plot read
+it.  Each builder turns a spec (modelled modes w_i in rad/s, damping zeta_i,
+``a_max`` in m/s^2, ``v_max`` = the cruise velocity v_f in m/s, distance ``d`` in
+m, the drive's ``rate`` in Hz) into a rest-to-rest command:
+
+- ``TORB``: the unshaped bang-coast-bang (section 4.1);
+- ``ZV``, ``ZVD``, ``EI`` shapers (Singer & Seering 1990; Singhose et al. 1994),
+  one per modelled mode, convolved (Hyde 1990), applied to TORB
+  (:mod:`msic.baselines.shapers`);
+- ``MMZV``: the N + 1 impulse shaper of Eq. 9 (:mod:`msic.baselines.mmzv`) on TORB;
+- ``TOZV``: the bang-bang stage of Eq. 10 (:mod:`msic.baselines.tozv`);
+- ``S-curve``: ruckig, jerk from the first mode (:mod:`msic.baselines.scurve`);
+- ``MSIC-ZV``, ``MSIC-ZVD``: the paper's command (Eq. 6-7, 12-13), fastest;
+- ``MSIC-ZV@rate``, ``MSIC-ZVD@rate``: the same solved again at a whole number
+  of ticks per step (:mod:`msic.grid.quantize`): what ``msic-codegen`` emits;
+- ``optimal``: the optimal digital command at ``rate`` (:mod:`msic.grid.optimal`);
+- ``optimal-jerk``: the same with the S-curve's jerk limit, ``|a_(j+1) - a_j| <=
+  j_max T_s`` (the smooth command that is also at rest, against "smooth it and hope");
+- ``optimal-ZVD`` (optional): the same with ZVD rows and a robustness band
+  equal to MSIC-ZVD's insensitive ranges, capped at +100 % (so it is at least
+  as robust over that band, see the docs);
+- ``optimal-whole`` (optional): the whole-move LP.
+
+A new comparator is one builder and one :data:`COMPARATORS` entry.  Builders
+import their method on first use, so reading the registry (the CLI's help)
+costs no scipy.  Pure: no I/O.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from msic.baselines.torb import torb
+from msic.core.profile import Profile
+from msic.core.robust import insensitive_range
+from msic.errors import MsicError
+from msic.types import FloatArray
+
+if TYPE_CHECKING:
+    from msic.studies.compare import CompareSpec
+
+__all__ = ["BAND_CAP", "COMPARATORS", "FIGURE10_ROWS", "ROW_NAMES", "SWITCH_TOL", "Built",
+           "Comparator", "spec_band"]
+
+SWITCH_TOL = 1e-9
+"""Relative size (of a_max) below which an acceleration change is not a switch."""
+
+
+@dataclass(frozen=True)
+class Built:
+    """What a comparator hands back: the whole move and what only it knows."""
+
+    profile: Profile
+    T: float
+    tau_a: float | None
+    stage: Profile | None = None
+    switch_times: FloatArray | None = None
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Comparator:
+    """One row kind: its builder and what is known of it before it is built."""
+
+    build: Callable[[CompareSpec], Built]
+    zero_vibration: bool
+    """Designed to leave every modelled mode at rest (EI, TORB and the S-curve are not)."""
+    added_by: str | None = None
+    """The :class:`~msic.studies.compare.CompareSpec` flag (and ``msic compare`` option) that
+    adds this optional row; None: built by default.  The optional ones take seconds to
+    minutes."""
+    figure10: bool = False
+    """Drawn in the paper's Figure 10 (MSIC, MMZV and TOZV; TORB and ours added)."""
+
+
+def _torb(spec: CompareSpec) -> Built:
+    tb = torb(spec.a_max, spec.v_max, spec.distance)
+    return Built(tb.profile, tb.T, tb.tau_a,
+                 Profile(np.array([0.0, tb.tau_a]), np.array([spec.a_max])))
+
+
+def _shaper(kind: str) -> Callable[[CompareSpec], Built]:
+    def build(spec: CompareSpec) -> Built:
+        from msic.baselines.shapers import multimode, shaped_torb
+
+        sh = multimode(kind, spec.w, spec.z, spec.v_tol)
+        mv = shaped_torb(sh, spec.a_max, spec.v_max, spec.distance)
+        note = f"{sh.n} impulses over {sh.duration:.4f} s"
+        if mv.a_base < spec.a_max:
+            note += f"; base TORB at {mv.a_base:.4g} m/s^2 (negative impulses)"
+        return Built(mv.profile, mv.T, mv.tau_a, mv.stage, note=note)
+    return build
+
+
+def _mmzv(spec: CompareSpec) -> Built:
+    from msic.baselines.mmzv import mmzv
+    from msic.baselines.shapers import shaped_torb
+
+    res = mmzv(spec.w, spec.z, starts=spec.mmzv_starts, a_max=spec.a_max, v_max=spec.v_max,
+               distance=spec.distance)
+    mv = shaped_torb(res.shaper, spec.a_max, spec.v_max, spec.distance)
+    return Built(mv.profile, mv.T, mv.tau_a, mv.stage,
+                 note=f"{res.shaper.n} impulses over {res.shaper.duration:.4f} s; "
+                      f"{res.solutions}/{res.starts} starts converged")
+
+
+def _tozv(spec: CompareSpec) -> Built:
+    from msic.baselines.tozv import tozv_move
+    from msic.grid.optimal import OptimalOptions, optimal_stage
+
+    seed = None
+    try:                     # the optimal digital stage's sign pattern as one more start
+        seed = optimal_stage(spec.w, spec.a_max, spec.v_max, spec.rate, spec.z,
+                             OptimalOptions(time_limit=spec.time_limit)).profile
+    except MsicError:
+        pass
+    mv = tozv_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.z,
+                   starts=spec.tozv_starts, seed_profile=seed)
+    st = mv.stage
+    note = (f"{st.m} intervals; {st.solutions}/{st.starts} starts solved Eq. 10"
+            + ("; shortest from the start seeded by the optimal stage" if st.seeded else ""))
+    return Built(mv.profile, mv.T, mv.tau_a, st.profile, note=note)
+
+
+def _scurve(spec: CompareSpec) -> Built:
+    from msic.baselines.scurve import jerk_from_first_mode, scurve
+
+    j = jerk_from_first_mode(spec.a_max, float(spec.w.min()))
+    sc = scurve(spec.a_max, spec.v_max, spec.distance, j)
+    return Built(sc.profile, sc.T, sc.T - spec.distance / sc.v_peak,
+                 switch_times=sc.switch_times,
+                 note=f"j_max = {j:.4g} m/s^3; ruckig, sampled at {sc.fine_rate:g} Hz")
+
+
+def _msic(zvd: bool) -> Callable[[CompareSpec], Built]:
+    def build(spec: CompareSpec) -> Built:
+        from msic.core.move import plan_move
+
+        mv = plan_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.z,
+                       zvd_modes="all" if zvd else None)
+        return Built(mv.profile, mv.T, mv.tau_a, mv.stage.profile,
+                     note=f"{mv.stage.m} steps" + (f"; cruise limited by {mv.limited_by}"
+                                                   if mv.limited_by != "v_max" else ""))
+    return build
+
+
+def _msic_at_rate(zvd: bool) -> Callable[[CompareSpec], Built]:
+    def build(spec: CompareSpec) -> Built:
+        from msic.core.design import design_modes
+        from msic.grid.quantize import quantize_exact
+
+        dm = design_modes(spec.w, spec.z, zvd_modes="all" if zvd else None)
+        qd = quantize_exact(dm, spec.rate, spec.a_max, spec.v_max, spec.distance)
+        stage = Profile(qd.profile.t[:qd.m + 1], qd.amplitudes)
+        note = (f"{qd.m} steps of {qd.step_ticks} ticks; {qd.cost_ticks:+.1f} ticks on the "
+                f"continuous MSIC" + (f"; cruise limited by {qd.limited_by}"
+                                      if qd.limited_by != "v_max" else ""))
+        return Built(qd.profile, qd.T, qd.tau_a, stage, note=note)
+    return build
+
+
+def _optimal(variant: str) -> Callable[[CompareSpec], Built]:
+    def build(spec: CompareSpec) -> Built:
+        from msic.grid.optimal import OptimalOptions, optimal_move
+
+        opts = OptimalOptions(time_limit=spec.time_limit)
+        note = ""
+        if variant == "jerk":
+            from msic.baselines.scurve import jerk_from_first_mode
+
+            j = jerk_from_first_mode(spec.a_max, float(spec.w.min()))
+            opts = OptimalOptions(j_max=j, time_limit=spec.time_limit)
+            note = f"j_max = {j:.4g} m/s^3 (the S-curve's); "
+        if variant == "zvd":
+            band = spec_band(spec)
+            opts = OptimalOptions(zvd=True, band=band, band_tol=spec.tol,
+                                  time_limit=spec.time_limit)
+            capped = any(hi >= BAND_CAP for _, hi in band)
+            note = ("ZVD rows + band = MSIC-ZVD's insensitive ranges"
+                    + (f" (capped at +{100 * BAND_CAP:g} %)" if capped else "") + "; ")
+        mv = optimal_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.rate, spec.z,
+                          opts, whole=variant == "whole")
+        stage = None if mv.stage is None else mv.stage.profile
+        note += f"{mv.lp_solves} LPs, the last at {spec.rate:g} Hz"
+        switches = None
+        if variant == "jerk":
+            # like the S-curve's: where the jerk (the per-tick change of a) changes
+            jerk = np.diff(np.concatenate(([0.0], mv.a, [0.0])))
+            ticks = np.flatnonzero(np.abs(np.diff(np.concatenate(([0.0], jerk))))
+                                   > SWITCH_TOL * spec.a_max)
+            switches = ticks / spec.rate
+        return Built(mv.profile, mv.T, mv.tau_a, stage, switch_times=switches, note=note)
+    return build
+
+
+BAND_CAP = 1.0
+"""The optimal-ZVD row's band stops at +100 % (MSIC-ZVD's range can reach the scan's +400 %)."""
+
+
+def spec_band(spec: CompareSpec) -> tuple[tuple[float, float], ...]:
+    """MSIC-ZVD's insensitive range per mode, capped at +BAND_CAP: the optimal-ZVD row's band.
+
+    Parameters
+    ----------
+    spec : CompareSpec
+        Modes, limits and the tolerance ``tol`` of the ranges.
+
+    Returns
+    -------
+    tuple of (lo, hi)
+        Fractional frequency range per modelled mode.
+
+    Raises
+    ------
+    MsicError
+        MSIC-ZVD cannot be designed for this move.
+    """
+    from msic.core.move import plan_move
+
+    mv = plan_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.z, zvd_modes="all")
+    out = []
+    for w, z in zip(spec.w, spec.z, strict=True):
+        r = insensitive_range(mv.stage.profile, float(w), spec.tol, float(z))
+        out.append((r.lo, min(r.hi, BAND_CAP)))
+    return tuple(out)
+
+
+COMPARATORS: dict[str, Comparator] = {
+    "TORB": Comparator(_torb, False, figure10=True),
+    "ZV": Comparator(_shaper("zv"), True),
+    "ZVD": Comparator(_shaper("zvd"), True),
+    "EI": Comparator(_shaper("ei"), False),
+    "MMZV": Comparator(_mmzv, True, figure10=True),
+    "TOZV": Comparator(_tozv, True, figure10=True),
+    "S-curve": Comparator(_scurve, False),
+    "MSIC-ZV": Comparator(_msic(False), True, figure10=True),
+    "MSIC-ZVD": Comparator(_msic(True), True),
+    "MSIC-ZV@rate": Comparator(_msic_at_rate(False), True),
+    "MSIC-ZVD@rate": Comparator(_msic_at_rate(True), True),
+    "optimal": Comparator(_optimal("zv"), True, figure10=True),
+    "optimal-jerk": Comparator(_optimal("jerk"), True),
+    "optimal-ZVD": Comparator(_optimal("zvd"), True, added_by="optimal_zvd"),
+    "optimal-whole": Comparator(_optimal("whole"), True, added_by="whole_move",
+                                figure10=True),
+}
+"""Every comparator, in the order of the report's rows."""
+
+ROW_NAMES = tuple(COMPARATORS)
+FIGURE10_ROWS = tuple(name for name, c in COMPARATORS.items() if c.figure10)
