@@ -22,9 +22,8 @@ import queue
 import time
 
 import numpy as np
-
-from hil.bridge import BridgeOptions
-from hil.testing import move_table, run_embedded
+from msic.hil.bridge import BridgeOptions
+from msic.hil.testing import move_table, run_embedded
 
 TARGET_P99_S = 0.5e-3
 TARGET_CPU = 0.5

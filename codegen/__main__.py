@@ -1,6 +1,6 @@
-"""``python -m codegen``: the same entry point as the ``msic-codegen`` script."""
+"""``python -m msic.codegen``: the same entry point as the ``msic-codegen`` script."""
 
-from codegen.cli import main
+from msic.codegen.cli import main
 
 __all__: list[str] = []
 

@@ -20,8 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import click
-
-from codegen.choices import (
+from msic.codegen.choices import (
     DEFAULT_TYPE,
     QUANTIZE_MODES,
     TABLE_FORMATS,
@@ -29,8 +28,9 @@ from codegen.choices import (
     UNITS,
     choice_help,
 )
-from codegen.service import DEFAULT_TIME_LIMIT, PlantModes
-from codegen.version import __version__
+from msic.codegen.service import DEFAULT_TIME_LIMIT, PlantModes
+from msic.codegen.version import __version__
+
 from msic.cli.tools import Group, usage_errors
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
 from msic.core.robust import ROBUST_VARIANTS, robust_help
@@ -143,7 +143,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     """
     if ctx.invoked_subcommand is not None:
         return
-    from codegen.service import TableSpec, generate
+    from msic.codegen.service import TableSpec, generate
+
     from msic.io.atomic import atomic_write_text, check_output_path
 
     out = check_output_path(output, "output")
@@ -180,14 +181,14 @@ def format_summary(s: dict[str, Any]) -> str:
     Parameters
     ----------
     s : dict
-        The summary (:func:`codegen.service.generate`) with ``output`` and ``bytes``.
+        The summary (:func:`msic.codegen.service.generate`) with ``output`` and ``bytes``.
 
     Returns
     -------
     str
         The text.
     """
-    from codegen.render import command_name
+    from msic.codegen.render import command_name
 
     lengths = s["step_lengths"]
     steps = (f"{s['m']} steps x {s['step_ticks']} ticks" if s["step_ticks"] else
@@ -249,8 +250,8 @@ def validate_cmd(header: str, freqs: str | None, zeta: str | None, band: str | N
     per mode: amplitude * w / v_cruise, the fraction of an unshaped velocity
     step's residual (0: at rest, 1: unshaped).
     """
-    from codegen.service import ValidateSpec, validate_header
-    from codegen.validate import check_band
+    from msic.codegen.service import ValidateSpec, validate_header
+    from msic.codegen.validate import check_band
 
     if not Path(header).is_file():
         raise InputError("header", header, "an existing header file written by msic-codegen")

@@ -20,14 +20,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from codegen.count_rounding import (
+from msic.codegen.count_rounding import (
     design_state,
     least_residual_rounding,
     round_to_sum,
     round_to_weighted_sum,
     unit_responses,
 )
+
 from msic.errors import DesignError, InputError, check_positive
 from msic.grid.tick_timing import QuantizedDesign
 from msic.types import FloatArray

@@ -1,22 +1,21 @@
 """The drive table as a C header, from the jinja2 templates in ``templates/``.
 
 Floats are written with Python's ``repr`` (shortest text that reads back as the
-same double), so a C compiler and :mod:`codegen.reader` both recover every bit;
+same double), so a C compiler and :mod:`msic.codegen.reader` both recover every bit;
 nothing time- or machine-dependent goes in, so the same inputs give the same bytes.
 """
 
 from __future__ import annotations
 
 from functools import cache
-from pathlib import Path
 from typing import Any
 
 import jinja2
 import numpy as np
+from msic.codegen.choices import QUANTIZE_MODES, UNITS, header_note
+from msic.codegen.table import DriveTable
+from msic.codegen.version import __version__
 
-from codegen.choices import QUANTIZE_MODES, UNITS, header_note
-from codegen.table import DriveTable
-from codegen.version import __version__
 from msic.errors import TableError
 
 __all__ = ["END_MARKER", "c_double", "c_int", "command_name", "comment_block", "header_context",
@@ -26,7 +25,7 @@ END_MARKER = "/* end of msic drive table */"
 
 
 def template_text(name: str) -> str:
-    """A template's source: the installed package data, else the source tree's folder.
+    """A template's source, from the package ``msic.codegen.templates`` (``templates/``).
 
     Parameters
     ----------
@@ -38,16 +37,9 @@ def template_text(name: str) -> str:
     str
         Its text.
     """
-    try:
-        from importlib.resources import files
+    from importlib.resources import files
 
-        res = files("codegen.templates").joinpath(name)
-        if res.is_file():
-            return res.read_text(encoding="utf-8")
-    except (ModuleNotFoundError, FileNotFoundError, NotADirectoryError, TypeError):
-        pass
-    path = Path(__file__).resolve().parent.parent / "templates" / name
-    return path.read_text(encoding="utf-8")
+    return files("msic.codegen.templates").joinpath(name).read_text(encoding="utf-8")
 
 
 @cache
@@ -273,7 +265,7 @@ def command_name(quantize: str, robust: str) -> str:
     Parameters
     ----------
     quantize, robust : str
-        :data:`codegen.choices.QUANTIZE_MODES` and robust variant names.
+        :data:`msic.codegen.choices.QUANTIZE_MODES` and robust variant names.
 
     Returns
     -------
@@ -294,7 +286,7 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
         The table.
     record : dict
         Figures beyond the table itself (continuous design, residuals,
-        quantization cost, notes), as :func:`codegen.service.generate` computes them.
+        quantization cost, notes), as :func:`msic.codegen.service.generate` computes them.
 
     Returns
     -------

@@ -28,9 +28,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from msic.codegen.bounds import jerk_limit, residual_limit, table_jerk
+from msic.codegen.table import DriveTable, build_table
 
-from codegen.bounds import jerk_limit, residual_limit, table_jerk
-from codegen.table import DriveTable, build_table
 from msic.core.modal import check_modes, modal_state, residual_amplitude
 from msic.core.move import Move, plan_move
 from msic.core.profile import Profile
@@ -128,7 +128,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     Parameters
     ----------
     tab : DriveTable
-        The table (:func:`codegen.reader.parse_header`).
+        The table (:func:`msic.codegen.reader.parse_header`).
     declared_crc : int
         The CRC the header declares.
     problems : list of str
@@ -296,7 +296,7 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
     if tab.samples is not None:
         _samples_check(rep, tab)
     if compile_header is not None:
-        from codegen.compile import compile_check
+        from msic.codegen.compile import compile_check
 
         res = compile_check(compile_header, tab)
         what = ("int32: exact" if is_int else "float: bitwise" if res.steps_identical else

@@ -64,9 +64,9 @@ def write_default_header(path: Path) -> Path:
     Path
         ``path``.
     """
-    cmd = [sys.executable, "-m", "codegen", "--rate", "1000", "-o", str(path)]
+    cmd = [sys.executable, "-m", "msic.codegen", "--rate", "1000", "-o", str(path)]
     try:
-        from codegen import cli  # noqa: F401
+        from msic.codegen import cli  # noqa: F401
     except ImportError:
         return _header_from_api(path)
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=120)
@@ -74,8 +74,9 @@ def write_default_header(path: Path) -> Path:
 
 
 def _header_from_api(path: Path) -> Path:
-    from codegen.render import render_header
-    from codegen.table import build_table
+    from msic.codegen.render import render_header
+    from msic.codegen.table import build_table
+
     from msic.core.design import design_modes
     from msic.grid.quantize import quantize_exact
 

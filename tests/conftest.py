@@ -42,8 +42,7 @@ def crane_model(crane):
 def default_header(tmp_path_factory) -> Path:
     """``msic-codegen --rate 1000`` on its defaults, written once per session."""
     from click.testing import CliRunner
-
-    from codegen.cli import main
+    from msic.codegen.cli import main
 
     path = tmp_path_factory.mktemp("default_table") / "drive_table.h"
     res = CliRunner().invoke(main, ["--rate", "1000", "-o", str(path)])

@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-CLIS = {"msic": "msic.cli", "msic-codegen": "codegen.cli", "msic-hil": "hil.cli",
-        "msic-drive": "hil.drive_cli"}
+CLIS = {"msic": "msic.cli", "msic-codegen": "msic.codegen.cli", "msic-hil": "msic.hil.cli",
+        "msic-drive": "msic.hil.drive_cli"}
 
 
 @pytest.mark.parametrize("cli,args,want", [

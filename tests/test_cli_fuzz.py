@@ -11,8 +11,8 @@ import pytest
 from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from msic.codegen.cli import main as codegen_main
 
-from codegen.cli import main as codegen_main
 from msic.cli.main import main as msic_main
 
 WILD = st.one_of(

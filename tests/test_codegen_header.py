@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from msic.codegen.counts import encode_counts, target_counts
+from msic.codegen.reader import parse_header, read_header
+from msic.codegen.render import comment_block, render_header, template_text
+from msic.codegen.table import build_table
 
-from codegen.counts import encode_counts, target_counts
-from codegen.reader import parse_header, read_header
-from codegen.render import comment_block, render_header, template_text
-from codegen.table import build_table
 from msic.core.design import design_modes
 from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS

@@ -1,4 +1,4 @@
-"""codegen.service: specs validate on construction; generate is pure and is what the CLI writes."""
+"""msic.codegen.service: specs validate on construction; generate is pure, what the CLI writes."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ from pathlib import Path
 
 import click
 import pytest
+from msic.codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
+from msic.codegen.cli import main
+from msic.codegen.service import PlantModes, TableSpec, ValidateSpec, generate, validate_header
 
-from codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
-from codegen.cli import main
-from codegen.service import PlantModes, TableSpec, ValidateSpec, generate, validate_header
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import InputError
 

@@ -3,7 +3,7 @@
 Everything on the master side here is the canopen library's unmodified code
 (its SDO client, PDO maps saved by SDO, NMT master, EMCY consumer, the CiA 402
 state machine of ``BaseNode402``, its SYNC producer); the drive is
-``msic-drive``'s :class:`hil.drive.CanopenDrive` on the other end of a
+``msic-drive``'s :class:`msic.hil.drive.CanopenDrive` on the other end of a
 python-can virtual bus.
 """
 
@@ -21,14 +21,13 @@ import canopen
 import numpy as np
 import pytest
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
-
-from hil import od as O
-from hil.axis import DriveConfig
-from hil.drive import CanopenDrive
-from hil.drive_loop import run_drive
-from hil.residual import predict_residual
-from hil.table import load_table
-from hil.testing import default_plant, write_default_header
+from msic.hil import od as O
+from msic.hil.axis import DriveConfig
+from msic.hil.drive import CanopenDrive
+from msic.hil.drive_loop import run_drive
+from msic.hil.residual import predict_residual
+from msic.hil.table import load_table
+from msic.hil.testing import default_plant, write_default_header
 
 
 @dataclass

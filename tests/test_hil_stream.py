@@ -14,15 +14,14 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-
-from hil import cia402
-from hil.axis import DriveConfig
-from hil.bridge import Bridge, BridgeOptions
-from hil.cia402 import State
-from hil.embedded import EmbeddedDrive
-from hil.faultbus import Fault
-from hil.table import load_table
-from hil.testing import (
+from msic.hil import cia402
+from msic.hil.axis import DriveConfig
+from msic.hil.bridge import Bridge, BridgeOptions
+from msic.hil.cia402 import State
+from msic.hil.embedded import EmbeddedDrive
+from msic.hil.faultbus import Fault
+from msic.hil.table import load_table
+from msic.hil.testing import (
     default_plant,
     fast,
     held_clock,
@@ -139,7 +138,7 @@ def test_drive_in_fault_refuses_to_stream_until_reset(short: object) -> None:
     plant = default_plant()
     cfg = DriveConfig(a_max=1.0, v_max=0.4)
     with EmbeddedDrive(cfg, plant) as bus:
-        from hil.faultbus import FaultBus
+        from msic.hil.faultbus import FaultBus
 
         faulty = FaultBus(bus, [Fault("drop", SP, 150, 4)], armed=False)
         first = Bridge(faulty, short, plant, fast(),
@@ -187,7 +186,7 @@ def test_ctrl_c_mid_stream_quick_stops_and_leaves_a_complete_log(short: object,
 def _cli(*args: str, **kw: object) -> subprocess.Popen[str]:
     env = dict(os.environ)
     env.pop("CAN_INTERFACE", None)
-    return subprocess.Popen([sys.executable, "-c", "from hil.cli import main; main()", *args],
+    return subprocess.Popen([sys.executable, "-c", "from msic.hil.cli import main; main()", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env, **kw)
 
@@ -288,7 +287,7 @@ def _demands(run: object) -> list[float]:
 
 def test_int32_counts_table_streams_exactly_too(tmp_path: Path) -> None:
     path = tmp_path / "counts.h"
-    subprocess.run([sys.executable, "-m", "codegen", "--rate", "1000", "--units", "counts",
+    subprocess.run([sys.executable, "-m", "msic.codegen", "--rate", "1000", "--units", "counts",
                     "--distance", "0.4", "-o", str(path)], check=True, capture_output=True,
                    timeout=120)
     tab = load_table(path)
@@ -321,7 +320,7 @@ def test_kernel_sync_in_process_and_a_stalled_master(monkeypatch: pytest.MonkeyP
     are skipped, never applied a cycle late, and the drive keeps the velocity for them
     (exact in the cruise, where the stall is put; elsewhere the return to the table would
     be a step beyond a_max, and the drive faults)."""
-    from hil import cyclic
+    from msic.hil import cyclic
 
     tab = move_table(0.8, rate=50.0)
     acc = np.abs(np.diff(tab.position_counts, 2))

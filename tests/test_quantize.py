@@ -1,4 +1,4 @@
-"""Tick-exact quantization (msic.grid.quantize) and the counts encoding (codegen.counts)."""
+"""Tick-exact quantization (msic.grid.quantize) and the counts encoding (msic.codegen.counts)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from msic.codegen.count_rounding import round_to_weighted_sum
+from msic.codegen.counts import check_resolution, encode_counts, target_counts
+from msic.codegen.table import build_table
 
-from codegen.count_rounding import round_to_weighted_sum
-from codegen.counts import check_resolution, encode_counts, target_counts
-from codegen.table import build_table
 from msic.core.design import amplitudes_batch, design_modes
 from msic.core.modal import modal_state
 from msic.core.move import plan_move
@@ -205,7 +205,7 @@ def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
 
 @pytest.mark.parametrize("seed", range(5))
 def test_optimal_design_is_a_shorter_exact_table_float_and_int32(seed):
-    from codegen.bounds import residual_limit
+    from msic.codegen.bounds import residual_limit
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 4))

@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import least_squares, minimize, root
 
-from msic.core.modal import check_modes
+from msic.core.modal import check_modes, mode_poles
 from msic.core.move import StageMove
 from msic.core.profile import Profile
 from msic.errors import DesignError, InfeasibleError, check_positive
@@ -92,7 +92,7 @@ def tozv_conditions(switch: ArrayLike, tau_a: float, omegas: ArrayLike, zetas: A
     w = np.asarray(omegas, float)
     z = np.asarray(zetas, float)
     m = tau.size - 1
-    lam = (-z + 1j * np.sqrt(1 - z**2)) * w
+    lam = mode_poles(w, z)
     Z = np.exp(lam[:, None] * (tau_a - tau)[None, :]) @ _jumps(m)
     Zn = Z * a_max / (w * v_f)
     v = a_max * float(np.sum(_signs(m) * np.diff(tau)))
@@ -142,7 +142,7 @@ class _Problem:
 
     def __init__(self, w: FloatArray, z: FloatArray, a_max: float, v_f: float) -> None:
         self.w, self.z, self.a_max, self.v_f = w, z, a_max, v_f
-        self.lam = (-z + 1j * np.sqrt(1 - z**2)) * w
+        self.lam = mode_poles(w, z)
         self.scale = a_max / (w * v_f)
 
     @staticmethod

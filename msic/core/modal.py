@@ -30,7 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
@@ -38,7 +38,7 @@ from msic.types import FloatArray
 
 __all__ = [
     "ModalState", "RESIDUAL_LIMIT", "W_RANGE", "check_modes", "jump_state", "modal_state",
-    "normalized_residual", "residual_amplitude", "step_terms",
+    "mode_poles", "normalized_residual", "residual_amplitude", "step_terms",
 ]
 
 RESIDUAL_LIMIT = 1e-9
@@ -264,3 +264,23 @@ def normalized_residual(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | 
     if not v_ref > 0:
         raise DesignError("v_ref", v_ref, "a positive reference velocity")
     return st.amplitude * w / v_ref
+
+
+def mode_poles(omegas: ArrayLike, zetas: ArrayLike) -> NDArray[np.complex128]:
+    """The modes' poles lambda_i = (-zeta_i + j sqrt(1 - zeta_i^2)) w_i.
+
+    Parameters
+    ----------
+    omegas : array_like
+        Natural frequencies w_i, rad/s.
+    zetas : array_like
+        Damping ratios zeta_i (< 1), broadcast against ``omegas``.
+
+    Returns
+    -------
+    ndarray of complex
+        One pole per mode, in the upper half-plane.
+    """
+    w = np.asarray(omegas, dtype=float)
+    z = np.asarray(zetas, dtype=float)
+    return (-z + 1j * np.sqrt(1 - z**2)) * w

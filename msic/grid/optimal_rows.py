@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import sparse
 
+from msic.core.modal import mode_poles
 from msic.core.profile import Profile
 from msic.grid.optimal_options import OptimalOptions
 from msic.types import FloatArray
@@ -77,8 +78,6 @@ def _pulse_terms_dw(lam: FloatArray, n: int, ts: float) -> FloatArray:
     return E[:, :-1] - E[:, 1:]
 
 
-def _lam(w: FloatArray, z: FloatArray) -> FloatArray:
-    return (-z + 1j * np.sqrt(1 - z**2)) * w
 
 
 def rest_rows(w: FloatArray, z: FloatArray, n: int, ts: float, a_max: float,
@@ -103,7 +102,7 @@ def rest_rows(w: FloatArray, z: FloatArray, n: int, ts: float, a_max: float,
     FloatArray
         ``(2 F, n)`` rows (``4 F`` with ``zvd``) for ``F`` modes: Re then Im.
     """
-    lam = _lam(w, z)
+    lam = mode_poles(w, z)
     norm = (a_max / (np.sqrt(1 - z**2) * w * v_ref))[:, None]
     P = _pulse_terms(lam, n, ts) * norm
     blocks = [P.real, P.imag]
@@ -132,7 +131,7 @@ def _band_grid(w: FloatArray, z: FloatArray, opts: OptimalOptions, duration: flo
 def _band_terms(wb: FloatArray, zb: FloatArray, n: int, ts: float, a_max: float,
                 v_ref: float) -> FloatArray:
     """Complex rows: their value at x = a / a_max is the normalized residual vector at wb."""
-    return _pulse_terms(_lam(wb, zb), n, ts) * (a_max / (np.sqrt(1 - zb**2) * wb
+    return _pulse_terms(mode_poles(wb, zb), n, ts) * (a_max / (np.sqrt(1 - zb**2) * wb
                                                          * v_ref))[:, None]
 
 
