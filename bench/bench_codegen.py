@@ -20,9 +20,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def command() -> list[str]:
-    """The installed console script if there is one, else ``python -m msic.codegen``."""
+    """The installed console script if there is one, else ``python -m msic_codegen``."""
     script = Path(sys.executable).with_name("msic-codegen")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "msic.codegen"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "msic_codegen"]
 
 
 def timed(args: list[str], repeat: int = 5, ok=(0,)) -> float:

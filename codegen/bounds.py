@@ -2,7 +2,7 @@
 
 Residuals are per mode, normalized as the project does: amplitude * w /
 v_cruise (0: at rest; 1: an unshaped velocity step).  A float table is held to
-:data:`msic.core.modal.RESIDUAL_LIMIT`; an int32 table (:mod:`msic.codegen.counts`:
+:data:`msic.core.modal.RESIDUAL_LIMIT`; an int32 table (:mod:`msic_codegen.counts`:
 steps ``A_k`` of Eq. 2 in 1/Q count/tick^2, C counts per metre) also to what
 rounding its steps to whole units can leave.
 """
@@ -10,9 +10,9 @@ rounding its steps to whole units can leave.
 from __future__ import annotations
 
 import numpy as np
-from msic.codegen.table import DriveTable
 
 from msic.core.modal import RESIDUAL_LIMIT
+from msic_codegen.table import DriveTable
 
 __all__ = ["jerk_limit", "residual_limit", "table_jerk"]
 
@@ -60,7 +60,7 @@ def jerk_limit(tab: DriveTable) -> float:
     """The table's j_max (to rounding), or for int32 tables also 4 units of ACCEL_Q per tick.
 
     Each step rounds by half a unit and the count rounding moves a one-tick step by
-    one more (:func:`msic.codegen.counts.encode_counts`): a jump grows by at most 3 units.
+    one more (:func:`msic_codegen.counts.encode_counts`): a jump grows by at most 3 units.
 
     Parameters
     ----------

@@ -10,7 +10,7 @@ read them from here.
 
 The robust variants (zv, zvd, ei) are :data:`msic.core.robust.ROBUST_VARIANTS`.
 A new choice is one entry here plus what builds and plays it
-(:mod:`msic.codegen.table`, the templates).
+(:mod:`msic_codegen.table`, the templates).
 """
 
 from __future__ import annotations

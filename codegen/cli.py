@@ -20,16 +20,6 @@ from pathlib import Path
 from typing import Any
 
 import click
-from msic.codegen.choices import (
-    DEFAULT_TYPE,
-    QUANTIZE_MODES,
-    TABLE_FORMATS,
-    TABLE_TYPES,
-    UNITS,
-    choice_help,
-)
-from msic.codegen.service import DEFAULT_TIME_LIMIT, PlantModes
-from msic.codegen.version import __version__
 
 from msic.cli.tools import Group, usage_errors
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
@@ -37,6 +27,16 @@ from msic.core.robust import ROBUST_VARIANTS, robust_help
 from msic.errors import InputError
 from msic.grid.tick_timing import check_rate
 from msic.io.spec import load_modes_file, parse_floats, parse_ints
+from msic_codegen.choices import (
+    DEFAULT_TYPE,
+    QUANTIZE_MODES,
+    TABLE_FORMATS,
+    TABLE_TYPES,
+    UNITS,
+    choice_help,
+)
+from msic_codegen.service import DEFAULT_TIME_LIMIT, PlantModes
+from msic_codegen.version import __version__
 
 __all__ = ["CONTEXT", "format_summary", "main", "validate_cmd"]
 
@@ -143,9 +143,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     """
     if ctx.invoked_subcommand is not None:
         return
-    from msic.codegen.service import TableSpec, generate
-
     from msic.io.atomic import atomic_write_text, check_output_path
+    from msic_codegen.service import TableSpec, generate
 
     out = check_output_path(output, "output")
     given = ctx.get_parameter_source("time_limit") is click.core.ParameterSource.COMMANDLINE
@@ -181,14 +180,14 @@ def format_summary(s: dict[str, Any]) -> str:
     Parameters
     ----------
     s : dict
-        The summary (:func:`msic.codegen.service.generate`) with ``output`` and ``bytes``.
+        The summary (:func:`msic_codegen.service.generate`) with ``output`` and ``bytes``.
 
     Returns
     -------
     str
         The text.
     """
-    from msic.codegen.render import command_name
+    from msic_codegen.render import command_name
 
     lengths = s["step_lengths"]
     steps = (f"{s['m']} steps x {s['step_ticks']} ticks" if s["step_ticks"] else
@@ -250,8 +249,8 @@ def validate_cmd(header: str, freqs: str | None, zeta: str | None, band: str | N
     per mode: amplitude * w / v_cruise, the fraction of an unshaped velocity
     step's residual (0: at rest, 1: unshaped).
     """
-    from msic.codegen.service import ValidateSpec, validate_header
-    from msic.codegen.validate import check_band
+    from msic_codegen.service import ValidateSpec, validate_header
+    from msic_codegen.validate import check_band
 
     if not Path(header).is_file():
         raise InputError("header", header, "an existing header file written by msic-codegen")

@@ -2,7 +2,7 @@
 
 The harness (``templates/harness.c.j2``) prints the header's CRC as the C code
 computes it, then every setpoint of the C playback (and of the per-tick
-tables).  Each is compared with :meth:`msic.codegen.table.DriveTable.playback`:
+tables).  Each is compared with :meth:`msic_codegen.table.DriveTable.playback`:
 int32 tables must agree exactly; float tables are compiled without FMA
 contraction, so they agree to the bit too (the figure reports the largest
 difference, should a toolchain differ).
@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from msic.codegen.render import render_harness
-from msic.codegen.table import DriveTable
 
 from msic.errors import InputError
+from msic_codegen.render import render_harness
+from msic_codegen.table import DriveTable
 
 __all__ = ["C_FLAGS", "FLOAT_REL_TOL", "CompileResult", "compile_check", "find_compiler"]
 

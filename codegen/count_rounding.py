@@ -1,6 +1,6 @@
 """Rounding the step amplitudes to integers so that the move still ends where it should.
 
-The int32 encoding (:mod:`msic.codegen.counts`) scales each step amplitude ``A_k``
+The int32 encoding (:mod:`msic_codegen.counts`) scales each step amplitude ``A_k``
 (Eq. 2) to a real number of table units and must round it.  With a fixed sum
 (the move's end position, ``sum alpha_k u_k = total``) the rounding is chosen
 so that the modes' residual stays as small as the rounding allows: the end

@@ -20,17 +20,17 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from msic.codegen.count_rounding import (
+
+from msic.errors import DesignError, InputError, check_positive
+from msic.grid.tick_timing import QuantizedDesign
+from msic.types import FloatArray
+from msic_codegen.count_rounding import (
     design_state,
     least_residual_rounding,
     round_to_sum,
     round_to_weighted_sum,
     unit_responses,
 )
-
-from msic.errors import DesignError, InputError, check_positive
-from msic.grid.tick_timing import QuantizedDesign
-from msic.types import FloatArray
 
 __all__ = ["ALPHA_LIMIT", "INT32_MAX", "MIN_ALPHA_BITS", "POS_LIMIT", "RESOLUTION_LIMIT",
            "CountsEncoding", "check_position_scale", "check_resolution", "count_resolution",

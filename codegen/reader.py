@@ -2,7 +2,7 @@
 
 The header's macros and ``static const`` arrays are parsed with regular
 expressions (the generator writes one construct per line, floats as exact
-``repr`` literals), rebuilt into a :class:`msic.codegen.table.DriveTable`, and
+``repr`` literals), rebuilt into a :class:`msic_codegen.table.DriveTable`, and
 checked: the end marker (truncation), the CRC-32 of the table data against
 ``<P>_CRC32``, and that the tick counts agree with each other.
 """
@@ -15,13 +15,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from msic.codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
-from msic.codegen.render import END_MARKER
-from msic.codegen.table import DriveTable, SampleTables, replace_table
 
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import TableError
 from msic.grid.tick_timing import MAX_PLAYBACK_TICKS
+from msic_codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
+from msic_codegen.render import END_MARKER
+from msic_codegen.table import DriveTable, SampleTables, replace_table
 
 __all__ = ["HEADER_ALLOWED", "parse_header", "read_header"]
 

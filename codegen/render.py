@@ -1,7 +1,7 @@
 """The drive table as a C header, from the jinja2 templates in ``templates/``.
 
 Floats are written with Python's ``repr`` (shortest text that reads back as the
-same double), so a C compiler and :mod:`msic.codegen.reader` both recover every bit;
+same double), so a C compiler and :mod:`msic_codegen.reader` both recover every bit;
 nothing time- or machine-dependent goes in, so the same inputs give the same bytes.
 """
 
@@ -12,11 +12,11 @@ from typing import Any
 
 import jinja2
 import numpy as np
-from msic.codegen.choices import QUANTIZE_MODES, UNITS, header_note
-from msic.codegen.table import DriveTable
-from msic.codegen.version import __version__
 
 from msic.errors import TableError
+from msic_codegen.choices import QUANTIZE_MODES, UNITS, header_note
+from msic_codegen.table import DriveTable
+from msic_codegen.version import __version__
 
 __all__ = ["END_MARKER", "c_double", "c_int", "command_name", "comment_block", "header_context",
            "render_harness", "render_header", "template_text"]
@@ -25,7 +25,7 @@ END_MARKER = "/* end of msic drive table */"
 
 
 def template_text(name: str) -> str:
-    """A template's source, from the package ``msic.codegen.templates`` (``templates/``).
+    """A template's source, from the package ``msic_codegen.templates`` (``templates/``).
 
     Parameters
     ----------
@@ -39,7 +39,7 @@ def template_text(name: str) -> str:
     """
     from importlib.resources import files
 
-    return files("msic.codegen.templates").joinpath(name).read_text(encoding="utf-8")
+    return files("msic_codegen.templates").joinpath(name).read_text(encoding="utf-8")
 
 
 @cache
@@ -265,7 +265,7 @@ def command_name(quantize: str, robust: str) -> str:
     Parameters
     ----------
     quantize, robust : str
-        :data:`msic.codegen.choices.QUANTIZE_MODES` and robust variant names.
+        :data:`msic_codegen.choices.QUANTIZE_MODES` and robust variant names.
 
     Returns
     -------
@@ -286,7 +286,7 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
         The table.
     record : dict
         Figures beyond the table itself (continuous design, residuals,
-        quantization cost, notes), as :func:`msic.codegen.service.generate` computes them.
+        quantization cost, notes), as :func:`msic_codegen.service.generate` computes them.
 
     Returns
     -------

@@ -4,11 +4,11 @@
 amplitude ``A_k``, the acceleration stage ``tau_a``, cruise at ``v_cruise``,
 the whole move ``T``) for the modes ``w_i`` (rad/s) and damping ``zeta_i`` of
 a :class:`TableSpec`, puts it on the drive's tick grid
-(:mod:`msic.grid.quantize`), encodes it (:mod:`msic.codegen.counts`), builds the
-table (:mod:`msic.codegen.table`) and renders the header (:mod:`msic.codegen.render`).
+(:mod:`msic.grid.quantize`), encodes it (:mod:`msic_codegen.counts`), builds the
+table (:mod:`msic_codegen.table`) and renders the header (:mod:`msic_codegen.render`).
 :func:`validate_header` reads a header back and runs every check
-(:mod:`msic.codegen.validate`).  Neither writes a file or prints; the command line
-(:mod:`msic.codegen.cli`) only turns options into specs and writes what comes back.
+(:mod:`msic_codegen.validate`).  Neither writes a file or prints; the command line
+(:mod:`msic_codegen.cli`) only turns options into specs and writes what comes back.
 
 Residuals everywhere are per mode, normalized as the project does:
 amplitude * w_i / v_cruise (0: at rest; 1: an unshaped velocity step).
@@ -21,20 +21,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from msic.codegen.choices import DEFAULT_TYPE, QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
-from msic.codegen.counts import check_position_scale
-
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import InputError, check_positive
 from msic.grid.tick_timing import check_nyquist, check_rate
 from msic.io.spec import DesignSpec
+from msic_codegen.choices import DEFAULT_TYPE, QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
+from msic_codegen.counts import check_position_scale
 
 if TYPE_CHECKING:
-    from msic.codegen.validate import ValidationReport
-
     from msic.core.design import DesignModes
     from msic.plant.slosh_model import ModalModel
+    from msic_codegen.validate import ValidationReport
 
 __all__ = ["DEFAULT_TIME_LIMIT", "PLANT_SLOSH_MODES", "Generated", "PlantModes", "TableSpec",
            "ValidateSpec", "generate", "validate_header"]
@@ -89,7 +87,7 @@ class TableSpec:
     """Everything a drive table is generated from, validated on construction.
 
     ``freqs`` (rad/s) None: the modes of ``plant``; ``zetas`` None: the plant's
-    damping, or 0.  ``dtype`` None: :data:`msic.codegen.choices.DEFAULT_TYPE` of the
+    damping, or 0.  ``dtype`` None: :data:`msic_codegen.choices.DEFAULT_TYPE` of the
     units.  ``time_limit`` None: :data:`DEFAULT_TIME_LIMIT` (a limit given is only
     allowed with ``quantize='optimal'``).  ``j_max`` m/s^3, None: no jerk limit.
 
@@ -192,7 +190,7 @@ class Generated:
 def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
            jerk_peak: float) -> list[str]:
     """The header's resolution and jerk notes (empty when there is nothing to say)."""
-    from msic.codegen.bounds import residual_limit
+    from msic_codegen.bounds import residual_limit
 
     notes = []
     if count_res is not None:
@@ -239,15 +237,14 @@ def generate(spec: TableSpec) -> Generated:
     MsicError
         Inputs the designer refuses (InputError), or no table as asked (DesignError).
     """
-    from msic.codegen.bounds import jerk_limit, table_jerk
-    from msic.codegen.counts import check_resolution, encode_counts, target_counts
-    from msic.codegen.render import comment_block, render_header
-    from msic.codegen.table import build_table
-
     from msic.core.move import plan_move
     from msic.errors import DesignError
     from msic.grid.quantize import quantize_exact, quantize_optimal, quantize_round
     from msic.grid.tick_timing import sparse_frequencies
+    from msic_codegen.bounds import jerk_limit, table_jerk
+    from msic_codegen.counts import check_resolution, encode_counts, target_counts
+    from msic_codegen.render import comment_block, render_header
+    from msic_codegen.table import build_table
 
     r, c, distance, units = spec.rate, spec.counts_per_m, spec.distance, spec.units
     dm = spec.modes
@@ -348,7 +345,7 @@ class ValidateSpec:
 
 
 def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
-    """Read a header back and run every check of :mod:`msic.codegen.validate` on it.
+    """Read a header back and run every check of :mod:`msic_codegen.validate` on it.
 
     Parameters
     ----------
@@ -369,14 +366,13 @@ def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
     DesignError
         The crane model's ratios out of range.
     """
-    from msic.codegen.reader import parse_header
-    from msic.codegen.validate import ValidationReport, validate_table
-
     from msic.errors import TableError
+    from msic_codegen.reader import parse_header
+    from msic_codegen.validate import ValidationReport, validate_table
 
     p = Path(path)
     if spec.compile:
-        from msic.codegen.compile import find_compiler
+        from msic_codegen.compile import find_compiler
 
         find_compiler()
     model = spec.plant.model() if spec.plant is not None else None

@@ -1,7 +1,7 @@
 """The drive table: what the header holds, its tick-by-tick playback and its CRC.
 
 A :class:`DriveTable` is built from a :class:`msic.grid.tick_timing.QuantizedDesign`
-(:func:`build_table`) or read back from a header (:mod:`msic.codegen.reader`); both
+(:func:`build_table`) or read back from a header (:mod:`msic_codegen.reader`); both
 give the same object, so the playback below is the reference the C routine is
 checked against, tick for tick.
 
@@ -11,7 +11,7 @@ tick k, ``accel[k]`` is held over [k, k+1), the last one is 0):
 - ``int32`` tables (drive counts): exact integer state ``v`` (1/Q count/tick)
   and ``x2`` (1/(2Q) count): ``x2 += 2 v + a; v += a``, computed here as
   cumulative sums of the exact integer increments (numpy int64, no overflow by
-  construction, see :func:`msic.codegen.counts.encode_counts`), setpoint
+  construction, see :func:`msic_codegen.counts.encode_counts`), setpoint
   ``floor((x2 + Q) / (2Q))``;
 - ``float`` tables (IEEE double): ``x += (v + 0.5 a h) h; v += a h`` with
   ``h = 1 / rate``, the same operations in the same order as the C routine
@@ -26,8 +26,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from msic.codegen.counts import INT32_MAX, CountsEncoding
-from msic.codegen.version import __version__
 from numpy.typing import NDArray
 
 from msic.core.design import DesignModes, design_modes
@@ -36,6 +34,8 @@ from msic.core.profile import Profile
 from msic.errors import DesignError, InputError
 from msic.grid.tick_timing import MAX_PLAYBACK_TICKS, QuantizedDesign, TickTiming
 from msic.types import FloatArray, IntArray
+from msic_codegen.counts import INT32_MAX, CountsEncoding
+from msic_codegen.version import __version__
 
 __all__ = ["MAX_SAMPLES", "DriveTable", "Playback", "SampleTables", "build_table",
            "crc_of_items", "replace_table"]
@@ -321,7 +321,7 @@ def build_table(qd: QuantizedDesign, *, units: str = "si", dtype: str = "float",
     qd : QuantizedDesign
         The move on the tick grid.
     units, dtype, fmt, prefix, robust : str
-        Choices of :mod:`msic.codegen.choices`; the name prefix; the robust variant.
+        Choices of :mod:`msic_codegen.choices`; the name prefix; the robust variant.
     counts_per_m : float
         Counts per metre.
     encoding : CountsEncoding, optional

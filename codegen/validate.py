@@ -28,8 +28,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from msic.codegen.bounds import jerk_limit, residual_limit, table_jerk
-from msic.codegen.table import DriveTable, build_table
 
 from msic.core.modal import check_modes, modal_state, residual_amplitude
 from msic.core.move import Move, plan_move
@@ -44,6 +42,8 @@ from msic.grid.tick_timing import (
     tick_cost_bound,
 )
 from msic.types import FloatArray
+from msic_codegen.bounds import jerk_limit, residual_limit, table_jerk
+from msic_codegen.table import DriveTable, build_table
 
 __all__ = ["Check", "ValidationReport", "check_band", "validate_table"]
 
@@ -128,7 +128,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     Parameters
     ----------
     tab : DriveTable
-        The table (:func:`msic.codegen.reader.parse_header`).
+        The table (:func:`msic_codegen.reader.parse_header`).
     declared_crc : int
         The CRC the header declares.
     problems : list of str
@@ -296,7 +296,7 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
     if tab.samples is not None:
         _samples_check(rep, tab)
     if compile_header is not None:
-        from msic.codegen.compile import compile_check
+        from msic_codegen.compile import compile_check
 
         res = compile_check(compile_header, tab)
         what = ("int32: exact" if is_int else "float: bitwise" if res.steps_identical else

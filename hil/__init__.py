@@ -1,7 +1,7 @@
 """Hardware-in-the-loop over CAN: stream a drive table to a (virtual) CiA 402 drive.
 
-``msic-hil stream`` (:mod:`msic.hil.cli`) is the bridge; ``msic-drive``
-(:mod:`msic.hil.drive_cli`) the virtual drive whose axis moves the simulated crane.
+``msic-hil stream`` (:mod:`msic_hil.cli`) is the bridge; ``msic-drive``
+(:mod:`msic_hil.drive_cli`) the virtual drive whose axis moves the simulated crane.
 Both speak CANopen (CiA 301/402); the drive's objects are defined once, in
 ``hil/msic_drive.eds``.
 """

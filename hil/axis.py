@@ -3,7 +3,7 @@
 :class:`Axis` is pure: one call of :meth:`Axis.cycle` is one drive period
 (virtual time: the crane is stepped by exactly one period whatever the host's
 timing), with the controlword, mode and target the communication layer
-(:mod:`msic.hil.drive`, CANopen) applied at that SYNC.  It knows nothing of frames.
+(:mod:`msic_hil.drive`, CANopen) applied at that SYNC.  It knows nothing of frames.
 
 Faults (a target beyond the drive's v_max / a_max, ``watchdog_cycles`` cycles
 without a setpoint, a communication fault the drive reports with
@@ -11,7 +11,7 @@ without a setpoint, a communication fault the drive reports with
 stop deceleration (0x6085, never above the drive's a_max) from the axis'
 present velocity to rest, then the fault state.  Target checks allow for the
 counts' rounding and no more: 1 count of velocity, and the windowed second
-differences of :mod:`msic.hil.accel_guard` for the acceleration.
+differences of :mod:`msic_hil.accel_guard` for the acceleration.
 """
 
 from __future__ import annotations

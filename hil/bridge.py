@@ -1,9 +1,9 @@
 """The bridge: a CANopen master that streams a table's targets to a CiA 402 drive in CSP.
 
-Set-up (:mod:`msic.hil.master`, canopen's client): boot, identity, PDOs, CSP, NMT
+Set-up (:mod:`msic_hil.master`, canopen's client): boot, identity, PDOs, CSP, NMT
 start.  Then every cycle n one RPDO (controlword, target) goes out before
 SYNC n, which the drive applies (CiA 301 synchronous RPDO), and the drive's
-TPDOs of that SYNC come back (:mod:`msic.hil.feedback`).  Where SYNC comes from is
+TPDOs of that SYNC come back (:mod:`msic_hil.feedback`).  Where SYNC comes from is
 a choice (``SYNC_SOURCES``):
 
 - ``bridge``: the bridge sends SYNC n right after RPDO n at the absolute

@@ -1,8 +1,8 @@
 """The bridge's cycle: one RPDO per SYNC, on the bridge's schedule or the bus's SYNC.
 
 Every frame the bridge sends or sees goes through :meth:`Cyclic.take_frame`
-(counted, logged, decoded into :class:`~msic.hil.feedback.Feedback`).  Cycle n
-is RPDO n, applied by the drive at SYNC n (see :mod:`msic.hil.bridge` for the two
+(counted, logged, decoded into :class:`~msic_hil.feedback.Feedback`).  Cycle n
+is RPDO n, applied by the drive at SYNC n (see :mod:`msic_hil.bridge` for the two
 SYNC sources).
 """
 

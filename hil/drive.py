@@ -7,16 +7,16 @@ heartbeat producer, the EMCY producer.  Around it the drive adds what a
 CiA 301/402 drive does and the library leaves to the application, one idea a
 module:
 
-- :mod:`msic.hil.drive_nmt`: SDO is not served in stopped; PDOs only in
+- :mod:`msic_hil.drive_nmt`: SDO is not served in stopped; PDOs only in
   operational; reset node and reset communication restore the EDS values and
   boot again; leaving operational while enabled is reacted to as 0x6007 says
   (1: fault, 3: quick stop); the master's heartbeat (0x1016, EMCY 0x8130).
-- :mod:`msic.hil.drive_pdo` (tables, RPDOs at their SYNC, TPDOs) and
-  :mod:`msic.hil.drive_sdo` (what a write may store, CiA 301 abort codes).
-- :mod:`msic.hil.drive_emcy`: EMCY, error code 0x603F, register 0x1001, history 0x1003.
+- :mod:`msic_hil.drive_pdo` (tables, RPDOs at their SYNC, TPDOs) and
+  :mod:`msic_hil.drive_sdo` (what a write may store, CiA 301 abort codes).
+- :mod:`msic_hil.drive_emcy`: EMCY, error code 0x603F, register 0x1001, history 0x1003.
 - Monitoring in the axis: ``watchdog_cycles`` SYNCs without a target while
   enabled (EMCY 0x8250); no SYNC at all while the axis may move (the drive
-  runs on its own clock, :mod:`msic.hil.drive_loop`, and trips the watchdog); each
+  runs on its own clock, :mod:`msic_hil.drive_loop`, and trips the watchdog); each
   ends in the fault reaction, the quick-stop ramp to rest.
 
 Time is virtual: each SYNC advances the axis and the crane by the
@@ -86,7 +86,7 @@ class _Node(canopen.LocalNode):
 
 
 class CanopenDrive:
-    """One virtual drive node; :func:`msic.hil.drive_loop.run_drive` serves it on a bus.
+    """One virtual drive node; :func:`msic_hil.drive_loop.run_drive` serves it on a bus.
 
     Parameters
     ----------

@@ -3,7 +3,7 @@
 CiA 301 / 402 names: EMCY (emergency object, COB-ID 0x1014), error register
 (0x1001), pre-defined error field (0x1003, the last 8 codes, newest first),
 error code (0x603F, the code of the fault the axis is in).  Each EMCY carries
-the fault's :class:`~msic.hil.axis.Reason` and the SYNC cycle in its
+the fault's :class:`~msic_hil.axis.Reason` and the SYNC cycle in its
 manufacturer-specific bytes, so a master can say at which tick the drive stopped.
 """
 

@@ -2,7 +2,7 @@
 
 A PDO is read off the dictionary (communication 0x14xx / 0x18xx, mapping
 0x16xx / 0x1Axx) whenever one of those objects is written (the checks are
-:mod:`msic.hil.drive_sdo`'s).  RPDOs and TPDOs run only in NMT operational.
+:mod:`msic_hil.drive_sdo`'s).  RPDOs and TPDOs run only in NMT operational.
 Synchronous RPDOs (transmission type 0..240) are held and applied at the next
 SYNC, the rest at once; an RPDO mapping 0x2007 (the SYNC it is for) is held
 until that SYNC, and dropped if it comes late (a target is never applied at a

@@ -42,7 +42,7 @@ class EmbeddedDrive:
     eds : str, optional
         Another EDS for the drive to serve.
     clock : callable
-        The drive's supervision clock (:class:`~msic.hil.drive.CanopenDrive`) [time.monotonic].
+        The drive's supervision clock (:class:`~msic_hil.drive.CanopenDrive`) [time.monotonic].
 
     Raises
     ------

@@ -2,7 +2,7 @@
 
 Everything here is canopen's own client code (``RemoteNode``: SDO client,
 NMT master, PDO maps saved by SDO, EMCY consumer, heartbeat consumer) run on a
-:class:`~msic.hil.conet.BusNetwork`; the bridge (:mod:`msic.hil.bridge`) only adds the
+:class:`~msic_hil.conet.BusNetwork`; the bridge (:mod:`msic_hil.bridge`) only adds the
 cyclic part: one RPDO per SYNC, and the TPDOs read back.
 
 The start-up sequence (docs/hil.md shows it as ``candump`` prints it):

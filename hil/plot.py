@@ -22,7 +22,7 @@ def plot_run(bridge: Bridge, path: str | Path) -> None:
     Parameters
     ----------
     bridge : Bridge
-        A bridge after :meth:`~msic.hil.bridge.Bridge.run`.
+        A bridge after :meth:`~msic_hil.bridge.Bridge.run`.
     path : str or Path
         The PNG written.
     """

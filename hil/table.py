@@ -1,7 +1,7 @@
 """What the bridge streams: a drive table's per-tick targets in counts.
 
 Read from a generated ``drive_table.h`` with the code generator's validating
-reader (``msic.codegen.reader.read_header``), or built from a profile (tests,
+reader (``msic_codegen.reader.read_header``), or built from a profile (tests,
 benchmarks).  Target k is the playback's ``position_counts[k]``.
 """
 
@@ -115,7 +115,7 @@ def load_table(path: str | Path) -> StreamTable:
     p = Path(path)
     if not p.is_file():
         raise InputError("table", str(p), "an existing drive_table.h written by msic-codegen")
-    from msic.codegen.reader import read_header
+    from msic_codegen.reader import read_header
 
     try:
         dt = read_header(p)

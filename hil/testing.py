@@ -64,9 +64,9 @@ def write_default_header(path: Path) -> Path:
     Path
         ``path``.
     """
-    cmd = [sys.executable, "-m", "msic.codegen", "--rate", "1000", "-o", str(path)]
+    cmd = [sys.executable, "-m", "msic_codegen", "--rate", "1000", "-o", str(path)]
     try:
-        from msic.codegen import cli  # noqa: F401
+        from msic_codegen import cli  # noqa: F401
     except ImportError:
         return _header_from_api(path)
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=120)
@@ -74,11 +74,10 @@ def write_default_header(path: Path) -> Path:
 
 
 def _header_from_api(path: Path) -> Path:
-    from msic.codegen.render import render_header
-    from msic.codegen.table import build_table
-
     from msic.core.design import design_modes
     from msic.grid.quantize import quantize_exact
+    from msic_codegen.render import render_header
+    from msic_codegen.table import build_table
 
     qd = quantize_exact(design_modes(NOMINAL_FREQS), 1000, NOMINAL_A_MAX, NOMINAL_V_MAX, 1.5)
     path.write_text(render_header(build_table(qd)), encoding="utf-8")

@@ -42,7 +42,8 @@ def crane_model(crane):
 def default_header(tmp_path_factory) -> Path:
     """``msic-codegen --rate 1000`` on its defaults, written once per session."""
     from click.testing import CliRunner
-    from msic.codegen.cli import main
+
+    from msic_codegen.cli import main
 
     path = tmp_path_factory.mktemp("default_table") / "drive_table.h"
     res = CliRunner().invoke(main, ["--rate", "1000", "-o", str(path)])

@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-CLIS = {"msic": "msic.cli", "msic-codegen": "msic.codegen.cli", "msic-hil": "msic.hil.cli",
-        "msic-drive": "msic.hil.drive_cli"}
+CLIS = {"msic": "msic.cli", "msic-codegen": "msic_codegen.cli", "msic-hil": "msic_hil.cli",
+        "msic-drive": "msic_hil.drive_cli"}
 
 
 @pytest.mark.parametrize("cli,args,want", [

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from msic.codegen.cli import main
+
+from msic_codegen.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ("--freqs", "4.707,6.275,10.98")
@@ -217,10 +218,10 @@ def test_validate_usage_errors(tmp_path):
 def test_console_entry_point_runs_without_traceback(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     out = tmp_path / "drive_table.h"
-    ok = subprocess.run([sys.executable, "-m", "msic.codegen", "--rate", "1000", "-o", str(out)],
+    ok = subprocess.run([sys.executable, "-m", "msic_codegen", "--rate", "1000", "-o", str(out)],
                         capture_output=True, text=True, cwd=ROOT, env=env)
     assert ok.returncode == 0 and out.exists(), ok.stderr
-    bad = subprocess.run([sys.executable, "-m", "msic.codegen", "--rate", "2.5", "-o", str(out)],
+    bad = subprocess.run([sys.executable, "-m", "msic_codegen", "--rate", "2.5", "-o", str(out)],
                          capture_output=True, text=True, cwd=ROOT, env=env)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert bad.stderr.startswith("error: rate=2.5")
@@ -266,8 +267,8 @@ def test_optimal_refuses_what_its_lp_does_not_model(tmp_path):
 
 @pytest.mark.parametrize("units", ["si", "counts"])
 def test_jerk_limited_optimal_table_keeps_j_max_at_every_tick(tmp_path, units):
-    from msic.codegen.bounds import table_jerk
-    from msic.codegen.reader import parse_header
+    from msic_codegen.bounds import table_jerk
+    from msic_codegen.reader import parse_header
 
     extra = ("--units", "counts") if units == "counts" else ()
     out, s = gen(tmp_path, *extra, "--quantize", "optimal", "--j-max", "5", name="j.h")

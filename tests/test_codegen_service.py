@@ -1,4 +1,4 @@
-"""msic.codegen.service: specs validate on construction; generate is pure, what the CLI writes."""
+"""msic_codegen.service: specs validate on construction; generate is pure, what the CLI writes."""
 
 from __future__ import annotations
 
@@ -6,12 +6,12 @@ from pathlib import Path
 
 import click
 import pytest
-from msic.codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
-from msic.codegen.cli import main
-from msic.codegen.service import PlantModes, TableSpec, ValidateSpec, generate, validate_header
 
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import InputError
+from msic_codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
+from msic_codegen.cli import main
+from msic_codegen.service import PlantModes, TableSpec, ValidateSpec, generate, validate_header
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import can
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from msic.hil.busload import bus_load, crc15, cycle_load, frame_bits, stuff_count
+
+from msic_hil.busload import bus_load, crc15, cycle_load, frame_bits, stuff_count
 
 
 def _stuff_reference(bits: str) -> int:

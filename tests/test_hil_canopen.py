@@ -3,7 +3,7 @@
 Everything on the master side here is the canopen library's unmodified code
 (its SDO client, PDO maps saved by SDO, NMT master, EMCY consumer, the CiA 402
 state machine of ``BaseNode402``, its SYNC producer); the drive is
-``msic-drive``'s :class:`msic.hil.drive.CanopenDrive` on the other end of a
+``msic-drive``'s :class:`msic_hil.drive.CanopenDrive` on the other end of a
 python-can virtual bus.
 """
 
@@ -21,13 +21,14 @@ import canopen
 import numpy as np
 import pytest
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
-from msic.hil import od as O
-from msic.hil.axis import DriveConfig
-from msic.hil.drive import CanopenDrive
-from msic.hil.drive_loop import run_drive
-from msic.hil.residual import predict_residual
-from msic.hil.table import load_table
-from msic.hil.testing import default_plant, write_default_header
+
+from msic_hil import od as O
+from msic_hil.axis import DriveConfig
+from msic_hil.drive import CanopenDrive
+from msic_hil.drive_loop import run_drive
+from msic_hil.residual import predict_residual
+from msic_hil.table import load_table
+from msic_hil.testing import default_plant, write_default_header
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Property tests of the CiA 402 state machine (msic.hil.cia402) and the axis (msic.hil.axis).
+"""Property tests of the CiA 402 state machine (msic_hil.cia402) and the axis (msic_hil.axis).
 
 Random controlword sequences, with faults, quick stops, missing and out-of-limit
 targets interleaved: every state reached is a successor the CiA 402 table of
@@ -19,11 +19,12 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
-from msic.hil import cia402
-from msic.hil.accel_guard import ROUNDING
-from msic.hil.axis import Axis, DriveConfig, Reason
-from msic.hil.cia402 import State
-from msic.hil.plant_stepper import ModalPlant
+
+from msic_hil import cia402
+from msic_hil.accel_guard import ROUNDING
+from msic_hil.axis import Axis, DriveConfig, Reason
+from msic_hil.cia402 import State
+from msic_hil.plant_stepper import ModalPlant
 
 NR, SOD, RTSO, SO, OE, QSA, FRA, F = (
     State.NOT_READY_TO_SWITCH_ON, State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON,

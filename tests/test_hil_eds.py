@@ -8,9 +8,9 @@ from pathlib import Path
 import canopen
 import pytest
 from canopen.objectdictionary import ODVariable
-from msic.hil import od as O
 
 from msic.errors import BusError
+from msic_hil import od as O
 
 CIA301 = (0x1000, 0x1001, 0x1003, 0x1005, 0x1006, 0x1014, 0x1017, 0x1018,
           *range(0x1400, 0x1404), *range(0x1600, 0x1604), *range(0x1800, 0x1804),
@@ -81,8 +81,9 @@ def test_a_rate_0x60c2_cannot_express_is_refused() -> None:
 def test_every_object_a_bridge_run_touches_is_in_the_eds() -> None:
     """Read off the bus: the index of every SDO request and every mapped entry written."""
     import can
-    from msic.hil.bridge import BridgeOptions
-    from msic.hil.testing import fast, move_table, run_embedded
+
+    from msic_hil.bridge import BridgeOptions
+    from msic_hil.testing import fast, move_table, run_embedded
 
     class Frames(can.Listener):
         def __init__(self) -> None:

@@ -13,10 +13,11 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from msic.hil import od as O
-from msic.hil.bridge import Bridge, BridgeOptions
-from msic.hil.cia402 import State
-from msic.hil.testing import fast, move_table, run_embedded, write_default_header
+
+from msic_hil import od as O
+from msic_hil.bridge import Bridge, BridgeOptions
+from msic_hil.cia402 import State
+from msic_hil.testing import fast, move_table, run_embedded, write_default_header
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +137,7 @@ def test_a_drive_that_never_boots_is_named_after_a_bounded_time(short: object) -
 def test_a_table_beyond_the_drives_own_limits_is_refused_before_it_moves() -> None:
     fast_move = move_table(0.3)
     counts = fast_move.position_counts * 2                 # twice the acceleration
-    from msic.hil.table import StreamTable
+    from msic_hil.table import StreamTable
 
     tab = StreamTable(fast_move.rate, fast_move.counts_per_m, counts)
     s = run_embedded(tab, options=fast()).summary
@@ -146,7 +147,7 @@ def test_a_table_beyond_the_drives_own_limits_is_refused_before_it_moves() -> No
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ)
     env.pop("CAN_INTERFACE", None)
-    return subprocess.run([sys.executable, "-c", "from msic.hil.cli import main; main()", *args],
+    return subprocess.run([sys.executable, "-c", "from msic_hil.cli import main; main()", *args],
                           capture_output=True, text=True, env=env, timeout=180)
 
 
@@ -195,7 +196,7 @@ def test_cli_refuses_what_would_stream_wrongly(header: Path, args: tuple[str, ..
     base = dict(os.environ)
     base.pop("CAN_INTERFACE", None)
     base.update(env)
-    p = subprocess.run([sys.executable, "-c", "from msic.hil.cli import main; main()", "stream",
+    p = subprocess.run([sys.executable, "-c", "from msic_hil.cli import main; main()", "stream",
                         str(header), *args], capture_output=True, text=True, env=base,
                        timeout=120)
     assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
@@ -207,7 +208,7 @@ def test_cli_refuses_what_would_stream_wrongly(header: Path, args: tuple[str, ..
                                        (("--sync-timeout", "-1"), "error: sync-timeout=-1"),
                                        (("--interface", "socketcann"), "error: interface=")])
 def test_msic_drive_refuses_bad_options(args: tuple[str, ...], want: str) -> None:
-    p = subprocess.run([sys.executable, "-c", "from msic.hil.drive_cli import main; main()", *args],
+    p = subprocess.run([sys.executable, "-c", "from msic_hil.drive_cli import main; main()", *args],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
     assert "Traceback" not in p.stderr
@@ -245,7 +246,7 @@ def test_two_ctrl_c_50_ms_apart_still_end_at_rest_with_a_complete_log(
     log = tmp_path / "run.log"
     env = dict(os.environ)
     env.pop("CAN_INTERFACE", None)
-    p = subprocess.Popen([sys.executable, "-c", "from msic.hil.cli import main; main()", "stream",
+    p = subprocess.Popen([sys.executable, "-c", "from msic_hil.cli import main; main()", "stream",
                           str(header), "--json", "--log", str(log)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     assert p.stderr is not None and "streaming" in p.stderr.readline()

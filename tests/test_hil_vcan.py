@@ -23,8 +23,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from msic.hil.table import load_table
-from msic.hil.testing import write_default_header
+
+from msic_hil.table import load_table
+from msic_hil.testing import write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
 SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.025")
@@ -60,7 +61,7 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
     header = write_default_header(tmp_path / "drive_table.h")
     log = tmp_path / "run.blf"
     drive = subprocess.Popen(
-        _cmd("msic-drive", "msic.hil.drive_cli")
+        _cmd("msic-drive", "msic_hil.drive_cli")
         + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
            "--sync-timeout", "60", "--timeout", "800"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -69,7 +70,7 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
         ready = drive.stderr.readline()           # printed once its bus is open
         assert "msic-drive node 1" in ready, ready + drive.stderr.read()
         bridge = subprocess.run(
-            _cmd("msic-hil", "msic.hil.cli") + ["stream", str(header), "--interface", "socketcan",
+            _cmd("msic-hil", "msic_hil.cli") + ["stream", str(header), "--interface", "socketcan",
                                            "--channel", CHANNEL, "--json", "--log", str(log),
                                            "--response-timeout", "60", "--settle", "0.3",
                                            "--sync-period", SYNC_PERIOD,

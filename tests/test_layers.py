@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SOURCES = {"msic": ROOT / "msic", "msic.codegen": ROOT / "codegen", "msic.hil": ROOT / "hil"}
+SOURCES = {"msic": ROOT / "msic", "msic_codegen": ROOT / "codegen", "msic_hil": ROOT / "hil"}
 BASE = {"msic.errors", "msic.types"}
 ALLOWED = {
     "msic.errors": set(),
@@ -23,12 +23,14 @@ ALLOWED = {
                         "msic.studies"},
     "msic": BASE | {"msic.core", "msic.baselines"},
 }
-ALLOWED["msic.codegen"] = ALLOWED["msic.cli"] | {"msic.cli"}
-ALLOWED["msic.hil"] = ALLOWED["msic.codegen"] | {"msic.codegen"}
+ALLOWED["msic_codegen"] = ALLOWED["msic.cli"] | {"msic.cli"}
+ALLOWED["msic_hil"] = ALLOWED["msic_codegen"] | {"msic_codegen"}
 
 
 def layer(module: str) -> str:
     parts = module.split(".")
+    if parts[0] in ("msic_codegen", "msic_hil"):
+        return parts[0]
     if parts[0] != "msic":
         return ""
     if len(parts) == 1 or parts[1] == "__init__":
@@ -41,8 +43,6 @@ def modules() -> list[tuple[str, Path]]:
     for prefix, folder in SOURCES.items():
         for path in sorted(folder.rglob("*.py")):
             rel = path.relative_to(folder).with_suffix("").parts
-            if prefix == "msic" and rel[0] in ("codegen", "hil"):
-                continue
             out.append((".".join((prefix, *rel)), path))
     return out
 
@@ -60,7 +60,7 @@ def imports(module: str, path: Path) -> set[str]:
                 found.add(".".join(base + ([node.module] if node.module else [])))
             elif node.module:
                 found.add(node.module)
-    return {m for m in found if m == "msic" or m.startswith("msic.")}
+    return {m for m in found if layer(m)}
 
 
 @pytest.mark.parametrize("module,path", modules(), ids=[m for m, _ in modules()])
@@ -75,7 +75,7 @@ def test_a_module_imports_only_its_own_and_lower_layers(module: str, path: Path)
 def test_the_checker_sees_a_violation() -> None:
     # the rule is not vacuous: core importing the CLI would be caught
     assert "msic.cli" not in ALLOWED["msic.core"]
-    assert layer("msic.cli.main") == "msic.cli" and layer("msic.codegen.cli") == "msic.codegen"
+    assert layer("msic.cli.main") == "msic.cli" and layer("msic_codegen.cli") == "msic_codegen"
     assert any("msic.core" in {layer(m) for m in imports(mod, p)}
                for mod, p in modules() if layer(mod) == "msic.grid")
 
