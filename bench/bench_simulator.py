@@ -41,7 +41,7 @@ def main() -> None:
     edges = np.unique(np.concatenate((np.arange(0.0, 6.0 + 5e-4, 1e-3), cmd.profile.t)))
     grid = Profile(edges, cmd.profile.accel(0.5 * (edges[:-1] + edges[1:])))
     print(f"plant: {plant.n_modes} modes, "
-          + ", ".join(f"{w:.3f}" for w in plant.omegas) + " rad/s")
+          + ", ".join(f"{w:.3f}" for w in plant.freqs) + " rad/s")
     print(f"command: {cmd.label}, {cmd.m} steps, tau_a = {cmd.tau_a:.4f} s, T = {cmd.T:.4f} s; "
           f"record {t.size} samples at 1 kHz; tick grid {grid.a.size} intervals")
 

@@ -143,8 +143,8 @@ def design_state(qd: QuantizedDesign) -> NDArray[Any]:
     from msic.core.modal import modal_state
 
     dm = qd.modes
-    st = modal_state(qd.profile, dm.omegas, dm.zetas)
-    return _complex_state(st.q, st.qdot, dm.omegas, dm.zetas)
+    st = modal_state(qd.profile, dm.freqs, dm.zetas)
+    return _complex_state(st.q, st.qdot, dm.freqs, dm.zetas)
 
 
 def unit_responses(qd: QuantizedDesign) -> NDArray[Any]:
@@ -171,9 +171,9 @@ def unit_responses(qd: QuantizedDesign) -> NDArray[Any]:
     for k in range(qd.m):
         t0, t1 = start[k], start[k] + L[k] / qd.rate
         times = np.array([t0, t1, t0 + off, t1 + off])
-        q, qdot = jump_state(times, np.array([1.0, -1.0, -1.0, 1.0]), dm.omegas, dm.zetas,
+        q, qdot = jump_state(times, np.array([1.0, -1.0, -1.0, 1.0]), dm.freqs, dm.zetas,
                              t_end)
-        cols.append(_complex_state(q, qdot, dm.omegas, dm.zetas))
+        cols.append(_complex_state(q, qdot, dm.freqs, dm.zetas))
     return np.stack(cols, axis=1)
 
 

@@ -135,14 +135,14 @@ def target_counts(distance: float, counts_per_m: float) -> int:
     return int(p)
 
 
-def count_resolution(counts_per_m: float, omegas: FloatArray, v_cruise: float) -> float:
+def count_resolution(counts_per_m: float, freqs: FloatArray, v_cruise: float) -> float:
     """Half a count as a fraction of the smallest unshaped residual ``v_cruise / w_max``.
 
     Parameters
     ----------
     counts_per_m : float
         C, counts per metre.
-    omegas : FloatArray
+    freqs : FloatArray
         The modes, rad/s.
     v_cruise : float
         m/s.
@@ -152,10 +152,10 @@ def count_resolution(counts_per_m: float, omegas: FloatArray, v_cruise: float) -
     float
         ``0.5 / C / (v_cruise / max w)``.
     """
-    return 0.5 / counts_per_m / (v_cruise / float(np.max(omegas)))
+    return 0.5 / counts_per_m / (v_cruise / float(np.max(freqs)))
 
 
-def check_resolution(counts_per_m: float, omegas: FloatArray, v_cruise: float) -> float:
+def check_resolution(counts_per_m: float, freqs: FloatArray, v_cruise: float) -> float:
     """:func:`count_resolution`, refused above :data:`RESOLUTION_LIMIT` (1 %).
 
     Rounding each setpoint to a count moves the jib by up to half a count; a
@@ -164,7 +164,7 @@ def check_resolution(counts_per_m: float, omegas: FloatArray, v_cruise: float) -
 
     Parameters
     ----------
-    counts_per_m, omegas, v_cruise
+    counts_per_m, freqs, v_cruise
         As for :func:`count_resolution`.
 
     Returns
@@ -177,9 +177,9 @@ def check_resolution(counts_per_m: float, omegas: FloatArray, v_cruise: float) -
     DesignError
         Half a count is more than 1 % of ``v / w_max`` for this move.
     """
-    w = float(np.max(omegas))
+    w = float(np.max(freqs))
     scale = v_cruise / w
-    frac = count_resolution(counts_per_m, omegas, v_cruise)
+    frac = count_resolution(counts_per_m, freqs, v_cruise)
     if frac > RESOLUTION_LIMIT:
         need = 0.5 / (RESOLUTION_LIMIT * scale)
         raise DesignError(
@@ -260,7 +260,7 @@ def encode_counts(qd: QuantizedDesign, counts_per_m: float,
         if total is not None:
             # each step may round either way (the sum fixed): the way that leaves least residual
             unit = rate**2 / (q * c)                     # m/s^2 per unit of accel_q
-            w = qd.modes.omegas[:, None]                # residuals are compared as amp * w
+            w = qd.modes.freqs[:, None]                # residuals are compared as amp * w
             alpha = least_residual_rounding(real, alpha, a_lim, unit_responses(qd) * unit * w,
                                             design_state(qd) * w[:, 0])
     return CountsEncoding(c, q, tuple(alpha), p)

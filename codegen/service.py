@@ -67,7 +67,7 @@ class PlantModes:
         Returns
         -------
         ModalModel
-            Its omegas (rad/s), zetas, participations.
+            Its freqs (rad/s), zetas, participations.
 
         Raises
         ------
@@ -148,7 +148,7 @@ class TableSpec:
             raise InputError("type", self.dtype, "float with --units si (int32 tables are "
                              "drive counts: add --units counts --counts-per-m N)")
         dm = self.design_spec().modes()
-        check_nyquist(self.rate, dm.omegas)
+        check_nyquist(self.rate, dm.freqs)
         put("modes", dm)
         put("a_max", check_positive("a_max", self.a_max, "m/s^2"))
         put("v_max", check_positive("v_max", self.v_max, "m/s"))
@@ -173,7 +173,7 @@ class TableSpec:
         f, z = self.freqs, self.zetas
         if f is None:
             model = self.plant.model()
-            f = tuple(float(w) for w in model.omegas)
+            f = tuple(float(w) for w in model.freqs)
             if z is None:
                 z = tuple(float(x) for x in model.zetas)
         return DesignSpec(f, z, self.robust, self.zvd_modes, self.band, self.ei_modes)
@@ -258,7 +258,7 @@ def generate(spec: TableSpec) -> Generated:
     else:
         rounded = quantize_round(ref, r, spec.a_max)
         qd, alt = (exact, rounded) if spec.quantize == "exact" else (rounded, exact)
-    modes_w = dm.omegas[:dm.n_modes]
+    modes_w = dm.freqs[:dm.n_modes]
     count_res = enc = None
     if units == "counts":
         count_res = check_resolution(c, modes_w, qd.v_cruise)
@@ -269,7 +269,7 @@ def generate(spec: TableSpec) -> Generated:
     res, amp = tab.residual()
     alt_res, _ = build_table(alt).residual()
     warnings = [f"{w:.6g} rad/s has only {s:.3g} samples per period at {r} Hz (< 10)"
-                for w, s in sparse_frequencies(r, dm.omegas)]
+                for w, s in sparse_frequencies(r, dm.freqs)]
     played = float(tab.playback().position[-1])
     if abs(played - distance) > 1e-9 * max(distance, 1.0):
         where = "short of" if played < distance else "past"

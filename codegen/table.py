@@ -187,15 +187,15 @@ class DriveTable(TickTiming):
         self._cache["playback"] = pb
         return pb
 
-    def residual(self, omegas: Any = None, zetas: Any = None) -> tuple[FloatArray, FloatArray]:
+    def residual(self, freqs: Any = None, zetas: Any = None) -> tuple[FloatArray, FloatArray]:
         """(normalized, absolute) residual per mode after the move, through the modal model.
 
         Normalized: amplitude * w / v_cruise, the fraction of what an instant
         velocity step to v_cruise leaves (0: at rest, 1: unshaped).  Absolute:
         the amplitude per unit participation (p = 1), m.  Default: the table's modes.
         """
-        w = np.asarray(self.freqs if omegas is None else omegas, dtype=float)
-        z = (np.asarray(self.zetas, dtype=float) if omegas is None and zetas is None
+        w = np.asarray(self.freqs if freqs is None else freqs, dtype=float)
+        z = (np.asarray(self.zetas, dtype=float) if freqs is None and zetas is None
              else (np.zeros_like(w) if zetas is None else np.broadcast_to(
                  np.asarray(zetas, dtype=float), w.shape)))
         st = modal_state(self.playback().profile(), w, z)
@@ -340,7 +340,7 @@ def build_table(qd: QuantizedDesign, *, units: str = "si", dtype: str = "float",
     """
     dm = qd.modes
     nm = dm.n_modes
-    w = tuple(float(x) for x in dm.omegas)
+    w = tuple(float(x) for x in dm.freqs)
     z = tuple(float(x) for x in dm.zetas)
     if dtype == "int32":
         if encoding is None:

@@ -329,7 +329,7 @@ def _plant_check(rep: ValidationReport, tab: DriveTable, prof: Profile, model: A
     """The crane simulator's modes (with their participation), after the move."""
     from msic.plant.simulate import modal_response
 
-    w, z, p = model.omegas, model.zetas, model.p
+    w, z, p = model.freqs, model.zetas, model.p
     t_end = float(prof.t[-1])
     q, qd = modal_response(prof, w, z, p, [t_end])
     st_amp = residual_amplitude(q[:, 0], qd[:, 0], w, z)

@@ -111,7 +111,7 @@ class Bridge(Cyclic):
     def _settle_ticks(self) -> int:
         s = self.opt.settle_s
         if s is None:
-            w = self.plant.omegas.min() if self.plant is not None else None
+            w = self.plant.freqs.min() if self.plant is not None else None
             s = 2 * np.pi / w if w else 1.0
         return max(int(np.ceil(s * self.table.rate)), 1)
 

@@ -103,7 +103,7 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
         click.echo(f"error: cannot open {choice.description}: {exc}", err=True)
         sys.exit(1)
     click.echo(f"msic-drive node {node} on {choice.description} ({plant.source} plant, "
-               f"{plant.omegas.size} modes; CANopen, EDS {eds or O.eds_path().name})", err=True)
+               f"{plant.freqs.size} modes; CANopen, EDS {eds or O.eds_path().name})", err=True)
     gc.freeze()   # what start-up built is never collected: no long gen-2 pauses mid-stream
     worker = threading.Thread(target=run_drive, args=(bus, node_, stop, sync_timeout),
                               daemon=True)

@@ -58,8 +58,8 @@ class PlantConfig:
         prm = CraneParams().with_(**dict(self.crane))
         z = None if self.zeta is None else np.asarray(self.zeta)
         model = modal_model(prm, self.n_slosh, z)
-        return ModalPlant(model.omegas, model.zetas, model.p, model.theta, model.eta_rel,
-                          np.zeros_like(model.omegas), np.zeros_like(model.omegas), "crane")
+        return ModalPlant(model.freqs, model.zetas, model.p, model.theta, model.eta_rel,
+                          np.zeros_like(model.freqs), np.zeros_like(model.freqs), "crane")
 
     def to_dict(self) -> dict[str, Any]:
         """The configuration as JSON-ready values."""

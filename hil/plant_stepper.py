@@ -30,7 +30,7 @@ __all__ = ["ModalPlant", "PlantStepper", "zoh_matrices"]
 class ModalPlant:
     """Modes (rad/s, damping, participation p) and the two outputs' coefficients."""
 
-    omegas: FloatArray
+    freqs: FloatArray
     zetas: FloatArray
     p: FloatArray
     c_theta: FloatArray
@@ -98,10 +98,10 @@ def zoh_matrices(plant: ModalPlant, period: float) -> tuple[FloatArray, FloatArr
         A period that is not positive and finite.
     """
     T = check_positive("period", period, "s")
-    m = plant.omegas.size
+    m = plant.freqs.size
     phi = np.empty((m, 2, 2))
     gam = np.empty((m, 2))
-    for i, (w, z, p) in enumerate(zip(plant.omegas, plant.zetas, plant.p, strict=True)):
+    for i, (w, z, p) in enumerate(zip(plant.freqs, plant.zetas, plant.p, strict=True)):
         aug = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * z * w, p], [0.0, 0.0, 0.0]])
         e = expm(aug * T)
         phi[i] = e[:2, :2]
@@ -122,8 +122,8 @@ class PlantStepper:
         self._rows = [tuple(float(v) for v in r) for r in zip(
             phi[:, 0, 0], phi[:, 0, 1], phi[:, 1, 0], phi[:, 1, 1], gam[:, 0], gam[:, 1],
             strict=True)]
-        self._q = [0.0] * plant.omegas.size
-        self._qd = [0.0] * plant.omegas.size
+        self._q = [0.0] * plant.freqs.size
+        self._qd = [0.0] * plant.freqs.size
         self._arrays: tuple[FloatArray, FloatArray] | None = None
         self.steps = 0
 

@@ -97,7 +97,7 @@ def predicted_outputs(plant: ModalPlant, counts: ArrayLike, counts_per_m: float,
     """
     prof = axis_profile(counts, counts_per_m, rate)
     t = np.asarray(ticks, dtype=float) / rate
-    q, qd = modal_response(prof, plant.omegas, plant.zetas, plant.p, t)
+    q, qd = modal_response(prof, plant.freqs, plant.zetas, plant.p, t)
     theta = plant.c_theta @ q + plant.d_theta @ qd
     eta = plant.c_eta @ q + plant.d_eta @ qd
     return theta, eta
@@ -174,5 +174,5 @@ def profile_residual(plant: ModalPlant, profile: Profile, rate: float, last_move
         max |theta| and max |eta| over the window.
     """
     t = settle_window(last_move_tick, settle_ticks) / rate
-    q, qd = modal_response(profile, plant.omegas, plant.zetas, plant.p, t)
+    q, qd = modal_response(profile, plant.freqs, plant.zetas, plant.p, t)
     return Residual.of(plant.c_theta @ q + plant.d_theta @ qd, plant.c_eta @ q + plant.d_eta @ qd)

@@ -55,7 +55,7 @@ def test_generate_json_has_the_design(tmp_path):
     from msic.plant.crane import CraneParams
     from msic.plant.slosh_model import modal_model
 
-    plant = modal_model(CraneParams()).first(3).omegas
+    plant = modal_model(CraneParams()).first(3).freqs
     assert s["freqs"] == pytest.approx(list(plant), rel=1e-12)
     _, s2 = gen(tmp_path, "--rate", "1000", "--freqs", "4.707,6.275,10.98", name="paper.h")
     assert s2["freqs"] == [4.707, 6.275, 10.98]

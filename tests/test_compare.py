@@ -144,7 +144,7 @@ def test_switch_counts(nominal, name):
 
 def test_section_4_3_ordering_on_our_plant(plant):
     """v_f = 1.4 m/s, d = 4 m, four modes as the paper: T(TOZV) < T(MSIC) < T(MMZV)."""
-    w4 = tuple(plant.omegas[:4])
+    w4 = tuple(plant.freqs[:4])
     c = compare(CompareSpec(w4, a_max=1.0, v_max=1.4, distance=4.0, rate=RATE, model=plant,
                             rows=("TORB", "MMZV", "TOZV", "MSIC-ZV", "optimal")))
     tozv, msic, mmzv = c.row("TOZV"), c.row("MSIC-ZV"), c.row("MMZV")

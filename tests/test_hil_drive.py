@@ -41,7 +41,7 @@ def test_fault_needs_a_reset_edge_and_mode_csp() -> None:
 
 def test_zoh_stepper_equals_the_closed_form() -> None:
     plant = default_plant()
-    damped = ModalPlant(plant.omegas, np.full_like(plant.omegas, 0.02), plant.p,
+    damped = ModalPlant(plant.freqs, np.full_like(plant.freqs, 0.02), plant.p,
                         plant.c_theta, plant.c_eta, plant.d_theta, plant.d_eta)
     rng = np.random.default_rng(3)
     rate = 1000.0
@@ -55,7 +55,7 @@ def test_zoh_stepper_equals_the_closed_form() -> None:
             th.append(st.outputs()[0])
         ticks = np.arange(counts.size)
         ref_th, _ = predicted_outputs(pl, counts, 1e6, rate, ticks)
-        q, _ = modal_response(prof, pl.omegas, pl.zetas, pl.p, ticks / rate)
+        q, _ = modal_response(prof, pl.freqs, pl.zetas, pl.p, ticks / rate)
         np.testing.assert_allclose(st.q, q[:, -1], rtol=0, atol=1e-12 * np.abs(q).max())
         np.testing.assert_allclose(th, ref_th, rtol=0, atol=1e-12)
 

@@ -31,10 +31,10 @@ def test_four_second_record_with_one_percent_noise(zetas, seed):
     rec = free_response_record(T_REC, [r.eta_rel], noise=0.01, seed=seed, names=["eta"])
     res = identify(rec)
     assert res.freqs.size >= 2
-    assert np.all(np.abs(res.freqs[:2] / m.omegas[:2] - 1) <= 0.005)
+    assert np.all(np.abs(res.freqs[:2] / m.freqs[:2] - 1) <= 0.005)
     assert np.all(np.abs(res.zetas[:2] / np.array(zetas) - 1) <= 0.30)
     # the stated uncertainty is honest: the error is within a few sigma
-    assert np.all(np.abs(res.freqs[:2] - m.omegas[:2]) <= 5 * res.freqs_std[:2] + 1e-9)
+    assert np.all(np.abs(res.freqs[:2] - m.freqs[:2]) <= 5 * res.freqs_std[:2] + 1e-9)
     # and far finer than the record's FFT bin
     assert res.fft.bin_spacing == pytest.approx(2 * np.pi / 4.0)
     assert np.all(res.freqs_std[:2] < 0.01 * res.fft.bin_spacing)
@@ -45,7 +45,7 @@ def test_several_signals_share_the_poles():
     rec = free_response_record(T_REC, [r.theta, r.eta_rel], 0.01, 5, ["theta", "eta"])
     res = identify(rec, n_modes=2)
     assert res.freqs.size == 2
-    assert np.allclose(res.freqs, m.omegas[:2], rtol=2e-3)
+    assert np.allclose(res.freqs, m.freqs[:2], rtol=2e-3)
     assert res.amplitudes.shape == (2, 2)
 
 
@@ -53,7 +53,7 @@ def test_noiseless_record_is_recovered_to_high_precision():
     m, r = free_response(0.03)
     rec = make_record(T_REC, [r.eta_rel], ["eta"])
     res = identify(rec, fmax=20.0)
-    assert np.allclose(res.freqs[:3], m.omegas[:3], rtol=1e-6)
+    assert np.allclose(res.freqs[:3], m.freqs[:3], rtol=1e-6)
     assert np.allclose(res.zetas[:3], 0.03, rtol=1e-4)
 
 
@@ -62,7 +62,7 @@ def test_the_plain_fft_cannot_separate_what_the_fit_does():
     rec = free_response_record(T_REC, [r.eta_rel], 0.01, 2)
     res = identify(rec, fmax=10.0)
     # swing and first sloshing are 1.2 FFT bins apart: the Hann spectrum merges them
-    assert (m.omegas[1] - m.omegas[0]) / res.fft.bin_spacing < 1.3
+    assert (m.freqs[1] - m.freqs[0]) / res.fft.bin_spacing < 1.3
     near = res.fft.freqs[(res.fft.freqs > 3.5) & (res.fft.freqs < 7.5)]
     assert near.size == 1
     assert np.sum((res.freqs > 3.5) & (res.freqs < 7.5)) == 2
@@ -83,7 +83,7 @@ def test_csv_round_trip_gives_what_design_from_reads(tmp_path):
     js = tmp_path / "modes.json"
     js.write_text(json.dumps(out))
     freqs, zetas = load_modes_file(js)
-    assert freqs[0] == pytest.approx(m.omegas[0], rel=5e-3)
+    assert freqs[0] == pytest.approx(m.freqs[0], rel=5e-3)
     assert zetas is not None and len(zetas) == len(freqs)
 
 

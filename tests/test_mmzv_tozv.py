@@ -87,8 +87,8 @@ def _check_eq10(st, v_f, a_max=1.0):
     # +a_max first, then alternating: a_max H(tau_1) + 2 a_max sum (-1)^(k-1) H(tau_k)
     assert prof.a[0] == a_max
     assert np.all(np.abs(prof.a) == a_max) and np.all(prof.a[1:] == -prof.a[:-1])
-    st_end = modal_state(prof, st.omegas, st.zetas)
-    assert np.max(st_end.amplitude * st.omegas / v_f) <= 1e-9
+    st_end = modal_state(prof, st.freqs, st.zetas)
+    assert np.max(st_end.amplitude * st.freqs / v_f) <= 1e-9
     assert abs(prof.v_end - v_f) <= 1e-9 * v_f
     assert np.max(np.abs(st.conditions)) <= 1e-9
 

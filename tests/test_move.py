@@ -35,7 +35,7 @@ def test_every_move_is_rest_to_rest_within_limits(case):
     assert move.profile.x_end == pytest.approx(d, rel=1e-11)
     assert abs(move.profile.v_end) <= 1e-12 * v_max
     assert move.T == pytest.approx(move.tau_a + d / move.v_cruise, rel=1e-12)
-    assert max(move.state_after(dm.omegas).amplitude * dm.omegas / move.v_cruise) < 1e-9
+    assert max(move.state_after(dm.freqs).amplitude * dm.freqs / move.v_cruise) < 1e-9
     assert (move.limited_by == "v_max") == (move.v_cruise == v_max)
     assert move.limited_by in ("v_max", "distance", "v_peak")
     # the velocity limit holds during the stages too, not only in the cruise

@@ -136,8 +136,8 @@ def test_tank_alone_frequencies_are_graham_rodriguez():
     locked = modal_model(p, 6, locked=True)
     n = np.arange(1, 7)
     k = (2 * n - 1) * np.pi / p.W
-    assert np.allclose(locked.omegas, np.sqrt(G * k * np.tanh(k * p.h)), rtol=1e-14)
-    assert np.allclose(tank_frequencies(p.W, p.h, G, 6), locked.omegas)
+    assert np.allclose(locked.freqs, np.sqrt(G * k * np.tanh(k * p.h)), rtol=1e-14)
+    assert np.allclose(tank_frequencies(p.W, p.h, G, 6), locked.freqs)
     # a translating tank: the surface ends tilted at -u''/g, eta(W/2) = -W/(2g) per m/s^2
     # (the series converges like 1/n^2 at the wall)
     many = modal_model(p, 200, locked=True)
@@ -147,7 +147,7 @@ def test_tank_alone_frequencies_are_graham_rodriguez():
 def test_heavy_pendulum_leaves_the_sloshing_frequencies_alone():
     # steel 10^4 times denser: the liquid no longer moves the pendulum
     heavy = CraneParams(rho_steel=7850.0 * 1e4)
-    w = modal_model(heavy, 4).omegas
+    w = modal_model(heavy, 4).freqs
     ws = tank_frequencies(heavy.W, heavy.h, G, 4)
     assert np.allclose(w[1:], ws, rtol=1e-4)
     parts = heavy.rigid_parts()
@@ -163,7 +163,7 @@ def test_heavy_pendulum_leaves_the_sloshing_frequencies_alone():
 @pytest.mark.parametrize("n", [1, 3, 6])
 def test_static_deflection_is_minus_one_over_g(h, l_link, n):
     m = modal_model(CraneParams(h=h, l=l_link), n)
-    assert np.sum(m.p / m.omegas**2) == pytest.approx(-1 / G, rel=1e-12)
+    assert np.sum(m.p / m.freqs**2) == pytest.approx(-1 / G, rel=1e-12)
     assert np.all(m.theta == 1.0)
     # the free surface ends parallel to the tank bottom: no relative elevation
     assert abs(m.static_gain("eta_rel")) < 1e-12 * p_scale(m)
@@ -172,7 +172,7 @@ def test_static_deflection_is_minus_one_over_g(h, l_link, n):
 
 
 def p_scale(m):
-    return float(np.max(np.abs(m.eta_rel * m.p / m.omegas**2)))
+    return float(np.max(np.abs(m.eta_rel * m.p / m.freqs**2)))
 
 
 def test_matrices_symmetric_positive_definite():
@@ -190,13 +190,13 @@ def test_matrices_symmetric_positive_definite():
 
 def test_frequencies_converge_with_the_number_of_modes():
     for h in (0.025, 0.075):
-        w3 = modal_model(CraneParams(h=h), 3).omegas
-        w6 = modal_model(CraneParams(h=h), 6).omegas
+        w3 = modal_model(CraneParams(h=h), 3).freqs
+        w6 = modal_model(CraneParams(h=h), 6).freqs
         assert np.all(np.abs(w3[:2] / w6[:2] - 1) < 0.005)
 
 
 def test_nominal_frequencies_within_the_papers_fft_resolution():
-    w = modal_model(CraneParams(), 6).omegas
+    w = modal_model(CraneParams(), 6).freqs
     half_bin = 2 * np.pi / 4.0 / 2       # the paper's FFT on a 4 s record
     assert abs(w[0] - 4.707) <= half_bin
     assert abs(w[1] - 6.275) <= half_bin
@@ -208,9 +208,9 @@ def _swing_and_slosh(prm):
     """(swing, first sloshing) frequency: the swing is the mode carrying most of the
     static deflection (where the two veer, at h ~ 12.5 mm, it is not always the lowest)."""
     m = modal_model(prm, 4)
-    share = -G * m.p / m.omegas**2
+    share = -G * m.p / m.freqs**2
     i = int(np.argmax(share[:2]))
-    return m.omegas[i], m.omegas[1 - i]
+    return m.freqs[i], m.freqs[1 - i]
 
 
 def test_depth_moves_the_sloshing_not_the_swing_and_length_the_reverse():
@@ -226,7 +226,7 @@ def test_damping_and_truncation():
     m = modal_model(CraneParams(), 6, zetas=0.02)
     assert np.all(m.zetas == 0.02)
     sub = m.first(3)
-    assert sub.n_modes == 3 and np.all(sub.omegas == m.omegas[:3])
+    assert sub.n_modes == 3 and np.all(sub.freqs == m.freqs[:3])
     with pytest.raises(MsicError):
         m.first(0)
     with pytest.raises(MsicError):

@@ -52,12 +52,12 @@ def test_nominal_exact_design(rate):
     assert np.allclose(prof.t * rate, np.rint(prof.t * rate), rtol=0, atol=1e-9)
     assert prof.x_end == pytest.approx(1.5, rel=1e-12)
     assert abs(prof.v_end) < 1e-14
-    r = residual(prof, dm.omegas, dm.zetas, qd.v_cruise)
+    r = residual(prof, dm.freqs, dm.zetas, qd.v_cruise)
     assert np.all(r <= 1e-9)
     # the nominal cruise is already whole ticks (d / v_max = 3.75 s), so the grid costs < m ticks
     assert 0 <= qd.cost_ticks <= qd.m
     rd = quantize_round(ref, rate, 1.0)
-    rr = residual(rd.profile, dm.omegas, dm.zetas, rd.v_cruise)
+    rr = residual(rd.profile, dm.freqs, dm.zetas, rd.v_cruise)
     assert np.all(rr > 1e3 * np.maximum(r, 1e-15))
     assert np.max(rr) > 1e-4
 
@@ -76,7 +76,7 @@ def test_short_move_is_distance_limited_and_still_exact():
     assert qd.limited_by == "distance"
     assert qd.v_cruise < 0.4 and np.max(np.abs(qd.amplitudes)) <= 1.0
     assert qd.profile.x_end == pytest.approx(0.05, rel=1e-12)
-    assert np.all(residual(qd.profile, dm.omegas, dm.zetas, qd.v_cruise) <= 1e-9)
+    assert np.all(residual(qd.profile, dm.freqs, dm.zetas, qd.v_cruise) <= 1e-9)
     assert qd.ticks_total <= math.ceil(qd.T_continuous * 500) + 2 * qd.m == qd.cost_bound_ticks
 
 
@@ -183,7 +183,7 @@ def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
     dm = design_modes(w)
     qd = quantize_exact(dm, rate, a_max, v_max, d)
     assert np.max(np.abs(qd.amplitudes)) <= a_max and qd.v_cruise <= v_max * (1 + 1e-12)
-    assert np.all(residual(qd.profile, dm.omegas, dm.zetas, qd.v_cruise) <= 1e-9)
+    assert np.all(residual(qd.profile, dm.freqs, dm.zetas, qd.v_cruise) <= 1e-9)
     assert qd.profile.x_end == pytest.approx(d, rel=1e-11)
     if qd.limited_by == "v_max":       # (a short move can cost more: see cost_bound_ticks)
         if qd.ticks_total > qd.cost_bound_ticks:

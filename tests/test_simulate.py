@@ -93,7 +93,7 @@ def test_tick_grid_equals_the_step_profile(plant, moves):
     for name in ("theta", "eta_rel"):
         assert relerr(b.output(name), a.output(name)) < 1e-11
     # the closed form on the grid against the direct sum over its jumps
-    q_ref, _ = direct_sum(grid, plant.omegas[:2], plant.zetas[:2], plant.p[:2], t[::50])
+    q_ref, _ = direct_sum(grid, plant.freqs[:2], plant.zetas[:2], plant.p[:2], t[::50])
     assert np.allclose(b.q[:2, ::50], q_ref, rtol=0, atol=1e-10 * np.abs(q_ref).max())
 
 
@@ -114,8 +114,8 @@ def test_heavy_damping_on_a_long_grid_stays_finite_and_exact():
 
 def test_end_state_agrees_with_the_designers_modal_state(plant, moves):
     prof = moves["torb"].profile
-    st = modal_state(prof, plant.omegas, plant.zetas)
-    q, qd = modal_response(prof, plant.omegas, plant.zetas, plant.p, [prof.t[-1]])
+    st = modal_state(prof, plant.freqs, plant.zetas)
+    q, qd = modal_response(prof, plant.freqs, plant.zetas, plant.p, [prof.t[-1]])
     assert np.allclose(q[:, 0], plant.p * st.q, rtol=1e-12, atol=1e-15)
     assert np.allclose(qd[:, 0], plant.p * st.qdot, rtol=1e-12, atol=1e-15)
 

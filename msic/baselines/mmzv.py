@@ -45,7 +45,7 @@ MIN_GAP = 1e-6
 """Impulses closer than this fraction of the shortest period count as merged (invalid)."""
 
 
-def eq9_residual(amplitudes: ArrayLike, times: ArrayLike, omegas: ArrayLike,
+def eq9_residual(amplitudes: ArrayLike, times: ArrayLike, freqs: ArrayLike,
                  zetas: ArrayLike) -> FloatArray:
     """Left-hand sides of Eq. 9a, 9b (per mode) and 9c minus 1, in that order.
 
@@ -54,7 +54,7 @@ def eq9_residual(amplitudes: ArrayLike, times: ArrayLike, omegas: ArrayLike,
     """
     a = np.asarray(amplitudes, float)
     t = np.asarray(times, float)
-    w = np.asarray(omegas, float)
+    w = np.asarray(freqs, float)
     z = np.asarray(zetas, float)
     wd = w * np.sqrt(1 - z**2)
     e = np.exp((z * w)[:, None] * (t - t[-1])[None, :])
@@ -63,7 +63,7 @@ def eq9_residual(amplitudes: ArrayLike, times: ArrayLike, omegas: ArrayLike,
     return np.concatenate((s, c, [a.sum() - 1.0]))
 
 
-def eq9_jacobian(amplitudes: ArrayLike, times: ArrayLike, omegas: ArrayLike,
+def eq9_jacobian(amplitudes: ArrayLike, times: ArrayLike, freqs: ArrayLike,
                  zetas: ArrayLike) -> FloatArray:
     """d(:func:`eq9_residual`)/d(A_1..A_m, t_2..t_m), analytic.
 
@@ -72,7 +72,7 @@ def eq9_jacobian(amplitudes: ArrayLike, times: ArrayLike, omegas: ArrayLike,
     """
     a = np.asarray(amplitudes, float)
     t = np.asarray(times, float)
-    w = np.asarray(omegas, float)
+    w = np.asarray(freqs, float)
     z = np.asarray(zetas, float)
     zw = (z * w)[:, None]
     wd = (w * np.sqrt(1 - z**2))[:, None]
@@ -107,7 +107,7 @@ def _unpack(x: FloatArray, n: int) -> tuple[FloatArray, FloatArray]:
     return x[: n + 1], np.concatenate(([0.0], np.cumsum(x[n + 1:])))
 
 
-def mmzv(omegas: ArrayLike, zetas: ArrayLike | None = None, starts: int = 64,
+def mmzv(freqs: ArrayLike, zetas: ArrayLike | None = None, starts: int = 64,
          seed: int = 0, a_max: float | None = None, v_max: float | None = None,
          distance: float | None = None) -> MMZVResult:
     """N + 1 impulse shaper of Eq. 9 (module docstring): the shortest solution found.
@@ -118,7 +118,7 @@ def mmzv(omegas: ArrayLike, zetas: ArrayLike | None = None, starts: int = 64,
     the shortest shaper need not give the fastest move (the paper's "maneuver
     time" is the cost).  Raises :class:`InfeasibleError` if no start converges.
     """
-    w, z = check_modes(omegas, zetas)
+    w, z = check_modes(freqs, zetas)
     if not (isinstance(starts, int) and starts >= 1):
         raise InfeasibleError("starts", starts, "a positive number of starting points")
     n = w.size

@@ -90,9 +90,9 @@ class Shaper:
         s = np.concatenate(([0.0], np.cumsum(self.amplitudes)))
         return float(np.max(s) - np.min(s))
 
-    def vibration(self, omegas: ArrayLike, zetas: ArrayLike | None = None) -> FloatArray:
-        """Percentage vibration V (module docstring), broadcast over ``omegas``."""
-        w = np.asarray(omegas, dtype=float)
+    def vibration(self, freqs: ArrayLike, zetas: ArrayLike | None = None) -> FloatArray:
+        """Percentage vibration V (module docstring), broadcast over ``freqs``."""
+        w = np.asarray(freqs, dtype=float)
         z = np.zeros_like(w) if zetas is None else np.broadcast_to(np.asarray(zetas, float),
                                                                    w.shape)
         return percentage_vibration(self.times, self.amplitudes, w, z)
@@ -109,12 +109,12 @@ class Shaper:
         return shape_profile(profile, self)
 
 
-def percentage_vibration(times: ArrayLike, amplitudes: ArrayLike, omegas: ArrayLike,
+def percentage_vibration(times: ArrayLike, amplitudes: ArrayLike, freqs: ArrayLike,
                          zetas: ArrayLike) -> FloatArray:
     """exp(-zeta w t_n) |sum_k A_k exp(zeta w t_k + i w_d t_k)|, vectorized over frequencies."""
     t = np.asarray(times, float)
     a = np.asarray(amplitudes, float)
-    w = np.asarray(omegas, float)
+    w = np.asarray(freqs, float)
     z = np.asarray(zetas, float)
     wd = w * np.sqrt(1.0 - z**2)
     # exp(zeta w (t_k - t_n)) rather than exp(zeta w t_k): no overflow for long shapers
@@ -223,10 +223,10 @@ def single_shaper(kind: str, omega: float, zeta: float = 0.0, v_tol: float = 0.0
     raise DesignError("shaper", kind, "one of " + ", ".join(SHAPER_KINDS))
 
 
-def multimode(kind: str, omegas: ArrayLike, zetas: ArrayLike | None = None,
+def multimode(kind: str, freqs: ArrayLike, zetas: ArrayLike | None = None,
               v_tol: float = 0.05) -> Shaper:
     """The convolution of one ``kind`` shaper per mode (Hyde 1990): 2^N or 3^N impulses."""
-    w, z = check_modes(omegas, zetas)
+    w, z = check_modes(freqs, zetas)
     parts = [single_shaper(kind, float(wi), float(zi), v_tol) for wi, zi in zip(w, z, strict=True)]
     out = parts[0]
     for p in parts[1:]:

@@ -79,7 +79,7 @@ def _jumps(m: int) -> FloatArray:
     return np.diff(np.concatenate(([0.0], _signs(m), [0.0])))
 
 
-def tozv_conditions(switch: ArrayLike, tau_a: float, omegas: ArrayLike, zetas: ArrayLike,
+def tozv_conditions(switch: ArrayLike, tau_a: float, freqs: ArrayLike, zetas: ArrayLike,
                     a_max: float, v_f: float) -> FloatArray:
     """Eq. 10's conditions as residuals: per mode Re and Im of the rest condition, then velocity.
 
@@ -89,7 +89,7 @@ def tozv_conditions(switch: ArrayLike, tau_a: float, omegas: ArrayLike, zetas: A
     last row is ``(v(tau_a) - v_f) / v_f``.
     """
     tau = np.concatenate((np.asarray(switch, float), [tau_a]))
-    w = np.asarray(omegas, float)
+    w = np.asarray(freqs, float)
     z = np.asarray(zetas, float)
     m = tau.size - 1
     lam = mode_poles(w, z)
@@ -107,7 +107,7 @@ class TozvStage:
     tau_a: float
     a_max: float
     v_f: float
-    omegas: FloatArray
+    freqs: FloatArray
     zetas: FloatArray
     starts: int
     solutions: int
@@ -129,7 +129,7 @@ class TozvStage:
 
     @property
     def conditions(self) -> FloatArray:
-        return tozv_conditions(self.tau, self.tau_a, self.omegas, self.zetas, self.a_max,
+        return tozv_conditions(self.tau, self.tau_a, self.freqs, self.zetas, self.a_max,
                                self.v_f)
 
     @property
@@ -211,7 +211,7 @@ def bang_bang_from(profile: Profile, a_max: float) -> FloatArray | None:
     return np.array([s[1] for s in segs])
 
 
-def tozv_stage(omegas: ArrayLike, a_max: float, v_f: float, zetas: ArrayLike | None = None,
+def tozv_stage(freqs: ArrayLike, a_max: float, v_f: float, zetas: ArrayLike | None = None,
                v_max: float | None = None, starts: int = 48, seed: int = 0,
                v_overshoot: float = 1e-3, seed_profile: Profile | None = None) -> TozvStage:
     """The shortest Eq. 10 stage found (module docstring); ``v_max`` defaults to ``v_f``.
@@ -220,7 +220,7 @@ def tozv_stage(omegas: ArrayLike, a_max: float, v_f: float, zetas: ArrayLike | N
     seeded from ``seed_profile`` if given.  A solution is accepted if its peak
     |v| is within ``v_overshoot`` (relative) of ``v_max``.
     """
-    w, z = check_modes(omegas, zetas)
+    w, z = check_modes(freqs, zetas)
     a_max = check_positive("a_max", a_max, "m/s^2")
     v_f = check_positive("v_f", v_f, "m/s")
     v_lim = v_f if v_max is None else check_positive("v_max", v_max, "m/s")
@@ -312,12 +312,12 @@ class TozvMove(StageMove):
     distance: float
 
 
-def tozv_move(omegas: ArrayLike, a_max: float, v_max: float, distance: float,
+def tozv_move(freqs: ArrayLike, a_max: float, v_max: float, distance: float,
               zetas: ArrayLike | None = None, starts: int = 48, seed: int = 0,
               seed_profile: Profile | None = None) -> TozvMove:
     """TOZV to ``v_max`` over ``distance``; a distance too short to cruise is refused."""
     d = check_positive("distance", distance, "m")
-    stage = tozv_stage(omegas, a_max, v_max, zetas, starts=starts, seed=seed,
+    stage = tozv_stage(freqs, a_max, v_max, zetas, starts=starts, seed=seed,
                        seed_profile=seed_profile)
     if d < v_max * stage.tau_a * (1 - 1e-12):
         raise InfeasibleError("distance", d, f"at least v_max*tau_a = {v_max * stage.tau_a:.6g} m "

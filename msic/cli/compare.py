@@ -93,7 +93,7 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
             raise InputError("design_modes", design_modes,
                              f"between 1 and the plant's {model.n_modes} modes")
         sub = model.first(design_modes)
-        w, zz = list(sub.omegas), list(sub.zetas)
+        w, zz = list(sub.freqs), list(sub.zetas)
     names = None
     if rows is not None:
         names = tuple(r.strip() for r in rows.split(",") if r.strip())
@@ -129,7 +129,7 @@ def format_table(cmp: Comparison) -> str:
     str
     """
     sp = cmp.spec
-    head = (f"{len(sp.omegas)} modes (rad/s): " + ", ".join(f"{w:.4f}" for w in sp.omegas)
+    head = (f"{len(sp.freqs)} modes (rad/s): " + ", ".join(f"{w:.4f}" for w in sp.freqs)
             + f"   a_max={sp.a_max:g} m/s^2  v_max={sp.v_max:g} m/s  d={sp.distance:g} m  "
             f"rate={sp.rate:g} Hz   T_TORB={cmp.T_torb:.4f} s")
     cols = (f"{'command':<14}{'ZV':>3}{'@r':>3}{'T (s)':>9}{'+T %':>7}{'tau_a':>8}{'a_pk':>6}"
@@ -252,7 +252,7 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = FIGURE1
         ax[0].legend(fontsize=8, ncol=3)
     sp = cmp.spec
     ax[0].set_title(f"v_max={sp.v_max:g} m/s, d={sp.distance:g} m, a_max={sp.a_max:g} m/s$^2$, "
-                    f"{len(sp.omegas)} modes, played back at {sp.rate:g} Hz")
+                    f"{len(sp.freqs)} modes, played back at {sp.rate:g} Hz")
     save_png(fig, path)
 
 

@@ -144,7 +144,7 @@ def simulate_summary(model: ModalModel, cmd: Command, merit: Merit, resp: Respon
     prm = model.params
     out: dict[str, Any] = {
         "command": cmd.label,
-        "omegas": model.omegas.tolist(),
+        "omegas": model.freqs.tolist(),
         "zetas": model.zetas.tolist(),
         "p": model.p.tolist(),
         "T": cmd.T,

@@ -37,7 +37,7 @@ def design_summary(move: Move, robust: str, a_max: float, tol: float = 0.05) -> 
     """
     st = move.stage
     dm = st.modes
-    w, z = dm.omegas[: dm.n_modes], dm.zetas[: dm.n_modes]
+    w, z = dm.freqs[: dm.n_modes], dm.zetas[: dm.n_modes]
     end = move.state_after(w, z, "move")
     acc = move.state_after(w, z, "accel")
     base = torb(a_max, move.v_max, move.distance)
@@ -59,8 +59,8 @@ def design_summary(move: Move, robust: str, a_max: float, tol: float = 0.05) -> 
         "amp_eq11_accel_stage": float(np.sum(acc.amplitude)),
         "freqs": w.tolist(),
         "zeta": z.tolist(),
-        "virtual_freqs": dm.omegas[dm.n_modes:].tolist(),
-        "zvd_freqs": dm.omegas[dm.zvd].tolist(),
+        "virtual_freqs": dm.freqs[dm.n_modes:].tolist(),
+        "zvd_freqs": dm.freqs[dm.zvd].tolist(),
         "robust": robust,
         "m": st.m,
         "dtau": st.dtau,

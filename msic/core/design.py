@@ -3,7 +3,7 @@
 Vocabulary, after the paper (Alshaya et al., "Robust multi-steps input command
 for liquid sloshing control"):
 
-- ``omegas`` (w_i): the modelled natural frequencies in rad/s; ``zetas``
+- ``freqs`` (w_i): the modelled natural frequencies in rad/s; ``zetas``
   their modal damping ratios (the paper takes zeta = 0).
 - steps: ``m`` equidistant acceleration levels ``A_k`` (Eq. 2), each
   ``dtau = tau_a / m`` long, starting at ``tau_k = (k - 1) dtau``.
@@ -56,11 +56,11 @@ no longer pins it (or the distance) to 1e-12."""
 class DesignModes:
     """What the linear system is built from: frequencies, damping, ZVD choices.
 
-    ``omegas[:n_modes]`` are the system's modes; any after them are EI's
+    ``freqs[:n_modes]`` are the system's modes; any after them are EI's
     virtual frequencies.  ``zvd`` marks the frequencies with derivative rows.
     """
 
-    omegas: FloatArray
+    freqs: FloatArray
     zetas: FloatArray
     zvd: NDArray[np.bool_]
     n_modes: int
@@ -68,10 +68,10 @@ class DesignModes:
     @cached_property
     def m(self) -> int:
         """Number of steps: 2 per frequency, 2 per ZVD frequency, 1 for the velocity."""
-        return 2 * self.omegas.size + 2 * int(self.zvd.sum()) + 1
+        return 2 * self.freqs.size + 2 * int(self.zvd.sum()) + 1
 
 
-def design_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
+def design_modes(freqs: ArrayLike, zetas: ArrayLike | None = None,
                  zvd_modes: ArrayLike | str | None = None,
                  virtual: ArrayLike | None = None) -> DesignModes:
     """Validate and assemble the design frequencies.
@@ -82,7 +82,7 @@ def design_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
 
     Parameters
     ----------
-    omegas : array_like
+    freqs : array_like
         The modes' natural frequencies w_i, rad/s.
     zetas : array_like, optional
         Their damping ratios: one, or one per mode [0].
@@ -101,7 +101,7 @@ def design_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
         Frequencies or damping out of range, bad ZVD indices, or more than
         ``MAX_STEPS`` steps.
     """
-    w, z = check_modes(omegas, zetas)
+    w, z = check_modes(freqs, zetas)
     n_modes = w.size
     if virtual is not None and np.size(virtual):
         wv = np.atleast_1d(np.asarray(virtual, dtype=float))
@@ -156,9 +156,9 @@ def system_matrix(dm: DesignModes, tau_a: ArrayLike) -> FloatArray:
     z = dm.zetas[:, None]
     beta = np.sqrt(1.0 - z**2)
     mu = -z + 1j * beta
-    ws = dm.omegas[:, None] * s                              # (..., F, m)
+    ws = dm.freqs[:, None] * s                              # (..., F, m)
     E = np.exp(mu * ws)
-    nf, nz = dm.omegas.size, int(dm.zvd.sum())
+    nf, nz = dm.freqs.size, int(dm.zvd.sum())
     M = np.empty((*taus.shape, m, m))
     M[..., 0:2 * nf:2, :] = 1.0 - E.real - (z / beta) * E.imag
     M[..., 1:2 * nf:2, :] = E.imag / beta
@@ -261,7 +261,7 @@ TAU_A_MAX = 1e6
 """Longest acceleration stage designed, s (11.6 days)."""
 
 
-def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
+def design_steps(freqs: ArrayLike | DesignModes, tau_a: float, v_f: float,
                  zetas: ArrayLike | None = None, zvd_modes: ArrayLike | str | None = None,
                  virtual: ArrayLike | None = None) -> StepCommand:
     """Solve Eq. 6 for the MSIC at this ``tau_a`` reaching ``v_f``.
@@ -271,7 +271,7 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
 
     Parameters
     ----------
-    omegas : array_like or DesignModes
+    freqs : array_like or DesignModes
         Natural frequencies w_i (rad/s), or modes already assembled.
     tau_a : float
         Stage length, s.
@@ -291,7 +291,7 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
     DesignError
         ``tau_a`` beyond ``TAU_A_MAX``; :class:`IllConditionedError` as above.
     """
-    dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
+    dm = freqs if isinstance(freqs, DesignModes) else design_modes(freqs, zetas, zvd_modes,
                                                                       virtual)
     tau_a = check_positive("tau_a", tau_a, "s")
     if tau_a > TAU_A_MAX:      # steps of 1e300 s: their amplitudes underflow to zero
@@ -312,9 +312,9 @@ def design_steps(omegas: ArrayLike | DesignModes, tau_a: float, v_f: float,
     # what the solve left: rows 2i, 2i+1 are w^2 q_i and w q_i' at tau_a (msic.core.modal), the
     # last the end velocity; refuse rather than return a command that is not at rest
     r = M @ c - b
-    nf = dm.omegas.size
-    q, qd = r[0:2 * nf:2] / dm.omegas**2, r[1:2 * nf:2] / dm.omegas
-    worst = float(np.max(residual_amplitude(q, qd, dm.omegas, dm.zetas) * dm.omegas / v_f))
+    nf = dm.freqs.size
+    q, qd = r[0:2 * nf:2] / dm.freqs**2, r[1:2 * nf:2] / dm.freqs
+    worst = float(np.max(residual_amplitude(q, qd, dm.freqs, dm.zetas) * dm.freqs / v_f))
     v_err = abs(math.fsum(amps) * cmd.dtau - v_f) / v_f
     gain = float(np.sum(np.abs(amps))) * cmd.dtau / v_f
     if gain > GAIN_LIMIT:

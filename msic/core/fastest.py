@@ -104,14 +104,14 @@ def _peak(dm: DesignModes, taus: ArrayLike, v_f: float) -> np.ndarray:
     return np.where(np.isfinite(g), g, np.inf)
 
 
-def fastest_tau_a(omegas: ArrayLike | DesignModes, a_max: float, v_f: float,
+def fastest_tau_a(freqs: ArrayLike | DesignModes, a_max: float, v_f: float,
                   zetas: ArrayLike | None = None, zvd_modes: ArrayLike | str | None = None,
                   virtual: ArrayLike | None = None, tol: float = 1e-9) -> FastestResult:
     """Smallest ``tau_a`` whose MSIC keeps |A_k| <= ``a_max`` while reaching ``v_f``.
 
     Parameters
     ----------
-    omegas : array_like or DesignModes
+    freqs : array_like or DesignModes
         Natural frequencies w_i (rad/s), or modes already assembled.
     a_max : float
         Acceleration limit, m/s^2.
@@ -135,13 +135,13 @@ def fastest_tau_a(omegas: ArrayLike | DesignModes, a_max: float, v_f: float,
     """
     from scipy.optimize import brentq, minimize_scalar  # lazy: keeps CLI start-up short
 
-    dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
+    dm = freqs if isinstance(freqs, DesignModes) else design_modes(freqs, zetas, zvd_modes,
                                                                       virtual)
     a_max = check_positive("a_max", a_max, "m/s^2")
     v_f = check_positive("v_f", v_f, "m/s")
     tau_lo = check_limits(a_max, v_f)
-    period_min = 2 * np.pi / float(dm.omegas.max())
-    period_max = 2 * np.pi / float(dm.omegas.min())
+    period_min = 2 * np.pi / float(dm.freqs.max())
+    period_max = 2 * np.pi / float(dm.freqs.min())
     # below a tenth of the fastest period the limit hardly binds: no finer grid than that
     h = min(period_min, max(tau_lo, 0.1 * period_min)) / GRID_PER_PERIOD
     tau_stop = tau_lo + MAX_SPAN_PERIODS * max(period_max, tau_lo)

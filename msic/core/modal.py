@@ -50,13 +50,13 @@ W_RANGE = (1e-3, 1e5)
 """Natural frequencies the designer takes, rad/s: periods from 63 us to 1.7 h."""
 
 
-def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
+def check_modes(freqs: ArrayLike, zetas: ArrayLike | None = None,
                 name: str = "freqs") -> tuple[FloatArray, FloatArray]:
-    """Validated (omegas, zetas) arrays: positive, finite, distinct; 0 <= zeta < 1.
+    """Validated (freqs, zetas) arrays: positive, finite, distinct; 0 <= zeta < 1.
 
     Parameters
     ----------
-    omegas : array_like
+    freqs : array_like
         Natural frequencies, rad/s.
     zetas : array_like, optional
         One damping ratio, or one per frequency [0].
@@ -65,7 +65,7 @@ def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
 
     Returns
     -------
-    (omegas, zetas) : tuple of ndarray
+    (freqs, zetas) : tuple of ndarray
 
     Raises
     ------
@@ -74,11 +74,11 @@ def check_modes(omegas: ArrayLike, zetas: ArrayLike | None = None,
         damping outside [0, 1).
     """
     try:
-        w = np.atleast_1d(np.asarray(omegas, dtype=float))
+        w = np.atleast_1d(np.asarray(freqs, dtype=float))
     except (TypeError, ValueError):
-        raise DesignError(name, omegas, "a list of numbers in rad/s") from None
+        raise DesignError(name, freqs, "a list of numbers in rad/s") from None
     if w.ndim != 1 or w.size == 0:
-        raise DesignError(name, omegas, "at least one natural frequency in rad/s")
+        raise DesignError(name, freqs, "at least one natural frequency in rad/s")
     bad = ~np.isfinite(w) | (w <= 0)
     if bad.any():
         raise DesignError(name, float(w[bad][0]), "positive, finite frequencies in rad/s")
@@ -134,7 +134,7 @@ class ModalState:
     """Modal coordinates at ``t`` per unit participation (p = 1), one per frequency."""
 
     t: float
-    omegas: FloatArray
+    freqs: FloatArray
     zetas: FloatArray
     q: FloatArray
     qdot: FloatArray
@@ -142,14 +142,14 @@ class ModalState:
     @property
     def amplitude(self) -> FloatArray:
         """Free-oscillation envelope (Eq. 11's per-mode term for zeta = 0)."""
-        return residual_amplitude(self.q, self.qdot, self.omegas, self.zetas)
+        return residual_amplitude(self.q, self.qdot, self.freqs, self.zetas)
 
 
-def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: ArrayLike,
+def jump_state(times: ArrayLike, sizes: ArrayLike, freqs: ArrayLike, zetas: ArrayLike,
                t: float) -> tuple[FloatArray, FloatArray]:
     """q(t), q'(t) (p = 1) for acceleration jumps ``sizes`` at ``times``.
 
-    Broadcasts ``omegas``/``zetas`` (any shape) against the jumps on a new last
+    Broadcasts ``freqs``/``zetas`` (any shape) against the jumps on a new last
     axis.  One complex exponential per (frequency, jump): with
     Z = sum_j c_j exp((-zeta + i beta) w s_j), sum_j c_j S_j = sum c - Re Z - zeta/beta Im Z
     and sum_j c_j D_j = Im Z / beta (jumps after ``t`` are dropped: Heaviside).
@@ -158,7 +158,7 @@ def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: Arr
     ----------
     times, sizes : array_like
         Jump instants (s) and sizes (m/s^2).
-    omegas, zetas : array_like
+    freqs, zetas : array_like
         Frequencies (rad/s) and damping ratios.
     t : float
         Evaluation time, s.
@@ -166,9 +166,9 @@ def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: Arr
     Returns
     -------
     (q, qdot) : tuple of ndarray
-        Shaped like ``omegas``.
+        Shaped like ``freqs``.
     """
-    w = np.asarray(omegas, dtype=float)
+    w = np.asarray(freqs, dtype=float)
     z = np.asarray(zetas, dtype=float)
     s = t - np.asarray(times, dtype=float)
     c = np.where(s >= 0, np.asarray(sizes, dtype=float), 0.0)
@@ -183,14 +183,14 @@ def jump_state(times: ArrayLike, sizes: ArrayLike, omegas: ArrayLike, zetas: Arr
     return q, Z.imag / (beta * w)
 
 
-def modal_state(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = None,
+def modal_state(profile: Profile, freqs: ArrayLike, zetas: ArrayLike | None = None,
                 t: float | None = None) -> ModalState:
     """State of every mode at ``t`` (default: the profile's end), input zero after it.
 
     Parameters
     ----------
     profile : Profile
-    omegas : array_like
+    freqs : array_like
         Frequencies, rad/s.
     zetas : array_like, optional
         Damping ratios [0].
@@ -201,7 +201,7 @@ def modal_state(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = N
     -------
     ModalState
     """
-    w = np.asarray(omegas, dtype=float)
+    w = np.asarray(freqs, dtype=float)
     z = np.zeros_like(w) if zetas is None else np.broadcast_to(np.asarray(zetas, float), w.shape)
     t_eval = profile.t[-1] if t is None else float(t)
     times, sizes = profile.jumps()
@@ -209,7 +209,7 @@ def modal_state(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = N
     return ModalState(t_eval, w, np.asarray(z), q, qd)
 
 
-def residual_amplitude(q: ArrayLike, qdot: ArrayLike, omegas: ArrayLike,
+def residual_amplitude(q: ArrayLike, qdot: ArrayLike, freqs: ArrayLike,
                        zetas: ArrayLike) -> FloatArray:
     """Envelope of the free oscillation from (q, q'): sqrt(q^2 + ((q' + zeta w q)/w_d)^2).
 
@@ -217,7 +217,7 @@ def residual_amplitude(q: ArrayLike, qdot: ArrayLike, omegas: ArrayLike,
     ----------
     q, qdot : array_like
         Modal displacement and velocity (p = 1).
-    omegas, zetas : array_like
+    freqs, zetas : array_like
         Frequencies (rad/s) and damping ratios.
 
     Returns
@@ -225,13 +225,13 @@ def residual_amplitude(q: ArrayLike, qdot: ArrayLike, omegas: ArrayLike,
     ndarray
     """
     q = np.asarray(q, float)
-    w = np.asarray(omegas, float)
+    w = np.asarray(freqs, float)
     z = np.asarray(zetas, float)
     wd = w * np.sqrt(1.0 - z**2)
     return np.hypot(q, (np.asarray(qdot, float) + z * w * q) / wd)
 
 
-def normalized_residual(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None = None,
+def normalized_residual(profile: Profile, freqs: ArrayLike, zetas: ArrayLike | None = None,
                         v_ref: float | None = None) -> FloatArray:
     """Residual amplitude over that of an instant velocity step to ``v_ref`` (|p| v / w).
 
@@ -240,7 +240,7 @@ def normalized_residual(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | 
     Parameters
     ----------
     profile : Profile
-    omegas : array_like
+    freqs : array_like
         Frequencies, rad/s.
     zetas : array_like, optional
         Damping ratios [0].
@@ -257,7 +257,7 @@ def normalized_residual(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | 
     DesignError
         ``v_ref`` (given or found) not positive.
     """
-    w = np.asarray(omegas, float)
+    w = np.asarray(freqs, float)
     st = modal_state(profile, w, zetas)
     if v_ref is None:
         v_ref = float(np.max(np.abs(profile._v_edges)))
@@ -266,21 +266,21 @@ def normalized_residual(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | 
     return st.amplitude * w / v_ref
 
 
-def mode_poles(omegas: ArrayLike, zetas: ArrayLike) -> NDArray[np.complex128]:
+def mode_poles(freqs: ArrayLike, zetas: ArrayLike) -> NDArray[np.complex128]:
     """The modes' poles lambda_i = (-zeta_i + j sqrt(1 - zeta_i^2)) w_i.
 
     Parameters
     ----------
-    omegas : array_like
+    freqs : array_like
         Natural frequencies w_i, rad/s.
     zetas : array_like
-        Damping ratios zeta_i (< 1), broadcast against ``omegas``.
+        Damping ratios zeta_i (< 1), broadcast against ``freqs``.
 
     Returns
     -------
     ndarray of complex
         One pole per mode, in the upper half-plane.
     """
-    w = np.asarray(omegas, dtype=float)
+    w = np.asarray(freqs, dtype=float)
     z = np.asarray(zetas, dtype=float)
     return (-z + 1j * np.sqrt(1 - z**2)) * w

@@ -104,11 +104,11 @@ class Move(StageMove):
     def s_d(self) -> float:
         return self.v_cruise * self.tau_a - self.s_a
 
-    def state_after(self, omegas: ArrayLike, zetas: ArrayLike | None = None,
+    def state_after(self, freqs: ArrayLike, zetas: ArrayLike | None = None,
                     stage: str = "move") -> ModalState:
         """Modal state (p = 1) at the end of the 'accel' stage or of the whole 'move'."""
         prof = self.stage.profile if stage == "accel" else self.profile
-        return modal_state(prof, omegas, zetas)
+        return modal_state(prof, freqs, zetas)
 
 
 def rest_to_rest(stage: Profile, distance: float) -> Profile:
@@ -166,7 +166,7 @@ def move_from_stage(stage: StepCommand, distance: float, v_max: float | None = N
     return Move(stage, d, stage.v_f if v_max is None else v_max, limited_by)
 
 
-def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float = 0.4,
+def plan_move(freqs: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float = 0.4,
               distance: float = 1.5, zetas: ArrayLike | None = None,
               tau_a: float | None = None, zvd_modes: ArrayLike | str | None = None,
               virtual: ArrayLike | None = None) -> Move:
@@ -177,7 +177,7 @@ def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float 
 
     Parameters
     ----------
-    omegas : array_like or DesignModes
+    freqs : array_like or DesignModes
         Natural frequencies w_i (rad/s), or modes already assembled.
     a_max : float
         Acceleration limit, m/s^2.
@@ -201,7 +201,7 @@ def plan_move(omegas: ArrayLike | DesignModes, a_max: float = 1.0, v_max: float 
     InfeasibleError
         ``tau_a`` breaks ``a_max``, or no cruise fits the distance.
     """
-    dm = omegas if isinstance(omegas, DesignModes) else design_modes(omegas, zetas, zvd_modes,
+    dm = freqs if isinstance(freqs, DesignModes) else design_modes(freqs, zetas, zvd_modes,
                                                                       virtual)
     a_max = check_positive("a_max", a_max, "m/s^2")
     v_max = check_positive("v_max", v_max, "m/s")
@@ -277,7 +277,7 @@ def _best_move(dm: DesignModes, a_max: float, v_max: float, d: float, tau_hi: fl
     # T >= tau + d / v_max, and a feasible move takes tau_hi + d / v_max: the optimum lies
     # below tau_hi.  g and r vary on the scale of the shortest period: the grid is that fine
     # (capped; beyond the cap a coarser grid can miss the best tau)
-    period_min = 2 * np.pi / float(dm.omegas.max())
+    period_min = 2 * np.pi / float(dm.freqs.max())
     n = int(min(max(2048, 16 * tau_hi / period_min), 65536))
     taus = np.linspace(tau_hi * 1e-3, tau_hi, n)
     T = taus + d / v_of(taus)

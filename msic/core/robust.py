@@ -101,11 +101,11 @@ class SensitivityCurve:
     """Normalized residual per designed mode (rows) against frequency ratio (columns)."""
 
     ratios: FloatArray
-    omegas: FloatArray
+    freqs: FloatArray
     residual: FloatArray
 
 
-def sensitivity_curve(profile: Profile, omegas: ArrayLike, ratios: ArrayLike,
+def sensitivity_curve(profile: Profile, freqs: ArrayLike, ratios: ArrayLike,
                       zetas: ArrayLike | None = None, v_ref: float | None = None
                       ) -> SensitivityCurve:
     """The curve of the module docstring, vectorized over modes x ratios x steps.
@@ -114,7 +114,7 @@ def sensitivity_curve(profile: Profile, omegas: ArrayLike, ratios: ArrayLike,
     ----------
     profile : Profile
         The command (usually its acceleration stage).
-    omegas : array_like
+    freqs : array_like
         Modelled frequencies, rad/s.
     ratios : array_like
         Actual / modelled frequency ratios.
@@ -132,7 +132,7 @@ def sensitivity_curve(profile: Profile, omegas: ArrayLike, ratios: ArrayLike,
     DesignError
         ``v_ref`` or a ratio not positive.
     """
-    w = np.atleast_1d(np.asarray(omegas, float))
+    w = np.atleast_1d(np.asarray(freqs, float))
     r = np.atleast_1d(np.asarray(ratios, float))
     if np.any(~np.isfinite(r) | (r <= 0)):
         raise DesignError("ratios", "non-positive or non-finite ratio", "ratios > 0")

@@ -59,7 +59,7 @@ class DigitalCommand:
 
     a: FloatArray
     rate: float
-    omegas: FloatArray
+    freqs: FloatArray
     zetas: FloatArray
     v_f: float
     lp_solves: int
@@ -83,13 +83,13 @@ class DigitalCommand:
     def profile(self) -> Profile:
         return tick_profile(self.a, self.rate)
 
-    def residual(self, omegas: ArrayLike | None = None,
+    def residual(self, freqs: ArrayLike | None = None,
                  zetas: ArrayLike | None = None) -> FloatArray:
         """Normalized residual (amplitude w / v_f) of each mode at the end.
 
         Parameters
         ----------
-        omegas, zetas : array_like or None
+        freqs, zetas : array_like or None
             Natural frequencies (rad/s) and damping ratios; None: the design's.
 
         Returns
@@ -97,20 +97,20 @@ class DigitalCommand:
         FloatArray
             One residual per mode.
         """
-        w = self.omegas if omegas is None else np.asarray(omegas, float)
+        w = self.freqs if freqs is None else np.asarray(freqs, float)
         z = self.zetas if zetas is None else np.asarray(zetas, float)
         st = modal_state(self.profile, w, z)
         return st.amplitude * w / self.v_f
 
 
-def optimal_stage(omegas: ArrayLike, a_max: float, v_f: float, rate: float = 1000.0,
+def optimal_stage(freqs: ArrayLike, a_max: float, v_f: float, rate: float = 1000.0,
                   zetas: ArrayLike | None = None,
                   options: OptimalOptions | None = None) -> DigitalCommand:
     """The fewest ticks that take the jib from rest to ``v_f`` leaving every mode at rest.
 
     Parameters
     ----------
-    omegas : array_like
+    freqs : array_like
         Natural frequencies, rad/s.
     a_max, v_f : float
         Acceleration limit (m/s^2) and end velocity of the stage (m/s).
@@ -138,7 +138,7 @@ def optimal_stage(omegas: ArrayLike, a_max: float, v_f: float, rate: float = 100
     SolverTimeLimitError
         HiGHS did not finish within ``options.time_limit``.
     """
-    w, z = check_modes(omegas, zetas)
+    w, z = check_modes(freqs, zetas)
     a_max = check_positive("a_max", a_max, "m/s^2")
     v_f = check_positive("v_f", v_f, "m/s")
     rate = check_positive("rate", rate, "Hz")
@@ -198,7 +198,7 @@ class DigitalMove:
         return tick_profile(self.a, self.rate)
 
 
-def optimal_move(omegas: ArrayLike, a_max: float, v_max: float, distance: float,
+def optimal_move(freqs: ArrayLike, a_max: float, v_max: float, distance: float,
                  rate: float = 1000.0, zetas: ArrayLike | None = None,
                  options: OptimalOptions | None = None, whole: bool = False) -> DigitalMove:
     """Stage, whole ticks of cruise, negated stage; or (``whole``) one LP over the whole move.
@@ -209,7 +209,7 @@ def optimal_move(omegas: ArrayLike, a_max: float, v_max: float, distance: float,
 
     Parameters
     ----------
-    omegas : array_like
+    freqs : array_like
         Natural frequencies, rad/s.
     a_max, v_max, distance : float
         Acceleration limit (m/s^2), velocity limit (m/s), distance (m).
@@ -237,7 +237,7 @@ def optimal_move(omegas: ArrayLike, a_max: float, v_max: float, distance: float,
     DesignError, SolverTimeLimitError
         As :func:`optimal_stage`.
     """
-    w, z = check_modes(omegas, zetas)
+    w, z = check_modes(freqs, zetas)
     d = check_positive("distance", distance, "m")
     v_max = check_positive("v_max", v_max, "m/s")
     rate = check_positive("rate", rate, "Hz")

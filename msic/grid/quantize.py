@@ -134,7 +134,7 @@ def smallest_step_ticks(dm: DesignModes, rate: int, a_max: float, v: float,
     m = dm.m
     n_lo = max(1, math.ceil(v / a_max * rate / m * (1 - REL_TOL)))
     if n_max is None:
-        period_max = 2 * np.pi / float(dm.omegas.min())
+        period_max = 2 * np.pi / float(dm.freqs.min())
         tau_stop = v / a_max + MAX_SPAN_PERIODS * max(period_max, v / a_max)
         n_max = math.ceil(tau_stop * rate / m)
     for start in range(n_lo, n_max + 1, CHUNK):
@@ -152,7 +152,7 @@ def smallest_step_ticks(dm: DesignModes, rate: int, a_max: float, v: float,
 def _check_inputs(dm: DesignModes, rate: object, a_max: float, v_max: float,
                   distance: float) -> tuple[int, float, float, float]:
     r = check_rate(rate)
-    check_nyquist(r, dm.omegas)
+    check_nyquist(r, dm.freqs)
     return (r, check_positive("a_max", a_max, "m/s^2"), check_positive("v_max", v_max, "m/s"),
             check_positive("distance", distance, "m"))
 
@@ -368,7 +368,7 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
         EI, ZVD rows on some modes only, above Nyquist, or no command found.
     """
     rate, a_max, v_max, distance = _check_inputs(dm, rate, a_max, v_max, distance)
-    if dm.omegas.size > dm.n_modes:
+    if dm.freqs.size > dm.n_modes:
         raise DesignError("robust", "ei", "zv or zvd with quantize=optimal (for robustness "
                           "over a band, msic compare --optimal-zvd)")
     zvd = bool(dm.zvd.any())
@@ -379,7 +379,7 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
     from msic.grid.optimal import OptimalOptions, optimal_move
 
     ref = reference if reference is not None else plan_move(dm, a_max, v_max, distance)
-    w, z = dm.omegas[:dm.n_modes], dm.zetas[:dm.n_modes]
+    w, z = dm.freqs[:dm.n_modes], dm.zetas[:dm.n_modes]
     mv = optimal_move(w, a_max, v_max, distance, rate, z,
                       OptimalOptions(zvd=zvd, time_limit=time_limit, j_max=j_max))
     assert mv.stage is not None

@@ -77,14 +77,14 @@ def check_rate(rate: object) -> int:
     return int(value)
 
 
-def samples_per_period(rate: int, omegas: FloatArray) -> FloatArray:
+def samples_per_period(rate: int, freqs: FloatArray) -> FloatArray:
     """Ticks per oscillation period.
 
     Parameters
     ----------
     rate : int
         Hz.
-    omegas : FloatArray
+    freqs : FloatArray
         Frequencies ``w_i``, rad/s.
 
     Returns
@@ -92,17 +92,17 @@ def samples_per_period(rate: int, omegas: FloatArray) -> FloatArray:
     FloatArray
         ``2 pi rate / w_i``.
     """
-    return 2 * np.pi * rate / np.asarray(omegas, dtype=float)
+    return 2 * np.pi * rate / np.asarray(freqs, dtype=float)
 
 
-def check_nyquist(rate: int, omegas: FloatArray, name: str = "rate") -> None:
+def check_nyquist(rate: int, freqs: FloatArray, name: str = "rate") -> None:
     """Refuse a rate at or below twice a frequency (it would be above Nyquist).
 
     Parameters
     ----------
     rate : int
         Hz.
-    omegas : FloatArray
+    freqs : FloatArray
         Frequencies, rad/s.
     name : str
         The parameter blamed in the error.
@@ -112,7 +112,7 @@ def check_nyquist(rate: int, omegas: FloatArray, name: str = "rate") -> None:
     DesignError
         Some ``w_i`` has at most 2 samples per period.
     """
-    w = np.asarray(omegas, dtype=float)
+    w = np.asarray(freqs, dtype=float)
     spp = samples_per_period(rate, w)
     bad = np.flatnonzero(spp <= 2.0)
     if bad.size:
@@ -123,14 +123,14 @@ def check_nyquist(rate: int, omegas: FloatArray, name: str = "rate") -> None:
                           f"the Nyquist frequency {rate / 2:g} Hz")
 
 
-def sparse_frequencies(rate: int, omegas: FloatArray) -> list[tuple[float, float]]:
+def sparse_frequencies(rate: int, freqs: FloatArray) -> list[tuple[float, float]]:
     """The frequencies sampled fewer than :data:`MIN_SAMPLES_PER_PERIOD` times a period.
 
     Parameters
     ----------
     rate : int
         Hz.
-    omegas : FloatArray
+    freqs : FloatArray
         Frequencies, rad/s.
 
     Returns
@@ -138,7 +138,7 @@ def sparse_frequencies(rate: int, omegas: FloatArray) -> list[tuple[float, float
     list of (float, float)
         (w, samples per period) of each.
     """
-    w = np.asarray(omegas, dtype=float)
+    w = np.asarray(freqs, dtype=float)
     spp = samples_per_period(rate, w)
     return [(float(a), float(b)) for a, b in zip(w, spp, strict=True)
             if b < MIN_SAMPLES_PER_PERIOD]

@@ -78,7 +78,7 @@ def plot_design(move: Move, path: str) -> None:
     t, a, v, _ = prof.sample(1000.0)
     dm = move.stage.modes
     ratios = np.linspace(0.3, 2.0, 1500)
-    curve = sensitivity_curve(move.stage.profile, dm.omegas[: dm.n_modes], ratios,
+    curve = sensitivity_curve(move.stage.profile, dm.freqs[: dm.n_modes], ratios,
                               dm.zetas[: dm.n_modes])
     fig, axes = plt.subplots(3, 1, figsize=(8, 9), constrained_layout=True)
     axes[0].step(np.append(prof.t[:-1], prof.t[-1]), np.append(prof.a, 0.0), where="post")
@@ -86,7 +86,7 @@ def plot_design(move: Move, path: str) -> None:
     axes[1].plot(t, v)
     axes[1].set_ylabel("jib velocity (m/s)")
     axes[1].set_xlabel("t (s)")
-    for w, res in zip(curve.omegas, curve.residual, strict=True):
+    for w, res in zip(curve.freqs, curve.residual, strict=True):
         axes[2].plot(ratios, 100 * res, label=f"w = {w:.4g} rad/s")
     axes[2].axhline(5.0, color="grey", lw=0.8, ls="--")
     axes[2].set_ylim(0, 60)

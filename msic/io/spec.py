@@ -47,8 +47,8 @@ class DesignSpec:
         if self.robust == "zvd":
             return design_modes(self.freqs, self.zetas,
                                 "all" if self.zvd_modes is None else list(self.zvd_modes))
-        which = _indices("ei_modes", self.ei_modes, base.omegas.size)
-        virtual = np.concatenate([ei_frequencies(base.omegas[i], self.band) for i in which])
+        which = _indices("ei_modes", self.ei_modes, base.freqs.size)
+        virtual = np.concatenate([ei_frequencies(base.freqs[i], self.band) for i in which])
         return design_modes(self.freqs, self.zetas, list(self.zvd_modes or []) or None, virtual)
 
 

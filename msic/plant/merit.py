@@ -111,7 +111,7 @@ def residual_envelopes(model: ModalModel, profile: Profile) -> FloatArray:
     ndarray
         One envelope per mode.
     """
-    st = modal_state(profile, model.omegas, model.zetas)
+    st = modal_state(profile, model.freqs, model.zetas)
     return np.abs(model.p) * st.amplitude
 
 

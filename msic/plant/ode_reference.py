@@ -75,7 +75,7 @@ def _atol(model: ModalModel, profile: Profile, rtol: float, atol: float | None) 
     M, K, b = model.matrices()
     xs = np.abs(np.linalg.solve(K, b)) * max(profile.a_peak, 1e-12)
     scale = np.maximum(xs, 1e-6 * xs.max())
-    w = float(model.omegas.max())
+    w = float(model.freqs.max())
     return rtol * 1e-3 * np.concatenate((scale, w * scale))
 
 

@@ -158,7 +158,7 @@ def _sample_states(tj: FloatArray, cj: FloatArray, G: ComplexArray, lam: Complex
     return W, A
 
 
-def modal_response(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None,
+def modal_response(profile: Profile, freqs: ArrayLike, zetas: ArrayLike | None,
                    p: ArrayLike, times: ArrayLike, q0: ArrayLike | None = None,
                    qd0: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
     """Exact q_i(t), q_i'(t) (shape (modes, samples)) of Eq. 1 for ``profile``.
@@ -169,7 +169,7 @@ def modal_response(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None,
     Parameters
     ----------
     profile : Profile
-    omegas : array_like
+    freqs : array_like
         Frequencies, rad/s.
     zetas : array_like or None
         Damping ratios [0].
@@ -189,7 +189,7 @@ def modal_response(profile: Profile, omegas: ArrayLike, zetas: ArrayLike | None,
     DesignError
         Bad modes (:func:`msic.core.modal.check_modes`) or sample times.
     """
-    w, z = check_modes(omegas, zetas)
+    w, z = check_modes(freqs, zetas)
     pv = np.broadcast_to(np.asarray(p, dtype=float), w.shape)
     t = np.atleast_1d(np.asarray(times, dtype=float))
     if t.ndim != 1 or not np.all(np.isfinite(t)):
@@ -308,6 +308,6 @@ def simulate(model: ModalModel, profile: Profile, times: ArrayLike | None = None
         theta, eta and the jib motion at ``times``.
     """
     t = default_times(profile) if times is None else np.atleast_1d(np.asarray(times, float))
-    q, qd = modal_response(profile, model.omegas, model.zetas, model.p, t, q0, qd0)
+    q, qd = modal_response(profile, model.freqs, model.zetas, model.p, t, q0, qd0)
     return Response(t, model.theta @ q, model.eta_rel @ q, model.eta_abs @ q, profile, q, qd,
                     shapes=model.shapes)

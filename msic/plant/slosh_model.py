@@ -142,7 +142,7 @@ class LiquidModel:
     g: float
     mass: float
     k: FloatArray
-    omegas: FloatArray
+    freqs: FloatArray
     masses: FloatArray
     heights: FloatArray
     m0: float
@@ -158,7 +158,7 @@ class LiquidModel:
 
     @property
     def stiffness(self) -> FloatArray:
-        return self.masses * self.omegas**2
+        return self.masses * self.freqs**2
 
 
 def liquid_model(W: float, h: float, depth: float, rho: float, g: float,
@@ -281,7 +281,7 @@ class ModalModel:
     physical coordinates (theta, y_1..y_N) (locked: y only).
     """
 
-    omegas: FloatArray
+    freqs: FloatArray
     zetas: FloatArray
     p: FloatArray
     theta: FloatArray
@@ -294,7 +294,7 @@ class ModalModel:
 
     @property
     def n_modes(self) -> int:
-        return int(self.omegas.size)
+        return int(self.freqs.size)
 
     def coef(self, output: str) -> FloatArray:
         """The output coefficients by name: 'theta', 'eta_rel' (alias 'eta') or 'eta_abs'."""
@@ -306,19 +306,19 @@ class ModalModel:
 
     def static_gain(self, output: str = "theta") -> float:
         """Steady output per unit constant u'': sum coef_i p_i / w_i^2."""
-        return float(self.coef(output) @ (self.p / self.omegas**2))
+        return float(self.coef(output) @ (self.p / self.freqs**2))
 
     def first(self, n: int) -> ModalModel:
         """The ``n`` lowest modes (what a designer models; the rest are 'unmodelled')."""
         if not 1 <= n <= self.n_modes:
             raise DesignError("modes", n, f"between 1 and {self.n_modes}")
         sl = slice(0, n)
-        return replace(self, omegas=self.omegas[sl], zetas=self.zetas[sl], p=self.p[sl],
+        return replace(self, freqs=self.freqs[sl], zetas=self.zetas[sl], p=self.p[sl],
                        theta=self.theta[sl], eta_rel=self.eta_rel[sl],
                        eta_abs=self.eta_abs[sl], shapes=self.shapes[:, sl])
 
     def with_damping(self, zetas: ArrayLike) -> ModalModel:
-        _, z = check_modes(self.omegas, zetas)
+        _, z = check_modes(self.freqs, zetas)
         return replace(self, zetas=z)
 
     def damping_matrix(self) -> FloatArray:
@@ -328,7 +328,7 @@ class ModalModel:
         """
         M, _, _ = self.matrices()
         phi = self.shapes / np.sqrt(np.einsum("ji,jk,ki->i", self.shapes, M, self.shapes))
-        return M @ phi @ np.diag(2 * self.zetas * self.omegas) @ phi.T @ M
+        return M @ phi @ np.diag(2 * self.zetas * self.freqs) @ phi.T @ M
 
     def matrices(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(M, K, b) in physical coordinates (see the module docstring)."""
@@ -362,7 +362,7 @@ def modal_model(params: CraneParams | None = None, n_slosh: int = 6,
     Returns
     -------
     ModalModel
-        Frequencies ``omegas`` (rad/s), damping, participation factors ``p`` and
+        Frequencies ``freqs`` (rad/s), damping, participation factors ``p`` and
         the outputs theta, eta per mode.
 
     Raises
@@ -374,7 +374,7 @@ def modal_model(params: CraneParams | None = None, n_slosh: int = 6,
     n = _check_n(n_slosh)
     if locked:
         liq = liquid_model(prm.W, prm.h, prm.depth, prm.rho_liquid, prm.g, n)
-        w, z = check_modes(liq.omegas, zetas)
+        w, z = check_modes(liq.freqs, zetas)
         return ModalModel(w, z, -np.ones(n), np.zeros(n), liq.wall_gain.copy(),
                           liq.wall_gain.copy(), np.eye(n), prm, True, None)
     pend = pendulum(prm, n)

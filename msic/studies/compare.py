@@ -3,7 +3,7 @@
 Rows: one per comparator of :data:`msic.studies.comparators.COMPARATORS` (TORB,
 the shapers, MMZV, TOZV, the S-curve, MSIC and the optimal digital command),
 all rest-to-rest over ``distance`` (d, m) at the same ``a_max`` (m/s^2) and
-``v_max`` (the cruise velocity v_f, m/s), for the modelled modes ``omegas``
+``v_max`` (the cruise velocity v_f, m/s), for the modelled modes ``freqs``
 (w_i, rad/s) and ``zetas``, built as :class:`~msic.core.profile.Profile` so
 residuals and the simulator are shared.
 
@@ -67,7 +67,7 @@ __all__ = ["CompareRow", "CompareSpec", "Comparison", "compact", "compare", "mea
 class CompareSpec:
     """What to compare: modelled modes, limits, the drive's rate, options."""
 
-    omegas: tuple[float, ...]
+    freqs: tuple[float, ...]
     zetas: tuple[float, ...] | None = None
     a_max: float = 1.0
     v_max: float = 0.4
@@ -90,8 +90,8 @@ class CompareSpec:
     ``optimal_zvd`` and ``whole_move`` add: they take seconds to minutes)."""
 
     def __post_init__(self) -> None:
-        w, z = check_modes(self.omegas, self.zetas)
-        object.__setattr__(self, "omegas", tuple(float(x) for x in w))
+        w, z = check_modes(self.freqs, self.zetas)
+        object.__setattr__(self, "freqs", tuple(float(x) for x in w))
         object.__setattr__(self, "zetas", tuple(float(x) for x in z))
         for name in ("a_max", "v_max", "distance", "rate", "time_limit", "record_t_end"):
             object.__setattr__(self, name, check_positive(name, getattr(self, name)))
@@ -102,7 +102,7 @@ class CompareSpec:
 
     @property
     def w(self) -> FloatArray:
-        return np.array(self.omegas)
+        return np.array(self.freqs)
 
     @property
     def z(self) -> FloatArray:

@@ -82,7 +82,7 @@ def msic_command(model: ModalModel, design_modes: int = 3, a_max: float = 1.0,
     from msic.core.move import plan_move
 
     sub = model.first(design_modes)
-    mv = plan_move(sub.omegas, a_max, v_max, distance, zetas=sub.zetas, tau_a=tau_a,
+    mv = plan_move(sub.freqs, a_max, v_max, distance, zetas=sub.zetas, tau_a=tau_a,
                    zvd_modes=list(zvd_modes) if zvd_modes else None,
                    virtual=list(virtual) if virtual else None)
     kind = "ZVD" if zvd_modes else ("EI" if virtual else "ZV")

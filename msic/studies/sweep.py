@@ -65,7 +65,7 @@ def sweep_commands(nominal: ModalModel, param: str, spread: float, design_modes:
         prm = nominal.params
         mode = 1 if param == "h" else 0
         virt = [float(modal_model(prm.with_(**{param: getattr(prm, param) * f}),
-                                  nominal.n_modes - 1).omegas[mode])
+                                  nominal.n_modes - 1).freqs[mode])
                 for f in (1 - spread, 1 + spread)]
         c = msic_command(nominal, design_modes, a_max, v_max, distance, virtual=virt)
         cmds.append(Command(f"MSIC-EI tau_a={c.tau_a:.3f} s", c.profile, c.T, c.tau_a, c.m))

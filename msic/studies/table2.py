@@ -58,7 +58,7 @@ class Table2Row:
     """1 - eta_rms / eta_rms(TORB)."""
     eta_rms_torb: float
     T_torb: float
-    omegas: tuple[float, ...]
+    freqs: tuple[float, ...]
 
 
 def table2_rows(h_over_w: Sequence[float] = (0.1, 0.2, 0.3, 0.4), l_over_h: float = 3.0,
@@ -95,7 +95,7 @@ def table2_rows(h_over_w: Sequence[float] = (0.1, 0.2, 0.3, 0.4), l_over_h: floa
             eta = merit_of(mdl, cmd.profile, simulate(mdl, cmd.profile, times)).eta_rms
             rows.append(Table2Row(r, ex, float(cmd.tau_a or 0.0), cmd.T, cmd.T / tb.T - 1, eta,
                                   1 - eta / eta_t, eta_t, tb.T,
-                                  tuple(float(w) for w in mdl.omegas[:design_modes])))
+                                  tuple(float(w) for w in mdl.freqs[:design_modes])))
     return rows
 
 
@@ -122,7 +122,7 @@ def format_table2(rows: Sequence[Table2Row]) -> str:
         out.append(f"  {h:.1f}  TORB: T = {rs[0].T_torb:.2f} s, eta_rms = "
                    f"{1e3 * rs[0].eta_rms_torb:.4f} mm (paper "
                    f"{PAPER_TORB_ETA_RMS.get(round(h, 6), float('nan')):.4f} mm); designed from "
-                   + ", ".join(f"{w:.4g}" for w in rs[0].omegas) + " rad/s")
+                   + ", ".join(f"{w:.4g}" for w in rs[0].freqs) + " rad/s")
         for i, r in enumerate(rs):
             p = paper[i] if i < len(paper) else None
             ptxt = (f"{p[0]:5.2f}  {p[1]:5.2f}  {p[2]:5.1f}  {p[3]:7.4f}  {p[4]:5.1f}"
