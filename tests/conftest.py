@@ -39,6 +39,15 @@ def crane_model(crane):
 
 
 @pytest.fixture(scope="session")
+def header(tmp_path_factory) -> Path:
+    """The paper-frequency drive table the HIL tests stream (``msic_hil.testing``), written
+    once per session; a test module may override it with its own ``header``."""
+    from msic_hil.testing import write_default_header
+
+    return write_default_header(tmp_path_factory.mktemp("nominal_table") / "drive_table.h")
+
+
+@pytest.fixture(scope="session")
 def default_header(tmp_path_factory) -> Path:
     """``msic-codegen --rate 1000`` on its defaults, written once per session."""
     from click.testing import CliRunner

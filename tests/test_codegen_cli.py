@@ -289,3 +289,11 @@ def test_jerk_limited_optimal_table_keeps_j_max_at_every_tick(tmp_path, units):
     bad = tmp_path / "edited.h"
     bad.write_text(out.read_text().replace("#define MSIC_J_MAX 5.0", "#define MSIC_J_MAX 50.0"))
     assert validate(bad)[0] == 1
+
+
+def test_the_readme_default_table_validates(default_header):
+    # the table the README's main job writes and streams, through every check
+    code, rep = validate(default_header, "--plant")
+    verdicts = {c["name"]: c["verdict"] for c in rep["checks"]}
+    assert code == 0 and "fail" not in verdicts.values(), verdicts
+    assert default_header.read_text().count("MSIC_CRC32") >= 1

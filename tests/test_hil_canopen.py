@@ -28,7 +28,7 @@ from msic_hil.drive import CanopenDrive
 from msic_hil.drive_loop import run_drive
 from msic_hil.residual import predict_residual
 from msic_hil.table import load_table
-from msic_hil.testing import default_plant, write_default_header
+from msic_hil.testing import default_plant
 
 
 @dataclass
@@ -70,11 +70,6 @@ def _abort(fn: object) -> int:
     with pytest.raises(SdoAbortedError) as exc:
         fn()  # type: ignore[operator]
     return exc.value.code
-
-
-@pytest.fixture(scope="module")
-def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return write_default_header(tmp_path_factory.mktemp("co") / "drive_table.h")
 
 
 def test_canopen_base_node_402_configures_and_streams_the_default_table(

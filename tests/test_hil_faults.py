@@ -17,7 +17,7 @@ import pytest
 from msic_hil import od as O
 from msic_hil.bridge import Bridge, BridgeOptions
 from msic_hil.cia402 import State
-from msic_hil.testing import fast, move_table, run_embedded, write_default_header
+from msic_hil.testing import fast, move_table, run_embedded
 
 
 @pytest.fixture(scope="module")
@@ -149,11 +149,6 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     env.pop("CAN_INTERFACE", None)
     return subprocess.run([sys.executable, "-c", "from msic_hil.cli import main; main()", *args],
                           capture_output=True, text=True, env=env, timeout=180)
-
-
-@pytest.fixture(scope="module")
-def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return write_default_header(tmp_path_factory.mktemp("faults") / "drive_table.h")
 
 
 def test_cli_refuses_an_eds_without_an_object_it_needs(header: Path, tmp_path: Path) -> None:

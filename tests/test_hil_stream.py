@@ -28,16 +28,10 @@ from msic_hil.testing import (
     held_clock,
     move_table,
     run_embedded,
-    write_default_header,
 )
 
 SP = 0x201           # RPDO1 of node 1: controlword + target position
 TPDO1, TPDO2, SYNC = 0x181, 0x281, 0x080
-
-
-@pytest.fixture(scope="module")
-def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return write_default_header(tmp_path_factory.mktemp("hil") / "drive_table.h")
 
 
 @pytest.fixture(scope="module")

@@ -39,30 +39,30 @@ def test_every_move_is_rest_to_rest_within_limits(case):
     assert (move.limited_by == "v_max") == (move.v_cruise == v_max)
     assert move.limited_by in ("v_max", "distance", "v_peak")
     # the velocity limit holds during the stages too, not only in the cruise
-    assert max(abs(move.profile._v_edges)) <= v_max * (1 + 1e-12)
+    assert max(abs(move.profile.v_edges)) <= v_max * (1 + 1e-12)
     # no shaped move beats the rigid-body optimum
     assert move.T >= torb(a_max, v_max, d).T - 1e-12
     # a cruise is a real phase or none: not the nanoseconds a minimizer stops short by
     assert move.tau_c <= 1e-9 * move.tau_a or move.tau_c >= 1e-6
 
 
-def test_zvd_overshoot_lowers_the_cruise_to_keep_v_max():
-    w = (4.707, 6.275, 10.98)
+def test_zvd_overshoot_lowers_the_cruise_to_keep_v_max(paper_freqs):
+    w = paper_freqs
     move = plan_move(w, 1.0, 0.4, 1.5, zvd_modes=[1, 2])
     assert move.limited_by == "v_peak" and move.v_cruise <= 0.4
-    assert max(abs(move.profile._v_edges)) == pytest.approx(0.4, rel=1e-9)
+    assert max(abs(move.profile.v_edges)) == pytest.approx(0.4, rel=1e-9)
     # the fastest stage at v_max overshoots: slowing it down would take longer
     from msic.core.fastest import fastest_tau_a
 
     fast = fastest_tau_a(w, 1.0, 0.4, zvd_modes=[1, 2]).command
-    r = max(abs(fast.profile._v_edges)) / 0.4
+    r = max(abs(fast.profile.v_edges)) / 0.4
     assert r > 1.01
     assert move.T <= fast.tau_a + 1.5 * r / 0.4
 
 
-def test_short_move_beats_the_slowed_fastest_stage():
+def test_short_move_beats_the_slowed_fastest_stage(paper_freqs):
     """Too short to reach v_max: the planner's T is no worse than the fastest stage slowed."""
-    w = (4.707, 6.275, 10.98)
+    w = paper_freqs
     long = plan_move(w, 1.0, 0.4, 1.5)
     d = 0.3
     short = plan_move(w, 1.0, 0.4, d)

@@ -175,8 +175,8 @@ def p_scale(m):
     return float(np.max(np.abs(m.eta_rel * m.p / m.freqs**2)))
 
 
-def test_matrices_symmetric_positive_definite():
-    m = modal_model(CraneParams(), 6)
+def test_matrices_symmetric_positive_definite(crane_model):
+    m = crane_model
     M, K, b = m.matrices()
     for A in (M, K):
         assert np.allclose(A, A.T)
@@ -195,8 +195,8 @@ def test_frequencies_converge_with_the_number_of_modes():
         assert np.all(np.abs(w3[:2] / w6[:2] - 1) < 0.005)
 
 
-def test_nominal_frequencies_within_the_papers_fft_resolution():
-    w = modal_model(CraneParams(), 6).freqs
+def test_nominal_frequencies_within_the_papers_fft_resolution(crane_model):
+    w = crane_model.freqs
     half_bin = 2 * np.pi / 4.0 / 2       # the paper's FFT on a 4 s record
     assert abs(w[0] - 4.707) <= half_bin
     assert abs(w[1] - 6.275) <= half_bin

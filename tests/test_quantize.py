@@ -200,7 +200,7 @@ def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
         ok = np.isfinite(g) & (g <= a_max) & (peak <= v_max * (1 + 1e-12))
         assert not ok.any()
     # the velocity limit holds through the stages too
-    assert np.max(np.abs(qd.profile._v_edges)) <= v_max * (1 + 1e-12)
+    assert np.max(np.abs(qd.profile.v_edges)) <= v_max * (1 + 1e-12)
 
 
 @pytest.mark.parametrize("seed", range(5))

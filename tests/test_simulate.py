@@ -25,8 +25,8 @@ G = 9.81
 
 
 @pytest.fixture(scope="module")
-def plant():
-    return modal_model(CraneParams(), 6)
+def plant(crane_model):
+    return crane_model
 
 
 @pytest.fixture(scope="module")
