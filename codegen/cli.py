@@ -21,6 +21,7 @@ from typing import Any
 
 import click
 
+from msic.cli.options import plant_options
 from msic.cli.tools import Group, usage_errors
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
 from msic.core.robust import ROBUST_VARIANTS, robust_help
@@ -71,6 +72,10 @@ def _modes_from_options(freqs: str | None, from_file: str | None, zeta: str | No
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
 
+RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
+"""The plant as the paper's ratios (:data:`msic.cli.options.PLANT_OPTIONS`)."""
+
+
 @click.group(cls=Group, invoke_without_command=True, context_settings=CONTEXT)
 @click.option("--rate", default="1000", show_default=True,
               help="Drive sample rate, Hz: a positive whole number.")
@@ -86,12 +91,10 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
               help="Take the frequencies from the crane model (msic.plant.slosh_model): the "
                    "default when neither --freqs nor --from is given, so the table fits the "
                    "crane the built-in virtual drive moves.")
-@click.option("--h-over-w", type=float, default=0.1, show_default=True,
-              help="Plant: liquid depth ratio h/W (the paper's nominal 0.1).")
-@click.option("--l-over-h", type=float, default=3.0, show_default=True,
-              help="Plant: link length ratio l/H (the paper's nominal 3).")
-@click.option("--plant-modes", type=int, default=3, show_default=True,
-              help="Plant: how many of its lowest modes to design for.")
+@plant_options(names=RATIO_PLANT, wording={
+    "h_over_w": "Plant: liquid depth ratio h/W (the paper's nominal 0.1).",
+    "l_over_h": "Plant: link length ratio l/H (the paper's nominal 3).",
+    "plant_modes": "Plant: how many of its lowest modes to design for."})
 @click.option("--a-max", type=float, default=NOMINAL_A_MAX, show_default=True,
               help="Acceleration limit, m/s^2.")
 @click.option("--v-max", type=float, default=NOMINAL_V_MAX, show_default=True,
@@ -226,12 +229,9 @@ def format_summary(s: dict[str, Any]) -> str:
 @click.option("--tol", type=float, default=0.05, show_default=True,
               help="Residual tolerance for --freqs, --band.")
 @click.option("--plant", is_flag=True, help="Also run the crane simulator (msic.plant.simulate).")
-@click.option("--h-over-w", type=float, default=0.1, show_default=True,
-              help="With --plant: h/W.")
-@click.option("--l-over-h", type=float, default=3.0, show_default=True,
-              help="With --plant: l/H.")
-@click.option("--plant-modes", type=int, default=7, show_default=True,
-              help="With --plant: modes of the crane model to simulate.")
+@plant_options(names=RATIO_PLANT, defaults={"plant_modes": 7}, wording={
+    "h_over_w": "With --plant: h/W.", "l_over_h": "With --plant: l/H.",
+    "plant_modes": "With --plant: modes of the crane model to simulate."})
 @click.option("--compile", "do_compile", is_flag=True,
               help="Build the header with the system C compiler into a harness and check the "
                    "C playback equals the Python playback, tick for tick.")

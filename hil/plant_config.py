@@ -8,13 +8,14 @@ modal damping ``zeta``), or a stand-in from bare frequencies.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
-import click
 import numpy as np
 
+from msic.cli import options
+from msic.cli.options import crane_items
 from msic.errors import InputError
 from msic.io.spec import parse_floats
 from msic.plant.crane import CraneParams
@@ -22,7 +23,7 @@ from msic.plant.slosh_model import modal_model
 
 from .plant_stepper import ModalPlant
 
-__all__ = ["PlantConfig", "config_from_options", "parse_crane", "plant_options"]
+__all__ = ["PlantConfig", "config_from_options", "plant_options"]
 
 
 @dataclass(frozen=True)
@@ -68,37 +69,6 @@ class PlantConfig:
                 "freqs": None if self.freqs is None else list(self.freqs)}
 
 
-def parse_crane(items: Sequence[str]) -> tuple[tuple[str, float], ...]:
-    """``--crane KEY=VALUE`` items as (field, value) pairs of CraneParams.
-
-    Parameters
-    ----------
-    items : sequence of str
-        ``KEY=VALUE`` strings, SI units.
-
-    Returns
-    -------
-    tuple of (str, float)
-        The overrides, in order.
-
-    Raises
-    ------
-    InputError
-        No ``=``, an unknown field, or a value that is not a number.
-    """
-    names = [f.name for f in fields(CraneParams)]
-    out = []
-    for item in items:
-        key, sep, val = item.partition("=")
-        if not sep or key not in names:
-            raise InputError("crane", item, "KEY=VALUE with KEY one of " + ", ".join(names))
-        try:
-            out.append((key, float(val)))
-        except ValueError:
-            raise InputError(f"crane {key}", val, "a number in SI units") from None
-    return tuple(out)
-
-
 def config_from_options(crane: Sequence[str], n_slosh: int, zeta: str | None,
                         freqs: str | None) -> PlantConfig:
     """The plant the shared click options (:func:`plant_options`) describe.
@@ -122,24 +92,14 @@ def config_from_options(crane: Sequence[str], n_slosh: int, zeta: str | None,
     InputError
         An item or list that does not parse.
     """
-    return PlantConfig(parse_crane(crane), n_slosh,
+    return PlantConfig(crane_items(crane), n_slosh,
                        None if zeta is None else parse_floats("zeta", zeta),
                        None if freqs is None else parse_floats("freqs", freqs))
 
 
-def plant_options(f: Callable[..., Any]) -> Callable[..., Any]:
-    """The plant's click options, identical on msic-drive and msic-hil."""
-    opts = [
-        click.option("--crane", multiple=True, metavar="KEY=VALUE",
-                     help="Override a crane parameter (msic.plant.crane.CraneParams, SI units), "
-                          "e.g. --crane h=0.03; repeatable. Default: the paper's Table 1."),
-        click.option("--n-slosh", type=int, default=6, show_default=True,
-                     help="Sloshing modes of the simulated liquid."),
-        click.option("--zeta", default=None,
-                     help="Modal damping: one ratio or one per mode [0]."),
-        click.option("--freqs", default=None,
-                     help="Simulate bare modes (rad/s, p = 1) instead of the crane."),
-    ]
-    for opt in reversed(opts):
-        f = opt(f)
-    return f
+plant_options = options.plant_options(
+    names=("crane", "n_slosh", "zeta", "freqs"),
+    wording={"n_slosh": "Sloshing modes of the simulated liquid.",
+             "zeta": "Modal damping: one ratio or one per mode [0]."})
+"""The plant's click options, identical on msic-drive and msic-hil (declared in
+:data:`msic.cli.options.PLANT_OPTIONS`)."""
