@@ -75,7 +75,18 @@ def c_double(x: float) -> str:
 
 
 def c_int(x: int) -> str:
-    """An integer literal, negative values parenthesized (safe inside any macro)."""
+    """An integer literal, negative values parenthesized (safe inside any macro).
+
+    Parameters
+    ----------
+    x : int
+        The value.
+
+    Returns
+    -------
+    str
+        Its C literal, e.g. ``"42"`` or ``"(-3)"``.
+    """
     return f"({int(x)})" if int(x) < 0 else str(int(x))
 
 

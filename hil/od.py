@@ -85,7 +85,12 @@ NAMES = {v: k.lower() for k, v in globals().items()
 
 
 def eds_path() -> Path:
-    """The virtual drive's EDS, ``hil/msic_drive.eds`` (package data beside this file)."""
+    """The virtual drive's EDS, ``hil/msic_drive.eds`` (package data beside this file).
+
+    Returns
+    -------
+    Path
+    """
     return Path(__file__).with_name("msic_drive.eds")
 
 
@@ -145,7 +150,16 @@ def check_objects(od: ObjectDictionary, required: tuple[int, ...] = BRIDGE_OBJEC
 
 
 def has_sensors(od: ObjectDictionary) -> bool:
-    """Whether ``od`` has the crane's sensor objects and the SYNC counter."""
+    """Whether ``od`` has the crane's sensor objects and the SYNC counter.
+
+    Parameters
+    ----------
+    od : ObjectDictionary
+
+    Returns
+    -------
+    bool
+    """
     return all(i in od for i in SENSOR_OBJECTS)
 
 
@@ -177,7 +191,18 @@ def interpolation_period(rate: float) -> tuple[int, int]:
 
 
 def period_of(value: int, index: int) -> float:
-    """The period (s) 0x60C2's value and index say."""
+    """The period (s) 0x60C2's value and index say.
+
+    Parameters
+    ----------
+    value, index : int
+        0x60C2 sub 1 and sub 2: period = value * 10**index s.
+
+    Returns
+    -------
+    float
+        The period, s.
+    """
     return value * 10.0**index
 
 

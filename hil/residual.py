@@ -121,7 +121,20 @@ class Residual:
 
 
 def settle_window(last_move_tick: int, settle_ticks: int) -> IntArray:
-    """Ticks K+1 .. K+S, where the residual is measured (K: the last move tick)."""
+    """Ticks K+1 .. K+S, where the residual is measured (K: the last move tick).
+
+    Parameters
+    ----------
+    last_move_tick : int
+        K, the last tick of the move.
+    settle_ticks : int
+        S, the number of ticks measured.
+
+    Returns
+    -------
+    ndarray of int64
+        The S tick numbers.
+    """
     return np.arange(last_move_tick + 1, last_move_tick + 1 + settle_ticks, dtype=np.int64)
 
 

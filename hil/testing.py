@@ -88,7 +88,18 @@ _PLANT: dict[PlantConfig, ModalPlant] = {}
 
 
 def default_plant(cfg: PlantConfig | None = None) -> ModalPlant:
-    """The plant of ``cfg`` [the default crane], built once per configuration."""
+    """The plant of ``cfg`` [the default crane], built once per configuration.
+
+    Parameters
+    ----------
+    cfg : PlantConfig, optional
+        The plant's configuration.
+
+    Returns
+    -------
+    ModalPlant
+        Shared between calls with equal configurations.
+    """
     key = cfg or PlantConfig()
     if key not in _PLANT:
         _PLANT[key] = key.build()
@@ -178,8 +189,15 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
 
 
 def held_clock() -> float:
-    """A drive clock that never advances: the drive moves by SYNC alone (virtual time), so
-    a stalled host cannot look like a silent bus or a lost heartbeat to it."""
+    """A drive clock that never advances: the drive moves by SYNC alone (virtual time).
+
+    So a stalled host cannot look like a silent bus or a lost heartbeat to it.
+
+    Returns
+    -------
+    float
+        Always 0.0, s.
+    """
     return 0.0
 
 

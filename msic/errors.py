@@ -68,7 +68,21 @@ def _fmt(value: Any) -> str:
 
 
 def check_positive(name: str, value: float, unit: str = "") -> float:
-    """``value`` as a float if it is finite and > 0, else an InputError naming ``name``."""
+    """``value`` as a float if it is finite and > 0, else an InputError naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The input's name, for the error.
+    value : float
+        The value checked.
+    unit : str
+        Its unit, for the error message (none by default).
+
+    Returns
+    -------
+    float
+    """
     where = f" in {unit}" if unit else ""
     try:
         x = float(value)

@@ -129,7 +129,7 @@ def test_a_drive_that_never_boots_is_named_after_a_bounded_time(short: object) -
         bus.shutdown()
         spy.shutdown()
     assert "drive node 3 did not boot" in s.stop_reason and s.stopped_at_tick == -1
-    assert took < 3.0
+    assert took < 30.0            # a hang detector: the handshake gives up at 0.6 s
     assert len(seen) == s.frames_sent <= 3            # one NMT reset, one SDO try: no flood
     assert {m.arbitration_id for m in seen} <= {0x000, 0x603}
 

@@ -51,6 +51,22 @@ def eq9_residual(amplitudes: ArrayLike, times: ArrayLike, freqs: ArrayLike,
 
     The exponentials are taken relative to the last impulse, exp(zeta w (t_k - t_m)):
     the same equations divided by a positive constant, without overflow.
+
+    Parameters
+    ----------
+    amplitudes : array_like
+        Impulse amplitudes A_1..A_m.
+    times : array_like
+        Impulse times t_1..t_m, s (``t_1 = 0``).
+    freqs : array_like
+        Natural frequencies w_j, rad/s.
+    zetas : array_like
+        Damping ratios zeta_j, one per frequency.
+
+    Returns
+    -------
+    ndarray
+        Residuals, shape ``(2N + 1,)``.
     """
     a = np.asarray(amplitudes, float)
     t = np.asarray(times, float)
@@ -69,6 +85,22 @@ def eq9_jacobian(amplitudes: ArrayLike, times: ArrayLike, freqs: ArrayLike,
 
     With E = exp(zeta w (t_k - t_m)): dS/dA_k = E sin, dS/dt_k = A_k E (zeta w sin + w_d cos),
     and moving t_m also rescales every E, which adds -zeta w S to dS/dt_m (likewise for C).
+
+    Parameters
+    ----------
+    amplitudes : array_like
+        Impulse amplitudes A_1..A_m.
+    times : array_like
+        Impulse times t_1..t_m, s (``t_1 = 0``).
+    freqs : array_like
+        Natural frequencies w_j, rad/s.
+    zetas : array_like
+        Damping ratios zeta_j, one per frequency.
+
+    Returns
+    -------
+    ndarray
+        Jacobian, shape ``(2N + 1, 2m - 1)``.
     """
     a = np.asarray(amplitudes, float)
     t = np.asarray(times, float)
@@ -117,6 +149,24 @@ def mmzv(freqs: ArrayLike, zetas: ArrayLike | None = None, starts: int = 64,
     time: a shaper with negative impulses forces a lower base acceleration, so
     the shortest shaper need not give the fastest move (the paper's "maneuver
     time" is the cost).  Raises :class:`InfeasibleError` if no start converges.
+
+    Parameters
+    ----------
+    freqs : array_like
+        Natural frequencies w_j, rad/s.
+    zetas : array_like, optional
+        Damping ratios: one, or one per mode (default 0).
+    starts : int
+        Number of starting points tried.
+    seed : int
+        Seed of the random starting points.
+    a_max, v_max, distance : float, optional
+        Move limits (m/s^2, m/s) and distance (m); all three pick the fastest shaped TORB.
+
+    Returns
+    -------
+    MMZVResult
+        The chosen shaper and the search statistics.
     """
     w, z = check_modes(freqs, zetas)
     if not (isinstance(starts, int) and starts >= 1):

@@ -97,14 +97,46 @@ class SCurve:
 
 
 def jerk_from_first_mode(a_max: float, omega_1: float) -> float:
-    """j_max with a rise time 0 -> a_max of one period 2 pi / w_1."""
+    """j_max with a rise time 0 -> a_max of one period 2 pi / w_1.
+
+    Parameters
+    ----------
+    a_max : float
+        Acceleration limit, m/s^2.
+    omega_1 : float
+        First natural frequency w_1, rad/s.
+
+    Returns
+    -------
+    float
+        Jerk limit j_max, m/s^3.
+    """
     return check_positive("a_max", a_max, "m/s^2") * check_positive("omega", omega_1,
                                                                      "rad/s") / (2 * np.pi)
 
 
 def scurve(a_max: float, v_max: float, distance: float, j_max: float,
            fine_rate: float = FINE_RATE) -> SCurve:
-    """Ruckig's time-optimal jerk-limited move from rest at 0 to rest at ``distance``."""
+    """Ruckig's time-optimal jerk-limited move from rest at 0 to rest at ``distance``.
+
+    Parameters
+    ----------
+    a_max : float
+        Acceleration limit, m/s^2.
+    v_max : float
+        Velocity limit, m/s.
+    distance : float
+        Move distance, m.
+    j_max : float
+        Jerk limit, m/s^3.
+    fine_rate : float
+        Rate of the grid the acceleration profile is averaged on, Hz.
+
+    Returns
+    -------
+    SCurve
+        The planned move.
+    """
     from ruckig import InputParameter, Result, Ruckig, Trajectory
 
     a_max = check_positive("a_max", a_max, "m/s^2")

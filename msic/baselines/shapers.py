@@ -1,9 +1,8 @@
 """Classical input shapers (ZV, ZVD, EI), multimode by convolution, applied to TORB.
 
-Sources: Singer & Seering 1990 ("Preshaping command inputs to reduce system
-vibration", ZV and ZVD); Singhose, Seering & Singer 1994 ("Residual vibration
-reduction using vector diagrams to generate shaping inputs", EI); Hyde 1990
-(multimode shapers by convolution); the paper's section 4.3 (Alshaya et al.).
+Sources: Singer & Seering 1990 ("Preshaping command inputs to reduce system vibration":
+ZV, ZVD); Singhose, Seering & Singer 1994 ("Residual vibration reduction using vector
+diagrams to generate shaping inputs": EI); Hyde 1990 (multimode); section 4.3 (Alshaya et al.).
 
 Vocabulary (used by every comparator module):
 
@@ -18,25 +17,22 @@ Vocabulary (used by every comparator module):
   (the sum of Eq. 9a-b of the paper as one complex number);
 - *shaping* a command convolves its acceleration with the impulses; a
   piecewise-constant :class:`~msic.core.profile.Profile` stays piecewise constant;
-- the *shaped TORB* is the time-optimal rigid-body bang-coast-bang move
-  (section 4.1) convolved with a shaper: the move time grows by the shaper's
-  duration.  If the shaper has negative impulses, a partial sum of them can
-  exceed 1, so the base TORB runs at ``a_max`` divided by the largest sum of
-  consecutive impulses; the shaped command then stays within ``a_max``.
+- the *shaped TORB* is the time-optimal rigid-body bang-coast-bang move (section 4.1)
+  convolved with a shaper: the move time grows by the shaper's duration.  If the shaper
+  has negative impulses, a partial sum of them can exceed 1, so the base TORB runs at
+  ``a_max`` divided by the largest sum of consecutive impulses, keeping within ``a_max``.
 
 The shapers (K = exp(-zeta pi / sqrt(1 - zeta^2)), T_d = 2 pi / w_d):
 
 - ZV  (Singer & Seering 1990): [1, K] / (1 + K) at [0, T_d/2];
 - ZVD (Singer & Seering 1990): [1, 2K, K^2] / (1 + K)^2 at [0, T_d/2, T_d];
-- EI  (Singhose et al. 1994): three impulses whose vibration is ``v_tol`` at
-  the modelling frequency, flat there (dV/dw = 0) and zero at two frequencies
-  either side of it.  Undamped it is [(1+V)/4, (1-V)/2, (1+V)/4] at
-  [0, T/2, T]; with damping it is solved here exactly (six equations in six
-  unknowns, by continuation in zeta from the undamped closed form) rather
-  than from the published curve fits.
+- EI  (Singhose et al. 1994): three impulses with vibration ``v_tol`` at the modelling
+  frequency, flat there (dV/dw = 0), zero at two frequencies either side.  Undamped it is
+  [(1+V)/4, (1-V)/2, (1+V)/4] at [0, T/2, T]; damped, it is solved here exactly (six
+  equations in six unknowns, by continuation in zeta from the undamped closed form).
 
-A multimode shaper is the convolution of single-mode ones (2^N impulses for
-ZV, 3^N for ZVD and EI): it cancels every mode it is built from.
+A multimode shaper is the convolution of single-mode ones (2^N impulses for ZV, 3^N for
+ZVD and EI): it cancels every mode it is built from.
 """
 
 from __future__ import annotations
@@ -85,8 +81,7 @@ class Shaper:
     def peak_partial_sum(self) -> float:
         """Largest |sum| of consecutive impulses: a shaped step's peak per unit of the step.
 
-        From the running sums S: max over j < k of |S_k - S_j| = max(S) - min(S) (S_0 = 0).
-        """
+        Over the running sums S (S_0 = 0): max_{j<k} |S_k - S_j| = max(S) - min(S)."""
         s = np.concatenate(([0.0], np.cumsum(self.amplitudes)))
         return float(np.max(s) - np.min(s))
 
@@ -111,7 +106,19 @@ class Shaper:
 
 def percentage_vibration(times: ArrayLike, amplitudes: ArrayLike, freqs: ArrayLike,
                          zetas: ArrayLike) -> FloatArray:
-    """exp(-zeta w t_n) |sum_k A_k exp(zeta w t_k + i w_d t_k)|, vectorized over frequencies."""
+    """exp(-zeta w t_n) |sum_k A_k exp(zeta w t_k + i w_d t_k)|, vectorized over frequencies.
+
+    Parameters
+    ----------
+    times, amplitudes : array_like
+        Impulse times (s, ``times[0] = 0``) and amplitudes.
+    freqs, zetas : array_like
+        Natural frequencies (rad/s) and their damping ratios, same shape.
+
+    Returns
+    -------
+    ndarray
+    """
     t = np.asarray(times, float)
     a = np.asarray(amplitudes, float)
     w = np.asarray(freqs, float)
@@ -126,7 +133,17 @@ def merge_events(times: ArrayLike, sizes: ArrayLike,
                  tol: float | None = None) -> tuple[FloatArray, FloatArray]:
     """Sort (time, size) pairs and add the sizes of coincident times.
 
-    Coincident: closer than ``tol`` seconds (default MERGE_TOL times the span, >= 1 s).
+    Parameters
+    ----------
+    times, sizes : array_like
+        Event times (s) and sizes (impulse amplitudes or acceleration jumps).
+    tol : float, optional
+        Coincident: closer than this, s (default MERGE_TOL times the span, >= 1 s).
+
+    Returns
+    -------
+    tuple of ndarray
+        The distinct sorted times and their summed sizes.
     """
     t = np.asarray(times, float)
     c = np.asarray(sizes, float)
@@ -146,7 +163,17 @@ def _check_one(omega: float, zeta: float) -> tuple[float, float]:
 
 
 def zv(omega: float, zeta: float = 0.0) -> Shaper:
-    """Zero-vibration shaper (Singer & Seering 1990): two impulses, half a damped period apart."""
+    """Zero-vibration shaper (Singer & Seering 1990): two impulses, half a damped period apart.
+
+    Parameters
+    ----------
+    omega, zeta : float
+        Natural frequency (rad/s) and damping ratio.
+
+    Returns
+    -------
+    Shaper
+    """
     w, z = _check_one(omega, zeta)
     K = np.exp(-z * np.pi / np.sqrt(1 - z**2))
     td = 2 * np.pi / (w * np.sqrt(1 - z**2))
@@ -154,7 +181,17 @@ def zv(omega: float, zeta: float = 0.0) -> Shaper:
 
 
 def zvd(omega: float, zeta: float = 0.0) -> Shaper:
-    """Zero-vibration-derivative shaper (Singer & Seering 1990): three impulses over one period."""
+    """Zero-vibration-derivative shaper (Singer & Seering 1990): three impulses over one period.
+
+    Parameters
+    ----------
+    omega, zeta : float
+        Natural frequency (rad/s) and damping ratio.
+
+    Returns
+    -------
+    Shaper
+    """
     w, z = _check_one(omega, zeta)
     K = np.exp(-z * np.pi / np.sqrt(1 - z**2))
     td = 2 * np.pi / (w * np.sqrt(1 - z**2))
@@ -189,7 +226,17 @@ def _ei_equations(x: FloatArray, w: float, z: float, v_tol: float) -> FloatArray
 
 
 def ei(omega: float, zeta: float = 0.0, v_tol: float = 0.05) -> EIShaper:
-    """Extra-insensitive shaper (Singhose et al. 1994), exact with damping (module docstring)."""
+    """Extra-insensitive shaper (Singhose et al. 1994), exact with damping (module docstring).
+
+    Parameters
+    ----------
+    omega, zeta, v_tol : float
+        Natural frequency (rad/s), damping ratio, tolerable vibration V (0 < v_tol < 0.5).
+
+    Returns
+    -------
+    EIShaper
+    """
     w, z = _check_one(omega, zeta)
     v_tol = check_positive("v_tol", v_tol)
     if v_tol >= 0.5:
@@ -214,6 +261,18 @@ def ei(omega: float, zeta: float = 0.0, v_tol: float = 0.05) -> EIShaper:
 
 
 def single_shaper(kind: str, omega: float, zeta: float = 0.0, v_tol: float = 0.05) -> Shaper:
+    """One mode's shaper of ``kind``.
+
+    Parameters
+    ----------
+    kind : {"zv", "zvd", "ei"}
+    omega, zeta, v_tol : float
+        Natural frequency (rad/s), damping ratio, EI's tolerable vibration (else ignored).
+
+    Returns
+    -------
+    Shaper
+    """
     if kind == "zv":
         return zv(omega, zeta)
     if kind == "zvd":
@@ -225,7 +284,20 @@ def single_shaper(kind: str, omega: float, zeta: float = 0.0, v_tol: float = 0.0
 
 def multimode(kind: str, freqs: ArrayLike, zetas: ArrayLike | None = None,
               v_tol: float = 0.05) -> Shaper:
-    """The convolution of one ``kind`` shaper per mode (Hyde 1990): 2^N or 3^N impulses."""
+    """The convolution of one ``kind`` shaper per mode (Hyde 1990): 2^N or 3^N impulses.
+
+    Parameters
+    ----------
+    kind : {"zv", "zvd", "ei"}
+    freqs, zetas : array_like
+        Natural frequencies (rad/s); damping ratios, one or one per mode (default 0).
+    v_tol : float
+        EI's tolerable vibration.
+
+    Returns
+    -------
+    Shaper
+    """
     w, z = check_modes(freqs, zetas)
     parts = [single_shaper(kind, float(wi), float(zi), v_tol) for wi, zi in zip(w, z, strict=True)]
     out = parts[0]
@@ -236,7 +308,18 @@ def multimode(kind: str, freqs: ArrayLike, zetas: ArrayLike | None = None,
 
 
 def shape_profile(profile: Profile, shaper: Shaper) -> Profile:
-    """Convolve a piecewise-constant acceleration with impulses: jumps shifted and scaled."""
+    """Convolve a piecewise-constant acceleration with impulses: jumps shifted and scaled.
+
+    Parameters
+    ----------
+    profile : Profile
+        Acceleration command, m/s^2.
+    shaper : Shaper
+
+    Returns
+    -------
+    Profile
+    """
     jt, jc = profile.jumps()
     t = (jt[:, None] + shaper.times[None, :]).ravel()
     c = (jc[:, None] * shaper.amplitudes[None, :]).ravel()
@@ -288,10 +371,19 @@ class ShapedMove:
 def shaped_torb(shaper: Shaper, a_max: float, v_max: float, distance: float) -> ShapedMove:
     """TORB convolved with ``shaper``, its base acceleration lowered until the result keeps a_max.
 
-    All-positive impulses keep TORB at ``a_max``.  Otherwise the base starts at
-    ``a_max / peak_partial_sum`` and is scaled by ``a_max / peak`` of the
-    shaped move until it fits (the acceleration and deceleration windows can
-    overlap on a short move, so the peak is measured, not assumed).
+    All-positive impulses keep TORB at ``a_max``; otherwise the base starts at ``a_max /
+    peak_partial_sum``, scaled by ``a_max / peak`` of the shaped move until it fits (the
+    windows can overlap on a short move, so the peak is measured, not assumed).
+
+    Parameters
+    ----------
+    shaper : Shaper
+    a_max, v_max, distance : float
+        Acceleration (m/s^2) and velocity (m/s) limits of the shaped move; its distance, m.
+
+    Returns
+    -------
+    ShapedMove
     """
     a_max = check_positive("a_max", a_max, "m/s^2")
     peak = shaper.peak_partial_sum

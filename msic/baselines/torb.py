@@ -41,6 +41,21 @@ class Torb(RestToRestTiming):
 
 
 def torb(a_max: float = 1.0, v_max: float = 0.4, distance: float = 1.5) -> Torb:
-    """The bang-coast-bang move; T = v_max/a_max + d/v_max when v_max is reached."""
+    """The bang-coast-bang move; T = v_max/a_max + d/v_max when v_max is reached.
+
+    Parameters
+    ----------
+    a_max : float
+        Acceleration limit, m/s^2.
+    v_max : float
+        Velocity limit, m/s.
+    distance : float
+        Move distance, m.
+
+    Returns
+    -------
+    Torb
+        The move's timing and acceleration profile.
+    """
     return Torb(check_positive("a_max", a_max, "m/s^2"), check_positive("v_max", v_max, "m/s"),
                 check_positive("distance", distance, "m"))

@@ -87,6 +87,24 @@ def tozv_conditions(switch: ArrayLike, tau_a: float, freqs: ArrayLike, zetas: Ar
     ``a_max / (w v_f) * sum_k c_k exp(lambda (tau_a - tau_k))``, whose modulus is the
     normalized residual for zeta = 0 (within 1/sqrt(1 - zeta^2) otherwise); the
     last row is ``(v(tau_a) - v_f) / v_f``.
+
+    Parameters
+    ----------
+    switch : array_like
+        Switching times tau_1 = 0, ..., tau_m, s.
+    tau_a : float
+        End of the stage, s.
+    freqs, zetas : array_like
+        Natural frequencies (rad/s) and their damping ratios, one per mode.
+    a_max : float
+        Acceleration magnitude of the bangs, m/s^2.
+    v_f : float
+        Velocity the stage must end at, m/s.
+
+    Returns
+    -------
+    ndarray
+        Residuals, shape ``(2N + 1,)``.
     """
     tau = np.concatenate((np.asarray(switch, float), [tau_a]))
     w = np.asarray(freqs, float)
@@ -192,6 +210,18 @@ def bang_bang_from(profile: Profile, a_max: float) -> FloatArray | None:
 
     Each interval with |a| < a_max is split into its +a_max and -a_max parts (same
     integral), ordered to continue the current sign.  None if it starts negative.
+
+    Parameters
+    ----------
+    profile : Profile
+        Piecewise-constant acceleration, m/s^2, within +-a_max.
+    a_max : float
+        Bang magnitude, m/s^2.
+
+    Returns
+    -------
+    ndarray or None
+        Lengths of the alternating +a_max, -a_max, ... intervals, s.
     """
     segs: list[list[float]] = []
     for a, h in zip(profile.a, np.diff(profile.t), strict=True):
@@ -219,6 +249,31 @@ def tozv_stage(freqs: ArrayLike, a_max: float, v_f: float, zetas: ArrayLike | No
     ``starts`` random starts on the square system (m = 2N + 1), plus one
     seeded from ``seed_profile`` if given.  A solution is accepted if its peak
     |v| is within ``v_overshoot`` (relative) of ``v_max``.
+
+    Parameters
+    ----------
+    freqs : array_like
+        Natural frequencies, rad/s.
+    a_max : float
+        Acceleration limit, m/s^2.
+    v_f : float
+        Velocity at the end of the stage, m/s.
+    zetas : array_like, optional
+        Damping ratios: one, or one per mode (default 0).
+    v_max : float, optional
+        Velocity limit during the stage, m/s.
+    starts : int
+        Number of random starting points.
+    seed : int
+        Seed of the random starting points.
+    v_overshoot : float
+        Tolerated relative overshoot of ``v_max``.
+    seed_profile : Profile, optional
+        A command (m/s^2) whose bang-bang approximation seeds one more start.
+
+    Returns
+    -------
+    TozvStage
     """
     w, z = check_modes(freqs, zetas)
     a_max = check_positive("a_max", a_max, "m/s^2")
@@ -315,7 +370,25 @@ class TozvMove(StageMove):
 def tozv_move(freqs: ArrayLike, a_max: float, v_max: float, distance: float,
               zetas: ArrayLike | None = None, starts: int = 48, seed: int = 0,
               seed_profile: Profile | None = None) -> TozvMove:
-    """TOZV to ``v_max`` over ``distance``; a distance too short to cruise is refused."""
+    """TOZV to ``v_max`` over ``distance``; a distance too short to cruise is refused.
+
+    Parameters
+    ----------
+    freqs : array_like
+        Natural frequencies, rad/s.
+    a_max, v_max : float
+        Acceleration (m/s^2) and velocity (m/s) limits.
+    distance : float
+        Move distance, m.
+    zetas : array_like, optional
+        Damping ratios: one, or one per mode (default 0).
+    starts, seed, seed_profile
+        As for :func:`tozv_stage`.
+
+    Returns
+    -------
+    TozvMove
+    """
     d = check_positive("distance", distance, "m")
     stage = tozv_stage(freqs, a_max, v_max, zetas, starts=starts, seed=seed,
                        seed_profile=seed_profile)

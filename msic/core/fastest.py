@@ -47,7 +47,22 @@ under- or overflow double precision (a cruise velocity of 0, a time of inf)."""
 
 
 def check_magnitude(name: str, value: float, unit: str) -> float:
-    """``value`` positive and within ``MAGNITUDE_RANGE``, else an InputError naming ``name``."""
+    """``value`` positive and within ``MAGNITUDE_RANGE``, else an InputError naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The input's name, for the error.
+    value : float
+        The value checked.
+    unit : str
+        Its unit, for the error (e.g. ``"m/s"``).
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+    """
     x = check_positive(name, value, unit)
     lo, hi = MAGNITUDE_RANGE
     if not lo <= x <= hi:

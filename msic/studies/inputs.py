@@ -69,6 +69,8 @@ def msic_command(model: ModalModel, design_modes: int = 3, a_max: float = 1.0,
         Stage length, s [fastest].
     zvd_modes, virtual : optional
         As for :func:`msic.core.design.design_modes`.
+    label : str, optional
+        The command's name [``MSIC-ZV``, ``MSIC-ZVD`` or ``MSIC-EI``].
 
     Returns
     -------
