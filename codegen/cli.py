@@ -37,6 +37,7 @@ from msic_codegen.choices import (
     choice_help,
 )
 from msic_codegen.service import DEFAULT_TIME_LIMIT, PlantModes
+from msic_codegen.target import TARGETS
 from msic_codegen.version import __version__
 
 __all__ = ["CONTEXT", "format_summary", "main", "validate_cmd"]
@@ -235,11 +236,14 @@ def format_summary(s: dict[str, Any]) -> str:
 @click.option("--compile", "do_compile", is_flag=True,
               help="Build the header with the system C compiler into a harness and check the "
                    "C playback equals the Python playback, tick for tick.")
+@click.option("--target", "targets", multiple=True, type=click.Choice(list(TARGETS)),
+              help="Also cross-compile it for this Cortex-M, run it in qemu and compare every "
+                   "setpoint (arm-none-eabi-gcc, qemu-system-arm); repeatable.")
 @click.option("--json", "as_json", is_flag=True, help="Print every check as JSON.")
 @usage_errors
 def validate_cmd(header: str, freqs: str | None, zeta: str | None, band: str | None,
                  tol: float, plant: bool, h_over_w: float, l_over_h: float, plant_modes: int,
-                 do_compile: bool, as_json: bool) -> None:
+                 do_compile: bool, targets: tuple[str, ...], as_json: bool) -> None:
     """Check a generated header: CRC, whole ticks, limits, end state, residuals.
 
     Reads the header back without a compiler and plays it at its rate through
@@ -260,7 +264,7 @@ def validate_cmd(header: str, freqs: str | None, zeta: str | None, band: str | N
         raise InputError("zeta", zeta, "only with --freqs (the table carries its own damping)")
     b = check_band(band) if band is not None else None
     spec = ValidateSpec(f, z, b, tol, PlantModes(h_over_w, l_over_h, plant_modes) if plant
-                        else None, do_compile)
+                        else None, do_compile, tuple(targets))
     rep = validate_header(header, spec)
     _emit(rep, as_json)
     sys.exit(0 if rep.passed else 1)

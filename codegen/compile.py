@@ -23,7 +23,8 @@ from msic.errors import InputError
 from msic_codegen.render import render_harness
 from msic_codegen.table import DriveTable
 
-__all__ = ["C_FLAGS", "FLOAT_REL_TOL", "CompileResult", "compile_check", "find_compiler"]
+__all__ = ["C_FLAGS", "FLOAT_REL_TOL", "CompileResult", "check_output", "compile_check",
+           "find_compiler"]
 
 C_FLAGS = ("-std=c99", "-O1", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
            "-Wconversion", "-Werror")
@@ -119,16 +120,28 @@ def compile_check(header: str | Path, tab: DriveTable, timeout: float = 120.0) -
         src = Path(tmp) / "harness.c"
         exe = Path(tmp) / "harness"
         src.write_text(render_harness(tab, str(hdr)), encoding="utf-8")
-        cmd = [cc, *C_FLAGS, str(src), "-o", str(exe)]
-        res = CompileResult(False, cc, cmd)
-        try:
-            comp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            res.reason = f"the compiler did not run: {exc}"
-            return res
-        if comp.returncode != 0:
-            res.reason = "the header does not compile: " + " ".join(
-                comp.stderr.strip().splitlines()[:6])
+        only = Path(tmp) / "header_only.c"
+        only.write_text(f'#include "{hdr.as_posix()}"\nint msic_header_only;\n', encoding="utf-8")
+        cross = _is_cross(cc, timeout)
+        # the header alone first, so a failure says which of the two does not compile
+        for what, c_src, out in (("the header", only, Path(tmp) / "header_only.o"),
+                                 ("the harness", src, exe)):
+            cmd = [cc, *C_FLAGS, str(c_src), *(["-c"] if cross or c_src is only else []),
+                   "-o", str(out)]
+            res = CompileResult(False, cc, cmd)
+            try:
+                comp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                res.reason = f"the compiler did not run: {exc}"
+                return res
+            if comp.returncode != 0:
+                res.reason = f"{what} does not compile with {cc}: " + " ".join(
+                    comp.stderr.strip().splitlines()[:6])
+                return res
+        if cross:
+            res.ok = True
+            res.notes.append(f"{cc} is a cross compiler ({cross}): the header and the harness "
+                             "compile; run them on the emulated board with --target")
             return res
         try:
             run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout)
@@ -138,10 +151,26 @@ def compile_check(header: str | Path, tab: DriveTable, timeout: float = 120.0) -
         if run.returncode != 0:
             res.reason = f"the harness exited with status {run.returncode}"
             return res
-    return _check_output(run.stdout, tab, res)
+    return check_output(run.stdout, tab, res)
 
 
-def _check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResult:
+def check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResult:
+    """What a harness printed, compared with the Python playback, into ``res``.
+
+    Parameters
+    ----------
+    out : str
+        The harness's standard output.
+    tab : DriveTable
+        The table (the reference playback).
+    res : CompileResult
+        Filled in and returned.
+
+    Returns
+    -------
+    CompileResult
+        ``ok`` when the CRC and every setpoint agree.
+    """
     lines = out.splitlines()
     if not lines or not lines[0].startswith("crc "):
         res.reason = "the harness printed no CRC line"
@@ -160,8 +189,9 @@ def _check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResul
         if not body:
             return np.zeros((0, 3))
         flat = " ".join(body).split()
-        arr = np.array([int(x) for x in flat], dtype=np.int64) if exact else np.array(
-            flat, dtype=float)
+        # hex tokens are 64-bit two's complement (the harness prints them in halves)
+        arr = np.array([(v - (1 << 64) if v >= 1 << 63 else v) for v in map(
+            lambda x: int(x, 0), flat)], dtype=np.int64) if exact else np.array(flat, dtype=float)
         return arr.reshape(-1, 3)
 
     pb = tab.playback()
@@ -194,3 +224,16 @@ def _check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResul
     res.ok = not reasons
     res.reason = "; ".join(reasons)
     return res
+
+
+def _is_cross(cc: str, timeout: float) -> str:
+    """The compiler's target triple if it builds for another machine than this one, else ''."""
+    import platform
+
+    try:
+        triple = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True,
+                                timeout=timeout).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+    host = platform.machine().lower().replace("amd64", "x86_64").replace("arm64", "aarch64")
+    return "" if not triple or triple.split("-")[0] == host else triple

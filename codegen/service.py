@@ -324,13 +324,13 @@ class ValidateSpec:
 
     ``freqs``/``zetas``: other plant frequencies (rad/s) and their damping;
     ``band``: fractional band lo, hi for the worst residual; ``tol``: the residual
-    tolerance of both; ``plant``: also simulate the crane model; ``compile``: also
-    build the header with the C compiler.
+    tolerance of both; ``plant``: also simulate the crane model; ``compile``: build it
+    with the C compiler; ``targets``: play it on these emulated boards (``TARGETS``).
 
     Raises
     ------
     InputError
-        ``tol`` not positive.
+        ``tol`` not positive; a target unknown or without its toolchain.
     """
 
     freqs: tuple[float, ...] | None = None
@@ -339,9 +339,14 @@ class ValidateSpec:
     tol: float = 0.05
     plant: PlantModes | None = None
     compile: bool = False
+    targets: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        from msic_codegen.target import check_target
+
         object.__setattr__(self, "tol", check_positive("tol", self.tol))
+        for t in self.targets:
+            check_target(t)
 
 
 def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
@@ -386,6 +391,10 @@ def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
         rep = ValidationReport(str(p))
         rep.add("parse", False, None, None, exc.hint)
         return rep
-    return validate_table(tab, declared, problems, file=str(p), freqs=spec.freqs,
-                          zetas=spec.zetas, band=spec.band, tol=spec.tol,
-                          compile_header=p if spec.compile else None, plant=model)
+    rep = validate_table(tab, declared, problems, file=str(p), freqs=spec.freqs,
+                         zetas=spec.zetas, band=spec.band, tol=spec.tol,
+                         compile_header=p if spec.compile else None, plant=model)
+    if spec.targets:
+        from msic_codegen.target import report_targets
+        report_targets(rep, p, tab, spec.targets)
+    return rep

@@ -302,8 +302,8 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
         what = ("int32: exact" if is_int else "float: bitwise" if res.steps_identical else
                 f"float, largest difference {res.max_diff:.3g}")
         rep.add("compile", res.ok, res.ticks_compared, tab.ticks_total + 1,
-                res.reason or f"C playback identical to the Python playback tick for tick "
-                f"({what}; {' '.join(res.command[:1] + list(res.command[1:9]))})")
+                res.reason or "; ".join(res.notes) or f"C playback identical to the Python "
+                f"playback tick for tick ({what}; {' '.join(res.command[:9])})")
 
 
 def _band_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref: Move,
