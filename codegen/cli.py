@@ -126,6 +126,9 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
 @click.option("--j-max", type=float, default=None,
               help="With --quantize optimal: jerk limit, m/s^3 (|a_(j+1) - a_j| <= j_max / "
                    "rate at every tick, from rest to rest) [none].")
+@click.option("--split", is_flag=True,
+              help="A library instead of one header: the tables in a .c beside the .h (extern "
+                   "const, defined once, however many files include the header).")
 @click.option("--json", "as_json", is_flag=True, help="Print the design written, as JSON.")
 @click.version_option(__version__, prog_name="msic-codegen")
 @click.pass_context
@@ -135,7 +138,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
          dtype: str | None, prefix: str, quantize: str, time_limit: float,
-         j_max: float | None, as_json: bool) -> None:
+         j_max: float | None, split: bool, as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.
 
     The step length is a whole number of ticks (the smallest keeping |A_k| <=
@@ -151,6 +154,10 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     from msic_codegen.service import TableSpec, generate
 
     out = check_output_path(output, "output")
+    source = check_output_path(str(Path(out).with_suffix(".c")), "output") if split else None
+    if split and Path(out).suffix != ".h":
+        raise InputError("output", output, "a .h file with --split (the tables go to the .c "
+                         "of the same name)")
     given = ctx.get_parameter_source("time_limit") is click.core.ParameterSource.COMMANDLINE
     r = check_rate(rate)
     f, z, plant_modes_ = _modes_from_options(freqs, from_file, zeta, plant, h_over_w, l_over_h,
@@ -164,11 +171,16 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
         zvd_modes=parse_ints("zvd_modes", zvd_modes) if zvd_modes else None, band=(b[0], b[1]),
         ei_modes=parse_ints("ei_modes", ei_modes) if ei_modes else None, fmt=fmt, units=units,
         dtype=dtype, counts_per_m=counts_per_m, prefix=prefix, quantize=quantize,
-        time_limit=time_limit if given else None, j_max=j_max)
+        time_limit=time_limit if given else None, j_max=j_max,
+        split=(Path(out).name, Path(source).name) if source is not None else None)
     made = generate(spec)
     summary = dict(made.summary)
     for w in summary["warnings"]:
         _warn(w)
+    if source is not None and made.source is not None:
+        atomic_write_text(source, made.source, "output")     # first: the header names it
+        summary["source"] = str(source)
+        summary["source_bytes"] = len(made.source.encode("utf-8"))
     atomic_write_text(out, made.text, "output")
     summary["output"] = str(out)
     summary["bytes"] = len(made.text.encode("utf-8"))
@@ -200,7 +212,9 @@ def format_summary(s: dict[str, Any]) -> str:
     against = "continuous MSIC" if s["quantize"] == "optimal" else "continuous"
     alt = "residual_round" if "residual_round" in s else "residual_exact"
     lines = [
-        f"wrote {s['output']} ({s['bytes']} bytes, CRC-32 {s['crc32']}): "
+        f"wrote {s['output']} ({s['bytes']} bytes, CRC-32 {s['crc32']}"
+        + (f"; tables in {s['source']}, {s['source_bytes']} bytes" if "source" in s else "")
+        + "): "
         f"{command_name(s['quantize'], s['robust'])} {s['quantize']}, {steps} at "
         f"{s['rate']} Hz, "
         f"{s['type']} {s['units']} {s['format']}",
@@ -253,7 +267,7 @@ def validate_cmd(header: str, freqs: str | None, zeta: str | None, band: str | N
     per mode: amplitude * w / v_cruise, the fraction of an unshaped velocity
     step's residual (0: at rest, 1: unshaped).
     """
-    from msic_codegen.service import ValidateSpec, validate_header
+    from msic_codegen.checking import ValidateSpec, validate_header
     from msic_codegen.validate import check_band
 
     if not Path(header).is_file():

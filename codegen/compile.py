@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from msic.errors import InputError
+from msic_codegen.reader import tables_source
 from msic_codegen.render import render_harness
 from msic_codegen.table import DriveTable
 
@@ -123,11 +124,17 @@ def compile_check(header: str | Path, tab: DriveTable, timeout: float = 120.0) -
         only = Path(tmp) / "header_only.c"
         only.write_text(f'#include "{hdr.as_posix()}"\nint msic_header_only;\n', encoding="utf-8")
         cross = _is_cross(cc, timeout)
-        # the header alone first, so a failure says which of the two does not compile
-        for what, c_src, out in (("the header", only, Path(tmp) / "header_only.o"),
-                                 ("the harness", src, exe)):
-            cmd = [cc, *C_FLAGS, str(c_src), *(["-c"] if cross or c_src is only else []),
-                   "-o", str(out)]
+        tables = tables_source(hdr)
+        # the header alone first (then a split header's source), so a failure says which
+        # part does not compile; the harness links with the source
+        steps = [("the header", [only], ["-c"], Path(tmp) / "header_only.o")]
+        if tables is not None:
+            steps.append((f"the tables source {tables.name}", [tables], ["-c"],
+                          Path(tmp) / "tables.o"))
+        steps.append(("the harness", [src] if cross or tables is None else [src, tables],
+                      ["-c"] if cross else [], exe))
+        for what, c_srcs, flags, out in steps:
+            cmd = [cc, *C_FLAGS, *map(str, c_srcs), *flags, "-o", str(out)]
             res = CompileResult(False, cc, cmd)
             try:
                 comp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)

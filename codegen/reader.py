@@ -23,7 +23,7 @@ from msic_codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNI
 from msic_codegen.render import END_MARKER
 from msic_codegen.table import DriveTable, SampleTables, replace_table
 
-__all__ = ["HEADER_ALLOWED", "parse_header", "read_header"]
+__all__ = ["HEADER_ALLOWED", "header_text", "parse_header", "read_header", "tables_source"]
 
 HEADER_ALLOWED = "a complete, unmodified msic-codegen header"
 """What every :class:`~msic.errors.TableError` of the reader says is allowed."""
@@ -251,11 +251,7 @@ def read_header(path: str | Path) -> DriveTable:
         be read; its ``hint`` says what is wrong.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise _bad(f"cannot read it ({getattr(exc, 'strerror', None) or exc})", str(p)
-                   ) from None
+    text = header_text(p)
     try:
         tab, _declared, problems = parse_header(text)
     except TableError as exc:
@@ -263,3 +259,66 @@ def read_header(path: str | Path) -> DriveTable:
     if problems:
         raise _bad("; ".join(problems), str(p))
     return tab
+
+
+_SOURCE = re.compile(r'^#define (\w+)_TABLES_SOURCE "([^"/\\]+)"', re.M)
+
+
+def tables_source(path: str | Path, text: str | None = None) -> Path | None:
+    """The source file beside a split header that defines its tables (None: header-only).
+
+    Parameters
+    ----------
+    path : str or Path
+        The header.
+    text : str, optional
+        Its text, if already read.
+
+    Returns
+    -------
+    Path or None
+        ``<PREFIX>_TABLES_SOURCE``, in the header's folder.
+    """
+    p = Path(path)
+    m = _SOURCE.search(p.read_text(encoding="utf-8") if text is None else text)
+    return p.with_name(m.group(2)) if m else None
+
+
+def header_text(path: str | Path) -> str:
+    """A header's text; for the split form, with the source's definitions put in place of
+    the ``extern`` declarations, so that one parser and one CRC check serve both forms.
+
+    Parameters
+    ----------
+    path : str or Path
+        The header.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    TableError
+        The header or its source cannot be read, or the source lacks a declared table.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+        src = tables_source(p, text)
+        body = src.read_text(encoding="utf-8") if src is not None else None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise _bad(f"cannot read it ({getattr(exc, 'strerror', None) or exc})", str(p)
+                   ) from None
+    if body is None:
+        return text
+
+    def define(m: re.Match[str]) -> str:
+        ctype, name = m.group(1), m.group(2)
+        d = re.search(rf"^const {ctype} {re.escape(name)}\[[^\]]*\] = \{{.*?\}};", body,
+                      re.M | re.S)
+        if d is None:
+            raise _bad(f"{src.name} does not define {name}, which the header declares", str(p))
+        return "static " + d.group(0)
+
+    return re.sub(r"^extern const (\w+) (\w+)\[[^\]]*\];", define, text, flags=re.M)

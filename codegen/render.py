@@ -19,7 +19,7 @@ from msic_codegen.table import DriveTable
 from msic_codegen.version import __version__
 
 __all__ = ["END_MARKER", "c_double", "c_int", "command_name", "comment_block", "header_context",
-           "render_harness", "render_header", "template_text"]
+           "render_harness", "render_header", "render_library", "template_text"]
 
 END_MARKER = "/* end of msic drive table */"
 
@@ -228,6 +228,7 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
         "acc_zero": "0" if is_int else "0.0",
         "sample_ctype": "int32_t" if is_int else "double",
         "units_text": f"positions in {u['pos_unit']}",
+        "split_source": None,
         **u,
     }
 
@@ -248,6 +249,32 @@ def render_header(tab: DriveTable, comment_lines: list[str] | None = None) -> st
         The C header.
     """
     return _template("drive_table.h.j2").render(header_context(tab, comment_lines or []))
+
+
+def render_library(tab: DriveTable, comment_lines: list[str] | None, header_name: str,
+                   source_name: str) -> tuple[str, str]:
+    """The split form: a header that declares the tables ``extern`` and a source that
+    defines them once (two files including the header share one copy).
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table.
+    comment_lines : list of str or None
+        The design record for the header's top comment.
+    header_name, source_name : str
+        The two files' names (the source includes the header by name; the header
+        names the source in ``<PREFIX>_TABLES_SOURCE``).
+
+    Returns
+    -------
+    (str, str)
+        The header text and the source text.
+    """
+    ctx = header_context(tab, comment_lines or [])
+    ctx.update(split_source=source_name, header_name=header_name)
+    return (_template("drive_table.h.j2").render(ctx),
+            _template("drive_table.c.j2").render(ctx))
 
 
 def render_harness(tab: DriveTable, header_path: str) -> str:

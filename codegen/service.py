@@ -6,8 +6,8 @@ the whole move ``T``) for the modes ``w_i`` (rad/s) and damping ``zeta_i`` of
 a :class:`TableSpec`, puts it on the drive's tick grid
 (:mod:`msic.grid.quantize`), encodes it (:mod:`msic_codegen.counts`), builds the
 table (:mod:`msic_codegen.table`) and renders the header (:mod:`msic_codegen.render`).
-:func:`validate_header` reads a header back and runs every check
-(:mod:`msic_codegen.validate`).  Neither writes a file or prints; the command line
+:func:`msic_codegen.checking.validate_header` reads one back and runs every
+check.  Neither writes a file or prints; the command line
 (:mod:`msic_codegen.cli`) only turns options into specs and writes what comes back.
 
 Residuals everywhere are per mode, normalized as the project does:
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
@@ -32,10 +31,9 @@ from msic_codegen.counts import check_position_scale
 if TYPE_CHECKING:
     from msic.core.design import DesignModes
     from msic.plant.slosh_model import ModalModel
-    from msic_codegen.validate import ValidationReport
 
 __all__ = ["DEFAULT_TIME_LIMIT", "PLANT_SLOSH_MODES", "Generated", "PlantModes", "TableSpec",
-           "ValidateSpec", "generate", "validate_header"]
+           "generate"]
 
 PLANT_SLOSH_MODES = 6
 """The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
@@ -118,6 +116,8 @@ class TableSpec:
     quantize: str = "exact"
     time_limit: float | None = None
     j_max: float | None = None
+    split: tuple[str, str] | None = None
+    """(header name, source name): the tables in a source of their own (``--split``)."""
     modes: DesignModes = field(init=False, repr=False, compare=False)
     """The designer's modes (Eq. 6 rows), resolved and checked below Nyquist on construction."""
 
@@ -181,10 +181,11 @@ class TableSpec:
 
 @dataclass(frozen=True)
 class Generated:
-    """The header's text and the summary ``msic-codegen --json`` prints (less output, bytes)."""
+    """The header's text, the summary ``--json`` prints (less output, bytes), the source."""
 
     text: str
     summary: dict[str, Any]
+    source: str | None = None
 
 
 def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
@@ -243,7 +244,7 @@ def generate(spec: TableSpec) -> Generated:
     from msic.grid.tick_timing import sparse_frequencies
     from msic_codegen.bounds import jerk_limit, table_jerk
     from msic_codegen.counts import check_resolution, encode_counts, target_counts
-    from msic_codegen.render import comment_block, render_header
+    from msic_codegen.render import comment_block, render_header, render_library
     from msic_codegen.table import build_table
 
     r, c, distance, units = spec.rate, spec.counts_per_m, spec.distance, spec.units
@@ -286,7 +287,9 @@ def generate(spec: TableSpec) -> Generated:
     notes = _notes(spec, tab, enc, count_res, jerk_peak)
     if notes:
         record["notes"] = notes
-    text = render_header(tab, [*_PREAMBLE.get(spec.quantize, []), *comment_block(tab, record)])
+    lines = [*_PREAMBLE.get(spec.quantize, []), *comment_block(tab, record)]
+    text, source = (render_header(tab, lines), None) if spec.split is None else \
+        render_library(tab, lines, *spec.split)
     out: dict[str, Any] = {
         "rate": r, "freqs": list(tab.freqs), "zeta": list(tab.zetas),
         "virtual_freqs": list(tab.virtual), "robust": spec.robust, "quantize": spec.quantize,
@@ -315,86 +318,4 @@ def generate(spec: TableSpec) -> Generated:
                     "accel_resolution": enc.resolution()})
     if count_res is not None:
         out["count_resolution"] = float(count_res)
-    return Generated(text, out)
-
-
-@dataclass(frozen=True)
-class ValidateSpec:
-    """What to check a header against besides its own design, validated on construction.
-
-    ``freqs``/``zetas``: other plant frequencies (rad/s) and their damping;
-    ``band``: fractional band lo, hi for the worst residual; ``tol``: the residual
-    tolerance of both; ``plant``: also simulate the crane model; ``compile``: build it
-    with the C compiler; ``targets``: play it on these emulated boards (``TARGETS``).
-
-    Raises
-    ------
-    InputError
-        ``tol`` not positive; a target unknown or without its toolchain.
-    """
-
-    freqs: tuple[float, ...] | None = None
-    zetas: tuple[float, ...] | None = None
-    band: tuple[float, float] | None = None
-    tol: float = 0.05
-    plant: PlantModes | None = None
-    compile: bool = False
-    targets: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        from msic_codegen.target import check_target
-
-        object.__setattr__(self, "tol", check_positive("tol", self.tol))
-        for t in self.targets:
-            check_target(t)
-
-
-def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
-    """Read a header back and run every check of :mod:`msic_codegen.validate` on it.
-
-    Parameters
-    ----------
-    path : str or Path
-        The header.
-    spec : ValidateSpec
-        The extra checks.
-
-    Returns
-    -------
-    ValidationReport
-        Every check; a header that cannot be parsed gives one failed ``parse`` check.
-
-    Raises
-    ------
-    InputError
-        No compiler (with ``compile``), or the file cannot be read as text.
-    DesignError
-        The crane model's ratios out of range.
-    """
-    from msic.errors import TableError
-    from msic_codegen.reader import parse_header
-    from msic_codegen.validate import ValidationReport, validate_table
-
-    p = Path(path)
-    if spec.compile:
-        from msic_codegen.compile import find_compiler
-
-        find_compiler()
-    model = spec.plant.model() if spec.plant is not None else None
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("header", str(path), f"a readable text file ({exc})") from None
-    try:
-        tab, declared, problems = parse_header(text)
-    except TableError as exc:
-        rep = ValidationReport(str(p))
-        rep.add("parse", False, None, None, exc.hint)
-        return rep
-    rep = validate_table(tab, declared, problems, file=str(p), freqs=spec.freqs,
-                         zetas=spec.zetas, band=spec.band, tol=spec.tol,
-                         compile_header=p if spec.compile else None, plant=model)
-    if spec.targets:
-        from msic_codegen.target import report_targets
-        report_targets(rep, p, tab, spec.targets)
-    return rep
+    return Generated(text, out, source)

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 
 from msic.errors import InputError
 from msic_codegen.compile import C_FLAGS, CompileResult, check_output
+from msic_codegen.reader import tables_source
 from msic_codegen.render import render_harness, template_text
 from msic_codegen.table import DriveTable
 
@@ -138,8 +139,10 @@ def target_check(header: str | Path, tab: DriveTable, name: str,
             name=name, description=tgt.description, flash=hex(tgt.flash), ram=hex(tgt.ram))
         (d / "target.ld").write_text(ld, encoding="utf-8")
         elf = d / "harness.elf"
+        tables = tables_source(header)              # a split header links its source
         cmd = ["arm-none-eabi-gcc", *C_FLAGS, *TARGET_FLAGS, *tgt.cpu_flags, "-T",
-               str(d / "target.ld"), str(d / "startup.c"), str(d / "harness.c"), "-o", str(elf)]
+               str(d / "target.ld"), str(d / "startup.c"), str(d / "harness.c"),
+               *([str(tables)] if tables is not None else []), "-o", str(elf)]
         res = TargetResult(False, name, command=cmd)
         step = _run(cmd, timeout)
         if isinstance(step, str) or step.returncode != 0:

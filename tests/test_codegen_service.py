@@ -9,9 +9,10 @@ import pytest
 
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import InputError
+from msic_codegen.checking import ValidateSpec, validate_header
 from msic_codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
 from msic_codegen.cli import main
-from msic_codegen.service import PlantModes, TableSpec, ValidateSpec, generate, validate_header
+from msic_codegen.service import PlantModes, TableSpec, generate
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 

@@ -43,8 +43,9 @@ def gen(tmp_path: Path, name: str, *args: str) -> Path:
 
 @needs_toolchain
 @pytest.mark.parametrize("target", list(TARGETS))
-@pytest.mark.parametrize("args", [(), ("--units", "counts", "--format", "both")],
-                         ids=["double-steps", "int32-both"])
+@pytest.mark.parametrize("args", [(), ("--units", "counts", "--format", "both"),
+                                  ("--units", "counts", "--split")],
+                         ids=["double-steps", "int32-both", "int32-split"])
 def test_every_setpoint_on_the_emulated_core_equals_the_python_playback(
         tmp_path: Path, target: str, args: tuple[str, ...]) -> None:
     header = gen(tmp_path, "t.h", *args)

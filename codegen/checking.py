@@ -1,0 +1,101 @@
+"""The validator as a pure service: a header (or a split header and its source) and a
+:class:`ValidateSpec` in, a :class:`~msic_codegen.validate.ValidationReport` out.
+
+Residuals are per mode: amplitude * w_i / v_cruise (0: at rest; 1: an unshaped step).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from msic.errors import InputError, check_positive
+from msic_codegen.service import PlantModes
+
+if TYPE_CHECKING:
+    from msic_codegen.validate import ValidationReport
+
+__all__ = ["ValidateSpec", "validate_header"]
+
+
+@dataclass(frozen=True)
+class ValidateSpec:
+    """What to check a header against besides its own design, validated on construction.
+
+    ``freqs``/``zetas``: other plant frequencies (rad/s) and their damping;
+    ``band``: fractional band lo, hi for the worst residual; ``tol``: the residual
+    tolerance of both; ``plant``: also simulate the crane model; ``compile``: build it
+    with the C compiler; ``targets``: play it on these emulated boards (``TARGETS``).
+
+    Raises
+    ------
+    InputError
+        ``tol`` not positive; a target unknown or without its toolchain.
+    """
+
+    freqs: tuple[float, ...] | None = None
+    zetas: tuple[float, ...] | None = None
+    band: tuple[float, float] | None = None
+    tol: float = 0.05
+    plant: PlantModes | None = None
+    compile: bool = False
+    targets: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        from msic_codegen.target import check_target
+
+        object.__setattr__(self, "tol", check_positive("tol", self.tol))
+        for t in self.targets:
+            check_target(t)
+
+
+def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
+    """Read a header back and run every check of :mod:`msic_codegen.validate` on it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The header.
+    spec : ValidateSpec
+        The extra checks.
+
+    Returns
+    -------
+    ValidationReport
+        Every check; a header that cannot be parsed gives one failed ``parse`` check.
+
+    Raises
+    ------
+    InputError
+        No compiler (with ``compile``), or the file cannot be read as text.
+    DesignError
+        The crane model's ratios out of range.
+    """
+    from msic.errors import TableError
+    from msic_codegen.reader import header_text, parse_header
+    from msic_codegen.validate import ValidationReport, validate_table
+
+    p = Path(path)
+    if spec.compile:
+        from msic_codegen.compile import find_compiler
+
+        find_compiler()
+    model = spec.plant.model() if spec.plant is not None else None
+    try:
+        p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("header", str(path), f"a readable text file ({exc})") from None
+    try:
+        tab, declared, problems = parse_header(header_text(p))
+    except TableError as exc:
+        rep = ValidationReport(str(p))
+        rep.add("parse", False, None, None, exc.hint)
+        return rep
+    rep = validate_table(tab, declared, problems, file=str(p), freqs=spec.freqs,
+                         zetas=spec.zetas, band=spec.band, tol=spec.tol,
+                         compile_header=p if spec.compile else None, plant=model)
+    if spec.targets:
+        from msic_codegen.target import report_targets
+        report_targets(rep, p, tab, spec.targets)
+    return rep
