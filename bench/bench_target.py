@@ -19,10 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-import jinja2
-
 from msic_codegen.render import template_text
-from msic_codegen.target import TARGETS, TOOLS
+from msic_codegen.target import TARGETS, TOOLS, linker_script
 
 SYSTICK = """#include <stdint.h>
 #include <stdio.h>
@@ -62,8 +60,7 @@ def build(d: Path, name: str, src: str, board: str) -> Path:
     tgt = TARGETS[board]
     (d / f"{name}.c").write_text(src)
     (d / "startup.c").write_text(template_text("target_startup.c"))
-    (d / f"{board}.ld").write_text(jinja2.Template(template_text("target.ld.j2")).render(
-        name=board, description=tgt.description, flash=hex(tgt.flash), ram=hex(tgt.ram)))
+    (d / f"{board}.ld").write_text(linker_script(board))
     elf = d / f"{name}-{board}.elf"
     subprocess.run(["arm-none-eabi-gcc", *FLAGS, *tgt.cpu_flags, "-T", str(d / f"{board}.ld"),
                     str(d / "startup.c"), str(d / f"{name}.c"), "-o", str(elf)], check=True)

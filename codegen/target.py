@@ -32,8 +32,8 @@ from msic_codegen.table import DriveTable
 if TYPE_CHECKING:
     from msic_codegen.validate import ValidationReport
 
-__all__ = ["TARGETS", "TOOLS", "Target", "TargetResult", "check_target", "report_targets",
-           "target_check"]
+__all__ = ["TARGETS", "TOOLS", "Target", "TargetResult", "check_target", "linker_script",
+           "report_targets", "target_check"]
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,25 @@ def check_target(name: str) -> Target:
     return TARGETS[name]
 
 
+def linker_script(name: str) -> str:
+    """The bare-board linker script for ``name`` (``templates/target.ld.j2``).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`TARGETS`.
+
+    Returns
+    -------
+    str
+    """
+    import jinja2
+
+    tgt = TARGETS[name]
+    return jinja2.Template(template_text("target.ld.j2"), keep_trailing_newline=True).render(
+        name=name, description=tgt.description, flash=hex(tgt.flash), ram=hex(tgt.ram))
+
+
 def target_check(header: str | Path, tab: DriveTable, name: str,
                  timeout: float = 120.0) -> TargetResult:
     """Cross-compile ``header`` into the harness, run it on the emulated board, compare.
@@ -133,11 +152,7 @@ def target_check(header: str | Path, tab: DriveTable, name: str,
         (d / "harness.c").write_text(render_harness(tab, str(Path(header).resolve())),
                                      encoding="utf-8")
         (d / "startup.c").write_text(template_text("target_startup.c"), encoding="utf-8")
-        import jinja2
-
-        ld = jinja2.Template(template_text("target.ld.j2"), keep_trailing_newline=True).render(
-            name=name, description=tgt.description, flash=hex(tgt.flash), ram=hex(tgt.ram))
-        (d / "target.ld").write_text(ld, encoding="utf-8")
+        (d / "target.ld").write_text(linker_script(name), encoding="utf-8")
         elf = d / "harness.elf"
         tables = tables_source(header)              # a split header links its source
         cmd = ["arm-none-eabi-gcc", *C_FLAGS, *TARGET_FLAGS, *tgt.cpu_flags, "-T",
