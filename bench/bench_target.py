@@ -19,8 +19,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from msic_codegen.compile import C_FLAGS
 from msic_codegen.render import template_text
-from msic_codegen.target import TARGETS, TOOLS, linker_script
+from msic_codegen.target import TARGET_FLAGS, TARGETS, TOOLS, linker_script
 
 SYSTICK = """#include <stdint.h>
 #include <stdio.h>
@@ -52,8 +53,9 @@ int main(void)
 """
 EMPTY = SYSTICK + ("int main(void) { start(); printf(\"%lu\\n\", (unsigned long)since(0u)); "
                    "return 0; }\n")
-FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "--specs=nano.specs", "--specs=rdimon.specs",
-         "-nostartfiles"]
+FLAGS = [*C_FLAGS, *(f for f in TARGET_FLAGS if f not in ("-u", "_printf_float"))]
+"""``validate --target``'s flags less float printf, which would put the soft-double library
+in the empty baseline and hide what the double player pulls in."""
 
 
 def build(d: Path, name: str, src: str, board: str) -> Path:

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
 from msic.core.robust import ROBUST_VARIANTS
-from msic.errors import InputError, check_positive
+from msic.errors import InputError, check_choice, check_positive
 from msic.grid.tick_timing import check_nyquist, check_rate
 from msic.io.spec import DesignSpec
 from msic_codegen.choices import DEFAULT_TYPE, QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
@@ -40,10 +40,6 @@ PLANT_SLOSH_MODES = 6
 DEFAULT_TIME_LIMIT = 60.0
 """Seconds the optimal command's LP bisection may take when no limit is given."""
 
-
-def _one_of(name: str, value: str, registry: dict[str, Any]) -> None:
-    if value not in registry:
-        raise InputError(name, value, "one of " + ", ".join(registry))
 
 
 @dataclass(frozen=True)
@@ -141,9 +137,9 @@ class TableSpec:
                                       ("units", self.units, UNITS),
                                       ("quantize", self.quantize, QUANTIZE_MODES),
                                       ("robust", self.robust, ROBUST_VARIANTS)):
-            _one_of(name, value, registry)
+            check_choice(name, value, registry)
         put("dtype", self.dtype or DEFAULT_TYPE[self.units])
-        _one_of("type", self.dtype, TABLE_TYPES)
+        check_choice("type", self.dtype, TABLE_TYPES)
         if self.dtype == "int32" and self.units != "counts":
             raise InputError("type", self.dtype, "float with --units si (int32 tables are "
                              "drive counts: add --units counts --counts-per-m N)")

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from msic.errors import InputError
+from msic.errors import InputError, check_choice
 from msic_codegen.compile import C_FLAGS, CompileResult, check_output
 from msic_codegen.reader import tables_source
 from msic_codegen.render import render_harness, template_text
@@ -92,8 +92,7 @@ def check_target(name: str) -> Target:
     InputError
         An unknown target, or a tool of :data:`TOOLS` not on PATH.
     """
-    if name not in TARGETS:
-        raise InputError("target", name, "one of " + ", ".join(TARGETS))
+    check_choice("target", name, TARGETS)
     missing = [t for t in TOOLS if shutil.which(t) is None]
     if missing:
         raise InputError("target", name, "a cross toolchain and emulator on PATH (missing: "

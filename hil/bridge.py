@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
-from msic.errors import InputError
+from msic.errors import check_choice
 
 from . import cia402
 from . import od as O
@@ -86,8 +86,7 @@ class Bridge(Cyclic):
                  interrupt: threading.Event | None = None,
                  od: object | None = None, sync_bus: can.BusABC | None = None) -> None:
         self.opt = opt = options or BridgeOptions()
-        if opt.sync not in SYNC_SOURCES:
-            raise InputError("sync", repr(opt.sync), "one of " + ", ".join(SYNC_SOURCES))
+        check_choice("sync", opt.sync, SYNC_SOURCES, shown=repr(opt.sync))
         self.table, self.plant = table, plant
         self.od = od if od is not None else O.load_od(opt.node)
         O.check_objects(self.od)   # type: ignore[arg-type]

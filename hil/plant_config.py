@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from msic.cli import options
 from msic.cli.options import crane_items
+from msic.cli.options import plant_options as _shared_plant_options
 from msic.errors import InputError
 from msic.io.spec import parse_floats
 from msic.plant.crane import CraneParams
@@ -97,7 +97,7 @@ def config_from_options(crane: Sequence[str], n_slosh: int, zeta: str | None,
                        None if freqs is None else parse_floats("freqs", freqs))
 
 
-plant_options = options.plant_options(
+plant_options = _shared_plant_options(
     names=("crane", "n_slosh", "zeta", "freqs"),
     wording={"n_slosh": "Sloshing modes of the simulated liquid.",
              "zeta": "Modal damping: one ratio or one per mode [0]."})

@@ -15,10 +15,11 @@ raises one of its kinds, and the CLIs turn any of them into the one-line
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 __all__ = ["BusError", "DesignError", "IllConditionedError", "InfeasibleError", "InputError",
-           "MsicError", "TableError", "check_positive"]
+           "MsicError", "TableError", "check_choice", "check_positive"]
 
 
 class MsicError(ValueError):
@@ -65,6 +66,36 @@ def _fmt(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_fmt(v) for v in value) + "]"
     return str(value)
+
+
+def check_choice(name: str, value: Any, allowed: Iterable[str], shown: Any = None) -> Any:
+    """``value`` if it is one of ``allowed``, else an InputError naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The input's name, for the error.
+    value : any
+        The value checked.
+    allowed : iterable of str
+        The choices (a registry's keys), in the order the message lists them.
+    shown : any, optional
+        What the message shows as the value (default: ``value``).
+
+    Returns
+    -------
+    any
+        ``value``.
+
+    Raises
+    ------
+    InputError
+        ``value`` not among ``allowed``.
+    """
+    choices = list(allowed)
+    if value not in choices:
+        raise InputError(name, value if shown is None else shown, "one of " + ", ".join(choices))
+    return value
 
 
 def check_positive(name: str, value: float, unit: str = "") -> float:

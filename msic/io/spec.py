@@ -20,7 +20,7 @@ import numpy as np
 from msic.core.design import DesignModes, design_modes
 from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import ROBUST_VARIANTS, ei_frequencies
-from msic.errors import InputError
+from msic.errors import InputError, check_choice
 
 __all__ = ["DesignSpec", "ROBUST", "load_modes_file", "parse_floats", "parse_ints"]
 
@@ -37,8 +37,7 @@ class DesignSpec:
     ei_modes: tuple[int, ...] | None = None
 
     def modes(self) -> DesignModes:
-        if self.robust not in ROBUST:
-            raise InputError("robust", self.robust, "one of " + ", ".join(ROBUST))
+        check_choice("robust", self.robust, ROBUST)
         base = design_modes(self.freqs, self.zetas)
         if self.robust == "zv":
             if self.zvd_modes:

@@ -54,7 +54,7 @@ from msic.core.fastest import check_limits
 from msic.core.modal import RESIDUAL_LIMIT, check_modes, normalized_residual
 from msic.core.profile import Profile
 from msic.core.robust import insensitive_range
-from msic.errors import InputError, MsicError, check_positive
+from msic.errors import MsicError, check_choice, check_positive
 from msic.grid.playback import sampled_profile
 from msic.studies.comparators import COMPARATORS, ROW_NAMES, SWITCH_TOL, Built, spec_band
 from msic.types import FloatArray
@@ -96,9 +96,8 @@ class CompareSpec:
         for name in ("a_max", "v_max", "distance", "rate", "time_limit", "record_t_end"):
             object.__setattr__(self, name, check_positive(name, getattr(self, name)))
         if self.rows is not None:
-            bad = [r for r in self.rows if r not in ROW_NAMES]
-            if bad:
-                raise InputError("rows", bad[0], "one of " + ", ".join(ROW_NAMES))
+            for r in self.rows:
+                check_choice("rows", r, ROW_NAMES)
 
     @property
     def w(self) -> FloatArray:
