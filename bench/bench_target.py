@@ -7,7 +7,9 @@ whole move under ``qemu -icount shift=0`` (one virtual nanosecond per instructio
 reads SysTick around the loop; a calibration loop of a known instruction count gives the
 instructions per SysTick count, so the figure is instructions, not host time.  Flash and
 RAM are the linked program's less an empty program's (table + player + what it pulls
-from libgcc).  Target (issue 13): the int32 player under 150 instructions per tick on
+from libgcc).  The run-time planner (``--distance-range``): instructions per tick of
+``msic_move_next`` over the longest move, and per ``msic_plan`` (the longest and the
+shortest move).  Target (issue 13): the int32 player under 150 instructions per tick on
 the M4F.
 """
 
@@ -51,6 +53,40 @@ int main(void)
     return 0;
 }}
 """
+PLAN = """#include "{header}"
+static uint32_t move(int32_t d, uint32_t *plan, uint32_t *n)
+{{
+    msic_move_t mv;
+    msic_move_sp_t sp;
+    uint32_t t0 = SYST_CVR, loop;
+    volatile int32_t sink = 0;
+    if (msic_plan(&mv, d) != MSIC_PLAN_OK) {{
+        return 0u;
+    }}
+    *plan = since(t0);
+    *n = 0u;
+    t0 = SYST_CVR;
+    while (msic_move_next(&mv, &sp)) {{ sink = sp.pos; ++*n; }}
+    loop = since(t0);
+    return loop + (uint32_t)(sink != 0) * 0u;
+}}
+int main(void)
+{{
+    uint32_t cal = 100000u, tc, n1, n2, p1, p2, l1, l2;
+    start();
+    tc = SYST_CVR;
+    __asm volatile(".syntax unified\\n1: subs %0, %0, #1\\n\\tbne 1b" : "+l"(cal));
+    tc = since(tc);
+    l1 = move(MSIC_DIST_MAX, &p1, &n1);
+    l2 = move(-MSIC_DIST_MIN, &p2, &n2);
+    printf("%lu %lu %lu %lu %lu %lu %lu\\n", (unsigned long)tc, (unsigned long)n1,
+           (unsigned long)l1, (unsigned long)p1, (unsigned long)n2, (unsigned long)l2,
+           (unsigned long)p2);
+    return 0;
+}}
+"""
+PLAN_RANGE = "0.005,1.5"
+"""The planner's range in the bench, m: the nominal 1.5 m move down to 5 mm."""
 EMPTY = SYSTICK + ("int main(void) { start(); printf(\"%lu\\n\", (unsigned long)since(0u)); "
                    "return 0; }\n")
 FLAGS = [*C_FLAGS, *(f for f in TARGET_FLAGS if f not in ("-u", "_printf_float"))]
@@ -106,6 +142,22 @@ def main() -> None:
                 if label.startswith("int32") and board == "cortex-m4":
                     note = f"target < 150: {ipt / 150:.2f}x of it"
                 print(f"{label:>12} {board:>10} {ipt:>10.1f} {flash:>8d} {ram:>6d}  {note}")
+        header = d / "planner.h"
+        subprocess.run([sys.executable, "-m", "msic_codegen", "--rate", "1000", "--units",
+                        "counts", "--distance-range", PLAN_RANGE, "-o", str(header)], check=True,
+                       capture_output=True)
+        for board in TARGETS:
+            base = size(build(d, "empty", EMPTY, board))
+            elf = build(d, "planner", SYSTICK + PLAN.format(header=header), board)
+            cal, n1, l1, p1, n2, l2, p2 = run(elf, board)[:7]
+            per_count = 2 * 100000 / cal
+            flash, ram = (a - b for a, b in zip(size(elf), base, strict=True))
+            note = (f"plan {p1 * per_count:.0f} insn (1.5 m), {p2 * per_count:.0f} (5 mm, "
+                    f"{l2 * per_count / n2:.1f}/tick); range {PLAN_RANGE} m")
+            if board == "cortex-m4":
+                note += f"; target < 150: {l1 * per_count / n1 / 150:.2f}x of it"
+            print(f"{'int32 planner':>12} {board:>10} {l1 * per_count / n1:>10.1f} {flash:>8d} "
+                  f"{ram:>6d}  {note}")
 
 
 if __name__ == "__main__":

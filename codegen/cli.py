@@ -129,6 +129,9 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
 @click.option("--split", is_flag=True,
               help="A library instead of one header: the tables in a .c beside the .h (extern "
                    "const, defined once, however many files include the header).")
+@click.option("--distance-range", default=None, metavar="MIN,MAX",
+              help="Also a run-time planner for any |distance| MIN..MAX m, either sign "
+                   "(int32 counts): stored stages, the move planned on the drive.")
 @click.option("--json", "as_json", is_flag=True, help="Print the design written, as JSON.")
 @click.version_option(__version__, prog_name="msic-codegen")
 @click.pass_context
@@ -138,7 +141,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
          dtype: str | None, prefix: str, quantize: str, time_limit: float,
-         j_max: float | None, split: bool, as_json: bool) -> None:
+         j_max: float | None, split: bool, distance_range: str | None, as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.
 
     The step length is a whole number of ticks (the smallest keeping |A_k| <=
@@ -165,6 +168,9 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     b = parse_floats("band", band)
     if len(b) != 2:
         raise InputError("band", band, "two fractions lo,hi, e.g. -0.3,0.5")
+    dr = parse_floats("distance_range", distance_range) if distance_range else None
+    if dr is not None and len(dr) != 2:
+        raise InputError("distance_range", distance_range, "two distances MIN,MAX in m")
     spec = TableSpec(
         rate=r, freqs=f, zetas=z, plant=plant_modes_, a_max=a_max, v_max=v_max,
         distance=distance, robust=robust,
@@ -172,7 +178,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
         ei_modes=parse_ints("ei_modes", ei_modes) if ei_modes else None, fmt=fmt, units=units,
         dtype=dtype, counts_per_m=counts_per_m, prefix=prefix, quantize=quantize,
         time_limit=time_limit if given else None, j_max=j_max,
-        split=(Path(out).name, Path(source).name) if source is not None else None)
+        split=(Path(out).name, Path(source).name) if source is not None else None,
+        distance_range=(dr[0], dr[1]) if dr else None)
     made = generate(spec)
     summary = dict(made.summary)
     for w in summary["warnings"]:
@@ -227,6 +234,13 @@ def format_summary(s: dict[str, Any]) -> str:
     ]
     for w, r, r2 in zip(s["freqs"], s["residual"], s[alt], strict=True):
         lines.append(f"    {w:10.6g}  {r:11.3e}  {r2:14.3e}")
+    if "planner" in s:
+        pl = s["planner"]
+        lines.append(f"  planner: any |distance| {pl['dist_min_counts']}..{pl['dist_max_counts']} "
+                     f"counts, either sign, from {pl['stages']} stored stages of "
+                     f"{min(pl['stage_ticks'])}..{max(pl['stage_ticks'])} ticks per step; at "
+                     f"most {pl['stage_loss_ticks']} ticks ({100 * pl['stage_loss']:.2g} %) over "
+                     f"the best stage length, {pl['plan_divisions']} divisions per plan")
     return "\n".join(lines)
 
 

@@ -16,12 +16,13 @@ import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from msic.errors import InputError
+from msic_codegen.harness import render_harness
 from msic_codegen.reader import tables_source
-from msic_codegen.render import render_harness
 from msic_codegen.table import DriveTable
 
 __all__ = ["C_FLAGS", "FLOAT_REL_TOL", "CompileResult", "check_output", "compile_check",
@@ -74,6 +75,8 @@ class CompileResult:
     max_diff: float = 0.0
     first_mismatch: int | None = None
     notes: list[str] = field(default_factory=list)
+    planner: dict[str, Any] | None = None
+    """The planner's moves as the harness played them (:mod:`msic_codegen.planner_check`)."""
 
 
 def _compare(c: np.ndarray, py: list[np.ndarray], exact: bool) -> tuple[bool, float, int | None]:
@@ -228,6 +231,12 @@ def check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResult
             res.first_mismatch = first if res.first_mismatch is None else res.first_mismatch
             reasons.append(f"the C per-tick tables differ from the header's values from tick "
                            f"{first}")
+    if tab.stages is not None:
+        from msic_codegen.planner_check import check_planner
+
+        pc = check_planner(lines, tab)
+        res.planner = pc.figures()
+        reasons += pc.reasons
     res.ok = not reasons
     res.reason = "; ".join(reasons)
     return res

@@ -24,7 +24,7 @@ from msic.grid.tick_timing import QuantizedDesign
 from msic.types import FloatArray, IntArray
 
 __all__ = ["MAX_COMBINATIONS", "design_state", "least_residual_rounding", "round_to_sum",
-           "round_to_weighted_sum", "unit_responses"]
+           "round_to_weighted_sum", "stage_responses", "unit_responses"]
 
 MAX_COMBINATIONS = 100_000
 """Above this many floor/ceil combinations the rounding search is a local one (pair swaps)."""
@@ -174,6 +174,33 @@ def unit_responses(qd: QuantizedDesign) -> NDArray[Any]:
         q, qdot = jump_state(times, np.array([1.0, -1.0, -1.0, 1.0]), dm.freqs, dm.zetas,
                              t_end)
         cols.append(_complex_state(q, qdot, dm.freqs, dm.zetas))
+    return np.stack(cols, axis=1)
+
+
+def stage_responses(n: int, m: int, rate: int, w: FloatArray, z: FloatArray) -> NDArray[Any]:
+    """Complex state at the end of an acceleration stage per unit m/s^2 on each of its steps.
+
+    Parameters
+    ----------
+    n, m : int
+        Ticks per step, steps.
+    rate : int
+        Hz.
+    w, z : FloatArray
+        Frequencies (rad/s) and damping ratios.
+
+    Returns
+    -------
+    NDArray
+        (frequencies, m) complex (Eq. 3-4 for one stage: step k over [k n, (k + 1) n) ticks).
+    """
+    from msic.core.modal import jump_state
+
+    h = n / rate
+    cols = []
+    for k in range(m):
+        q, qdot = jump_state(np.array([k * h, (k + 1) * h]), np.array([1.0, -1.0]), w, z, m * h)
+        cols.append(_complex_state(q, qdot, w, z))
     return np.stack(cols, axis=1)
 
 

@@ -20,6 +20,8 @@ from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import TableError
 from msic.grid.tick_timing import MAX_PLAYBACK_TICKS
 from msic_codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
+from msic_codegen.counts import INT32_MAX
+from msic_codegen.planner import VLIM_SHIFT, StageTables
 from msic_codegen.render import END_MARKER
 from msic_codegen.table import DriveTable, SampleTables, replace_table
 
@@ -81,7 +83,8 @@ def _values(name: str, body: str, kind: str) -> np.ndarray:
     parts = [s for s in (x.strip() for x in body.split(",")) if s]
     try:
         if kind == "int":
-            return np.array([int(s) for s in parts], dtype=np.int64)
+            return np.array([int(re.sub(r"^INT64_C\((.*)\)$", r"\1", s)) for s in parts],
+                            dtype=np.int64)
         vals = np.array([float(s) for s in parts], dtype=np.float64)
     except ValueError:
         raise _bad(f"array {name} has a value that is not a number") from None
@@ -142,7 +145,7 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
         t, body = arrays[name]
         if t != ctype:
             raise _bad(f"array {P}_{name} is {t}, expected {ctype}")
-        return _values(f"{P}_{name}", body, "int" if ctype == "int32_t" else "float")
+        return _values(f"{P}_{name}", body, "int" if ctype.startswith("int") else "float")
 
     units = _str("UNITS", mac("UNITS"), UNITS)
     dtype = _str("TYPE", mac("TYPE"), TABLE_TYPES)
@@ -200,6 +203,8 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
         divs = ((_int("VEL_DIV", mac("VEL_DIV")), _int("ACC_DIV", mac("ACC_DIV")))
                 if is_int else (1, 1))
         tab = replace_table(tab, samples=SampleTables(pos, vel, ac, *divs))
+    if "STAGES" in macros:
+        tab = replace_table(tab, stages=_stages(mac, arr, m))
     problems: list[str] = []
     actual = tab.crc32()
     if actual != declared:
@@ -208,6 +213,21 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
                         "after generation")
     problems += _consistency(tab, ints, flts, P)
     return tab, declared, problems
+
+
+def _stages(mac: Any, arr: Any, m: int) -> StageTables:
+    """The planner's stages (``--distance-range``), checked for shape."""
+    count = _int("STAGES", mac("STAGES"))
+    ns, b, vl = arr("STAGE_N", "int32_t"), arr("STAGE_B", "int64_t"), arr("STAGE_VLIM", "int64_t")
+    lo, hi = _int("DIST_MIN", mac("DIST_MIN")), _int("DIST_MAX", mac("DIST_MAX"))
+    if not (count >= 1 and ns.size == vl.size == count and b.size == count * m):
+        raise _bad(f"STAGE_N/STAGE_B/STAGE_VLIM hold {ns.size}/{b.size}/{vl.size} values for "
+                   f"STAGES={count}, M={m}: the arrays were cut or edited")
+    if _int("VLIM_SHIFT", mac("VLIM_SHIFT")) != VLIM_SHIFT or np.any(ns < 1) or np.any(vl < 1) \
+            or not 1 <= lo <= hi <= INT32_MAX:
+        raise _bad("VLIM_SHIFT, STAGE_N, STAGE_VLIM or DIST_MIN/DIST_MAX out of range")
+    return StageTables(m, tuple(int(x) for x in ns), tuple(int(x) for x in b),
+                       tuple(int(x) for x in vl), lo, hi)
 
 
 def _consistency(tab: DriveTable, ints: dict[str, int], flts: dict[str, float],

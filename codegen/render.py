@@ -15,11 +15,13 @@ import numpy as np
 
 from msic.errors import TableError
 from msic_codegen.choices import QUANTIZE_MODES, UNITS, header_note
+from msic_codegen.planner_render import stage_entries
 from msic_codegen.table import DriveTable
 from msic_codegen.version import __version__
 
-__all__ = ["END_MARKER", "c_double", "c_int", "command_name", "comment_block", "header_context",
-           "render_harness", "render_header", "render_library", "template_text"]
+__all__ = ["END_MARKER", "c_double", "c_int", "c_lines", "command_name", "comment_block",
+           "header_context", "jinja_template", "render_header", "render_library",
+           "template_text"]
 
 END_MARKER = "/* end of msic drive table */"
 
@@ -43,7 +45,18 @@ def template_text(name: str) -> str:
 
 
 @cache
-def _template(name: str) -> jinja2.Template:
+def jinja_template(name: str) -> jinja2.Template:
+    """The template ``name`` of ``templates/`` (strict: an undefined variable is an error).
+
+    Parameters
+    ----------
+    name : str
+        File name.
+
+    Returns
+    -------
+    jinja2.Template
+    """
     env = jinja2.Environment(loader=jinja2.FunctionLoader(lambda n: template_text(n)),
                              undefined=jinja2.StrictUndefined, autoescape=False,
                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
@@ -90,7 +103,20 @@ def c_int(x: int) -> str:
     return f"({int(x)})" if int(x) < 0 else str(int(x))
 
 
-def _lines(values: list[str], per_line: int) -> list[str]:
+def c_lines(values: list[str], per_line: int) -> list[str]:
+    """Initializer lines of ``per_line`` values each (``["0"]`` for none).
+
+    Parameters
+    ----------
+    values : list of str
+        C literals.
+    per_line : int
+        Values per line.
+
+    Returns
+    -------
+    list of str
+    """
     return [", ".join(values[i:i + per_line]) + ","
             for i in range(0, len(values), per_line)] or ["0"]
 
@@ -174,26 +200,30 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
             {"name": "ACC_DIV", "value": c_int(tab.samples.acc_div),
              "comment": "ACC[k] / ACC_DIV = acceleration feed-forward, count/s^2"},
         ]
+    st = tab.stages
+    stage_macros, stage_arrays = stage_entries(st, P) if st is not None else ([], [])
+    macros += stage_macros
     macros.append({"name": "CRC32", "value": f"0x{tab.crc32():08X}u",
                    "comment": "CRC-32 of the table data; check with "
                               f"{p}_table_crc32() at boot"})
 
     arrays = [
         {"ctype": "double", "name": "FREQS", "size": f"{P}_N_FREQS",
-         "comment": "design frequencies, rad/s", "lines": _lines(_float_list(tab.all_freqs), 4)},
+         "comment": "design frequencies, rad/s", "lines": c_lines(_float_list(tab.all_freqs), 4)},
         {"ctype": "double", "name": "ZETAS", "size": f"{P}_N_FREQS",
-         "comment": "their damping ratios", "lines": _lines(_float_list(tab.all_zetas), 4)},
+         "comment": "their damping ratios", "lines": c_lines(_float_list(tab.all_zetas), 4)},
         {"ctype": "int32_t", "name": "STEP_LEN", "size": f"{P}_M",
-         "comment": "ticks per step", "lines": _lines(_int_list(tab.step_lengths), 8)},
+         "comment": "ticks per step", "lines": c_lines(_int_list(tab.step_lengths), 8)},
     ]
     if is_int:
         arrays.append({"ctype": "int32_t", "name": "ACCEL_Q", "size": f"{P}_M",
                        "comment": "step accelerations, 1/Q_SCALE count/tick^2 (Eq. 2's A_k)",
-                       "lines": _lines(_int_list(tab.accel_table), 4)})
+                       "lines": c_lines(_int_list(tab.accel_table), 4)})
     else:
         arrays.append({"ctype": "double", "name": "ACCEL", "size": f"{P}_M",
                        "comment": f"step accelerations, {u['acc_unit']} (Eq. 2's A_k)",
-                       "lines": _lines(_float_list(tab.accel_table), 4)})
+                       "lines": c_lines(_float_list(tab.accel_table), 4)})
+    arrays += stage_arrays
     if tab.samples is not None:
         n = f"({P}_TICKS_TOTAL + 1)"
         if is_int:
@@ -202,7 +232,7 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
                      ("ACC", "acceleration feed-forward, 1/ACC_DIV count/s^2", tab.samples.acc)]
             for name, com, arr in specs:
                 arrays.append({"ctype": "int32_t", "name": name, "size": n, "comment": com,
-                               "lines": _lines(_int_list(arr), 10)})
+                               "lines": c_lines(_int_list(arr), 10)})
         else:
             specs = [("POS", f"position setpoints, {u['pos_unit']}", tab.samples.pos),
                      ("VEL", f"velocity feed-forward, {u['vel_unit']}", tab.samples.vel),
@@ -210,7 +240,7 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
                       tab.samples.acc)]
             for name, com, arr in specs:
                 arrays.append({"ctype": "double", "name": name, "size": n, "comment": com,
-                               "lines": _lines(_float_list(arr), 4)})
+                               "lines": c_lines(_float_list(arr), 4)})
     for m in macros:
         head = f"#define {P}_{m['name']} {m['value']}"
         m["line"] = f"{head:<44} /* {m['comment']} */" if m["comment"] else head
@@ -223,6 +253,7 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
         "crc_items": crc_items, "dtype": tab.dtype, "quantize": tab.quantize,
         "has_steps": tab.format in ("steps", "both"),
         "has_samples": tab.samples is not None,
+        "has_planner": st is not None,
         "accel_name": "ACCEL_Q" if is_int else "ACCEL",
         "acc_ctype": "int32_t" if is_int else "double",
         "acc_zero": "0" if is_int else "0.0",
@@ -248,7 +279,7 @@ def render_header(tab: DriveTable, comment_lines: list[str] | None = None) -> st
     str
         The C header.
     """
-    return _template("drive_table.h.j2").render(header_context(tab, comment_lines or []))
+    return jinja_template("drive_table.h.j2").render(header_context(tab, comment_lines or []))
 
 
 def render_library(tab: DriveTable, comment_lines: list[str] | None, header_name: str,
@@ -273,28 +304,8 @@ def render_library(tab: DriveTable, comment_lines: list[str] | None, header_name
     """
     ctx = header_context(tab, comment_lines or [])
     ctx.update(split_source=source_name, header_name=header_name)
-    return (_template("drive_table.h.j2").render(ctx),
-            _template("drive_table.c.j2").render(ctx))
-
-
-def render_harness(tab: DriveTable, header_path: str) -> str:
-    """A C program that prints the header's CRC and every setpoint, for --compile.
-
-    Parameters
-    ----------
-    tab : DriveTable
-        The table the header holds.
-    header_path : str
-        Where the program includes it from.
-
-    Returns
-    -------
-    str
-        The C source.
-    """
-    ctx = header_context(tab, [])
-    ctx["header_path"] = header_path.replace("\\", "/").replace('"', '\\"')
-    return _template("harness.c.j2").render(ctx)
+    return (jinja_template("drive_table.h.j2").render(ctx),
+            jinja_template("drive_table.c.j2").render(ctx))
 
 
 def command_name(quantize: str, robust: str) -> str:

@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from msic.plant.slosh_model import ModalModel
 
 __all__ = ["DEFAULT_TIME_LIMIT", "PLANT_SLOSH_MODES", "Generated", "PlantModes", "TableSpec",
-           "generate"]
+           "generate", "planner_summary"]
 
 PLANT_SLOSH_MODES = 6
 """The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
@@ -114,6 +114,8 @@ class TableSpec:
     j_max: float | None = None
     split: tuple[str, str] | None = None
     """(header name, source name): the tables in a source of their own (``--split``)."""
+    distance_range: tuple[float, float] | None = None
+    """(MIN, MAX) |distance|, m: a run-time planner for any distance between (``int32`` only)."""
     modes: DesignModes = field(init=False, repr=False, compare=False)
     """The designer's modes (Eq. 6 rows), resolved and checked below Nyquist on construction."""
 
@@ -152,6 +154,15 @@ class TableSpec:
         put("counts_per_m", check_position_scale(self.counts_per_m, self.distance))
         if self.time_limit is not None:
             put("time_limit", check_positive("time_limit", self.time_limit, "s"))
+        if self.distance_range is not None:
+            lo, hi = self.distance_range
+            text = f"{lo:g},{hi:g}"
+            if self.dtype != "int32" or self.quantize != "exact":
+                raise InputError("distance_range", text, "a planner in drive counts: "
+                                 "--units counts (int32) with --quantize exact")
+            if not (lo > 0 and hi >= lo and hi < float("inf")):
+                raise InputError("distance_range", text, "MIN,MAX in m with 0 < MIN <= MAX "
+                                 "(|distance|; the planner takes either sign)")
 
     def design_spec(self) -> DesignSpec:
         """The designer's inputs (:class:`msic.io.spec.DesignSpec`), the plant's modes resolved.
@@ -263,6 +274,14 @@ def generate(spec: TableSpec) -> Generated:
         enc = encode_counts(qd, c)
     tab = build_table(qd, units=units, dtype=spec.dtype, fmt=spec.fmt, prefix=spec.prefix,
                       robust=spec.robust, counts_per_m=c, encoding=enc)
+    stage_set = None
+    if spec.distance_range is not None:
+        from msic.grid.stages import choose_stages
+        from msic_codegen.planner import encode_stages
+        from msic_codegen.table import replace_table
+
+        stage_set = choose_stages(dm, r, spec.a_max, spec.v_max, *spec.distance_range)
+        tab = replace_table(tab, stages=encode_stages(stage_set, c, spec.a_max, spec.v_max))
     res, amp = tab.residual()
     alt_res, _ = build_table(alt).residual()
     warnings = [f"{w:.6g} rad/s has only {s:.3g} samples per period at {r} Hz (< 10)"
@@ -281,6 +300,14 @@ def generate(spec: TableSpec) -> Generated:
         "cost_ticks": tab.ticks_total - ref.T * r, "residual": [float(x) for x in res],
         "residual_alt": [float(x) for x in alt_res], "alt_name": alt.quantize}
     notes = _notes(spec, tab, enc, count_res, jerk_peak)
+    if stage_set is not None and tab.stages is not None:
+        pl = planner_summary(stage_set, tab.stages)
+        notes += ["", "Planner (<prefix>_plan, <prefix>_move_next)",
+                  f"  any |D| of {pl['dist_min_counts']}..{pl['dist_max_counts']} counts, either "
+                  f"sign; {pl['stages']} stages of {min(tab.stages.ns)}..{max(tab.stages.ns)} "
+                  "ticks per step",
+                  f"  at most {pl['stage_loss_ticks']} ticks ({100 * pl['stage_loss']:.2g} %) over "
+                  f"the best stage length; {pl['plan_divisions']} 64-bit divisions per plan"]
     if notes:
         record["notes"] = notes
     lines = [*_PREAMBLE.get(spec.quantize, []), *comment_block(tab, record)]
@@ -314,4 +341,30 @@ def generate(spec: TableSpec) -> Generated:
                     "accel_resolution": enc.resolution()})
     if count_res is not None:
         out["count_resolution"] = float(count_res)
+    if stage_set is not None and tab.stages is not None:
+        out["planner"] = planner_summary(stage_set, tab.stages)
     return Generated(text, out, source)
+
+
+def planner_summary(st: Any, tabs: Any) -> dict[str, Any]:
+    """The ``planner`` key of the summary: the range, the stages and what they cost.
+
+    Parameters
+    ----------
+    st : StageSet
+        The stages chosen (:func:`msic.grid.stages.choose_stages`).
+    tabs : StageTables
+        As the header stores them.
+
+    Returns
+    -------
+    dict
+        ``distance_range`` (m), ``dist_min_counts``/``dist_max_counts``, ``stages``,
+        ``stage_ticks`` (per step), ``stage_loss_ticks``/``stage_loss`` (the most a
+        distance takes over the best stage length) and ``plan_divisions`` (64-bit
+        divisions per plan on the drive).
+    """
+    return {"distance_range": [st.d_min, st.d_max], "dist_min_counts": tabs.dist_min,
+            "dist_max_counts": tabs.dist_max, "stages": len(tabs.ns),
+            "stage_ticks": list(tabs.ns), "stage_loss_ticks": st.loss_ticks,
+            "stage_loss": st.loss, "plan_divisions": len(tabs.ns) + tabs.m}

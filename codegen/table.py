@@ -20,8 +20,6 @@ tick k, ``accel[k]`` is held over [k, k+1), the last one is 0):
 
 from __future__ import annotations
 
-import struct
-import zlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,10 +33,12 @@ from msic.errors import DesignError, InputError
 from msic.grid.tick_timing import MAX_PLAYBACK_TICKS, QuantizedDesign, TickTiming
 from msic.types import FloatArray, IntArray
 from msic_codegen.counts import INT32_MAX, CountsEncoding
+from msic_codegen.crc import crc_of_items
+from msic_codegen.planner import VLIM_SHIFT, StageTables
 from msic_codegen.version import __version__
 
 __all__ = ["MAX_SAMPLES", "DriveTable", "Playback", "SampleTables", "build_table",
-           "crc_of_items", "replace_table"]
+           "replace_table"]
 
 MAX_SAMPLES = 2_000_000
 """Per-tick tables beyond this many setpoints are refused (header of hundreds of MB)."""
@@ -129,6 +129,8 @@ class DriveTable(TickTiming):
     j_max: float = 0.0
     """Jerk limit of the design, m/s^3 (0: none; only optimal tables have one)."""
     samples: SampleTables | None = None
+    stages: StageTables | None = None
+    """The run-time planner's stages (``--distance-range``), or None."""
     version: str = __version__
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
@@ -207,7 +209,7 @@ class DriveTable(TickTiming):
         """What the CRC covers, in order: (kind, macro/array suffix, value).
 
         kinds: 'str' (int64 length, then the bytes), 'i64', 'f64' (IEEE bits),
-        'a_i32', 'a_f64' (arrays, element by element).  All little-endian, so
+        'a_i32', 'a_i64', 'a_f64' (arrays, element by element).  All little-endian, so
         the C routine (templates) reproduces it on any byte order.
         """
         items: list[tuple[str, str, Any]] = [
@@ -232,6 +234,12 @@ class DriveTable(TickTiming):
             items += [("a_f64", "ACCEL", self.accel_table)]
         if self.j_max > 0:
             items += [("f64", "J_MAX", self.j_max)]
+        if self.stages is not None:
+            st = self.stages
+            items += [("i64", "STAGES", len(st.ns)), ("i64", "DIST_MIN", st.dist_min),
+                      ("i64", "DIST_MAX", st.dist_max), ("i64", "VLIM_SHIFT", VLIM_SHIFT),
+                      ("a_i32", "STAGE_N", st.ns), ("a_i64", "STAGE_B", st.shapes),
+                      ("a_i64", "STAGE_VLIM", st.vlim)]
         if self.samples is not None:
             kind = "a_i32" if self.dtype == "int32" else "a_f64"
             if self.dtype == "int32":
@@ -254,37 +262,6 @@ class DriveTable(TickTiming):
         if "crc" not in self._cache:
             self._cache["crc"] = crc_of_items(self.crc_items())
         return self._cache["crc"]
-
-
-def crc_of_items(items: list[tuple[str, str, Any]]) -> int:
-    """CRC-32 (zlib's) of the items' little-endian bytes, in order.
-
-    Parameters
-    ----------
-    items : list of (kind, name, value)
-        As :meth:`DriveTable.crc_items` lists them.
-
-    Returns
-    -------
-    int
-        The CRC-32.
-    """
-    crc = 0
-    for kind, _name, value in items:
-        if kind == "str":
-            b = value.encode("ascii")
-            crc = zlib.crc32(struct.pack("<q", len(b)) + b, crc)
-        elif kind == "i64":
-            crc = zlib.crc32(struct.pack("<q", int(value)), crc)
-        elif kind == "f64":
-            crc = zlib.crc32(struct.pack("<d", float(value)), crc)
-        elif kind == "a_i32":
-            crc = zlib.crc32(np.asarray(value, dtype="<i4").tobytes(), crc)
-        elif kind == "a_f64":
-            crc = zlib.crc32(np.asarray(value, dtype="<f8").tobytes(), crc)
-        else:  # pragma: no cover - a programming error, not an input
-            raise ValueError(kind)
-    return crc
 
 
 def _fixed_div(peak: float, limit: float = 2.0**30) -> int:

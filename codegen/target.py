@@ -25,8 +25,9 @@ from typing import TYPE_CHECKING
 
 from msic.errors import InputError, check_choice
 from msic_codegen.compile import C_FLAGS, CompileResult, check_output
+from msic_codegen.harness import render_harness
 from msic_codegen.reader import tables_source
-from msic_codegen.render import render_harness, template_text
+from msic_codegen.render import template_text
 from msic_codegen.table import DriveTable
 
 if TYPE_CHECKING:
@@ -202,10 +203,16 @@ def report_targets(rep: ValidationReport, header: str | Path, tab: DriveTable,
         rep.add(f"target[{name}]", r.ok, n, tab.ticks_total + 1, r.reason or (
             f"{TARGETS[name].description}: C playback identical to the Python playback tick "
             f"for tick ({what}); flash {r.text + r.data} B, RAM {r.data + r.bss} B with the "
-            "harness and newlib-nano"))
+            "harness and newlib-nano" + (
+                f"; {r.compare.planner['moves']} planned moves identical to the Python "
+                "planner, every setpoint" if r.compare is not None and r.compare.planner
+                else "")))
         rep.design.setdefault("targets", {})[name] = {
             "ok": r.ok, "text": r.text, "data": r.data, "bss": r.bss,
             "flash_bytes": r.text + r.data, "ram_bytes": r.data + r.bss}
+        if r.compare is not None and r.compare.planner is not None:
+            rep.design["targets"][name]["planner"] = r.compare.planner
+            rep.design.setdefault("planner", {})[f"target[{name}]"] = r.compare.planner
 
 
 def _run(cmd: list[str], timeout: float) -> subprocess.CompletedProcess[str] | str:

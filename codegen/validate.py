@@ -295,6 +295,11 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
         _plant_check(rep, tab, prof, plant)
     if tab.samples is not None:
         _samples_check(rep, tab)
+    if tab.stages is not None:
+        from msic_codegen.planner_check import check_planner, reference_output, report_planner
+
+        report_planner(rep, "planner", check_planner(reference_output(tab), tab),
+                       "the Python planner")
     if compile_header is not None:
         from msic_codegen.compile import compile_check
 
@@ -304,6 +309,8 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
         rep.add("compile", res.ok, res.ticks_compared, tab.ticks_total + 1,
                 res.reason or "; ".join(res.notes) or f"C playback identical to the Python "
                 f"playback tick for tick ({what}; {' '.join(res.command[:9])})")
+        if res.planner is not None:
+            rep.design.setdefault("planner", {})["compile"] = res.planner
 
 
 def _band_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref: Move,

@@ -90,3 +90,23 @@ def test_a_missing_toolchain_or_unknown_board_is_a_clear_error(
     with pytest.raises(InputError) as exc:
         check_target("cortex-m4")
     assert exc.value.parameter == "target" and "qemu-system-arm" in str(exc.value)
+
+
+@needs_toolchain
+def test_planner_moves_on_both_cores_end_on_target_at_rest(tmp_path: Path) -> None:
+    from msic_codegen.planner_check import PLANNER_RESIDUAL_LIMIT, planner_distances
+
+    header = gen(tmp_path, "p.h", "--units", "counts", "--distance-range", "0.005,1.5")
+    r = CliRunner().invoke(main, ["validate", str(header), "--json",
+                                  *(a for t in TARGETS for a in ("--target", t))])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.stdout)
+    inside, outside = planner_distances(read_header(header).stages)
+    for t in TARGETS:
+        fig = rep["design"]["targets"][t]["planner"]
+        # every setpoint of every move hashed and compared; limits and residual from the
+        # accelerations the board printed
+        assert fig["ok"] and fig["moves"] == len(inside) >= 1000
+        assert fig["refused"] == len(outside)
+        assert fig["worst_residual"] <= PLANNER_RESIDUAL_LIMIT
+        assert fig["worst_accel_fraction"] <= 1 and fig["worst_velocity_fraction"] <= 1
