@@ -26,6 +26,7 @@ from msic.cli.tools import Group, usage_errors
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
 from msic.core.robust import ROBUST_VARIANTS, robust_help
 from msic.errors import InputError
+from msic.grid.stages import DEFAULT_GAIN
 from msic.grid.tick_timing import check_rate
 from msic.io.spec import load_modes_file, parse_floats, parse_ints
 from msic_codegen.choices import (
@@ -45,6 +46,16 @@ __all__ = ["CONTEXT", "format_summary", "main", "validate_cmd"]
 
 def _warn(msg: str) -> None:
     click.echo(f"warning: {msg}", err=True)
+
+
+def _grid_option(name: str, text: str | None) -> tuple[float, float, int] | None:
+    """LO,HI,POINTS of a schedule axis (None: not given)."""
+    if text is None:
+        return None
+    v = parse_floats(name, text)
+    if len(v) != 3 or v[2] != int(v[2]):
+        raise InputError(name, text, "LO,HI,POINTS, e.g. 0.1,0.4,10")
+    return v[0], v[1], int(v[2])
 
 
 def _modes_from_options(freqs: str | None, from_file: str | None, zeta: str | None,
@@ -132,6 +143,19 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
 @click.option("--distance-range", default=None, metavar="MIN,MAX",
               help="Also a run-time planner for any |distance| MIN..MAX m, either sign "
                    "(int32 counts): stored stages, the move planned on the drive.")
+@click.option("--stage-gain", type=float, default=DEFAULT_GAIN, show_default=True,
+              help="With --distance-range: stages whose steps sum, in absolute value, to at "
+                   "most this many times the velocity they reach (shorter, faster stages for "
+                   "short moves are more sensitive to the frequencies).")
+@click.option("--schedule", default=None, metavar="LO,HI,POINTS",
+              help="With --distance-range: the planner's stages at POINTS fill levels h/W from "
+                   "LO to HI (the crane model's modes at each), picked at run time by the "
+                   "measured h/W (<prefix>_schedule_point); e.g. 0.1,0.4,10.")
+@click.option("--schedule-l", default=None, metavar="LO,HI,POINTS",
+              help="The same over link lengths l/H [the plant's --l-over-h only].")
+@click.option("--schedule-bound", type=float, default=0.05, show_default=True,
+              help="With --schedule: the largest residual any planned move may leave between "
+                   "grid points, as a fraction of an unshaped move's.")
 @click.option("--json", "as_json", is_flag=True, help="Print the design written, as JSON.")
 @click.version_option(__version__, prog_name="msic-codegen")
 @click.pass_context
@@ -141,7 +165,9 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
          dtype: str | None, prefix: str, quantize: str, time_limit: float,
-         j_max: float | None, split: bool, distance_range: str | None, as_json: bool) -> None:
+         j_max: float | None, split: bool, distance_range: str | None, stage_gain: float,
+         schedule: str | None, schedule_l: str | None, schedule_bound: float,
+         as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.
 
     The step length is a whole number of ticks (the smallest keeping |A_k| <=
@@ -171,6 +197,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     dr = parse_floats("distance_range", distance_range) if distance_range else None
     if dr is not None and len(dr) != 2:
         raise InputError("distance_range", distance_range, "two distances MIN,MAX in m")
+    axes = {name: _grid_option(name, text) for name, text in
+            (("schedule", schedule), ("schedule_l", schedule_l))}
     spec = TableSpec(
         rate=r, freqs=f, zetas=z, plant=plant_modes_, a_max=a_max, v_max=v_max,
         distance=distance, robust=robust,
@@ -179,7 +207,9 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
         dtype=dtype, counts_per_m=counts_per_m, prefix=prefix, quantize=quantize,
         time_limit=time_limit if given else None, j_max=j_max,
         split=(Path(out).name, Path(source).name) if source is not None else None,
-        distance_range=(dr[0], dr[1]) if dr else None)
+        distance_range=(dr[0], dr[1]) if dr else None, stage_gain=stage_gain,
+        schedule=axes["schedule"], schedule_l=axes["schedule_l"],
+        schedule_bound=schedule_bound)
     made = generate(spec)
     summary = dict(made.summary)
     for w in summary["warnings"]:

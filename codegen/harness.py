@@ -42,4 +42,8 @@ def render_harness(tab: DriveTable, header_path: str) -> str:
                    hash_seed=pl.HASH_SEED, hash_mul=pl.HASH_MUL,
                    planner_lines=c_lines([f"(-{-d - 1} - 1)" if d == -2**31 else c_int(d)
                                          for d in inside + outside], 8))
+        if tab.schedule is not None:
+            from msic_codegen.planner_check import schedule_probes
+
+            ctx["probes"] = schedule_probes(tab.schedule)
     return jinja_template("harness.c.j2").render(ctx)

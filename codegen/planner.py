@@ -41,9 +41,9 @@ from msic.grid.stages import StageSet
 from msic_codegen.count_rounding import least_residual_rounding, round_to_sum, stage_responses
 from msic_codegen.counts import INT32_MAX, MIN_ALPHA_BITS, RESOLUTION_LIMIT, count_resolution
 
-__all__ = ["ERR_RANGE", "HASH_MUL", "HASH_SEED", "PLAN_OK", "Q_LIMIT", "SHAPE_BITS",
-           "VLIM_SHIFT", "CountsPlan", "PlanPlayback", "StageTables", "encode_stages",
-           "plan_counts", "play_counts", "setpoint_hash"]
+__all__ = ["ERR_POINT", "ERR_RANGE", "HASH_MUL", "HASH_SEED", "PLAN_OK", "Q_LIMIT",
+           "SHAPE_BITS", "VLIM_SHIFT", "CountsPlan", "PlanPlayback", "StageTables",
+           "encode_stages", "join_stages", "plan_counts", "play_counts", "setpoint_hash"]
 
 VLIM_SHIFT = 16
 """Velocity limits are stored in 2^-16 count/tick."""
@@ -51,8 +51,9 @@ Q_LIMIT = 2**60
 """The largest move unit Q = N B: the remainder (< 5 Q) and 2 Q stay inside int64."""
 SHAPE_BITS = 52
 """Largest |b| stored, bits: past a double's precision the float shape has nothing to add."""
-PLAN_OK, ERR_RANGE = 0, 1
-"""The C planner's return codes: planned, |D| outside DIST_MIN..DIST_MAX (nothing moves)."""
+PLAN_OK, ERR_RANGE, ERR_POINT = 0, 1, 2
+"""The C planner's return codes: planned, |D| outside DIST_MIN..DIST_MAX, no such operating
+point (nothing moves after either error)."""
 HASH_SEED, HASH_MUL = 2166136261, 16777619
 """The harness's setpoint hash: h = h * HASH_MUL + word (mod 2^32), six words per tick."""
 
@@ -67,6 +68,18 @@ class StageTables:
     vlim: tuple[int, ...]
     dist_min: int
     dist_max: int
+    first: tuple[int, ...] = ()
+    """With a schedule: point p's stages are ``first[p]..first[p + 1] - 1`` (empty: one point)."""
+
+    @property
+    def points(self) -> int:
+        """Operating points (1 without a schedule)."""
+        return max(len(self.first) - 1, 1)
+
+    def stage_range(self, point: int) -> range:
+        """The stages of operating point ``point``."""
+        return range(self.first[point], self.first[point + 1]) if self.first else \
+            range(len(self.ns))
 
     def shape(self, j: int) -> tuple[int, ...]:
         """Stage j's m integer steps."""
@@ -184,7 +197,27 @@ def encode_stages(st: StageSet, counts_per_m: float, a_max: float, v_max: float)
     return tabs
 
 
-def plan_counts(t: StageTables, distance: int) -> CountsPlan:
+def join_stages(parts: list[StageTables]) -> StageTables:
+    """One table of every operating point's stages, ``first`` marking where each begins.
+
+    Parameters
+    ----------
+    parts : list of StageTables
+        One per point, the same m and distance range.
+
+    Returns
+    -------
+    StageTables
+    """
+    first = [0]
+    for p in parts:
+        first.append(first[-1] + len(p.ns))
+    return StageTables(parts[0].m, sum((p.ns for p in parts), ()),
+                       sum((p.shapes for p in parts), ()), sum((p.vlim for p in parts), ()),
+                       parts[0].dist_min, parts[0].dist_max, tuple(first))
+
+
+def plan_counts(t: StageTables, distance: int, point: int = 0) -> CountsPlan:
     """The move the C planner makes for ``distance`` counts (same integers, same tie-break).
 
     Parameters
@@ -193,6 +226,8 @@ def plan_counts(t: StageTables, distance: int) -> CountsPlan:
         The stored stages.
     distance : int
         D, counts (either sign).
+    point : int
+        The operating point (a schedule's; 0 without one).
 
     Returns
     -------
@@ -207,7 +242,8 @@ def plan_counts(t: StageTables, distance: int) -> CountsPlan:
     if not t.dist_min <= abs(d) <= t.dist_max:
         raise InputError("distance", d, f"|D| within {t.dist_min}..{t.dist_max} counts")
     best: tuple[int, int, int] | None = None
-    for j, (n, vl) in enumerate(zip(t.ns, t.vlim, strict=True)):
+    for j in t.stage_range(point):
+        n, vl = t.ns[j], t.vlim[j]
         N = max(t.m * n, -(-(abs(d) << VLIM_SHIFT) // vl))
         if best is None or t.m * n + N < best[0]:
             best = (t.m * n + N, j, N)

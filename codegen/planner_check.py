@@ -31,19 +31,23 @@ from msic.core.modal import modal_state
 from msic.core.profile import Profile
 from msic_codegen.counts import INT32_MAX
 from msic_codegen.planner import (
+    ERR_POINT,
     ERR_RANGE,
     StageTables,
     plan_counts,
     play_counts,
     setpoint_hash,
 )
+from msic_codegen.schedule import ScheduleTables
 from msic_codegen.table import DriveTable
 
 if TYPE_CHECKING:
     from msic_codegen.validate import ValidationReport
 
 __all__ = ["FULL_MOVES", "PLANNER_MOVES", "PLANNER_RESIDUAL_LIMIT", "PlannerCheck",
-           "check_planner", "planner_distances", "reference_output", "report_planner"]
+           "check_planner", "planner_checks", "planner_distances", "reference_output",
+           "report_planner",
+           "schedule_probes"]
 
 PLANNER_MOVES = 1000
 """In-range distances each check plans (plus the range's ends and refusals)."""
@@ -87,6 +91,39 @@ def planner_distances(st: StageTables, count: int = PLANNER_MOVES,
     return inside, [d for d in outside if not lo <= abs(d) <= hi]
 
 
+def schedule_probes(sc: ScheduleTables) -> list[tuple[int, int]]:
+    """Measured (h/W, l/H) in 1/65536 the harness selects a point for: every grid value,
+    every edge between two and one either side of it, and beyond both ends.
+
+    Parameters
+    ----------
+    sc : ScheduleTables
+        The schedule.
+
+    Returns
+    -------
+    list of (int, int)
+    """
+    def around(q: tuple[int, ...]) -> list[int]:
+        out = [q[0] - 6554, q[-1] + 6554, *q]
+        for a, b in zip(q[:-1], q[1:], strict=True):
+            mid = (a + b) // 2
+            out += [mid - 1, mid, mid + 1, (a + b + 1) // 2]
+        return sorted(set(out))
+
+    hs, ls = around(sc.h_q16), around(sc.l_q16)
+    return [(h, ls[i % len(ls)]) for i, h in enumerate(hs)] + [(hs[0], x) for x in ls]
+
+
+def _point(sc: ScheduleTables | None, h: int, lq: int) -> int:
+    """The point the C selects (nearest per axis, the lower on a tie), in integers."""
+    if sc is None:
+        return 0
+    def near(axis: tuple[int, ...], x: int) -> int:
+        return min(range(len(axis)), key=lambda i: (abs(x - axis[i]), i))
+    return near(sc.h_q16, h) * len(sc.l_q16) + near(sc.l_q16, lq)
+
+
 @dataclass
 class PlannerCheck:
     """The planner's moves, judged; figures are the worst over the moves."""
@@ -118,8 +155,10 @@ def _signed(tok: str) -> int:
 
 
 def _judge(tab: DriveTable, d: int, q: int, v_move: Fraction, runs: list[tuple[int, int]],
-           chk: PlannerCheck, a_lim: Fraction, v_lim: Fraction) -> str | None:
-    """The move's own checks from what was printed: limits and residual (``v_move``: D / N)."""
+           chk: PlannerCheck, a_lim: Fraction, v_lim: Fraction, w: np.ndarray,
+           z: np.ndarray) -> str | None:
+    """The move's own checks from what was printed: limits and the residual of modes ``w``, ``z``
+    (``v_move``: D / N count/tick)."""
     acc = np.array([a for a, _ in runs], dtype=object)
     cnt = np.array([c for _, c in runs], dtype=np.int64)
     peak_a = max(abs(int(a)) for a in acc)
@@ -137,13 +176,27 @@ def _judge(tab: DriveTable, d: int, q: int, v_move: Fraction, runs: list[tuple[i
     keep = held > 0
     si = np.array([float(Fraction(int(a), q)) for a in acc[keep]]) * (rate**2 / c)   # m/s^2
     edges = np.concatenate(([0], np.cumsum(held[keep]))) / rate
-    w = np.asarray(tab.freqs)
-    amp = modal_state(Profile(edges, si), w, np.asarray(tab.zetas)).amplitude
+    amp = modal_state(Profile(edges, si), w, z).amplitude
     res = float(np.max(amp * w / (float(v_move) * rate / c)))
     chk.worst_residual = max(chk.worst_residual, res)
     if res > PLANNER_RESIDUAL_LIMIT:
         return f"D={d}: residual {res:.3g} of v/w (limit {PLANNER_RESIDUAL_LIMIT:g})"
     return None
+
+
+def _check_selection(lines: list[str], sc: ScheduleTables, chk: PlannerCheck) -> None:
+    """The C's point for each probe, and its refusal of a point that does not exist."""
+    probes = schedule_probes(sc)
+    got = [tuple(int(x) for x in ln.split()[1:]) for ln in lines if ln.startswith("ph ")]
+    want = [(h, lq, _point(sc, h, lq)) for h, lq in probes]
+    if got != want:
+        bad = next((g, w) for g, w in zip(got + [()] * len(want), want, strict=False) if g != w)
+        chk.reasons.append(f"the C selects operating point {bad[0]} where the grid's nearest "
+                           f"is {bad[1]} (h_q16, l_q16, point)")
+    pp = [ln.split() for ln in lines if ln.startswith("pp ")]
+    if pp != [["pp", str(ERR_POINT), "0"]]:
+        chk.reasons.append(f"a plan at a point that does not exist gave {pp}, expected error "
+                           f"{ERR_POINT} and no motion")
 
 
 def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
@@ -168,7 +221,11 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
     inside, outside = planner_distances(st)
     a_lim = Fraction(tab.a_max) * Fraction(tab.counts_per_m) / tab.rate**2
     v_lim = Fraction(tab.v_max) * Fraction(tab.counts_per_m) / tab.rate
+    sc = tab.schedule
+    points = st.points
     body = [ln[1:].split() for ln in lines if ln[:3] in ("pm ", "pa ", "ps ", "pe ", "px ")]
+    if sc is not None:
+        _check_selection(lines, sc, chk)
     moves: list[dict[str, Any]] = []
     for tok in body:
         if tok[0] in ("m", "x"):
@@ -194,7 +251,8 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
                                f"{n} setpoints (expected {ERR_RANGE} and none)")
     chk.refused = len(refused)
     for i, (d, mv) in enumerate(zip(inside, planned, strict=True)):
-        ref = plan_counts(st, d)
+        point = i % points
+        ref = plan_counts(st, d, point)
         _, dd, stage, n, ticks, qhex = mv["head"]
         end = mv.get("end")
         q = int(qhex, 16)
@@ -207,8 +265,10 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
                                "not on the target count")
             break
         v_move = Fraction(abs(d), int(ticks) - st.m * int(n))
-        problem = _judge(tab, d, q, v_move, mv["runs"], chk, a_lim, v_lim) if mv["runs"] else \
-            f"D={d}: no setpoints printed"
+        w, z = sc.modes(point) if sc is not None else (np.asarray(tab.freqs),
+                                                        np.asarray(tab.zetas))
+        problem = _judge(tab, d, q, v_move, mv["runs"], chk, a_lim, v_lim, w, z) \
+            if mv["runs"] else f"D={d}: no setpoints printed"
         pb = play_counts(ref)
         if problem is None and int(end[2]) != ref.ticks + 1:
             problem = f"D={d}: {end[2]} setpoints, expected {ref.ticks + 1}"
@@ -250,8 +310,9 @@ def reference_output(tab: DriveTable) -> list[str]:
     assert tab.stages is not None
     inside, outside = planner_distances(tab.stages)
     out: list[str] = []
+    points = tab.stages.points
     for i, d in enumerate(inside):
-        p = plan_counts(tab.stages, d)
+        p = plan_counts(tab.stages, d, i % points)
         pb = play_counts(p)
         out.append(f"pm {d} {p.stage} {p.n} {p.ticks} {_hex(p.q)}")
         if i < FULL_MOVES:
@@ -264,6 +325,10 @@ def reference_output(tab: DriveTable) -> list[str]:
         out += [f"pa {_hex(int(acc[a]))} {b - a}" for a, b in zip(starts, ends, strict=True)]
         out.append(f"pe {pb.pos[-1]} {p.ticks + 1} {setpoint_hash(pb):08X}")
     out += [f"px {d} {ERR_RANGE} 0" for d in outside]
+    sc = tab.schedule
+    if sc is not None:
+        out.append(f"pp {ERR_POINT} 0")
+        out += [f"ph {h} {lq} {_point(sc, h, lq)}" for h, lq in schedule_probes(sc)]
     return out
 
 
@@ -287,3 +352,30 @@ def report_planner(rep: ValidationReport, name: str, pc: PlannerCheck, where: st
         f"{pc.worst_residual:.2e} of v/w; {pc.refused} distances out of range refused "
         "with no motion"))
     rep.design.setdefault("planner", {})[name] = pc.figures()
+
+
+def planner_checks(rep: ValidationReport, tab: DriveTable) -> None:
+    """The validator's planner checks without a compiler: the Python planner's moves and, with
+    a schedule, its residual bound between grid points computed again.
+
+    Parameters
+    ----------
+    rep : ValidationReport
+        The report.
+    tab : DriveTable
+        The table (with ``stages``).
+    """
+    report_planner(rep, "planner", check_planner(reference_output(tab), tab),
+                   "the Python planner")
+    sc = tab.schedule
+    if sc is None or tab.stages is None:
+        return
+    from msic_codegen.schedule import RECHECK_SAMPLES, recheck_residual
+
+    worst, (h, lv) = recheck_residual(tab.stages, sc, tab.rate)
+    rep.add("schedule", worst <= sc.residual, worst, sc.residual,
+            f"worst residual of any planned move between the {sc.points} grid points (crane "
+            f"model, {RECHECK_SAMPLES} samples per interval, from the header's integer stages) "
+            f"at h/W={h:.4g}, l/H={lv:.4g}; the header states {sc.residual:g}")
+    rep.design["schedule"] = {"points": sc.points, "residual_stated": sc.residual,
+                              "residual_recomputed": worst, "worst_at": [h, lv]}

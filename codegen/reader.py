@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Collection
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ from msic_codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNI
 from msic_codegen.counts import INT32_MAX
 from msic_codegen.planner import VLIM_SHIFT, StageTables
 from msic_codegen.render import END_MARKER
+from msic_codegen.schedule import ScheduleTables
 from msic_codegen.table import DriveTable, SampleTables, replace_table
 
 __all__ = ["HEADER_ALLOWED", "header_text", "parse_header", "read_header", "tables_source"]
@@ -205,6 +207,8 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
         tab = replace_table(tab, samples=SampleTables(pos, vel, ac, *divs))
     if "STAGES" in macros:
         tab = replace_table(tab, stages=_stages(mac, arr, m))
+        if "SCHED_NH" in macros:
+            tab = _schedule(tab, mac, arr)
     problems: list[str] = []
     actual = tab.crc32()
     if actual != declared:
@@ -228,6 +232,29 @@ def _stages(mac: Any, arr: Any, m: int) -> StageTables:
         raise _bad("VLIM_SHIFT, STAGE_N, STAGE_VLIM or DIST_MIN/DIST_MAX out of range")
     return StageTables(m, tuple(int(x) for x in ns), tuple(int(x) for x in b),
                        tuple(int(x) for x in vl), lo, hi)
+
+
+def _schedule(tab: DriveTable, mac: Any, arr: Any) -> DriveTable:
+    """The planner's operating points (``--schedule``), checked for shape."""
+    assert tab.stages is not None
+    nh, nl, nm = (_int(k, mac(k)) for k in ("SCHED_NH", "SCHED_NL", "SCHED_MODES"))
+    hq, lq, first = arr("SCHED_H_Q16", "int32_t"), arr("SCHED_L_Q16", "int32_t"), \
+        arr("SCHED_FIRST", "int32_t")
+    w, z = arr("SCHED_FREQS", "double"), arr("SCHED_ZETAS", "double")
+    pts = nh * nl
+    if not (hq.size == nh >= 1 and lq.size == nl >= 1 and first.size == pts + 1
+            and w.size == z.size == pts * nm and first[0] == 0
+            and first[-1] == len(tab.stages.ns) and np.all(np.diff(first) >= 1)):
+        raise _bad("SCHED_H_Q16/SCHED_L_Q16/SCHED_FIRST/SCHED_FREQS do not fit SCHED_NH, "
+                   "SCHED_NL, SCHED_MODES and STAGES: the arrays were cut or edited")
+    default = _int("SCHED_DEFAULT", mac("SCHED_DEFAULT"))
+    if not 0 <= default < pts:
+        raise _bad(f"SCHED_DEFAULT = {default} is not one of the {pts} points")
+    stages = replace(tab.stages, first=tuple(int(x) for x in first))
+    sched = ScheduleTables(tuple(int(x) for x in hq), tuple(int(x) for x in lq), nm,
+                           tuple(float(x) for x in w), tuple(float(x) for x in z),
+                           _float("SCHED_RESIDUAL", mac("SCHED_RESIDUAL")), default)
+    return replace_table(tab, stages=stages, schedule=sched)
 
 
 def _consistency(tab: DriveTable, ints: dict[str, int], flts: dict[str, float],

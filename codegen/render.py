@@ -15,7 +15,7 @@ import numpy as np
 
 from msic.errors import TableError
 from msic_codegen.choices import QUANTIZE_MODES, UNITS, header_note
-from msic_codegen.planner_render import stage_entries
+from msic_codegen.planner_render import schedule_entries, stage_entries
 from msic_codegen.table import DriveTable
 from msic_codegen.version import __version__
 
@@ -202,6 +202,9 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
         ]
     st = tab.stages
     stage_macros, stage_arrays = stage_entries(st, P) if st is not None else ([], [])
+    if st is not None and tab.schedule is not None:
+        more = schedule_entries(tab.schedule, st.first, P)
+        stage_macros, stage_arrays = stage_macros + more[0], stage_arrays + more[1]
     macros += stage_macros
     macros.append({"name": "CRC32", "value": f"0x{tab.crc32():08X}u",
                    "comment": "CRC-32 of the table data; check with "
@@ -254,6 +257,7 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
         "has_steps": tab.format in ("steps", "both"),
         "has_samples": tab.samples is not None,
         "has_planner": st is not None,
+        "has_schedule": tab.schedule is not None,
         "accel_name": "ACCEL_Q" if is_int else "ACCEL",
         "acc_ctype": "int32_t" if is_int else "double",
         "acc_zero": "0" if is_int else "0.0",

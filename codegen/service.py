@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import InputError, check_choice, check_positive
+from msic.grid.stages import DEFAULT_GAIN
 from msic.grid.tick_timing import check_nyquist, check_rate
 from msic.io.spec import DesignSpec
 from msic_codegen.choices import DEFAULT_TYPE, QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
@@ -116,6 +117,14 @@ class TableSpec:
     """(header name, source name): the tables in a source of their own (``--split``)."""
     distance_range: tuple[float, float] | None = None
     """(MIN, MAX) |distance|, m: a run-time planner for any distance between (``int32`` only)."""
+    stage_gain: float = DEFAULT_GAIN
+    """The planner's stages: ``sum |A_k| dtau / v`` at most this (``msic.grid.stages``)."""
+    schedule: tuple[float, float, int] | None = None
+    """(LO, HI, POINTS) of h/W: the planner's stages at each grid point (``--schedule``)."""
+    schedule_l: tuple[float, float, int] | None = None
+    """(LO, HI, POINTS) of l/H [the plant's l/H only]."""
+    schedule_bound: float = 0.05
+    """The largest residual between grid points the schedule may leave (1: unshaped)."""
     modes: DesignModes = field(init=False, repr=False, compare=False)
     """The designer's modes (Eq. 6 rows), resolved and checked below Nyquist on construction."""
 
@@ -163,6 +172,16 @@ class TableSpec:
             if not (lo > 0 and hi >= lo and hi < float("inf")):
                 raise InputError("distance_range", text, "MIN,MAX in m with 0 < MIN <= MAX "
                                  "(|distance|; the planner takes either sign)")
+        if self.schedule is not None or self.schedule_l is not None:
+            if self.distance_range is None:
+                raise InputError("schedule", self.schedule or self.schedule_l,
+                                 "a schedule of the planner: add --distance-range MIN,MAX")
+            if self.freqs is not None:
+                raise InputError("schedule", self.schedule or self.schedule_l,
+                                 "the crane model's modes (a schedule recomputes them at each "
+                                 "h/W, l/H), not --freqs / --from")
+            put("schedule_bound", check_positive("schedule_bound", self.schedule_bound,
+                                                 "(fraction of an unshaped move's residual)"))
 
     def design_spec(self) -> DesignSpec:
         """The designer's inputs (:class:`msic.io.spec.DesignSpec`), the plant's modes resolved.
@@ -280,8 +299,16 @@ def generate(spec: TableSpec) -> Generated:
         from msic_codegen.planner import encode_stages
         from msic_codegen.table import replace_table
 
-        stage_set = choose_stages(dm, r, spec.a_max, spec.v_max, *spec.distance_range)
-        tab = replace_table(tab, stages=encode_stages(stage_set, c, spec.a_max, spec.v_max))
+        if spec.schedule is None and spec.schedule_l is None:
+            stage_set = choose_stages(dm, r, spec.a_max, spec.v_max, *spec.distance_range,
+                                      gain_max=spec.stage_gain)
+            tab = replace_table(tab, stages=encode_stages(stage_set, c, spec.a_max,
+                                                          spec.v_max))
+        else:
+            from msic_codegen.schedule import design_schedule
+
+            stage_set, stages, sched = design_schedule(spec)
+            tab = replace_table(tab, stages=stages, schedule=sched)
     res, amp = tab.residual()
     alt_res, _ = build_table(alt).residual()
     warnings = [f"{w:.6g} rad/s has only {s:.3g} samples per period at {r} Hz (< 10)"
@@ -343,6 +370,12 @@ def generate(spec: TableSpec) -> Generated:
         out["count_resolution"] = float(count_res)
     if stage_set is not None and tab.stages is not None:
         out["planner"] = planner_summary(stage_set, tab.stages)
+    if tab.schedule is not None:
+        sc = tab.schedule
+        out["schedule"] = {"h_over_w": list(sc.h_axis), "l_over_h": list(sc.l_axis),
+                           "points": sc.points, "residual_bound": sc.residual,
+                           "bound_asked": spec.schedule_bound, "default_point": sc.default,
+                           "stages": [len(tab.stages.stage_range(p)) for p in range(sc.points)]}
     return Generated(text, out, source)
 
 
@@ -367,4 +400,5 @@ def planner_summary(st: Any, tabs: Any) -> dict[str, Any]:
     return {"distance_range": [st.d_min, st.d_max], "dist_min_counts": tabs.dist_min,
             "dist_max_counts": tabs.dist_max, "stages": len(tabs.ns),
             "stage_ticks": list(tabs.ns), "stage_loss_ticks": st.loss_ticks,
-            "stage_loss": st.loss, "plan_divisions": len(tabs.ns) + tabs.m}
+            "stage_loss": st.loss,
+            "plan_divisions": max(len(tabs.stage_range(p)) for p in range(tabs.points)) + tabs.m}

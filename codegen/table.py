@@ -35,6 +35,7 @@ from msic.types import FloatArray, IntArray
 from msic_codegen.counts import INT32_MAX, CountsEncoding
 from msic_codegen.crc import crc_of_items
 from msic_codegen.planner import VLIM_SHIFT, StageTables
+from msic_codegen.schedule import ScheduleTables
 from msic_codegen.version import __version__
 
 __all__ = ["MAX_SAMPLES", "DriveTable", "Playback", "SampleTables", "build_table",
@@ -131,6 +132,8 @@ class DriveTable(TickTiming):
     samples: SampleTables | None = None
     stages: StageTables | None = None
     """The run-time planner's stages (``--distance-range``), or None."""
+    schedule: ScheduleTables | None = None
+    """Its operating points (``--schedule``), or None."""
     version: str = __version__
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
@@ -240,6 +243,14 @@ class DriveTable(TickTiming):
                       ("i64", "DIST_MAX", st.dist_max), ("i64", "VLIM_SHIFT", VLIM_SHIFT),
                       ("a_i32", "STAGE_N", st.ns), ("a_i64", "STAGE_B", st.shapes),
                       ("a_i64", "STAGE_VLIM", st.vlim)]
+        if self.schedule is not None:
+            sc = self.schedule
+            items += [("i64", "SCHED_NH", len(sc.h_q16)), ("i64", "SCHED_NL", len(sc.l_q16)),
+                      ("i64", "SCHED_MODES", sc.n_modes), ("i64", "SCHED_DEFAULT", sc.default),
+                      ("f64", "SCHED_RESIDUAL", sc.residual), ("a_i32", "SCHED_H_Q16", sc.h_q16),
+                      ("a_i32", "SCHED_L_Q16", sc.l_q16),
+                      ("a_i32", "SCHED_FIRST", self.stages.first if self.stages else ()),
+                      ("a_f64", "SCHED_FREQS", sc.freqs), ("a_f64", "SCHED_ZETAS", sc.zetas)]
         if self.samples is not None:
             kind = "a_i32" if self.dtype == "int32" else "a_f64"
             if self.dtype == "int32":

@@ -296,10 +296,9 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
     if tab.samples is not None:
         _samples_check(rep, tab)
     if tab.stages is not None:
-        from msic_codegen.planner_check import check_planner, reference_output, report_planner
+        from msic_codegen.planner_check import planner_checks
 
-        report_planner(rep, "planner", check_planner(reference_output(tab), tab),
-                       "the Python planner")
+        planner_checks(rep, tab)
     if compile_header is not None:
         from msic_codegen.compile import compile_check
 

@@ -58,3 +58,28 @@ def default_header(tmp_path_factory) -> Path:
     res = CliRunner().invoke(main, ["--rate", "1000", "-o", str(path)])
     assert res.exit_code == 0, res.output
     return path
+
+
+def _zoh_residual(acc_si: np.ndarray, rate: int, w: np.ndarray, z: np.ndarray,
+                  v: float) -> float:
+    """Residual amplitude * w / v after the move, by scipy's exact zero-order hold."""
+    from scipy.signal import cont2discrete, dlsim
+
+    worst = 0.0
+    for wi, zi in zip(w, z, strict=True):
+        A = np.array([[0.0, 1.0], [-wi**2, -2 * zi * wi]])
+        sysd = cont2discrete((A, np.array([[0.0], [1.0]]), np.eye(2), np.zeros((2, 1))),
+                             1.0 / rate, method="zoh")
+        _, _, x = dlsim(sysd, np.concatenate((acc_si, [0.0])))
+        q, qd = x[-1]
+        wd = wi * np.sqrt(1 - zi**2)
+        amp = np.hypot(q, (qd + zi * wi * q) / wd)
+        worst = max(worst, amp * wi / v)
+    return worst
+
+
+@pytest.fixture(scope="session")
+def zoh_residual():
+    """Residual after a per-tick acceleration record by scipy's zero-order hold (independent of
+    the project's jump sums): ``f(acc_si, rate, w, z, v) -> amplitude * w / v``, worst mode."""
+    return _zoh_residual

@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from scipy.signal import cont2discrete, dlsim
 
 from msic.grid.stages import choose_stages, stage_limits, stage_ticks
 from msic_codegen.cli import main
@@ -45,22 +44,6 @@ def planner_header(tmp_path_factory) -> Path:
     return gen(tmp_path_factory.mktemp("planner"), "--distance-range", RANGE)[0]
 
 
-def zoh_residual(acc_si: np.ndarray, rate: int, w: np.ndarray, z: np.ndarray,
-                 v: float) -> float:
-    """Residual amplitude * w / v after the move, by scipy's exact zero-order hold."""
-    worst = 0.0
-    for wi, zi in zip(w, z, strict=True):
-        A = np.array([[0.0, 1.0], [-wi**2, -2 * zi * wi]])
-        sysd = cont2discrete((A, np.array([[0.0], [1.0]]), np.eye(2), np.zeros((2, 1))),
-                             1.0 / rate, method="zoh")
-        _, _, x = dlsim(sysd, np.concatenate((acc_si, [0.0])))
-        q, qd = x[-1]
-        wd = wi * np.sqrt(1 - zi**2)
-        amp = np.hypot(q, (qd + zi * wi * q) / wd)
-        worst = max(worst, amp * wi / v)
-    return worst
-
-
 def test_stages_cover_the_range_within_their_stated_loss(planner_header: Path) -> None:
     tab = read_header(planner_header)
     st = choose_stages(tab.design_modes(), 1000, tab.a_max, tab.v_max, 0.005, 1.5)
@@ -74,7 +57,8 @@ def test_stages_cover_the_range_within_their_stated_loss(planner_header: Path) -
     assert st.ns == tab.stages.ns
 
 
-def test_integer_plans_end_on_target_within_limits_and_at_rest(planner_header: Path) -> None:
+def test_integer_plans_end_on_target_within_limits_and_at_rest(planner_header: Path,
+                                                               zoh_residual) -> None:
     tab = read_header(planner_header)
     st = tab.stages
     a_lim = Fraction(tab.a_max) * Fraction(tab.counts_per_m) / tab.rate**2

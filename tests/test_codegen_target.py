@@ -110,3 +110,17 @@ def test_planner_moves_on_both_cores_end_on_target_at_rest(tmp_path: Path) -> No
         assert fig["refused"] == len(outside)
         assert fig["worst_residual"] <= PLANNER_RESIDUAL_LIMIT
         assert fig["worst_accel_fraction"] <= 1 and fig["worst_velocity_fraction"] <= 1
+
+
+@needs_toolchain
+def test_scheduled_planner_on_both_cores(tmp_path: Path) -> None:
+    header = gen(tmp_path, "s.h", "--units", "counts", "--distance-range", "0.005,1.5",
+                 "--robust", "zvd", "--schedule", "0.1,0.4,10")
+    r = CliRunner().invoke(main, ["validate", str(header), "--json",
+                                  *(a for t in TARGETS for a in ("--target", t))])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.stdout)
+    for t in TARGETS:
+        # every point's moves, the point selection of every probe, the bad point refused
+        assert rep["design"]["targets"][t]["planner"]["ok"]
+    assert {c["name"]: c for c in rep["checks"]}["schedule"]["verdict"] == "pass"

@@ -17,7 +17,10 @@ the stage that reaches ``v_max`` soonest (:func:`msic.grid.quantize.smallest_ste
 short ones are faster on shorter stages with larger steps, so a planner that
 covers a range of distances keeps a few stages (:func:`choose_stages`): the
 fewest for which every distance of the range takes at most ``tolerance`` more
-ticks than the best of every stage length up to the long one.
+ticks than the best of every stage length up to the long one whose steps stay
+within a gain (:func:`stage_gain`, :data:`DEFAULT_GAIN`): the shortest stages
+reach v with steps many times larger than v needs, alternating, and are as
+fragile off their frequencies as they are fast.
 
 Pure functions and frozen dataclasses; nothing here does I/O.
 """
@@ -35,8 +38,8 @@ from msic.grid.quantize import smallest_step_ticks
 from msic.grid.tick_timing import check_nyquist, check_rate
 from msic.types import FloatArray
 
-__all__ = ["DISTANCE_SAMPLES", "MAX_CANDIDATES", "MAX_STAGES", "StageSet", "choose_stages",
-           "stage_limits", "stage_ticks"]
+__all__ = ["DEFAULT_GAIN", "DISTANCE_SAMPLES", "MAX_CANDIDATES", "MAX_STAGES", "StageSet",
+           "choose_stages", "stage_gain", "stage_limits", "stage_ticks"]
 
 DISTANCE_SAMPLES = 2000
 """Distances (log-spaced over the range, ends included) the stage choice is judged on."""
@@ -44,6 +47,12 @@ MAX_CANDIDATES = 2000
 """Stage lengths considered (every n up to the long stage's, or that many log-spaced)."""
 MAX_STAGES = 64
 """At most this many stored stages (the planner tries each once per move)."""
+DEFAULT_GAIN = 2.0
+"""Stages whose steps sum, in absolute value, to at most this many times the velocity they
+reach (``sum |A_k| dtau <= G v``).  Shorter stages reach v sooner with larger alternating
+steps; off their design frequencies they leave up to about G times an unshaped move's
+residual (ZV at 5 % error: G 72 leaves 5.4, G 1.03 leaves 0.10), so the cap trades short-move
+time for robustness."""
 
 
 @dataclass(frozen=True)
@@ -100,6 +109,26 @@ def stage_limits(dm: DesignModes, ns: NDArray[np.int64], rate: int, a_max: float
     return amps, np.nan_to_num(v_lim)
 
 
+def stage_gain(shapes: FloatArray, ns: NDArray[np.int64], rate: int) -> FloatArray:
+    """``sum_k |A_k| dtau / v`` per stage (1: no step opposes another; inf where singular).
+
+    Parameters
+    ----------
+    shapes : ndarray
+        Steps per unit end velocity, (stages, m).
+    ns : ndarray of int
+        Ticks per step.
+    rate : int
+        Hz.
+
+    Returns
+    -------
+    ndarray
+    """
+    g = np.sum(np.abs(shapes), axis=-1) * np.asarray(ns) / rate
+    return np.where(np.isfinite(g), g, np.inf)
+
+
 def stage_ticks(ns: NDArray[np.int64], m: int, v_lim: FloatArray, rate: int,
                 d: FloatArray) -> NDArray[np.int64]:
     """Ticks of the whole move of distance ``d`` on each stage: ``m n + N``.
@@ -130,7 +159,8 @@ def stage_ticks(ns: NDArray[np.int64], m: int, v_lim: FloatArray, rate: int,
 
 
 def choose_stages(dm: DesignModes, rate: object, a_max: float, v_max: float, d_min: float,
-                  d_max: float, tolerance: float = 0.02) -> StageSet:
+                  d_max: float, tolerance: float = 0.02,
+                  gain_max: float = DEFAULT_GAIN) -> StageSet:
     """The stages a planner for every distance in ``[d_min, d_max]`` stores.
 
     Greedy: the long-move stage first, then for the sampled distance that is
@@ -151,6 +181,8 @@ def choose_stages(dm: DesignModes, rate: object, a_max: float, v_max: float, d_m
         The range of |distance|, m (0 < d_min <= d_max).
     tolerance : float
         Extra ticks allowed against the best stage length, as a fraction.
+    gain_max : float
+        Only stages with :func:`stage_gain` at most this (:data:`DEFAULT_GAIN`).
 
     Returns
     -------
@@ -166,6 +198,8 @@ def choose_stages(dm: DesignModes, rate: object, a_max: float, v_max: float, d_m
     r = check_rate(rate)
     check_nyquist(r, dm.freqs)
     a_max = check_positive("a_max", a_max, "m/s^2")
+    if not gain_max >= 1:
+        raise InputError("stage_gain", gain_max, "at least 1 (sum |A_k| dtau >= v always)")
     v_max = check_positive("v_max", v_max, "m/s")
     d_min = check_positive("distance_range", d_min, "m (its smaller end)")
     if not d_max >= d_min:
@@ -178,7 +212,7 @@ def choose_stages(dm: DesignModes, rate: object, a_max: float, v_max: float, d_m
     d = np.unique(np.concatenate((np.geomspace(d_min, d_max, DISTANCE_SAMPLES),
                                   [d_min, d_max])))
     T = stage_ticks(cand, dm.m, v_lim, r, d)
-    usable = v_lim > 0
+    usable = (v_lim > 0) & (stage_gain(amps, cand, r) <= gain_max)
     kept: list[int] = []
     while len(kept) < MAX_STAGES:
         best = T[:, usable].min(axis=1)

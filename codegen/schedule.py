@@ -1,0 +1,236 @@
+"""The planner's gain schedule in the header: grid axes, each point's modes, the stated bound.
+
+``--schedule H_LO,H_HI,POINTS`` (and ``--schedule-l``) stores one stage set per
+operating point (:func:`msic.studies.schedule.build_schedule`) in the planner's
+stage arrays, point p's from ``SCHED_FIRST[p]``; ``<p>_schedule_point`` picks the
+nearest grid value on each axis of a measured h/W and l/H in 1/65536
+(:func:`msic.studies.schedule.nearest`), ``<p>_plan_at`` plans on that point's
+stages.  ``SCHED_RESIDUAL`` states the worst residual any planned move leaves
+between grid points (amplitude * w / v, 1: an unshaped move's), rounded up to
+two significant digits; ``validate`` computes it again from the header's own
+integer stages on a finer grid of the crane model (:func:`recheck_residual`).
+
+Pure functions and frozen dataclasses; nothing here does I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from msic.grid.stages import StageSet
+from msic.studies.schedule import CELL_SAMPLES, Q16, Schedule, SchedulePoint, schedule_residual
+from msic.types import FloatArray
+from msic_codegen.planner import StageTables
+
+if TYPE_CHECKING:
+    from msic_codegen.service import TableSpec
+
+__all__ = ["MAX_POINTS_SEARCHED", "RECHECK_SAMPLES", "ScheduleTables", "design_schedule",
+           "recheck_residual", "round_up", "schedule_tables"]
+
+MAX_POINTS_SEARCHED = 64
+"""A grid that misses its bound: the error names the fewest h points up to this that meet it."""
+RECHECK_SAMPLES = 2 * CELL_SAMPLES
+"""``validate`` samples each interval twice as finely as the generator did."""
+
+
+@dataclass(frozen=True)
+class ScheduleTables:
+    """The schedule as the header stores it (``freqs``/``zetas`` row-major, points x modes)."""
+
+    h_q16: tuple[int, ...]
+    l_q16: tuple[int, ...]
+    n_modes: int
+    freqs: tuple[float, ...]
+    zetas: tuple[float, ...]
+    residual: float
+    default: int
+
+    @property
+    def points(self) -> int:
+        """Grid points, h major."""
+        return len(self.h_q16) * len(self.l_q16)
+
+    @property
+    def h_axis(self) -> tuple[float, ...]:
+        """h/W of the grid."""
+        return tuple(x / Q16 for x in self.h_q16)
+
+    @property
+    def l_axis(self) -> tuple[float, ...]:
+        """l/H of the grid."""
+        return tuple(x / Q16 for x in self.l_q16)
+
+    def modes(self, point: int) -> tuple[FloatArray, FloatArray]:
+        """The plant's modes point ``point`` was designed for: (freqs rad/s, zetas)."""
+        sl = slice(point * self.n_modes, (point + 1) * self.n_modes)
+        return np.asarray(self.freqs[sl]), np.asarray(self.zetas[sl])
+
+
+def round_up(x: float, digits: int = 2) -> float:
+    """``x`` rounded up to ``digits`` significant digits (a bound stays a bound).
+
+    Parameters
+    ----------
+    x : float
+        Positive.
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    float
+    """
+    if x <= 0:
+        return 0.0
+    e = math.floor(math.log10(x)) - digits + 1
+    return math.ceil(x / 10.0**e * (1 - 1e-12)) * 10.0**e
+
+
+def schedule_tables(s: Schedule, n_modes: int, default: int) -> ScheduleTables:
+    """The header's schedule of ``s``.
+
+    Parameters
+    ----------
+    s : Schedule
+        The designed schedule.
+    n_modes : int
+        Plant modes per point.
+    default : int
+        The point ``<p>_plan`` uses.
+
+    Returns
+    -------
+    ScheduleTables
+    """
+    return ScheduleTables(
+        tuple(round(h * Q16) for h in s.h_axis), tuple(round(x * Q16) for x in s.l_axis),
+        n_modes, tuple(float(w) for p in s.points for w in p.freqs),
+        tuple(float(z) for p in s.points for z in p.zetas), round_up(s.residual), default)
+
+
+def _stage_sets(st: StageTables, sch: ScheduleTables, rate: int) -> tuple[SchedulePoint, ...]:
+    """Each point's integer stages as shapes per unit end velocity, for the bound."""
+    from msic.core.design import design_modes
+
+    pts = []
+    for p in range(sch.points):
+        js = list(st.stage_range(p))
+        shapes = np.array([np.asarray(st.shape(j), float) * rate / (st.bsum(j)) for j in js])
+        w, z = sch.modes(p)
+        ss = StageSet(rate, design_modes(w, z), tuple(st.ns[j] for j in js), shapes,
+                      np.zeros(len(js)), 0.0, 0.0, 0, 0.0)
+        pts.append(SchedulePoint(sch.h_axis[p // len(sch.l_q16)],
+                                 sch.l_axis[p % len(sch.l_q16)], w, z, ss))
+    return tuple(pts)
+
+
+def recheck_residual(st: StageTables, sch: ScheduleTables, rate: int,
+                     per_cell: int = RECHECK_SAMPLES) -> tuple[float, tuple[float, float]]:
+    """The worst residual between grid points from the header's integer stages, the crane model.
+
+    Parameters
+    ----------
+    st : StageTables
+        The planner's stages (every point's).
+    sch : ScheduleTables
+        The schedule.
+    rate : int
+        Hz.
+    per_cell : int
+        Samples per interval.
+
+    Returns
+    -------
+    (float, (float, float))
+        The bound and its (h/W, l/H).
+    """
+    from msic_codegen.service import PlantModes
+
+    def model_at(h: float, lv: float) -> tuple[FloatArray, FloatArray]:
+        m = PlantModes(h, lv, sch.n_modes).model()
+        return m.freqs, m.zetas
+
+    return schedule_residual(_stage_sets(st, sch, rate), sch.h_axis, sch.l_axis, model_at,
+                             per_cell)
+
+
+def design_schedule(spec: TableSpec) -> tuple[StageSet, StageTables, ScheduleTables]:
+    """The planner's stages at every grid point of ``spec.schedule`` / ``spec.schedule_l``.
+
+    Parameters
+    ----------
+    spec : TableSpec
+        With ``distance_range`` and a schedule.
+
+    Returns
+    -------
+    (StageSet, StageTables, ScheduleTables)
+        The default point's stage set (for the summary), every point's stages
+        joined, the schedule.
+
+    Raises
+    ------
+    InputError
+        An axis out of the crane model's range, or a grid whose worst residual
+        between points is above ``spec.schedule_bound`` (the message names the
+        fewest h points that meet it, where there are some up to
+        :data:`MAX_POINTS_SEARCHED`).
+    """
+    from msic.errors import InputError
+    from msic.io.spec import DesignSpec
+    from msic.plant.crane import RATIOS
+    from msic.studies.schedule import build_schedule, grid_axis, nearest
+    from msic_codegen.planner import encode_stages, join_stages
+    from msic_codegen.service import PlantModes
+
+    assert spec.distance_range is not None
+    pm = spec.plant
+
+    def model_at(h: float, lv: float) -> tuple[FloatArray, FloatArray]:
+        m = PlantModes(h, lv, pm.n_modes).model()
+        return m.freqs, m.zetas
+
+    def design(w: FloatArray, z: FloatArray) -> object:
+        return DesignSpec(tuple(float(x) for x in w), tuple(float(x) for x in z), spec.robust,
+                          spec.zvd_modes, spec.band, spec.ei_modes).modes()
+
+    def axis(name: str, given: tuple[float, float, int] | None, nominal: float,
+             key: str) -> tuple[float, ...]:
+        if given is None:
+            return (round(nominal * Q16) / Q16,)
+        return grid_axis(name, given[0], given[1], int(given[2]), RATIOS[key])
+
+    h_axis = axis("schedule", spec.schedule, pm.h_over_w, "h_over_w")
+    l_axis = axis("schedule_l", spec.schedule_l, pm.l_over_h, "l_over_h")
+    args = (spec.rate, spec.a_max, spec.v_max, *spec.distance_range)
+    sched = build_schedule(design, model_at, h_axis, l_axis, *args,  # type: ignore[arg-type]
+                           gain_max=spec.stage_gain)
+    if sched.residual > spec.schedule_bound:
+        hint = ""
+        if spec.schedule is not None and len(l_axis) == 1:
+            lo, hi = spec.schedule[0], spec.schedule[1]
+            for k in range(len(h_axis) + 1, MAX_POINTS_SEARCHED + 1):
+                trial = build_schedule(design, model_at,  # type: ignore[arg-type]
+                                       grid_axis("schedule", lo, hi, k, RATIOS["h_over_w"]),
+                                       l_axis, *args, gain_max=spec.stage_gain)
+                if trial.residual <= spec.schedule_bound:
+                    hint = f"; {k} points over h/W {lo:g}..{hi:g} leave {trial.residual:.3g}"
+                    break
+            else:
+                hint = (f"; no grid of up to {MAX_POINTS_SEARCHED} points does: a robust "
+                        "variant (--robust zvd) or a lower --stage-gain helps")
+        h, lv = sched.worst_at
+        raise InputError("schedule", f"{len(h_axis)}x{len(l_axis)} points", "a grid whose worst "
+                         f"residual between points is at most --schedule-bound "
+                         f"{spec.schedule_bound:g}", f"this one leaves {sched.residual:.3g} of an "
+                         f"unshaped move's at h/W={h:.4g}, l/H={lv:.4g}{hint}")
+    c = spec.counts_per_m
+    parts = [encode_stages(p.stages, c, spec.a_max, spec.v_max) for p in sched.points]
+    default = nearest(h_axis, pm.h_over_w) * len(l_axis) + nearest(l_axis, pm.l_over_h)
+    return (sched.points[default].stages, join_stages(parts),
+            schedule_tables(sched, pm.n_modes, default))
