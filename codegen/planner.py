@@ -43,7 +43,8 @@ from msic_codegen.counts import INT32_MAX, MIN_ALPHA_BITS, RESOLUTION_LIMIT, cou
 
 __all__ = ["ERR_POINT", "ERR_RANGE", "HASH_MUL", "HASH_SEED", "PLAN_OK", "Q_LIMIT",
            "SHAPE_BITS", "VLIM_SHIFT", "CountsPlan", "PlanPlayback", "StageTables",
-           "encode_stages", "join_stages", "plan_counts", "play_counts", "setpoint_hash"]
+           "encode_stages", "join_stages", "plan_counts", "planner_summary", "play_counts",
+           "setpoint_hash"]
 
 VLIM_SHIFT = 16
 """Velocity limits are stored in 2^-16 count/tick."""
@@ -305,3 +306,28 @@ def setpoint_hash(pb: PlanPlayback) -> int:
     with np.errstate(over="ignore"):                                  # wrapping is the point
         total = np.uint64(HASH_SEED) * pw[-1] + np.sum(words * tail, dtype=np.uint64)
     return int(total) & mask
+
+
+def planner_summary(st: StageSet, tabs: StageTables) -> dict[str, Any]:
+    """The ``planner`` key of the summary: the range, the stages and what they cost.
+
+    Parameters
+    ----------
+    st : StageSet
+        The stages chosen (:func:`msic.grid.stages.choose_stages`).
+    tabs : StageTables
+        As the header stores them.
+
+    Returns
+    -------
+    dict
+        ``distance_range`` (m), ``dist_min_counts``/``dist_max_counts``, ``stages``,
+        ``stage_ticks`` (per step), ``stage_loss_ticks``/``stage_loss`` (the most a
+        distance takes over the best stage length) and ``plan_divisions`` (64-bit
+        divisions per plan on the drive).
+    """
+    return {"distance_range": [st.d_min, st.d_max], "dist_min_counts": tabs.dist_min,
+            "dist_max_counts": tabs.dist_max, "stages": len(tabs.ns),
+            "stage_ticks": list(tabs.ns), "stage_loss_ticks": st.loss_ticks,
+            "stage_loss": st.loss,
+            "plan_divisions": max(len(tabs.stage_range(p)) for p in range(tabs.points)) + tabs.m}

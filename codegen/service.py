@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     from msic.plant.slosh_model import ModalModel
 
 __all__ = ["DEFAULT_TIME_LIMIT", "PLANT_SLOSH_MODES", "Generated", "PlantModes", "TableSpec",
-           "generate", "planner_summary"]
+           "generate"]
 
 PLANT_SLOSH_MODES = 6
 """The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
@@ -327,6 +327,8 @@ def generate(spec: TableSpec) -> Generated:
         "cost_ticks": tab.ticks_total - ref.T * r, "residual": [float(x) for x in res],
         "residual_alt": [float(x) for x in alt_res], "alt_name": alt.quantize}
     notes = _notes(spec, tab, enc, count_res, jerk_peak)
+    from msic_codegen.planner import planner_summary
+
     if stage_set is not None and tab.stages is not None:
         pl = planner_summary(stage_set, tab.stages)
         notes += ["", "Planner (<prefix>_plan, <prefix>_move_next)",
@@ -378,27 +380,3 @@ def generate(spec: TableSpec) -> Generated:
                            "stages": [len(tab.stages.stage_range(p)) for p in range(sc.points)]}
     return Generated(text, out, source)
 
-
-def planner_summary(st: Any, tabs: Any) -> dict[str, Any]:
-    """The ``planner`` key of the summary: the range, the stages and what they cost.
-
-    Parameters
-    ----------
-    st : StageSet
-        The stages chosen (:func:`msic.grid.stages.choose_stages`).
-    tabs : StageTables
-        As the header stores them.
-
-    Returns
-    -------
-    dict
-        ``distance_range`` (m), ``dist_min_counts``/``dist_max_counts``, ``stages``,
-        ``stage_ticks`` (per step), ``stage_loss_ticks``/``stage_loss`` (the most a
-        distance takes over the best stage length) and ``plan_divisions`` (64-bit
-        divisions per plan on the drive).
-    """
-    return {"distance_range": [st.d_min, st.d_max], "dist_min_counts": tabs.dist_min,
-            "dist_max_counts": tabs.dist_max, "stages": len(tabs.ns),
-            "stage_ticks": list(tabs.ns), "stage_loss_ticks": st.loss_ticks,
-            "stage_loss": st.loss,
-            "plan_divisions": max(len(tabs.stage_range(p)) for p in range(tabs.points)) + tabs.m}

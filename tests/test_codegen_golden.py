@@ -35,6 +35,9 @@ CASES: dict[str, tuple[str, ...]] = {
                             "--units", "counts"),
     "ei_round": ("--rate", "500", "--robust", "ei", "--quantize", "round",
                  "--freqs", "4.707,6.275,10.98"),
+    "planner_counts": ("--rate", "1000", "--units", "counts", "--distance-range", "0.005,1.5"),
+    "schedule_zvd": ("--rate", "500", "--units", "counts", "--robust", "zvd",
+                     "--distance-range", "0.01,1", "--schedule", "0.1,0.4,8"),
 }
 """Golden file stem -> options (besides ``-o``)."""
 

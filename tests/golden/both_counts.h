@@ -359,7 +359,9 @@ static inline uint32_t msic_table_crc32(void)
  * acceleration a in 1/Q count/tick^2 (Q = MSIC_Q_SCALE), advanced by x2 += 2 v + a;
  * v += a, the exact double integral of a held acceleration, so nothing is lost: the
  * last setpoint is MSIC_TARGET_COUNTS exactly, at velocity 0.
- * The position setpoint is the nearest count, floor((x2 + Q) / (2 Q)).
+ * The position setpoint is the nearest count, floor((x2 + Q) / (2 Q)), kept in mixed
+ * radix (x2 = 2 Q p + r with -Q <= r < Q, v = vi Q + vf with 0 <= vf < Q) so that a tick
+ * is 64-bit adds and compares: the M divisions splitting the steps happen in msic_init().
  * Feed-forward: velocity v * MSIC_RATE_HZ / Q count/s, acceleration
  * a * MSIC_RATE_HZ^2 / Q count/s^2.
  */
@@ -367,8 +369,12 @@ typedef struct {
     uint32_t k;     /* tick of the next setpoint */
     uint32_t seg;   /* 0..M-1 steps, M cruise, M+1..2M negated steps, 2M+1 rest */
     uint32_t left;  /* ticks left in this segment */
-    int64_t x2;     /* position, 1/(2 Q) count */
+    int64_t p;      /* position setpoint, counts */
+    int64_t r;      /* position remainder, 1/(2 Q) count: -Q <= r < Q */
     int64_t v;      /* velocity, 1/Q count/tick */
+    int64_t vi, vf; /* the same as v = vi Q + vf, 0 <= vf < Q */
+    int64_t ai, af; /* acceleration held now, a = ai Q + af, 0 <= af < Q */
+    int64_t step_i[MSIC_M], step_f[MSIC_M];  /* each step's floor(a / Q), remainder */
 } msic_player_t;
 
 typedef struct {
@@ -402,34 +408,49 @@ static inline int32_t msic_seg_acc_(uint32_t seg)
     return 0;
 }
 
+/* the segment's acceleration split as ai Q + af (the negated steps without a division) */
+static inline void msic_seg_split_(msic_player_t *pl)
+{
+    const uint32_t M = (uint32_t)MSIC_M;
+    if (pl->seg < M) {
+        pl->ai = pl->step_i[pl->seg];
+        pl->af = pl->step_f[pl->seg];
+    } else if (pl->seg > M && pl->seg <= 2u * M) {
+        const uint32_t s = pl->seg - M - 1u;
+        pl->ai = pl->step_f[s] == 0 ? -pl->step_i[s] : -pl->step_i[s] - 1;
+        pl->af = pl->step_f[s] == 0 ? 0 : MSIC_Q_SCALE - pl->step_f[s];
+    } else {
+        pl->ai = 0;
+        pl->af = 0;
+    }
+}
+
 static inline void msic_skip_empty_(msic_player_t *pl)
 {
     while (pl->left == 0u && pl->seg <= 2u * (uint32_t)MSIC_M) {
         pl->seg++;
         pl->left = msic_seg_len_(pl->seg);
+        msic_seg_split_(pl);
     }
 }
 
 static inline void msic_init(msic_player_t *pl)
 {
-    pl->k = 0u;
-    pl->seg = 0u;
-    pl->left = msic_seg_len_(0u);
-    pl->x2 = 0;
-    pl->v = 0;
-    msic_skip_empty_(pl);
-}
-
-/* floor((x2 + Q) / (2 Q)): the nearest count (halves up), also for negative positions */
-static inline int32_t msic_counts_(int64_t x2)
-{
-    const int64_t num = x2 + MSIC_Q_SCALE;
-    const int64_t den = 2 * MSIC_Q_SCALE;
-    int64_t q = num / den;
-    if (num % den != 0 && num < 0) {
-        --q;
+    uint32_t s;
+    memset(pl, 0, sizeof *pl);
+    for (s = 0u; s < (uint32_t)MSIC_M; ++s) {
+        int64_t h = (int64_t)MSIC_ACCEL_Q[s] / MSIC_Q_SCALE;
+        int64_t l = (int64_t)MSIC_ACCEL_Q[s] - h * MSIC_Q_SCALE;
+        if (l < 0) {
+            l += MSIC_Q_SCALE;
+            --h;
+        }
+        pl->step_i[s] = h;
+        pl->step_f[s] = l;
     }
-    return (int32_t)q;
+    pl->left = msic_seg_len_(0u);
+    msic_seg_split_(pl);
+    msic_skip_empty_(pl);
 }
 
 /* Write setpoint k to *sp and advance; returns 1, or 0 (nothing written) after the last. */
@@ -440,10 +461,30 @@ static inline int msic_next(msic_player_t *pl, msic_setpoint_t *sp)
         return 0;
     }
     a = msic_seg_acc_(pl->seg);
-    sp->pos = msic_counts_(pl->x2);
+    sp->pos = (int32_t)pl->p;
     sp->vel_q = pl->v;
     sp->acc_q = a;
-    pl->x2 += 2 * pl->v + a;
+    {
+        /* x2 += 2 v + a = (2 vi + ai) Q + (2 vf + af): whole counts from the first term's
+         * halves, the rest into the remainder (< 5 Q: at most three carries) */
+        const int64_t w = 2 * pl->vi + pl->ai;
+        int64_t h = w / 2;
+        if (w - 2 * h < 0) {
+            --h;
+        }
+        pl->p += h;
+        pl->r += (w - 2 * h) * MSIC_Q_SCALE + 2 * pl->vf + pl->af;
+        while (pl->r >= MSIC_Q_SCALE) {
+            pl->r -= 2 * MSIC_Q_SCALE;
+            pl->p++;
+        }
+        pl->vf += pl->af;
+        if (pl->vf >= MSIC_Q_SCALE) {
+            pl->vf -= MSIC_Q_SCALE;
+            pl->vi++;
+        }
+        pl->vi += pl->ai;
+    }
     pl->v += a;
     pl->k++;
     if (pl->seg <= 2u * (uint32_t)MSIC_M) {
