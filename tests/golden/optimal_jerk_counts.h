@@ -206,6 +206,54 @@ static inline uint32_t msic_table_crc32(void)
     return crc ^ 0xFFFFFFFFu;
 }
 
+/* ---- integer playback in mixed radix, shared by the players below.
+ * A position x2 in 1/(2 q) count is kept as 2 q p + r (p whole counts, the nearest:
+ * -q <= r < q), a velocity in 1/q count/tick as vi q + vf (0 <= vf < q), an acceleration
+ * as ai q + af (0 <= af < q), so a tick is 64-bit adds and compares (q < 2^60). */
+
+/* floor(a / q) and the remainder in [0, q), q > 0 (at plan or init time, not per tick) */
+static inline void msic_divmod_(int64_t a, int64_t q, int64_t *hi, int64_t *lo)
+{
+    int64_t h = a / q, l = a - h * q;
+    if (l < 0) {
+        l += q;
+        --h;
+    }
+    *hi = h;
+    *lo = l;
+}
+
+/* -(hi q + lo) split the same way, without a division */
+static inline void msic_negate_(int64_t hi, int64_t lo, int64_t q, int64_t *ai, int64_t *af)
+{
+    *ai = lo == 0 ? -hi : -hi - 1;
+    *af = lo == 0 ? 0 : q - lo;
+}
+
+/* One tick: x2 += 2 v + a = (2 vi + ai) q + (2 vf + af), then v += a.  The first term's
+ * halves are whole counts; the rest goes to the remainder (< 5 q: at most three carries). */
+static inline void msic_advance_(int64_t q, int64_t ai, int64_t af, int64_t *p, int64_t *r,
+                                    int64_t *vi, int64_t *vf)
+{
+    const int64_t w = 2 * *vi + ai;
+    int64_t h = w / 2;
+    if (w - 2 * h < 0) {
+        --h;
+    }
+    *p += h;
+    *r += (w - 2 * h) * q + 2 * *vf + af;
+    while (*r >= q) {
+        *r -= 2 * q;
+        ++*p;
+    }
+    *vf += af;
+    if (*vf >= q) {
+        *vf -= q;
+        ++*vi;
+    }
+    *vi += ai;
+}
+
 /* ---- steps playback: call msic_next() once per drive cycle, from msic_init().
  *
  * Segments: the MSIC_M steps (MSIC_STEP_LEN[s] ticks at MSIC_ACCEL_Q[s]), the
@@ -274,8 +322,7 @@ static inline void msic_seg_split_(msic_player_t *pl)
         pl->af = pl->step_f[pl->seg];
     } else if (pl->seg > M && pl->seg <= 2u * M) {
         const uint32_t s = pl->seg - M - 1u;
-        pl->ai = pl->step_f[s] == 0 ? -pl->step_i[s] : -pl->step_i[s] - 1;
-        pl->af = pl->step_f[s] == 0 ? 0 : MSIC_Q_SCALE - pl->step_f[s];
+        msic_negate_(pl->step_i[s], pl->step_f[s], MSIC_Q_SCALE, &pl->ai, &pl->af);
     } else {
         pl->ai = 0;
         pl->af = 0;
@@ -296,14 +343,8 @@ static inline void msic_init(msic_player_t *pl)
     uint32_t s;
     memset(pl, 0, sizeof *pl);
     for (s = 0u; s < (uint32_t)MSIC_M; ++s) {
-        int64_t h = (int64_t)MSIC_ACCEL_Q[s] / MSIC_Q_SCALE;
-        int64_t l = (int64_t)MSIC_ACCEL_Q[s] - h * MSIC_Q_SCALE;
-        if (l < 0) {
-            l += MSIC_Q_SCALE;
-            --h;
-        }
-        pl->step_i[s] = h;
-        pl->step_f[s] = l;
+        msic_divmod_((int64_t)MSIC_ACCEL_Q[s], MSIC_Q_SCALE, &pl->step_i[s],
+                        &pl->step_f[s]);
     }
     pl->left = msic_seg_len_(0u);
     msic_seg_split_(pl);
@@ -321,27 +362,7 @@ static inline int msic_next(msic_player_t *pl, msic_setpoint_t *sp)
     sp->pos = (int32_t)pl->p;
     sp->vel_q = pl->v;
     sp->acc_q = a;
-    {
-        /* x2 += 2 v + a = (2 vi + ai) Q + (2 vf + af): whole counts from the first term's
-         * halves, the rest into the remainder (< 5 Q: at most three carries) */
-        const int64_t w = 2 * pl->vi + pl->ai;
-        int64_t h = w / 2;
-        if (w - 2 * h < 0) {
-            --h;
-        }
-        pl->p += h;
-        pl->r += (w - 2 * h) * MSIC_Q_SCALE + 2 * pl->vf + pl->af;
-        while (pl->r >= MSIC_Q_SCALE) {
-            pl->r -= 2 * MSIC_Q_SCALE;
-            pl->p++;
-        }
-        pl->vf += pl->af;
-        if (pl->vf >= MSIC_Q_SCALE) {
-            pl->vf -= MSIC_Q_SCALE;
-            pl->vi++;
-        }
-        pl->vi += pl->ai;
-    }
+    msic_advance_(MSIC_Q_SCALE, pl->ai, pl->af, &pl->p, &pl->r, &pl->vi, &pl->vf);
     pl->v += a;
     pl->k++;
     if (pl->seg <= 2u * (uint32_t)MSIC_M) {
