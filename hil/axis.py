@@ -45,6 +45,8 @@ class Reason(IntEnum):
     HEARTBEAT = 11
     NMT_STOPPED = 12
     FOLLOWING_ERROR = 13
+    TABLE = 14
+    MOVE_REFUSED = 15
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,11 @@ class Axis:
         return self._d[0] - self._p[0]
 
     @property
+    def demand(self) -> float:
+        """The position demand of the last cycle, counts."""
+        return self._d[0]
+
+    @property
     def at_rest(self) -> bool:
         return self._d[0] == self._d[1] and abs(self.following_error) < 0.5
 
@@ -231,7 +238,7 @@ class Axis:
             self.fault_cycle = None
         self.state = after
         if before is State.SWITCHED_ON and cia402.command_of(self.cw) == "enable operation" \
-                and self.mode != cia402.MODE_CSP and after is State.SWITCHED_ON:
+                and self.mode not in cia402.MOTION_MODES and after is State.SWITCHED_ON:
             self._fault(Reason.MODE)
 
     def _fault(self, reason: Reason) -> None:

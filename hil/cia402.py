@@ -16,12 +16,18 @@ from enum import Enum
 
 __all__ = ["CW_ENABLE_OPERATION", "CW_ENABLE_VOLTAGE", "CW_FAULT_RESET", "CW_HALT", "CW_QUICK_STOP",
            "CW_SWITCH_ON", "DISABLE_OPERATION", "DISABLE_VOLTAGE", "ENABLE_OPERATION",
-           "FAULT_RESET", "MODE_CSP", "QUICK_STOP", "QUICK_STOP_OPTIONS", "RAMPING", "SHUTDOWN",
+           "FAULT_RESET", "MODE_CSP", "MODE_RESIDENT", "MOTION_MODES", "QUICK_STOP",
+           "QUICK_STOP_OPTIONS", "RAMPING", "SHUTDOWN",
            "SWITCH_ON", "SW_FOLLOWING_ERROR", "SW_FOLLOWS_COMMAND", "SW_REMOTE",
            "SW_TARGET_REACHED", "State", "command_of", "ramp_done", "state_of", "statusword",
            "transition"]
 
 MODE_CSP = 8
+MODE_RESIDENT = -1
+"""Manufacturer-specific (CiA 402 allows negative modes): the drive plays a move of its own
+loaded table (msic_hil.drive_resident), on its own clock."""
+MOTION_MODES = (MODE_CSP, MODE_RESIDENT)
+"""Modes in which operation may be enabled."""
 
 
 class State(Enum):
@@ -213,14 +219,14 @@ def transition(state: State, cw: int, prev_cw: int, mode: int = MODE_CSP,
         if cmd == "switch on":
             return State.SWITCHED_ON
         if cmd == "enable operation":  # 3 + 4 in one step, as CiA 402 allows
-            return State.OPERATION_ENABLED if mode == MODE_CSP else State.SWITCHED_ON
+            return State.OPERATION_ENABLED if mode in MOTION_MODES else State.SWITCHED_ON
         return state
     if state is State.SWITCHED_ON:
         if cmd in ("disable voltage", "quick stop"):
             return State.SWITCH_ON_DISABLED
         if cmd == "shutdown":
             return State.READY_TO_SWITCH_ON
-        if cmd == "enable operation" and mode == MODE_CSP:
+        if cmd == "enable operation" and mode in MOTION_MODES:
             return State.OPERATION_ENABLED
         return state
     # operation enabled

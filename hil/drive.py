@@ -42,11 +42,12 @@ from canopen.objectdictionary import ODVariable
 
 from . import od as O
 from .axis import Axis, DriveConfig, Reason
-from .cia402 import State
+from .cia402 import MODE_RESIDENT, State
 from .conet import BusNetwork
 from .drive_emcy import EMCY_SYNC_LENGTH, EmcyReporter
 from .drive_nmt import NmtSlave
 from .drive_pdo import PdoEngine
+from .drive_resident import ResidentMover
 from .drive_sdo import check_write
 from .plant_stepper import ModalPlant
 
@@ -121,6 +122,7 @@ class CanopenDrive:
         self.emcy = EmcyReporter(self)
         self.nmt = NmtSlave(self)
         self.pdos = PdoEngine(self)
+        self.resident = ResidentMover(self)
         self.axis.on_fault.append(self.emcy.on_fault)
         self._rx: dict[int, float] = {}
         self._fresh: set[int] = set()
@@ -144,6 +146,10 @@ class CanopenDrive:
             O.MODES_DISPLAY: lambda: int(self._rx.get(O.MODES, 0)),
             O.ERROR_CODE: lambda: self.emcy.error_code,
             O.ERROR_REGISTER: self.emcy.error_register,
+            O.TABLE_LOADED: lambda: int(self.resident.firmware is not None),
+            O.TABLE_CRC: lambda: 0 if self.resident.firmware is None
+            else self.resident.firmware.crc,
+            O.RESIDENT_STATE: lambda: int(self.resident.state),
         }
         self.local.add_read_callback(self._read)
         self.local.add_write_callback(self._check_write)
@@ -217,6 +223,9 @@ class CanopenDrive:
         """Refuse a write the drive cannot take, with CiA 301's abort code."""
         if index == O.ERROR_FIELD:
             self.emcy.history.clear()          # writing 0 to sub 0 clears the history
+        if index == O.TABLE_IMAGE:             # the whole image, at the end of the transfer
+            self.resident.load(bytes(data), int(self.value(O.TABLE_IMAGE_CRC)))
+            return
         check_write(self.od, self.value, index, subindex, od, data, self.axis.enabled(),
                     self.cfg.a_max_counts)
 
@@ -327,9 +336,13 @@ class CanopenDrive:
         fresh, self._fresh = self._fresh, set()
         rx = self._rx
         before = self.axis.state
+        target = rx[O.TARGET_POSITION] if O.TARGET_POSITION in fresh else None
+        if int(rx[O.MODES]) == MODE_RESIDENT:      # the drive's own move, not the master's
+            target = self.resident.setpoint(int(rx[O.CONTROLWORD]), rx[O.TARGET_POSITION],
+                                            self.axis.demand,
+                                            self.axis.state is State.OPERATION_ENABLED)
         self.axis.cycle(self.sync_count, int(rx[O.CONTROLWORD]), int(rx[O.MODES]),
-                        rx[O.TARGET_POSITION] if O.TARGET_POSITION in fresh else None,
-                        rx[O.VELOCITY_OFFSET], self.own_clock)
+                        target, rx[O.VELOCITY_OFFSET], self.own_clock)
         if before is State.FAULT and self.axis.state is not State.FAULT:
             self.emcy.reset()
         if self.nmt_state == "OPERATIONAL":

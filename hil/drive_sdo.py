@@ -19,7 +19,7 @@ from canopen.objectdictionary import NUMBER_TYPES, ObjectDictionary, ODVariable
 from canopen.sdo import SdoAbortedError
 
 from . import od as O
-from .cia402 import MODE_CSP, QUICK_STOP_OPTIONS
+from .cia402 import MODE_CSP, MODE_RESIDENT, QUICK_STOP_OPTIONS
 
 __all__ = ["ABORT_DEVICE_STATE", "ABORT_NOT_MAPPABLE", "ABORT_NO_OBJECT", "ABORT_PDO_LENGTH",
            "ABORT_CONNECTION_OPTIONS", "ABORT_VALUE_HIGH", "ABORT_VALUE_LOW", "ABORT_VALUE_RANGE",
@@ -110,7 +110,7 @@ def check_write(od: ObjectDictionary, value: Callable[[int, int], Any], index: i
             raise SdoAbortedError(ABORT_VALUE_LOW)
         if var.max is not None and v > var.max:
             raise SdoAbortedError(ABORT_VALUE_HIGH)
-    if index == O.MODES and v not in (0, MODE_CSP):
+    if index == O.MODES and v not in (0, MODE_CSP, MODE_RESIDENT):
         raise SdoAbortedError(ABORT_VALUE_RANGE)
     if index == O.QUICK_STOP_OPTION and v not in QUICK_STOP_OPTIONS:
         raise SdoAbortedError(ABORT_VALUE_RANGE)

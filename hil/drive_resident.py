@@ -1,0 +1,155 @@
+"""Drive-resident moves: a table downloaded by SDO, moves planned and played by the drive itself.
+
+The master downloads a generated header with a planner (``msic-codegen --units counts
+--distance-range ...``) into 0x2100 (a DOMAIN, segmented SDO), having written its
+CRC-32 (zlib, of the bytes) to 0x2101.  At the end of the transfer the drive checks
+that CRC and builds the image into its firmware (:class:`msic_hil.firmware.Firmware`:
+the C that msic-codegen wrote, compiled on the host, called through ctypes), which
+checks the table's own CRC (``<PREFIX>_CRC32``).  A bad image is refused with SDO
+abort 0x08000020 and EMCY 0x6300, and the drive keeps the table it had.
+
+In mode of operation -1 (manufacturer-specific, ``cia402.MODE_RESIDENT``), a rising edge of
+controlword bit 4 (new set-point, as in profile position mode) starts a move to the
+target position 0x607A: the firmware plans ``D = target - position`` and each drive
+cycle takes the next setpoint of ``<p>_move_next``.  No table, or a distance the
+planner refuses, is EMCY 0xFF10 and no motion.  Every setpoint still passes the
+drive's own limits (its a_max guard, v_max, following error): the table is not trusted.
+0x2104 tells the move's state (0 idle, 1 moving, 2 done, 3 refused).
+"""
+
+from __future__ import annotations
+
+import zlib
+from enum import IntEnum
+from typing import TYPE_CHECKING
+
+from canopen.sdo.exceptions import SdoAbortedError
+
+from .axis import Reason
+
+if TYPE_CHECKING:
+    from .drive import CanopenDrive
+    from .firmware import Firmware
+
+__all__ = ["ABORT_STORE", "CW_NEW_SETPOINT", "EMCY_MOVE_REFUSED", "EMCY_TABLE",
+           "ResidentMover", "ResidentState"]
+
+ABORT_STORE = 0x08000020
+"""CiA 301: data cannot be transferred or stored to the application."""
+EMCY_TABLE = 0x6300
+"""CiA 301 EMCY: software, data set (a table image refused)."""
+EMCY_MOVE_REFUSED = 0xFF10
+"""Manufacturer EMCY: a resident move refused (no table, or a distance out of its range)."""
+CW_NEW_SETPOINT = 0x10
+"""Controlword bit 4: a rising edge starts a move (profile position's new set-point)."""
+
+
+class ResidentState(IntEnum):
+    """0x2104."""
+
+    IDLE = 0
+    MOVING = 1
+    DONE = 2
+    REFUSED = 3
+
+
+class ResidentMover:
+    """The drive's loaded firmware and its one move.
+
+    Parameters
+    ----------
+    drive : CanopenDrive
+        For EMCY.
+    """
+
+    def __init__(self, drive: CanopenDrive) -> None:
+        self.drive = drive
+        self.firmware: Firmware | None = None
+        self.state = ResidentState.IDLE
+        self.start = 0
+        self.target = 0
+        self.loads = self.refusals = 0
+        self._prev_cw = 0
+
+    def load(self, image: bytes, declared: int) -> None:
+        """Check and build an image; on any problem EMCY 0x6300 and an SDO abort.
+
+        Parameters
+        ----------
+        image : bytes
+            The downloaded 0x2100.
+        declared : int
+            0x2101, the image's CRC-32 as the master computed it.
+
+        Raises
+        ------
+        SdoAbortedError
+            0x08000020, the old table kept.
+        """
+        from msic.errors import MsicError
+
+        from .firmware import Firmware
+
+        fw = None
+        if zlib.crc32(image) == declared:        # else a byte changed on the way
+            try:
+                fw = Firmware(image)
+            except MsicError:                    # not a table with a planner
+                fw = None
+            if fw is not None and not fw.crc_ok:  # the table edited after generation
+                fw.close()
+                fw = None
+        if fw is None:
+            self.refusals += 1
+            self.drive.emcy.send(EMCY_TABLE, Reason.TABLE)
+            raise SdoAbortedError(ABORT_STORE)
+        old, self.firmware = self.firmware, fw
+        self.loads += 1
+        self.state = ResidentState.IDLE
+        if old is not None:
+            old.close()
+
+    def setpoint(self, controlword: int, target: float, demand: float,
+                 enabled: bool) -> float:
+        """The axis's setpoint for this cycle in mode -1 (the demand held when not moving).
+
+        Parameters
+        ----------
+        controlword : int
+            0x6040 this cycle.
+        target : float
+            0x607A, counts.
+        demand : float
+            Where the axis's demand is now, counts.
+        enabled : bool
+            Operation enabled.
+
+        Returns
+        -------
+        float
+        """
+        rising = bool(controlword & CW_NEW_SETPOINT) and not self._prev_cw & CW_NEW_SETPOINT
+        self._prev_cw = controlword
+        if not enabled:
+            if self.state is ResidentState.MOVING:
+                self.state = ResidentState.IDLE      # the axis ramps down on its own
+            return float(round(demand))
+        if rising and self.state is not ResidentState.MOVING:
+            self._start(round(target) - round(demand), round(demand))
+        if self.state is ResidentState.MOVING:
+            assert self.firmware is not None
+            p = self.firmware.next()
+            if p is not None:
+                return float(self.start + p)
+            self.state = ResidentState.DONE
+        return float(self.target if self.state is ResidentState.DONE else round(demand))
+
+    def _start(self, distance: int, start: int) -> None:
+        fw = self.firmware
+        if fw is None or fw.plan(distance) != 0:
+            self.state = ResidentState.REFUSED
+            self.refusals += 1
+            self.drive.emcy.send(EMCY_MOVE_REFUSED, Reason.MOVE_REFUSED)
+            return
+        self.start, self.target = start, start + distance
+        self.state = ResidentState.MOVING
