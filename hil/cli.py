@@ -7,6 +7,7 @@ import signal
 import sys
 import threading
 from pathlib import Path
+from typing import Any
 
 import can
 import click
@@ -23,6 +24,7 @@ from .busopen import DEFAULT_BITRATE, choose_bus
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
 from .report import Summary, summary_text
+from .resident_bridge import STREAM_MODES
 from .table import StreamTable, load_table
 
 __all__ = ["EXIT_INTERRUPTED", "EXIT_STOPPED", "EXIT_USAGE", "LOAD_WARN", "LOG_SUFFIXES",
@@ -83,6 +85,10 @@ def main() -> None:
 @click.option("--response-timeout", type=float, default=5.0, show_default=True,
               help="Seconds to wait for the drive's answer (state change, feedback) before "
                    "giving up; raise it for slow (emulated) hosts.")
+@click.option("--mode", type=click.Choice(list(STREAM_MODES)), default="csp", show_default=True,
+              help="; ".join(f"{k}: {v}" for k, v in STREAM_MODES.items()) + ".")
+@click.option("--distance", "distance_counts", type=int, default=None,
+              help="With --mode resident: the move, counts (either sign) [the table's own].")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @plant_options
 def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: int | None,
@@ -91,7 +97,8 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
                settle: float | None,
                velocity_ff: bool, reset_fault: bool, relative: bool, bandwidth: float | None,
                drive_a_max: float, drive_v_max: float,
-               response_timeout: float, as_json: bool, crane: tuple[str, ...], n_slosh: int,
+               response_timeout: float, mode: str, distance_counts: int | None,
+               as_json: bool, crane: tuple[str, ...], n_slosh: int,
                zeta: str | None, freqs: str | None) -> None:
     """Stream TABLE (a drive_table.h from msic-codegen) one setpoint per tick.
 
@@ -118,7 +125,19 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
             raise InputError("response-timeout", response_timeout, "seconds in (0, 3600]")
         if settle is not None and not 0 < settle <= 600:
             raise InputError("settle", settle, "seconds in (0, 600]")
-        tab = load_table(table)
+        image = None
+        if mode == "resident":
+            from msic_codegen.reader import header_text
+
+            from .resident_bridge import resident_table
+
+            image = header_text(table).encode("utf-8")
+            tab = resident_table(image, distance_counts)[0]
+        elif distance_counts is not None:
+            raise InputError("distance", distance_counts, "a distance only with --mode "
+                             "resident (a CSP stream plays the table's own move)")
+        else:
+            tab = load_table(table)
         od = O.load_od(node, eds)
         O.check_objects(od)
         plant = config_from_options(crane, n_slosh, zeta, freqs).build()
@@ -165,13 +184,15 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         if choice.embedded:
             emb = EmbeddedDrive(drive_cfg, plant, channel=choice.channel)
             with emb as bus:
-                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt, od=od,
-                                sync_bus=emb.sync_bus() if sync == "kernel" else None)
+                bridge = _bridge(bus, tab, image, distance_counts, plant, opts, logger,
+                                 interrupt=interrupt, od=od,
+                                 sync_bus=emb.sync_bus() if sync == "kernel" else None)
                 summary = bridge.run()
         else:
             bus = choice.open()
             try:
-                bridge = Bridge(bus, tab, plant, opts, logger, interrupt=interrupt, od=od)
+                bridge = _bridge(bus, tab, image, distance_counts, plant, opts, logger,
+                                 interrupt=interrupt, od=od)
                 summary = bridge.run()
             finally:
                 bus.shutdown()
@@ -195,6 +216,16 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     _report(summary, as_json)
     if summary.stop_reason is not None:
         sys.exit(EXIT_INTERRUPTED if "Ctrl-C" in summary.stop_reason else EXIT_STOPPED)
+
+
+def _bridge(bus: can.BusABC, tab: StreamTable, image: bytes | None, distance: int | None,
+            *args: Any, **kwargs: Any) -> Bridge:
+    """The CSP bridge, or with a table image the resident one."""
+    if image is None:
+        return Bridge(bus, tab, *args, **kwargs)
+    from .resident_bridge import ResidentBridge
+
+    return ResidentBridge(bus, image, distance, *args, **kwargs)
 
 
 TEXT_LOGS = (".asc", ".log", ".csv", ".trc")

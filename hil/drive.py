@@ -150,6 +150,9 @@ class CanopenDrive:
             O.TABLE_CRC: lambda: 0 if self.resident.firmware is None
             else self.resident.firmware.crc,
             O.RESIDENT_STATE: lambda: int(self.resident.state),
+            O.RESIDENT_THETA: lambda: self.resident.theta,
+            O.RESIDENT_ETA: lambda: self.resident.eta,
+            O.RESIDENT_TICKS: lambda: self.resident.ticks,
         }
         self.local.add_read_callback(self._read)
         self.local.add_write_callback(self._check_write)
@@ -320,8 +323,26 @@ class CanopenDrive:
             self.emcy.send(EMCY_SYNC_LENGTH, Reason.NONE)      # unexpected SYNC data length
             return
         self.last_sync = self.clock()
+        if self.resident_clock():
+            # a resident move runs on the drive's own tick: SYNC only brings the RPDOs
+            # due and sends the TPDOs (monitoring), whatever it is late or missing
+            self.sync_count += 1
+            self.pdos.apply_due(self.sync_count)
+            if self.nmt_state == "OPERATIONAL":
+                self.pdos.send_tpdos(self.sync_count)
+            return
         self.own_clock = False
         self.run_cycle()
+
+    def resident_clock(self) -> bool:
+        """True in mode -1 (the drive's own table): cycles come from the drive's own tick."""
+        return int(self._rx[O.MODES]) == MODE_RESIDENT
+
+    def own_tick(self) -> None:
+        """One period of the drive's own tick in mode -1: the axis cycle, no SYNC involved."""
+        with self.lock:
+            self.own_clock = False
+            self._axis_cycle()
 
     def own_cycle(self) -> None:
         """A period on the drive's own clock (no SYNC came in time while moving)."""
@@ -333,6 +354,11 @@ class CanopenDrive:
         """One drive period: the RPDOs due, one axis cycle, the TPDOs due."""
         self.sync_count += 1
         self.pdos.apply_due(self.sync_count)
+        self._axis_cycle()
+        if self.nmt_state == "OPERATIONAL":
+            self.pdos.send_tpdos(self.sync_count)
+
+    def _axis_cycle(self) -> None:
         fresh, self._fresh = self._fresh, set()
         rx = self._rx
         before = self.axis.state
@@ -340,13 +366,14 @@ class CanopenDrive:
         if int(rx[O.MODES]) == MODE_RESIDENT:      # the drive's own move, not the master's
             target = self.resident.setpoint(int(rx[O.CONTROLWORD]), rx[O.TARGET_POSITION],
                                             self.axis.demand,
-                                            self.axis.state is State.OPERATION_ENABLED)
+                                            self.axis.state is State.OPERATION_ENABLED,
+                                            int(self.value(O.RESIDENT_SETTLE)))
         self.axis.cycle(self.sync_count, int(rx[O.CONTROLWORD]), int(rx[O.MODES]),
                         target, rx[O.VELOCITY_OFFSET], self.own_clock)
+        if int(rx[O.MODES]) == MODE_RESIDENT:
+            self.resident.observe(*self.axis.outputs())
         if before is State.FAULT and self.axis.state is not State.FAULT:
             self.emcy.reset()
-        if self.nmt_state == "OPERATIONAL":
-            self.pdos.send_tpdos(self.sync_count)
 
     def summary(self) -> dict[str, object]:
         """The drive's end state for ``msic-drive --json`` (keys are a contract)."""

@@ -8,14 +8,23 @@ import can
 
 from .drive import CanopenDrive
 
-__all__ = ["run_drive"]
+__all__ = ["MAX_CATCH_UP", "MAX_DRAIN", "MAX_LAG_S", "run_drive"]
+
+MAX_CATCH_UP = 20
+"""Own ticks run between two looks at the bus, at most."""
+MAX_DRAIN = 100
+"""Frames taken at once before the ticks due."""
+MAX_LAG_S = 0.1
+"""Further behind its schedule than this, the own tick runs on from now (slower than real
+time, still exact: the crane steps one period per tick)."""
 
 
 def run_drive(bus: can.BusABC, drive: CanopenDrive, stop: threading.Event,
               sync_timeout: float = 0.1) -> None:
     """Boot ``drive`` on ``bus`` and serve it until ``stop`` is set.
 
-    SYNC clocks the drive.  If none arrives for ``sync_timeout`` s (of the drive's
+    SYNC clocks the drive, but in mode -1 (a resident move) the drive's own tick does.
+    If no SYNC arrives for ``sync_timeout`` s (of the drive's
     ``clock``) while the axis may move, the drive runs on its own clock at its period,
     so a silent bus still trips the watchdog and the ramp reaches rest.
 
@@ -34,9 +43,34 @@ def run_drive(bus: can.BusABC, drive: CanopenDrive, stop: threading.Event,
         drive.attach(bus)
     drive.boot()
     clock = drive.clock
+    next_tick: float | None = None
     try:
         while not stop.is_set():
             now = clock()
+            if drive.resident_clock():
+                # mode -1: the drive's own tick at its period, on absolute deadlines.  Frames
+                # first (all that wait: SDO, RPDO, heartbeats must not queue behind ticks),
+                # then the ticks due, a few at a time; a host that cannot keep up runs
+                # slower than real time (each tick is one period of the crane, so the move
+                # is exact whatever the host or the bus do)
+                next_tick = now if next_tick is None else next_tick
+                frame = bus.recv(timeout=max(0.0, min(next_tick - now, 0.05)))
+                drained = 0
+                while frame is not None:
+                    drive.receive(frame)
+                    drive.poll(clock())
+                    drained += 1
+                    frame = bus.recv(timeout=0.0) if drained < MAX_DRAIN else None
+                for _ in range(MAX_CATCH_UP):
+                    if next_tick > clock():
+                        break
+                    drive.own_tick()
+                    next_tick += drive.axis.period
+                if clock() - next_tick > MAX_LAG_S:
+                    next_tick = clock()        # behind for good: run on from now
+                drive.poll(clock())
+                continue
+            next_tick = None
             own = drive.axis.needs_clock() and now - drive.last_sync > sync_timeout
             frame = bus.recv(timeout=drive.axis.period if own else min(sync_timeout, 0.05))
             if frame is not None:

@@ -14,7 +14,10 @@ target position 0x607A: the firmware plans ``D = target - position`` and each dr
 cycle takes the next setpoint of ``<p>_move_next``.  No table, or a distance the
 planner refuses, is EMCY 0xFF10 and no motion.  Every setpoint still passes the
 drive's own limits (its a_max guard, v_max, following error): the table is not trusted.
-0x2104 tells the move's state (0 idle, 1 moving, 2 done, 3 refused).
+0x2104 tells the move's state (0 idle, 1 moving, 2 done, 3 refused, 4 settled).  The
+drive itself measures the residual over its own settle window, the 0x2105 ticks after
+the move's last setpoint (0x2106 swing, 0x2107 sloshing: max |.|), so the figure is
+exact whatever the bus lost; 0x2108 is the plan's length in ticks.
 """
 
 from __future__ import annotations
@@ -31,11 +34,13 @@ if TYPE_CHECKING:
     from .drive import CanopenDrive
     from .firmware import Firmware
 
-__all__ = ["ABORT_STORE", "CW_NEW_SETPOINT", "EMCY_MOVE_REFUSED", "EMCY_TABLE",
+__all__ = ["ABORT_STATE", "ABORT_STORE", "CW_NEW_SETPOINT", "EMCY_MOVE_REFUSED", "EMCY_TABLE",
            "ResidentMover", "ResidentState"]
 
 ABORT_STORE = 0x08000020
 """CiA 301: data cannot be transferred or stored to the application."""
+ABORT_STATE = 0x08000022
+"""CiA 301: ... because of the present device state (a resident move is playing)."""
 EMCY_TABLE = 0x6300
 """CiA 301 EMCY: software, data set (a table image refused)."""
 EMCY_MOVE_REFUSED = 0xFF10
@@ -51,6 +56,8 @@ class ResidentState(IntEnum):
     MOVING = 1
     DONE = 2
     REFUSED = 3
+    SETTLED = 4
+    """Done, and the settle window (0x2105 ticks) measured: 0x2106 / 0x2107."""
 
 
 class ResidentMover:
@@ -69,6 +76,10 @@ class ResidentMover:
         self.start = 0
         self.target = 0
         self.loads = self.refusals = 0
+        self.ticks = 0
+        self.settle = 0
+        self.theta = self.eta = 0.0
+        self._settled = 0
         self._prev_cw = 0
 
     def load(self, image: bytes, declared: int) -> None:
@@ -84,12 +95,14 @@ class ResidentMover:
         Raises
         ------
         SdoAbortedError
-            0x08000020, the old table kept.
+            0x08000020, the old table kept; 0x08000022 while a move is playing.
         """
         from msic.errors import MsicError
 
         from .firmware import Firmware
 
+        if self.state is ResidentState.MOVING:     # never swap the firmware under a move
+            raise SdoAbortedError(ABORT_STATE)
         fw = None
         if zlib.crc32(image) == declared:        # else a byte changed on the way
             try:
@@ -105,12 +118,28 @@ class ResidentMover:
             raise SdoAbortedError(ABORT_STORE)
         old, self.firmware = self.firmware, fw
         self.loads += 1
+        if self.drive.nmt.seen is not None:      # busy building, not a silent master
+            self.drive.nmt.seen = self.drive.clock()
         self.state = ResidentState.IDLE
         if old is not None:
             old.close()
 
+    def observe(self, theta: float, eta: float) -> None:
+        """After each cycle: the crane's outputs, for the settle window after a move.
+
+        Parameters
+        ----------
+        theta, eta : float
+            Swing angle (rad) and wall elevation (m) at the end of the cycle.
+        """
+        if self.state is ResidentState.DONE:
+            self.theta, self.eta = max(self.theta, abs(theta)), max(self.eta, abs(eta))
+            self._settled += 1
+            if self._settled >= self.settle:
+                self.state = ResidentState.SETTLED
+
     def setpoint(self, controlword: int, target: float, demand: float,
-                 enabled: bool) -> float:
+                 enabled: bool, settle: int = 1000) -> float:
         """The axis's setpoint for this cycle in mode -1 (the demand held when not moving).
 
         Parameters
@@ -123,6 +152,8 @@ class ResidentMover:
             Where the axis's demand is now, counts.
         enabled : bool
             Operation enabled.
+        settle : int
+            0x2105: ticks after the move the drive measures the residual over.
 
         Returns
         -------
@@ -135,6 +166,7 @@ class ResidentMover:
                 self.state = ResidentState.IDLE      # the axis ramps down on its own
             return float(round(demand))
         if rising and self.state is not ResidentState.MOVING:
+            self.settle = max(int(settle), 1)
             self._start(round(target) - round(demand), round(demand))
         if self.state is ResidentState.MOVING:
             assert self.firmware is not None
@@ -142,7 +174,8 @@ class ResidentMover:
             if p is not None:
                 return float(self.start + p)
             self.state = ResidentState.DONE
-        return float(self.target if self.state is ResidentState.DONE else round(demand))
+        done = self.state in (ResidentState.DONE, ResidentState.SETTLED)
+        return float(self.target if done else round(demand))
 
     def _start(self, distance: int, start: int) -> None:
         fw = self.firmware
@@ -152,4 +185,7 @@ class ResidentMover:
             self.drive.emcy.send(EMCY_MOVE_REFUSED, Reason.MOVE_REFUSED)
             return
         self.start, self.target = start, start + distance
+        self.ticks = fw.ticks
+        self.theta = self.eta = 0.0
+        self._settled = 0
         self.state = ResidentState.MOVING

@@ -124,7 +124,8 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
                  on_cycle: Callable[[int], None] | None = None,
                  before: Callable[[Bridge], None] | None = None,
                  eds: str | None = None,
-                 drive_clock: Callable[[], float] | None = None) -> Run:
+                 drive_clock: Callable[[], float] | None = None,
+                 image: bytes | None = None, distance: int | None = None) -> Run:
     """Bridge and virtual drive in this process; faults on the way down or up; ``eds``:
     another EDS, served by the drive and read by the bridge; ``drive_clock``: the drive's
     supervision clock (:func:`held_clock`: none of its wall-clock checks can trip).
@@ -148,7 +149,10 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
     eds : str, optional
         Another EDS.
     drive_clock : callable, optional
-        [time.monotonic].
+        [time.monotonic; a resident move needs a clock that advances].
+    image, distance : bytes, int, optional
+        A header with a planner: a resident move of ``distance`` counts instead of the
+        CSP stream of ``table`` (:class:`msic_hil.resident_bridge.ResidentBridge`).
 
     Returns
     -------
@@ -177,8 +181,14 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
                 on_cycle(k)
 
         sync_bus = emb.sync_bus() if opts.sync == "kernel" else None
-        bridge = Bridge(down, table, pl, opts, logger, tick, sync_bus=sync_bus,
-                        od=None if eds is None else load_od(cfg.node, eds))
+        od = None if eds is None else load_od(cfg.node, eds)
+        if image is None:
+            bridge = Bridge(down, table, pl, opts, logger, tick, sync_bus=sync_bus, od=od)
+        else:
+            from .resident_bridge import ResidentBridge
+
+            bridge = ResidentBridge(down, image, distance, pl, opts, logger, tick,
+                                    sync_bus=sync_bus, od=od)
         if before is not None:
             before(bridge)
         try:

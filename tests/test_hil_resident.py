@@ -26,7 +26,13 @@ from msic_hil.axis import DriveConfig
 from msic_hil.cia402 import MODE_RESIDENT
 from msic_hil.drive import CanopenDrive
 from msic_hil.drive_loop import run_drive
-from msic_hil.drive_resident import ABORT_STORE, EMCY_MOVE_REFUSED, EMCY_TABLE, ResidentState
+from msic_hil.drive_resident import (
+    ABORT_STATE,
+    ABORT_STORE,
+    EMCY_MOVE_REFUSED,
+    EMCY_TABLE,
+    ResidentState,
+)
 from msic_hil.firmware import Firmware
 from msic_hil.residual import predict_residual, predicted_outputs
 from msic_hil.testing import default_plant
@@ -79,23 +85,21 @@ def test_resident_move_ends_on_target_with_the_predicted_residual(planner_image)
     walk(drive, start + d)
     first = len(drive.axis.trace) - 1              # the cycle that took setpoint 0
     ref = play_counts(plan_counts(read_header(path).stages, d)).pos.astype(np.int64)
-    settle = 2000
-    for _ in range(ref.size - 1 + settle):
+    settle = 1000                                  # 0x2105's default
+    for k in range(ref.size + settle):
         drive.own_cycle()
+        if k == 100:                               # no new firmware under a playing move
+            with pytest.raises(SdoAbortedError) as exc:
+                drive.resident.load(image, zlib.crc32(image))
+            assert exc.value.code == ABORT_STATE
     demand = np.array([p for _, _, p in drive.axis.trace[first:first + ref.size]])
     assert np.array_equal(demand - start, ref)     # the drive followed the firmware exactly
-    assert drive.resident.state is ResidentState.DONE
     assert round(drive.axis.position) == start + d and drive.axis.fault_reason.name == "NONE"
-    pred = predict_residual(default_plant(), ref, 1e6, 1000.0, settle)    # offline
-    # the drive's crane over the settle window, from its trace of positions
-    traced = np.array([p for _, _, p in drive.axis.trace[first:]]) - start
-    th, et = predicted_outputs(default_plant(), traced, 1e6, 1000.0,
-                               np.arange(ref.size - 1, traced.size))
-    theta, eta = np.max(np.abs(th)), np.max(np.abs(et))
-    assert theta == pytest.approx(pred.theta, rel=1e-9) and eta == pytest.approx(pred.eta,
-                                                                                 rel=1e-9)
-    out_theta, out_eta = drive.axis.outputs()
-    assert abs(out_theta) <= pred.theta * (1 + 1e-9) and abs(out_eta) <= pred.eta * (1 + 1e-9)
+    # the drive's own residual figure over its settle window equals the offline prediction
+    assert drive.resident.state is ResidentState.SETTLED
+    pred = predict_residual(default_plant(), ref, 1e6, 1000.0, settle)
+    assert drive.resident.theta == pytest.approx(pred.theta, rel=1e-9)
+    assert drive.resident.eta == pytest.approx(pred.eta, rel=1e-9)
 
 
 @pytest.mark.parametrize("loaded,distance", [(False, 100_000), (True, 1), (True, 2_000_000)])
@@ -164,3 +168,104 @@ def test_table_download_by_sdo_and_a_corrupted_one_refused(master, planner_image
     with pytest.raises(SdoAbortedError):
         node.sdo[O.TABLE_IMAGE].raw = bytes(bad)
     assert node.sdo[O.TABLE_CRC].raw == crc
+
+
+def test_resident_move_over_canopen_is_exact_under_sync_and_tpdo_faults(planner_image) -> None:
+    """SYNC (monitoring only) dropped a third of the time, TPDO1 10 % dropped and 10 % delayed:
+    the move, on the drive's own tick, still ends on target with the offline residual."""
+    import time
+
+    from msic_hil.faultbus import Fault, FaultBus
+
+    image, path = planner_image
+    channel = f"res-{uuid.uuid4().hex[:8]}-virtual"
+    faults = ([Fault("drop", 0x80, k, direction="rx") for k in range(1, 3000, 3)]
+              + [Fault("drop", 0x181, k) for k in range(0, 3000, 10)]
+              + [Fault("delay", 0x181, k, lag=4) for k in range(5, 3000, 10)])
+    drive_bus = FaultBus(can.Bus(interface="virtual", channel=channel), faults)
+    drive = CanopenDrive(DriveConfig(), default_plant())
+    stop = threading.Event()
+    thread = threading.Thread(target=run_drive, args=(drive_bus, drive, stop), daemon=True)
+    net = canopen.Network(can.Bus(interface="virtual", channel=channel))
+    net.connect()
+    node = canopen.RemoteNode(1, str(O.eds_path()))
+    node.sdo.RESPONSE_TIMEOUT = 5.0
+    net.add_node(node)
+    seen: list[int] = []
+    thread.start()
+    try:
+        assert node.nmt.wait_for_heartbeat(5) == "PRE-OPERATIONAL"
+        node.sdo[O.TABLE_IMAGE_CRC].raw = zlib.crc32(image)
+        node.sdo[O.TABLE_IMAGE].raw = image
+        node.tpdo.read()
+        node.tpdo[1].add_callback(lambda m: seen.append(int(m[1].raw)))
+        node.sdo[0x6060].raw = MODE_RESIDENT
+        node.nmt.state = "OPERATIONAL"
+        net.sync.start(0.004)                       # 250 Hz, for monitoring only
+        for cw in (0x06, 0x07, 0x0F):
+            node.sdo[0x6040].raw = cw
+            time.sleep(0.05)
+        start = int(node.sdo[0x6064].raw)
+        d = -654_321
+        node.sdo[0x607A].raw = start + d
+        node.sdo[0x6040].raw = 0x1F
+        deadline = time.monotonic() + 60
+        while node.sdo[O.RESIDENT_STATE].raw != ResidentState.DONE:
+            assert time.monotonic() < deadline and drive.axis.fault_reason.name == "NONE"
+            time.sleep(0.1)
+        time.sleep(0.2)
+        assert int(node.sdo[0x6064].raw) == start + d
+        assert any(f[0] == "drop" and f[1] == 0x80 for f in drive_bus.log.events)
+        assert start + d in seen                    # the monitoring saw the end, despite loss
+    finally:
+        net.sync.stop()
+        stop.set()
+        thread.join(timeout=5)
+        net.disconnect()
+        drive_bus.shutdown()
+    ref = play_counts(plan_counts(read_header(path).stages, d)).pos.astype(np.int64)
+    trace = np.array([p for _, _, p in drive.axis.trace]) - start
+    k0 = int(np.flatnonzero(trace)[0]) - int(np.flatnonzero(ref)[0])   # setpoint 0's cycle
+    assert np.array_equal(trace[k0:k0 + ref.size], ref)   # every tick the firmware's
+    # the drive's crane now equals the offline model driven by the same ticks
+    th, et = predicted_outputs(default_plant(), trace[k0:], 1e6, 1000.0,
+                               np.array([trace.size - k0 - 1]))
+    theta, eta = drive.axis.outputs()
+    assert theta == pytest.approx(float(th[-1]), rel=1e-9, abs=1e-15)
+    assert eta == pytest.approx(float(et[-1]), rel=1e-9, abs=1e-15)
+
+
+def test_bridge_resident_mode_under_faults_ends_exact_where_csp_does_not(planner_image) -> None:
+    """Our bridge (``msic-hil stream --mode resident``) against the same faults as a CSP
+    stream: RPDO1 and SYNC delayed, 10 % of the monitoring TPDOs dropped, host stalls."""
+    import time
+
+    from msic_hil.bridge import BridgeOptions
+    from msic_hil.faultbus import Fault
+    from msic_hil.table import load_table
+    from msic_hil.testing import run_embedded
+
+    image, path = planner_image
+
+    def faults() -> tuple[list[Fault], list[Fault]]:
+        down = [Fault("delay", c, k, lag=3) for c in (0x201, 0x80) for k in range(25, 8000, 50)]
+        up = [Fault("drop", c, k) for c in (0x181, 0x281, 0x381) for k in range(3, 8000, 10)]
+        return down, up
+
+    def stall(k: int) -> None:
+        if k == 1500:
+            time.sleep(0.04)                         # 40 periods of the host away
+
+    opts = BridgeOptions(settle_s=0.5)
+    down, up = faults()
+    res = run_embedded(load_table(path), downlink=down, uplink=up, on_cycle=stall,
+                       options=opts, image=image).summary
+    assert res.stop_reason is None and res.final_position_error_counts == 0
+    assert res.residual_theta == pytest.approx(res.predicted_residual_theta, rel=1e-9)
+    assert res.residual_eta == pytest.approx(res.predicted_residual_eta, rel=1e-9)
+    assert res.frames_lost > 0                       # the faults were there
+    down, up = faults()
+    csp = run_embedded(load_table(path), downlink=down, uplink=up, on_cycle=stall,
+                       options=opts).summary
+    assert csp.stop_reason is not None or csp.final_position_error_counts != 0 or \
+        csp.residual_theta is None
