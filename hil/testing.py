@@ -5,7 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -24,8 +25,8 @@ from .plant_config import PlantConfig
 from .plant_stepper import ModalPlant
 from .table import StreamTable, table_from_profile
 
-__all__ = ["Run", "default_plant", "fast", "held_clock", "move_table", "run_embedded",
-           "write_default_header"]
+__all__ = ["Run", "canopen_master", "default_plant", "fast", "held_clock", "move_table",
+           "run_embedded", "write_default_header"]
 
 
 def move_table(distance: float = 0.3, rate: float = 1000.0, counts_per_m: float = 1e6,
@@ -227,3 +228,52 @@ def fast(options: BridgeOptions | None = None, **changes: object) -> BridgeOptio
         With ``speedup`` inf.
     """
     return replace(options or BridgeOptions(settle_s=0.3), speedup=float("inf"), **changes)
+
+
+@contextmanager
+def canopen_master(drive: CanopenDrive, faults: Sequence[Fault] = (),
+                   response_timeout: float = 5.0) -> Iterator[tuple[object, object, FaultBus]]:
+    """``drive`` served on a fresh virtual bus, and the canopen library's own master on it.
+
+    Parameters
+    ----------
+    drive : CanopenDrive
+        The drive (its loop runs in a thread until the block ends).
+    faults : sequence of Fault
+        On the drive's end of the bus.
+    response_timeout : float
+        The master's SDO timeout, s.
+
+    Yields
+    ------
+    (canopen.Network, canopen.RemoteNode, FaultBus)
+        The master's network and node (pre-operational), the drive's bus.
+    """
+    import threading
+    import uuid
+
+    import canopen
+
+    from .drive_loop import run_drive
+    from .od import eds_path
+
+    channel = f"co-{uuid.uuid4().hex[:8]}-virtual"
+    drive_bus = FaultBus(can.Bus(interface="virtual", channel=channel), list(faults))
+    stop = threading.Event()
+    thread = threading.Thread(target=run_drive, args=(drive_bus, drive, stop), daemon=True)
+    net = canopen.Network(can.Bus(interface="virtual", channel=channel))
+    net.connect()
+    node = canopen.RemoteNode(drive.cfg.node, str(eds_path()))
+    node.sdo.RESPONSE_TIMEOUT = response_timeout
+    net.add_node(node)
+    thread.start()
+    try:
+        if node.nmt.wait_for_heartbeat(5) != "PRE-OPERATIONAL":
+            raise RuntimeError("the drive did not boot")
+        yield net, node, drive_bus
+    finally:
+        net.sync.stop()
+        stop.set()
+        thread.join(timeout=5)
+        net.disconnect()
+        drive_bus.shutdown()

@@ -8,12 +8,10 @@ download goes through canopen's own SDO client (segmented, as any master would s
 from __future__ import annotations
 
 import threading
-import uuid
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
 
-import can
 import canopen
 import numpy as np
 import pytest
@@ -25,7 +23,6 @@ from msic_hil import od as O
 from msic_hil.axis import DriveConfig
 from msic_hil.cia402 import MODE_RESIDENT
 from msic_hil.drive import CanopenDrive
-from msic_hil.drive_loop import run_drive
 from msic_hil.drive_resident import (
     ABORT_STATE,
     ABORT_STORE,
@@ -35,7 +32,7 @@ from msic_hil.drive_resident import (
 )
 from msic_hil.firmware import Firmware
 from msic_hil.residual import predict_residual, predicted_outputs
-from msic_hil.testing import default_plant
+from msic_hil.testing import canopen_master, default_plant
 
 
 @pytest.fixture(scope="module")
@@ -120,27 +117,11 @@ def test_refused_moves_send_emcy_and_do_not_move(planner_image, loaded: bool,
 
 @pytest.fixture
 def master() -> Iterator[tuple[canopen.RemoteNode, CanopenDrive, list]]:
-    channel = f"res-{uuid.uuid4().hex[:8]}-virtual"
-    drive_bus = can.Bus(interface="virtual", channel=channel)
     drive = CanopenDrive(DriveConfig(), default_plant())
-    stop = threading.Event()
-    thread = threading.Thread(target=run_drive, args=(drive_bus, drive, stop), daemon=True)
-    net = canopen.Network(can.Bus(interface="virtual", channel=channel))
-    net.connect()
-    node = canopen.RemoteNode(1, str(O.eds_path()))
-    node.sdo.RESPONSE_TIMEOUT = 5.0
-    net.add_node(node)
-    emcys: list = []
-    node.emcy.add_callback(emcys.append)
-    thread.start()
-    try:
-        assert node.nmt.wait_for_heartbeat(5) == "PRE-OPERATIONAL"
+    with canopen_master(drive) as (_, node, _bus):
+        emcys: list = []
+        node.emcy.add_callback(emcys.append)
         yield node, drive, emcys
-    finally:
-        stop.set()
-        thread.join(timeout=5)
-        net.disconnect()
-        drive_bus.shutdown()
 
 
 def test_table_download_by_sdo_and_a_corrupted_one_refused(master, planner_image) -> None:
@@ -175,26 +156,15 @@ def test_resident_move_over_canopen_is_exact_under_sync_and_tpdo_faults(planner_
     the move, on the drive's own tick, still ends on target with the offline residual."""
     import time
 
-    from msic_hil.faultbus import Fault, FaultBus
+    from msic_hil.faultbus import Fault
 
     image, path = planner_image
-    channel = f"res-{uuid.uuid4().hex[:8]}-virtual"
     faults = ([Fault("drop", 0x80, k, direction="rx") for k in range(1, 3000, 3)]
               + [Fault("drop", 0x181, k) for k in range(0, 3000, 10)]
               + [Fault("delay", 0x181, k, lag=4) for k in range(5, 3000, 10)])
-    drive_bus = FaultBus(can.Bus(interface="virtual", channel=channel), faults)
     drive = CanopenDrive(DriveConfig(), default_plant())
-    stop = threading.Event()
-    thread = threading.Thread(target=run_drive, args=(drive_bus, drive, stop), daemon=True)
-    net = canopen.Network(can.Bus(interface="virtual", channel=channel))
-    net.connect()
-    node = canopen.RemoteNode(1, str(O.eds_path()))
-    node.sdo.RESPONSE_TIMEOUT = 5.0
-    net.add_node(node)
     seen: list[int] = []
-    thread.start()
-    try:
-        assert node.nmt.wait_for_heartbeat(5) == "PRE-OPERATIONAL"
+    with canopen_master(drive, faults) as (net, node, drive_bus):
         node.sdo[O.TABLE_IMAGE_CRC].raw = zlib.crc32(image)
         node.sdo[O.TABLE_IMAGE].raw = image
         node.tpdo.read()
@@ -210,19 +180,13 @@ def test_resident_move_over_canopen_is_exact_under_sync_and_tpdo_faults(planner_
         node.sdo[0x607A].raw = start + d
         node.sdo[0x6040].raw = 0x1F
         deadline = time.monotonic() + 60
-        while node.sdo[O.RESIDENT_STATE].raw != ResidentState.DONE:
+        while node.sdo[O.RESIDENT_STATE].raw not in (ResidentState.DONE, ResidentState.SETTLED):
             assert time.monotonic() < deadline and drive.axis.fault_reason.name == "NONE"
             time.sleep(0.1)
         time.sleep(0.2)
         assert int(node.sdo[0x6064].raw) == start + d
         assert any(f[0] == "drop" and f[1] == 0x80 for f in drive_bus.log.events)
         assert start + d in seen                    # the monitoring saw the end, despite loss
-    finally:
-        net.sync.stop()
-        stop.set()
-        thread.join(timeout=5)
-        net.disconnect()
-        drive_bus.shutdown()
     ref = play_counts(plan_counts(read_header(path).stages, d)).pos.astype(np.int64)
     trace = np.array([p for _, _, p in drive.axis.trace]) - start
     k0 = int(np.flatnonzero(trace)[0]) - int(np.flatnonzero(ref)[0])   # setpoint 0's cycle
