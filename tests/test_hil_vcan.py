@@ -102,3 +102,47 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
 
     frames = list(can.LogReader(str(log)))
     assert len(frames) == s["frames_sent"] + s["frames_received"]
+
+
+def test_resident_move_between_two_processes_on_vcan(tmp_path: Path) -> None:
+    """The drive process loads the table by SDO, builds it with the host's C compiler, and
+    plays a move of 0.1 m on its own tick; the bridge process only commands and monitors.
+    The table is at 100 Hz: the drive's own tick is real time, and at 1 kHz its catch-up
+    takes the emulated guest's CPU from the bridge (the walk then times out)."""
+    header = tmp_path / "drive_table.h"
+    subprocess.run(_cmd("msic-codegen", "msic_codegen.cli") + [
+        "--rate", "100", "--units", "counts", "--distance-range", "0.005,1.5", "-o",
+        str(header)], check=True, capture_output=True, timeout=300)
+    drive = subprocess.Popen(
+        _cmd("msic-drive", "msic_hil.drive_cli")
+        + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
+           "--sync-timeout", "60", "--timeout", "800"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert drive.stderr is not None
+        ready = drive.stderr.readline()
+        assert "msic-drive node 1" in ready, ready + drive.stderr.read()
+        bridge = subprocess.run(
+            _cmd("msic-hil", "msic_hil.cli") + ["stream", str(header), "--mode", "resident",
+                                           "--distance", "-100000", "--interface", "socketcan",
+                                           "--channel", CHANNEL, "--json",
+                                           "--response-timeout", "120", "--settle", "0.3",
+                                           "--sync-period", "0.05",
+                                           "--heartbeat-timeout", "5"],
+            capture_output=True, text=True, timeout=800)
+        assert bridge.returncode == 0, bridge.stderr + bridge.stdout
+        d_out, d_err = drive.communicate(timeout=120)
+    finally:
+        if drive.poll() is None:
+            drive.kill()
+    assert drive.returncode == 0, d_err
+    s = json.loads(bridge.stdout)
+    assert s["stopped_at_tick"] is None and s["emcy"] == [], s
+    assert s["final_position_error_counts"] == 0
+    assert s["final_position_counts"] == s["target_position_counts"]
+    # the drive's own settle-window figure: every tick, whatever the guest's timing did
+    assert s["residual_samples"] == s["settle_ticks"] > 0
+    assert abs(s["residual_theta"] - s["predicted_residual_theta"]) <= 1e-9 * max(
+        s["predicted_residual_theta"], 1e-12) + 1e-15
+    assert abs(s["residual_eta"] - s["predicted_residual_eta"]) <= 1e-9 * max(
+        s["predicted_residual_eta"], 1e-12) + 1e-15
