@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import can
 
@@ -232,7 +233,9 @@ def fast(options: BridgeOptions | None = None, **changes: object) -> BridgeOptio
 
 @contextmanager
 def canopen_master(drive: CanopenDrive, faults: Sequence[Fault] = (),
-                   response_timeout: float = 5.0) -> Iterator[tuple[object, object, FaultBus]]:
+                   response_timeout: float = 5.0,
+                   node_class: Callable[..., Any] | None = None
+                   ) -> Iterator[tuple[Any, Any, FaultBus]]:
     """``drive`` served on a fresh virtual bus, and the canopen library's own master on it.
 
     Parameters
@@ -243,6 +246,8 @@ def canopen_master(drive: CanopenDrive, faults: Sequence[Fault] = (),
         On the drive's end of the bus.
     response_timeout : float
         The master's SDO timeout, s.
+    node_class : callable, optional
+        The master's node [canopen.RemoteNode; e.g. canopen.BaseNode402].
 
     Yields
     ------
@@ -263,7 +268,7 @@ def canopen_master(drive: CanopenDrive, faults: Sequence[Fault] = (),
     thread = threading.Thread(target=run_drive, args=(drive_bus, drive, stop), daemon=True)
     net = canopen.Network(can.Bus(interface="virtual", channel=channel))
     net.connect()
-    node = canopen.RemoteNode(drive.cfg.node, str(eds_path()))
+    node = (node_class or canopen.RemoteNode)(drive.cfg.node, str(eds_path()))
     node.sdo.RESPONSE_TIMEOUT = response_timeout
     net.add_node(node)
     thread.start()

@@ -9,14 +9,11 @@ python-can virtual bus.
 
 from __future__ import annotations
 
-import threading
 import time
-import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import can
 import canopen
 import numpy as np
 import pytest
@@ -25,10 +22,9 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 from msic_hil import od as O
 from msic_hil.axis import DriveConfig
 from msic_hil.drive import CanopenDrive
-from msic_hil.drive_loop import run_drive
 from msic_hil.residual import predict_residual
 from msic_hil.table import load_table
-from msic_hil.testing import default_plant
+from msic_hil.testing import canopen_master, default_plant
 
 
 @dataclass
@@ -40,30 +36,14 @@ class Rig:
 
 @pytest.fixture
 def rig() -> Iterator[Rig]:
-    channel = f"co-{uuid.uuid4().hex[:8]}-virtual"
-    drive_bus = can.Bus(interface="virtual", channel=channel)
     drive = CanopenDrive(DriveConfig(), default_plant())
-    stop = threading.Event()
-    thread = threading.Thread(target=run_drive, args=(drive_bus, drive, stop), daemon=True)
-    net = canopen.Network(can.Bus(interface="virtual", channel=channel))
-    net.connect()
-    node = canopen.BaseNode402(1, str(O.eds_path()))
-    # the library's own timeouts (0.2-0.8 s) are for a real bus; a loaded CI host with three
-    # Python threads needs more: its documented knobs, not a change of its code
-    node.TIMEOUT_SWITCH_STATE_FINAL = node.TIMEOUT_SWITCH_OP_MODE = 5.0
-    node.TIMEOUT_SWITCH_STATE_SINGLE = node.TIMEOUT_CHECK_TPDO = 2.0
-    node.sdo.RESPONSE_TIMEOUT = 2.0
-    net.add_node(node)
-    thread.start()
-    try:
-        assert node.nmt.wait_for_heartbeat(5) == "PRE-OPERATIONAL"
+    with canopen_master(drive, response_timeout=2.0,
+                        node_class=canopen.BaseNode402) as (net, node, _bus):
+        # the library's own timeouts (0.2-0.8 s) are for a real bus; a loaded CI host with
+        # three Python threads needs more: its documented knobs, not a change of its code
+        node.TIMEOUT_SWITCH_STATE_FINAL = node.TIMEOUT_SWITCH_OP_MODE = 5.0
+        node.TIMEOUT_SWITCH_STATE_SINGLE = node.TIMEOUT_CHECK_TPDO = 2.0
         yield Rig(net, node, drive)
-    finally:
-        net.sync.stop()
-        stop.set()
-        thread.join(timeout=5)
-        net.disconnect()
-        drive_bus.shutdown()
 
 
 def _abort(fn: object) -> int:

@@ -57,9 +57,8 @@ def _cmd(script: str, module: str) -> list[str]:
                                             f"from {module} import main; main()"]
 
 
-def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
-    header = write_default_header(tmp_path / "drive_table.h")
-    log = tmp_path / "run.blf"
+def _drive_and_bridge(header: Path, *bridge_args: str) -> tuple[dict, dict]:
+    """msic-drive and ``msic-hil stream HEADER ...`` as two processes on the bus: their JSON."""
     drive = subprocess.Popen(
         _cmd("msic-drive", "msic_hil.drive_cli")
         + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
@@ -71,10 +70,8 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
         assert "msic-drive node 1" in ready, ready + drive.stderr.read()
         bridge = subprocess.run(
             _cmd("msic-hil", "msic_hil.cli") + ["stream", str(header), "--interface", "socketcan",
-                                           "--channel", CHANNEL, "--json", "--log", str(log),
-                                           "--response-timeout", "60", "--settle", "0.3",
-                                           "--sync-period", SYNC_PERIOD,
-                                           "--heartbeat-timeout", "5"],
+                                           "--channel", CHANNEL, "--json",
+                                           "--heartbeat-timeout", "5", *bridge_args],
             capture_output=True, text=True, timeout=800)
         assert bridge.returncode == 0, bridge.stderr + bridge.stdout
         d_out, d_err = drive.communicate(timeout=120)
@@ -82,8 +79,14 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
         if drive.poll() is None:
             drive.kill()
     assert drive.returncode == 0, d_err
-    s = json.loads(bridge.stdout)
-    d = json.loads(d_out)
+    return json.loads(bridge.stdout), json.loads(d_out)
+
+
+def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
+    header = write_default_header(tmp_path / "drive_table.h")
+    log = tmp_path / "run.blf"
+    s, d = _drive_and_bridge(header, "--log", str(log), "--response-timeout", "60",
+                             "--settle", "0.3", "--sync-period", SYNC_PERIOD)
     tab = load_table(header)
     assert s["stopped_at_tick"] is None, s
     assert s["sync_source"] == "kernel" and s["emcy"] == [] and s["missed_deadlines"] == 0, s
@@ -113,30 +116,9 @@ def test_resident_move_between_two_processes_on_vcan(tmp_path: Path) -> None:
     subprocess.run(_cmd("msic-codegen", "msic_codegen.cli") + [
         "--rate", "100", "--units", "counts", "--distance-range", "0.005,1.5", "-o",
         str(header)], check=True, capture_output=True, timeout=300)
-    drive = subprocess.Popen(
-        _cmd("msic-drive", "msic_hil.drive_cli")
-        + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
-           "--sync-timeout", "60", "--timeout", "800"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        assert drive.stderr is not None
-        ready = drive.stderr.readline()
-        assert "msic-drive node 1" in ready, ready + drive.stderr.read()
-        bridge = subprocess.run(
-            _cmd("msic-hil", "msic_hil.cli") + ["stream", str(header), "--mode", "resident",
-                                           "--distance", "-100000", "--interface", "socketcan",
-                                           "--channel", CHANNEL, "--json",
-                                           "--response-timeout", "120", "--settle", "0.3",
-                                           "--sync-period", "0.05",
-                                           "--heartbeat-timeout", "5"],
-            capture_output=True, text=True, timeout=800)
-        assert bridge.returncode == 0, bridge.stderr + bridge.stdout
-        d_out, d_err = drive.communicate(timeout=120)
-    finally:
-        if drive.poll() is None:
-            drive.kill()
-    assert drive.returncode == 0, d_err
-    s = json.loads(bridge.stdout)
+    s, _ = _drive_and_bridge(header, "--mode", "resident", "--distance", "-100000",
+                             "--response-timeout", "120", "--settle", "0.3",
+                             "--sync-period", "0.05")
     assert s["stopped_at_tick"] is None and s["emcy"] == [], s
     assert s["final_position_error_counts"] == 0
     assert s["final_position_counts"] == s["target_position_counts"]
