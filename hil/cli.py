@@ -21,6 +21,7 @@ from .axis import DriveConfig
 from .bridge import SYNC_SOURCES, Bridge, BridgeOptions
 from .busload import cycle_load
 from .busopen import DEFAULT_BITRATE, choose_bus
+from .calibrate_cli import calibrate_cmd
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
 from .report import Summary, summary_text
@@ -216,6 +217,9 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
     _report(summary, as_json)
     if summary.stop_reason is not None:
         sys.exit(EXIT_INTERRUPTED if "Ctrl-C" in summary.stop_reason else EXIT_STOPPED)
+
+
+main.add_command(calibrate_cmd)
 
 
 def _bridge(bus: can.BusABC, tab: StreamTable, image: bytes | None, distance: int | None,

@@ -1,0 +1,339 @@
+"""``msic-hil calibrate``: from an unknown load to a still one, through the drive, in one stream.
+
+One CSP stream (:class:`~msic_hil.segments.SegmentBridge`, the load's clock never
+stops), planned while it runs:
+
+1. **excite**: the excitation move (:data:`msic.studies.excitation.EXCITATIONS`,
+   default the rigid-body trapezoid over ``distance``), then a hold of
+   ``record_s`` in which the drive's sensor objects (swing angle 0x2000, wall
+   elevation 0x2001) record the free response;
+2. **identify** the modes and their uncertainty on that record
+   (:func:`msic.plant.identify.identify`), keep those worth designing for and
+   **choose** the robust variant whose insensitive range covers their
+   uncertainty (:func:`msic.studies.calibration.choose_design`);
+3. **write** the drive table with the code generator (``msic_codegen.service``),
+   atomically, as ``msic-codegen`` would;
+4. **bring the load to rest**: a move back to the start computed from the
+   identified modes and the axis' own history (:func:`msic.core.cancel.cancel_move`:
+   the MSIC steps with the load's motion on the right-hand side), then a hold in
+   which the rest is measured;
+5. **verify**: the written table played from the start, the same distance as the
+   excitation; the residual after it against the excitation's, both measured
+   by the drive's sensors over windows of the same length.
+
+Nothing here reads the crane's parameters: the drive is the plant.  The drive's
+limits guard every target as in any stream; any failure quick-stops it to rest.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from msic.core.cancel import cancel_move
+from msic.errors import BusError, DesignError
+from msic.io.atomic import atomic_write_text
+from msic.studies.calibration import DesignChoice, choose_design, select_modes
+from msic.studies.excitation import excitation
+
+from .cyclic import StreamStopped
+from .residual import axis_profile
+from .segments import SegmentBridge, SegmentLate
+from .table import StreamTable, load_table, table_from_profile
+
+if TYPE_CHECKING:
+    from msic.plant.identify import Identification
+
+__all__ = ["COVERAGE_K", "CalibrateOptions", "Calibration", "SIGNALS", "calibrate_planner",
+           "excitation_table"]
+
+SIGNALS = {"theta": ("swing", "swing angle 0x2000, rad"),
+           "eta": ("slosh", "wall elevation 0x2001, m")}
+"""The drive's sensor objects ``--signal`` names, and the feedback they arrive in."""
+COVERAGE_K = 1.645
+"""A frequency's interval is +-COVERAGE_K standard deviations (90 % for a Gaussian error)."""
+
+
+@dataclass(frozen=True)
+class CalibrateOptions:
+    """What the session does (defaults: the paper's nominal move)."""
+
+    rate: float = 1000.0
+    counts_per_m: float = 1e6
+    a_max: float = 1.0
+    v_max: float = 0.4
+    distance: float = 1.5
+    excitation: str = "trapezoid"
+    record_s: float = 8.0
+    window_s: float | None = None
+    """Residual windows after each move, s [two periods of the slowest designed mode]."""
+    signals: tuple[str, ...] = ("theta", "eta")
+    fmax: float = 60.0
+    robust: str | None = None
+    tol: float = 0.05
+    max_modes: int = 4
+    min_share: float = 0.02
+    table: str = "drive_table.h"
+    margin_s: float = 0.5
+    """Lead of a computed move's first tick over the stream when it is added."""
+
+
+@dataclass
+class Calibration:
+    """What the session measured and chose; ``to_json`` keys are the command's contract."""
+
+    options: CalibrateOptions
+    excitation_ticks: int = 0
+    record: tuple[np.ndarray, np.ndarray] | None = None
+    identification: Identification | None = None
+    designed: np.ndarray | None = None
+    choice: DesignChoice | None = None
+    table_summary: dict[str, Any] = field(default_factory=dict)
+    cancel_ticks: int = 0
+    windows: dict[str, tuple[int, int]] = field(default_factory=dict)
+    """Stream ticks (first, last) of each measured window: before, rest, after."""
+    measured: dict[str, dict[str, float]] = field(default_factory=dict)
+    traces: dict[str, np.ndarray] = field(default_factory=dict)
+    compute_s: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        o = self.options
+        ident, ch = self.identification, self.choice
+        out: dict[str, Any] = {
+            "excitation": {"name": o.excitation, "ticks": self.excitation_ticks,
+                           "distance_m": o.distance, "a_max": o.a_max, "v_max": o.v_max},
+            "record": {"seconds": o.record_s, "rate_hz": o.rate, "signals": list(o.signals)},
+            "modes": None, "uncertainty": None, "design": None,
+            "table": o.table if self.table_summary else None,
+            "residual_before": self.measured.get("before"),
+            "residual_after": self.measured.get("after"),
+            "rest_before_shaped": self.measured.get("rest"),
+            "reduction": None,
+            "compute_s": self.compute_s,
+        }
+        if ident is not None:
+            out["modes"] = ident.to_json()
+            u = COVERAGE_K * ident.freqs_std
+            out["uncertainty"] = {"freqs_90_rad_s": _finite(u),
+                                  "relative_90": _finite(u / ident.freqs),
+                                  "k": COVERAGE_K}
+        if ch is not None and self.designed is not None:
+            out["design"] = {"robust": ch.robust, "band": list(ch.band),
+                             "freqs": ch.freqs.tolist(), "zeta": ch.zetas.tolist(),
+                             "modes_used": self.designed.tolist(),
+                             "tau_a": ch.move.tau_a, "T": ch.move.T, "reason": ch.reason,
+                             "insensitive_ranges": {k: [list(r) for r in v]
+                                                    for k, v in ch.ranges.items()},
+                             "times": ch.times, "cancel_ticks": self.cancel_ticks}
+        b, a = self.measured.get("before"), self.measured.get("after")
+        if b and a:
+            out["reduction"] = {k: (1 - a[k] / b[k]) if b[k] > 0 else None for k in b}
+        return out
+
+
+def _finite(a: np.ndarray) -> list[float | None]:
+    return [float(x) if np.isfinite(x) else None for x in np.asarray(a, dtype=float)]
+
+
+def excitation_table(o: CalibrateOptions) -> StreamTable:
+    """The excitation move as targets at the drive's rate (counts from 0).
+
+    Parameters
+    ----------
+    o : CalibrateOptions
+
+    Returns
+    -------
+    StreamTable
+    """
+    prof = excitation(o.excitation, o.a_max, o.v_max, o.distance, o.rate)
+    return table_from_profile(prof, o.rate, o.counts_per_m, o.a_max, o.v_max,
+                              f"excitation {o.excitation}")
+
+
+def _wait_feedback(br: SegmentBridge, tick: int, timeout: float = 60.0) -> None:
+    """Until the drive's TPDOs of stream tick ``tick`` are in (or the stream stopped)."""
+    br.wait_tick(tick)
+    deadline = time.monotonic() + timeout
+    while br.fb.last_cycle < (br.stream_cycle0 or 0) + tick:
+        if br._done.is_set() and br.tick < tick:
+            raise StreamStopped(f"the stream stopped before tick {tick}")
+        if time.monotonic() > deadline:
+            raise StreamStopped(f"no feedback for tick {tick} within {timeout:g} s")
+        time.sleep(0.002)
+
+
+def _window(br: SegmentBridge, first: int, last: int, names: tuple[str, ...]) -> dict[str, Any]:
+    ticks = np.arange(first, last + 1)
+    return {n: br.sensor(SIGNALS[n][0], ticks) for n in names}
+
+
+def _figures(trace: dict[str, np.ndarray], what: str) -> dict[str, float]:
+    """max |y| and rms of each signal over a window; a window with a lost sample is refused."""
+    out: dict[str, float] = {}
+    for n, y in trace.items():
+        if not np.all(np.isfinite(y)):
+            raise StreamStopped(f"{int(np.sum(~np.isfinite(y)))} of {y.size} {n} samples of "
+                                f"the {what} window were lost: its residual is not measured")
+        out[n] = float(np.max(np.abs(y)))
+        out[f"{n}_rms"] = float(np.sqrt(np.mean(y**2)))
+    return out
+
+
+def _add_when_ready(br: SegmentBridge, o: CalibrateOptions, build: Any) -> tuple[int, Any]:
+    """Add the segment ``build(start_tick)`` returns, at a start tick still ahead of the stream."""
+    lead = max(int(o.margin_s * o.rate), 1)
+    for _ in range(8):
+        start = br.tick + lead
+        counts, extra = build(start)
+        try:
+            br.add(start, counts)
+            return start, extra
+        except SegmentLate:
+            lead *= 2                  # the host was slower than the margin: plan further ahead
+    raise StreamStopped("could not plan a move ahead of the stream (host too slow)")
+
+
+def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTable) -> Any:
+    """The planner thread of the session (see the module docstring), filling ``result``.
+
+    Parameters
+    ----------
+    o : CalibrateOptions
+    result : Calibration
+        Filled as the session goes.
+    first : StreamTable
+        The excitation (the stream's first segment).
+
+    Returns
+    -------
+    callable
+        ``planner(bridge)`` for :class:`~msic_hil.segments.SegmentBridge`.
+    """
+    def planner(br: SegmentBridge) -> None:
+        from msic.plant.identify import identify, make_record
+
+        rate = o.rate
+        K = first.ticks_total
+        result.excitation_ticks = K
+        n_rec = int(round(o.record_s * rate))
+        _wait_feedback(br, K + n_rec)
+        t0 = time.perf_counter()
+        rec = _window(br, K + 1, K + n_rec, o.signals)
+        for n, y in rec.items():
+            if not np.all(np.isfinite(y)):
+                raise StreamStopped(f"{int(np.sum(~np.isfinite(y)))} {n} samples of the record "
+                                    "were lost (bus errors): record again")
+        t = np.arange(n_rec) / rate
+        record = make_record(t, np.vstack([rec[n] for n in o.signals]), o.signals)
+        result.record = (t, record.signals)
+        ident = identify(record, fmax=min(o.fmax, 0.8 * np.pi * rate))
+        result.identification = ident
+        keep = select_modes(ident.amplitudes, o.min_share, o.max_modes)
+        result.designed = keep
+        w = ident.freqs[keep]
+        z = np.clip(ident.zetas[keep], 0.0, 0.99)     # an undamped mode fits zeta ~ +-1e-9
+        u = COVERAGE_K * ident.freqs_std[keep] / w
+        u = np.where(np.isfinite(u), u, 0.5)           # no estimate: assume it poorly known
+        choice = choose_design(w, z, u, o.a_max, o.v_max, o.distance, o.tol, o.robust)
+        result.choice = choice
+        from msic_codegen.service import TableSpec, generate
+
+        gen = generate(TableSpec(rate=int(rate), freqs=tuple(w), zetas=tuple(z),
+                                 a_max=o.a_max, v_max=o.v_max, distance=o.distance,
+                                 robust=choice.robust, band=choice.band,
+                                 counts_per_m=o.counts_per_m))
+        atomic_write_text(o.table, gen.text, "table")
+        result.table_summary = gen.summary
+        shaped = load_table(o.table)
+        result.compute_s = time.perf_counter() - t0
+        win = max(int(np.ceil((o.window_s or 2 * 2 * np.pi / w.min()) * rate)), 1)
+        result.windows["before"] = (K + 1, K + win)
+        here = int(br.targets[K])
+        # through tick K + 1: the axis stops during the tick after its last move target
+        history = axis_profile(np.asarray(br.targets[:K + 2]), o.counts_per_m, rate)
+
+        def back(start: int) -> tuple[np.ndarray, int]:
+            mv = cancel_move(history, w, z, start / rate, rate, o.a_max, o.v_max,
+                             distance=-here / o.counts_per_m)
+            tab = table_from_profile(mv.profile, rate, o.counts_per_m)
+            return here + tab.position_counts, tab.ticks_total
+
+        start_c, n_c = _add_when_ready(br, o, back)
+        result.cancel_ticks = n_c
+        rest = (start_c + n_c + 1, start_c + n_c + win)
+        result.windows["rest"] = rest
+        start_s = rest[1] + 1
+        br.add(start_s, shaped.position_counts - shaped.position_counts[0])
+        K_s = shaped.ticks_total
+        result.windows["after"] = (start_s + K_s + 1, start_s + K_s + win)
+        _wait_feedback(br, start_s + K_s + win)
+        for name, (a, b) in result.windows.items():
+            trace = _window(br, a, b, o.signals)
+            result.traces[name] = np.vstack([trace[n] for n in o.signals])
+            result.measured[name] = _figures(trace, name)
+
+    return planner
+
+
+def check_signals(o: CalibrateOptions, has_sensors: bool) -> None:
+    """Refuse, before any motion, a session that could not measure what it needs.
+
+    Parameters
+    ----------
+    o : CalibrateOptions
+    has_sensors : bool
+        Whether the drive's EDS (and the drive, by SDO) has the sensor objects.
+
+    Raises
+    ------
+    BusError
+        No sensor objects.
+    DesignError
+        An unknown signal name.
+    """
+    for n in o.signals:
+        if n not in SIGNALS:
+            raise DesignError("signal", n, "one of " + ", ".join(
+                f"{k} ({v[1]})" for k, v in SIGNALS.items()))
+    if not has_sensors:
+        raise BusError("signal", ",".join(o.signals) or "none",
+                       "a drive with the sensor objects 0x2000 (swing angle) and 0x2001 (wall "
+                       "elevation) and the SYNC counter 0x2002; this drive's EDS has none",
+                       "record the free response with an external sensor and identify it "
+                       "with `msic identify`, then `msic-codegen --from`")
+
+
+def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = None,
+                **kwargs: Any) -> tuple[Calibration, Any, SegmentBridge]:
+    """The whole session on ``bus``: the stream, then what it measured.
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        The bus the drive is on.
+    o : CalibrateOptions
+    bridge_options : BridgeOptions
+        The stream's (``relative`` is forced on: the session starts wherever the drive is).
+    od : ObjectDictionary, optional
+        The drive's EDS [the virtual drive's].
+    **kwargs
+        Passed to :class:`~msic_hil.segments.SegmentBridge` (logger, interrupt, sync_bus).
+
+    Returns
+    -------
+    (Calibration, Summary, SegmentBridge)
+        The result (complete when the summary has no ``stop_reason``), the stream's
+        summary and the bridge (for a plot).
+    """
+    from dataclasses import replace
+
+    first = excitation_table(o)
+    result = Calibration(o)
+    opts = replace(bridge_options, relative=True)
+    br = SegmentBridge(bus, first, calibrate_planner(o, result, first), opts, od=od, **kwargs)
+    summary = br.run()
+    return result, summary, br

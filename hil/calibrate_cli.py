@@ -1,0 +1,199 @@
+"""``msic-hil calibrate``: excite, record, identify, design, write the table, verify, in one go."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+
+import can
+import click
+
+from msic.core.robust import ROBUST_VARIANTS
+from msic.errors import InputError, MsicError, check_positive
+from msic.io.atomic import check_output_path
+from msic.studies.excitation import EXCITATIONS
+
+from . import od as O
+from .axis import DriveConfig
+from .bridge import BridgeOptions
+from .busopen import DEFAULT_BITRATE, choose_bus
+from .calibrate import SIGNALS, CalibrateOptions, check_signals, run_session
+from .embedded import EmbeddedDrive
+from .plant_config import config_from_options, plant_options
+
+__all__ = ["calibrate_cmd"]
+
+
+@click.command("calibrate")
+@click.option("--interface", default=None,
+              help="python-can interface (socketcan, ...). Default: the virtual drive in this "
+                   "process.")
+@click.option("--channel", default=None, help="Channel, e.g. vcan0.")
+@click.option("--bitrate", type=int, default=None, help=f"Bus bitrate [{DEFAULT_BITRATE}].")
+@click.option("--node", type=int, default=1, show_default=True, help="Drive node ID.")
+@click.option("--eds", type=click.Path(dir_okay=False), default=None,
+              help="The drive's EDS [hil/msic_drive.eds]; its sensor objects are what is "
+                   "recorded.")
+@click.option("--rate", type=float, default=1000.0, show_default=True,
+              help="Drive ticks per second (the table's rate).")
+@click.option("--counts-per-m", type=float, default=DriveConfig.counts_per_m,
+              show_default=True, help="The drive's position scale.")
+@click.option("--a-max", type=float, default=1.0, show_default=True,
+              help="Acceleration of every move, m/s^2 (the drive's own limit still guards).")
+@click.option("--v-max", type=float, default=0.4, show_default=True,
+              help="Velocity of every move, m/s.")
+@click.option("--distance", type=float, default=1.5, show_default=True,
+              help="The excitation's and the shaped move's travel, m.")
+@click.option("--excitation", type=click.Choice(list(EXCITATIONS)), default="trapezoid",
+              show_default=True,
+              help="; ".join(f"{k}: {v.description}" for k, v in EXCITATIONS.items()) + ".")
+@click.option("--record", "record_s", type=float, default=8.0, show_default=True,
+              help="Seconds of free response recorded after the excitation.")
+@click.option("--window", "window_s", type=float, default=None,
+              help="Residual window after each move, s [two periods of the slowest mode].")
+@click.option("--signal", "signals", multiple=True, type=click.Choice(list(SIGNALS)),
+              help="Sensor objects recorded (repeat) [all]: " + "; ".join(
+                  f"{k}: {v[1]}" for k, v in SIGNALS.items()) + ".")
+@click.option("--fmax", type=float, default=60.0, show_default=True,
+              help="Highest mode looked for, rad/s.")
+@click.option("--robust", type=click.Choice(["auto", *ROBUST_VARIANTS]), default="auto",
+              show_default=True,
+              help="auto: the fastest whose 5 % insensitive range covers the modes' 90 % "
+                   "uncertainty (ZV, then ZVD, then EI over it).")
+@click.option("--max-modes", type=int, default=4, show_default=True,
+              help="Most modes designed for (the strongest).")
+@click.option("-o", "--output", "table", default="drive_table.h", show_default=True,
+              type=click.Path(dir_okay=False), help="The drive table written.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="PNG: the record's spectrum with the modes, the residuals before and after.")
+@click.option("--response-timeout", type=float, default=5.0, show_default=True,
+              help="Seconds to wait for the drive's answers.")
+@click.option("--drive-a-max", type=float, default=DriveConfig.a_max, show_default=True,
+              help="In-process drive: its own acceleration limit, m/s^2.")
+@click.option("--drive-v-max", type=float, default=DriveConfig.v_max, show_default=True,
+              help="In-process drive: its own velocity limit, m/s.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
+@plant_options
+def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | None, node: int,
+                  eds: str | None, rate: float, counts_per_m: float, a_max: float,
+                  v_max: float, distance: float, excitation: str, record_s: float,
+                  window_s: float | None, signals: tuple[str, ...], fmax: float, robust: str,
+                  max_modes: int, table: str, plot_path: str | None, response_timeout: float,
+                  drive_a_max: float, drive_v_max: float, as_json: bool,
+                  crane: tuple[str, ...], n_slosh: int, zeta: str | None,
+                  freqs: str | None) -> None:
+    """From an unknown load to a still one, through the drive, in one stream.
+
+    Plays an excitation move, records the drive's sensor objects (swing angle,
+    wall elevation), identifies the modes and their uncertainty, chooses the
+    robust variant that covers it, writes the drive table (-o), brings the load
+    back to rest at the start, plays the table and reports the residual after
+    the excitation and after the shaped move, measured by the drive.  Nothing
+    of the crane is told to it: the --crane options only set up the in-process
+    virtual drive's simulated crane (its "unknown" load).
+    """
+    try:
+        check_output_path(table, "output")
+        if plot_path:
+            check_output_path(plot_path, "plot")
+        if not 1 <= node <= 127:
+            raise InputError("node", node, "a CANopen node ID 1..127")
+        for name, value, unit in (("rate", rate, "Hz"), ("a-max", a_max, "m/s^2"),
+                                  ("v-max", v_max, "m/s"), ("distance", distance, "m"),
+                                  ("record", record_s, "s"), ("fmax", fmax, "rad/s"),
+                                  ("counts-per-m", counts_per_m, "counts/m")):
+            check_positive(name, value, unit)
+        if window_s is not None:
+            check_positive("window", window_s, "s")
+        if not 0 < response_timeout <= 3600:
+            raise InputError("response-timeout", response_timeout, "seconds in (0, 3600]")
+        if rate != round(rate):
+            raise InputError("rate", rate, "a whole number of ticks per second")
+        o = CalibrateOptions(rate=rate, counts_per_m=counts_per_m, a_max=a_max, v_max=v_max,
+                             distance=distance, excitation=excitation, record_s=record_s,
+                             window_s=window_s, signals=signals or tuple(SIGNALS), fmax=fmax,
+                             robust=None if robust == "auto" else robust,
+                             max_modes=max_modes, table=table)
+        od = O.load_od(node, eds)
+        check_signals(o, O.has_sensors(od))          # before anything moves
+        choice = choose_bus(interface, channel, bitrate)
+        plant = config_from_options(crane, n_slosh, zeta, freqs).build() if choice.embedded \
+            else None
+        opts = BridgeOptions(node=node, sync="kernel" if choice.interface == "socketcan"
+                             else "bridge",
+                             speedup=float("inf") if choice.embedded else 1.0,
+                             bitrate=float(choice.bitrate or DEFAULT_BITRATE),
+                             handshake_timeout_s=response_timeout,
+                             feedback_timeout_s=response_timeout,
+                             ramp_timeout_s=max(30.0, 6 * response_timeout))
+        drive_cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m,
+                                a_max=drive_a_max, v_max=drive_v_max)
+    except MsicError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    interrupt = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupt.set())
+    click.echo(f"calibrating over {choice.description}: {excitation} excitation over "
+               f"{distance:g} m, {record_s:g} s of {', '.join(o.signals)} recorded", err=True)
+    try:
+        if choice.embedded:
+            emb = EmbeddedDrive(drive_cfg, plant, channel=choice.channel, eds=eds)  # type: ignore[arg-type]
+            with emb as bus:
+                result, summary, br = run_session(bus, o, opts, od, interrupt=interrupt)
+        else:
+            bus = choice.open()
+            try:
+                result, summary, br = run_session(bus, o, opts, od, interrupt=interrupt)
+            finally:
+                bus.shutdown()
+    except (can.CanError, OSError) as exc:
+        click.echo(f"error: bus {choice.description}: {exc}", err=True)
+        sys.exit(1)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    err = br.planner_error
+    if isinstance(err, MsicError):
+        click.echo(f"error: {err}", err=True)
+        sys.exit(2)
+    if err is not None and not summary.stop_reason:
+        raise err
+    if plot_path and result.record is not None:
+        from .calibrate_plot import plot_calibration
+
+        plot_calibration(result, plot_path)
+    out = result.to_json()
+    out["plot"] = plot_path
+    out["stream"] = {k: v for k, v in summary.to_json().items()
+                     if not k.startswith(("residual", "predicted", "table_residual"))}
+    if as_json:
+        click.echo(json.dumps(out))
+    else:
+        click.echo(_text(out))
+    if summary.stop_reason:
+        click.echo(f"stopped: {summary.stop_reason} (at tick {summary.stopped_at_tick}; the "
+                   "drive was brought to rest)", err=True)
+        sys.exit(1)
+
+
+def _text(j: dict) -> str:
+    lines = []
+    m, d = j["modes"], j["design"]
+    if m:
+        u = j["uncertainty"]["relative_90"]
+        lines.append("identified: " + ", ".join(
+            f"{f:.4f} rad/s (zeta {z:.3g}, +-{x * 100:.3g} %)" if x is not None else
+            f"{f:.4f} rad/s (zeta {z:.3g})" for f, z, x in zip(m["freqs"], m["zeta"], u,
+                                                             strict=True)))
+    if d:
+        lines.append(f"design: {d['robust']} on {len(d['freqs'])} modes, tau_a "
+                     f"{d['tau_a']:.3f} s, T {d['T']:.3f} s ({d['reason']})")
+        lines.append(f"table: {j['table']}")
+    b, a, r = j["residual_before"], j["residual_after"], j["reduction"]
+    if b and a and r:
+        for k, unit in (("theta", "rad"), ("eta", "m")):
+            if k in b:
+                lines.append(f"residual {k}: {b[k]:.4g} {unit} after the excitation, "
+                             f"{a[k]:.4g} {unit} after the shaped move ({r[k]:.1%} less)")
+    return "\n".join(lines)

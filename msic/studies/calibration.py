@@ -1,0 +1,160 @@
+"""From identified modes to a design: which modes, and which robust variant for their error.
+
+Input shaping's rule of thumb (Singhose; the paper's section 4.4): a shaper is as
+good as the frequencies it is designed for, so the variant must be robust over
+the frequencies' uncertainty.  Here that is decided by the paper's own measure,
+the insensitive range at a residual tolerance (5 %: the sensitivity curve of
+section 4.4 / Figure 13, :func:`msic.core.robust.insensitive_range`), computed
+for each candidate's fastest move:
+
+1. the modes designed for: those carrying at least ``min_share`` of the
+   strongest mode's amplitude in some signal (the paper designs for the swing and
+   the first sloshing modes; a mode a sensor barely sees adds steps and time
+   for nothing), at most ``max_modes``, the strongest kept;
+2. the variant: the first of ZV (Eq. 6-7), ZVD (Eq. 12-13) and EI (section
+   4.4.2, its band the uncertainty itself) whose insensitive range covers
+   every designed mode's interval ``w (1 +- u)``; ZV is the fastest, so it is
+   chosen whenever the modes are known well enough for it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from msic.core.move import Move, plan_move
+from msic.core.robust import ROBUST_VARIANTS, insensitive_range
+from msic.errors import DesignError, check_choice
+from msic.io.spec import DesignSpec
+from msic.types import FloatArray
+
+__all__ = ["DesignChoice", "EI_MIN_BAND", "choose_design", "select_modes"]
+
+EI_MIN_BAND = 0.05
+"""EI's band is never narrower than +-5 %: closer virtual frequencies make a near-singular
+solve (Eq. 7) and a slow move for no robustness gained over ZVD."""
+
+
+@dataclass(frozen=True)
+class DesignChoice:
+    """The chosen variant, its move, and every candidate's insensitive ranges."""
+
+    robust: str
+    band: tuple[float, float]
+    move: Move
+    freqs: FloatArray
+    zetas: FloatArray
+    uncertainty: FloatArray
+    """Relative half-width ``u`` of each mode's interval, as given."""
+    ranges: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    """Per candidate tried: (lo, hi) insensitive range of each mode."""
+    times: dict[str, float] = field(default_factory=dict)
+    """Per candidate tried: its move time T, s."""
+    reason: str = ""
+
+
+def select_modes(amplitudes: ArrayLike, min_share: float = 0.02,
+                 max_modes: int = 4) -> np.ndarray:
+    """Indices (ascending) of the modes worth designing for.
+
+    Parameters
+    ----------
+    amplitudes : array_like
+        (signals, modes) amplitudes as identified.
+    min_share : float
+        Least share of the strongest mode's amplitude in some signal.
+    max_modes : int
+        Most modes kept (the strongest).
+
+    Returns
+    -------
+    ndarray
+        Mode indices.
+
+    Raises
+    ------
+    DesignError
+        No mode, or a share or count out of range.
+    """
+    amp = np.atleast_2d(np.asarray(amplitudes, dtype=float))
+    if not 0 <= min_share < 1:
+        raise DesignError("min_share", min_share, "a fraction in [0, 1)")
+    if isinstance(max_modes, bool) or not isinstance(max_modes, int) or max_modes < 1:
+        raise DesignError("max_modes", max_modes, "a positive integer")
+    if amp.size == 0:
+        raise DesignError("modes", "none identified", "at least one mode to design for")
+    peak = np.max(amp, axis=1, keepdims=True)
+    share = np.max(amp / np.where(peak > 0, peak, 1.0), axis=0)
+    keep = np.flatnonzero(share >= min_share)
+    keep = keep[np.argsort(-share[keep])[:max_modes]]
+    return np.sort(keep)
+
+
+def choose_design(freqs: ArrayLike, zetas: ArrayLike, uncertainty: ArrayLike, a_max: float,
+                  v_max: float, distance: float, tol: float = 0.05,
+                  robust: str | None = None) -> DesignChoice:
+    """The fastest of ZV, ZVD, EI whose insensitive range covers ``w (1 +- u)`` of every mode.
+
+    Parameters
+    ----------
+    freqs, zetas : array_like
+        The modes designed for (rad/s) and their damping ratios.
+    uncertainty : array_like
+        Relative half-width of each frequency's interval (e.g. its 90 % bound / w).
+    a_max, v_max, distance : float
+        The move: limits (m/s^2, m/s) and travel (m).
+    tol : float
+        Residual tolerance of the insensitive range (0.05: 5 %).
+    robust : str, optional
+        Force this variant (the ranges are still reported).
+
+    Returns
+    -------
+    DesignChoice
+
+    Raises
+    ------
+    DesignError
+        Bad modes or limits; or no variant covering the uncertainty (then EI over the
+        uncertainty is returned if it can be designed, with the reason saying so).
+    """
+    w = np.asarray(freqs, dtype=float)
+    z = np.broadcast_to(np.asarray(zetas, dtype=float), w.shape).copy()
+    u = np.broadcast_to(np.asarray(uncertainty, dtype=float), w.shape).copy()
+    if not np.all(np.isfinite(u) & (u >= 0)):
+        raise DesignError("uncertainty", u.tolist(), "finite relative half-widths >= 0")
+    if robust is not None:
+        check_choice("robust", robust, ROBUST_VARIANTS)
+    half = float(max(np.max(u) * 1.5, EI_MIN_BAND))
+    bands = {"zv": (-0.3, 0.5), "zvd": (-0.3, 0.5), "ei": (-half, half)}
+    order = [robust] if robust else ["zv", "zvd", "ei"]
+    ranges: dict[str, list[tuple[float, float]]] = {}
+    times: dict[str, float] = {}
+    chosen: tuple[str, Move] | None = None
+    for name in order:
+        dm = DesignSpec(tuple(w), tuple(z), name, None, bands[name]).modes()
+        move = plan_move(dm, a_max, v_max, distance)
+        stage = move.stage.profile
+        rr = [insensitive_range(stage, float(wi), tol, float(zi)) for wi, zi in zip(w, z,
+                                                                                    strict=True)]
+        ranges[name] = [(r.lo, r.hi) for r in rr]
+        times[name] = float(move.T)
+        covers = all(r.lo <= -ui and r.hi >= ui for r, ui in zip(rr, u, strict=True))
+        if covers or robust:
+            chosen = (name, move)
+            break
+        chosen = (name, move)          # the last tried stands if none covers
+    assert chosen is not None
+    name, move = chosen
+    worst = float(np.max(u)) if u.size else 0.0
+    if robust:
+        reason = f"{name} as asked"
+    elif all(r[0] <= -ui and r[1] >= ui for r, ui in zip(ranges[name], u, strict=True)):
+        reason = (f"{name}: its {tol:.0%} insensitive range covers every mode's uncertainty "
+                  f"(worst +-{worst:.3%})")
+    else:
+        reason = (f"no variant's {tol:.0%} insensitive range covers +-{worst:.3%}: EI over it "
+                  "is the most robust tried; identify on a longer or cleaner record")
+    return DesignChoice(name, bands[name], move, w, z, u, ranges, times, reason)

@@ -1,0 +1,170 @@
+"""``msic-hil calibrate``: the cancelling move, the design choice, the excitations, and the
+session on a virtual drive whose crane the command is not told."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from msic.baselines.torb import torb
+from msic.core.cancel import cancel_move
+from msic.core.robust import insensitive_range
+from msic.errors import DesignError
+from msic.plant.crane import CraneParams
+from msic.plant.slosh_model import modal_model
+from msic.studies.calibration import choose_design, select_modes
+from msic.studies.excitation import chirp
+from msic_hil import od as O
+from msic_hil.cli import main
+
+RATE = 1000
+
+
+def _per_tick(profile, rate: int) -> np.ndarray:
+    """The profile's acceleration on each tick from its start (it is tick-aligned)."""
+    n = int(round(profile.duration * rate))
+    return profile.accel(profile.t[0] + (np.arange(n) + 0.5) / rate)
+
+
+@pytest.mark.parametrize("distance", [0.0, -1.5])
+def test_cancel_move_brings_every_mode_to_rest_by_an_independent_zoh(distance, zoh_residual):
+    rng = np.random.default_rng(7)
+    w = np.sort(rng.uniform(3.0, 20.0, 3))
+    z = np.array([0.0, 0.01, 0.0])
+    hist = torb(1.0, 0.4, 1.5).profile
+    t0 = round((hist.t[-1] + 3.217) * RATE) / RATE
+    mv = cancel_move(hist, w, z, t0, RATE, 1.0, 0.4, distance)
+    p = mv.profile
+    # on the tick grid, within the limits, at rest at the end, displaced as asked
+    assert abs(p.t[0] * RATE - round(p.t[0] * RATE)) < 1e-9
+    assert mv.ticks_per_step == round((p.t[1] - p.t[0]) * RATE)
+    assert p.a_peak <= 1.0 and np.max(np.abs(p.v_edges)) <= 0.4 * (1 + 1e-12)
+    assert abs(p.v_end) < 1e-12 and abs(p.x_end - distance) < 1e-12
+    acc = np.concatenate((_per_tick(hist, RATE), np.zeros(round(t0 * RATE) - round(hist.t[-1]
+                                                                                   * RATE)),
+                          _per_tick(p, RATE)))
+    before = zoh_residual(_per_tick(hist, RATE), RATE, w, z, 0.4)
+    after = zoh_residual(acc, RATE, w, z, 0.4)
+    assert before > 0.05                           # the load swings after the trapezoid
+    assert after < 1e-9                            # and is still after the cancelling move
+    assert np.all(mv.after < 1e-9 * mv.before)
+
+
+def test_cancel_move_refuses_a_moving_jib_and_impossible_limits():
+    hist = torb(1.0, 0.4, 1.5).profile
+    with pytest.raises(DesignError, match="t0"):
+        cancel_move(hist, [4.0], None, 1.0, RATE, 1.0, 0.4)
+    with pytest.raises(DesignError, match="max_duration"):
+        cancel_move(hist, [4.0], None, 6.0, RATE, 1.0, 0.4, distance=-1.5, max_duration=0.5)
+
+
+def test_choose_design_zv_when_known_and_robust_when_not():
+    w, z = np.array([4.65, 6.47]), np.zeros(2)
+    sure = choose_design(w, z, [1e-4, 1e-4], 1.0, 0.4, 1.5)
+    assert sure.robust == "zv" and "covers" in sure.reason
+    unsure = choose_design(w, z, [0.06, 0.06], 1.0, 0.4, 1.5)
+    assert unsure.robust != "zv"
+    assert unsure.move.T > sure.move.T              # robustness costs time
+    # what was chosen covers the uncertainty, by the paper's insensitive range itself
+    for wi in w:
+        r = insensitive_range(unsure.move.stage.profile, wi, 0.05)
+        assert r.lo <= -0.06 and r.hi >= 0.06
+    # ZV's own range is narrower than 6 %: that is why it was not chosen
+    assert any(lo > -0.06 or hi < 0.06 for lo, hi in unsure.ranges["zv"])
+    forced = choose_design(w, z, [0.06, 0.06], 1.0, 0.4, 1.5, robust="zv")
+    assert forced.robust == "zv" and forced.reason == "zv as asked"
+
+
+def test_select_modes_keeps_the_strong_ones():
+    amp = np.array([[1.0, 0.5, 0.01, 0.3], [0.02, 1.0, 0.015, 0.001]])
+    assert select_modes(amp, 0.02).tolist() == [0, 1, 3]
+    assert select_modes(amp, 0.02, max_modes=2).tolist() == [0, 1]
+    with pytest.raises(DesignError, match="max_modes"):
+        select_modes(amp, 0.02, max_modes=0)
+
+
+def test_chirp_within_limits_and_at_rest():
+    p = chirp(1.0, 0.4, RATE)
+    assert p.a_peak <= 1.0 + 1e-12 and np.max(np.abs(p.v_edges)) <= 0.4 + 1e-12
+    assert abs(p.v_end) < 1e-12
+    assert max(p.a_peak, np.max(np.abs(p.v_edges)) / 0.4) > 0.999   # one limit reached
+
+
+def _random_crane(seed: int) -> tuple[float, float]:
+    """A fill level and link length drawn in the paper's ranges: h/W 0.1-0.4, l/H 1-4."""
+    rng = np.random.default_rng(seed)
+    prm = CraneParams()
+    return (float(rng.uniform(0.1, 0.4) * prm.W), float(rng.uniform(1.0, 4.0) * prm.H))
+
+
+@pytest.mark.parametrize("seed", [2026])
+def test_calibrate_an_unknown_crane_in_one_command(seed, tmp_path):
+    """The crane (seeded) is passed only to the in-process drive's simulator (--crane); the
+    session identifies it through the drive's sensor objects, writes the table, and the shaped
+    move's residual sloshing is >= 85 % below the excitation's (the paper's Table 2)."""
+    h, length = _random_crane(seed)
+    table, png = tmp_path / "t.h", tmp_path / "c.png"
+    res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--crane", f"h={h}",
+                                    "--crane", f"l={length}", "-o", str(table), "--plot",
+                                    str(png), "--json"])
+    assert res.exit_code == 0, res.output
+    j = json.loads(res.stdout)
+    for key in ("modes", "uncertainty", "design", "table", "residual_before",
+                "residual_after", "reduction", "plot"):
+        assert key in j
+    assert j["reduction"]["eta"] >= 0.85 and j["reduction"]["theta"] >= 0.85
+    assert j["residual_after"]["eta"] < 0.15 * j["residual_before"]["eta"]
+    # the modes found are the drive's crane's (the truth the command never saw)
+    truth = modal_model(CraneParams().with_(h=h, l=length), 6).freqs
+    for f in j["design"]["freqs"]:
+        assert np.min(np.abs(truth / f - 1)) < 1e-3
+    assert j["design"]["robust"] in ("zv", "zvd", "ei")
+    assert j["stream"]["stop_reason"] is None and j["stream"]["frames_lost"] == 0
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+    # the table written is a valid msic-codegen header for the identified modes
+    from msic_codegen.cli import main as codegen
+
+    v = CliRunner().invoke(codegen, ["validate", str(table)])
+    assert v.exit_code == 0, v.output
+    text = table.read_text()
+    assert f"{j['design']['freqs'][0]:.6g}"[:5] in text
+
+
+def _plain_eds(tmp_path: Path) -> Path:
+    text = O.eds_path().read_text()
+    for index in range(0x2000, 0x2013):
+        text = re.sub(rf"\[{index:04X}(sub\d+)?\][^\[]*", "", text)
+        text = re.sub(rf"^\d+=0x{index:04X}\r?\n", "", text, flags=re.M)
+    eds = tmp_path / "plain402.eds"
+    eds.write_text(text)
+    return eds
+
+
+def test_a_drive_without_sensors_is_refused_before_any_motion(tmp_path, monkeypatch):
+    import msic_hil.calibrate_cli as cli
+
+    def no_bus(*a, **k):                # reaching the bus would mean moving
+        raise AssertionError("the bus was opened")
+
+    monkeypatch.setattr(cli, "choose_bus", no_bus)
+    res = CliRunner().invoke(main, ["calibrate", "--eds", str(_plain_eds(tmp_path)),
+                                    "-o", str(tmp_path / "t.h")])
+    assert res.exit_code == 2
+    assert "error: signal=theta,eta: a drive with the sensor objects 0x2000" in res.stderr
+    assert not (tmp_path / "t.h").exists()
+
+
+@pytest.mark.parametrize("args, word", [
+    (["--record", "0"], "record=0"),
+    (["--distance", "-1"], "distance=-1"),
+    (["--rate", "100.5"], "rate=100.5"),
+    (["--window", "nan"], "window=nan"),
+])
+def test_calibrate_bad_input_exits_2(args, word, tmp_path):
+    res = CliRunner().invoke(main, ["calibrate", *args, "-o", str(tmp_path / "t.h")])
+    assert res.exit_code == 2 and f"error: {word}" in res.stderr, res.output
