@@ -71,10 +71,17 @@ class DriveConfig:
     bandwidth: float | None = None
     """Position-loop bandwidth (rad/s); None: ideal following."""
     start_counts: int = 0
+    sensor_noise: tuple[float, float] = (0.0, 0.0)
+    """Std of the swing-angle (rad) and wall-elevation (m) sensors' white noise."""
+    noise_seed: int = 0
 
     def __post_init__(self) -> None:
         for name in ("rate", "counts_per_m", "a_max", "v_max"):
             check_positive(name, getattr(self, name))
+        noise = tuple(self.sensor_noise)
+        if len(noise) != 2 or not all(math.isfinite(x) and x >= 0 for x in noise):
+            raise InputError("sensor_noise", list(noise), "two standard deviations >= 0: "
+                             "swing angle (rad), wall elevation (m)")
         if self.bandwidth is not None:
             check_positive("bandwidth", self.bandwidth, "rad/s")
         if not isinstance(self.watchdog_cycles, int) or not 1 <= self.watchdog_cycles <= 255:

@@ -42,7 +42,7 @@ from msic.studies.excitation import excitation
 from .cyclic import StreamStopped
 from .residual import axis_profile
 from .segments import SegmentBridge, SegmentLate
-from .table import StreamTable, load_table, table_from_profile
+from .table import StreamTable, load_table, table_from_profile, table_from_ticks
 
 if TYPE_CHECKING:
     from msic.plant.identify import Identification
@@ -93,6 +93,8 @@ class Calibration:
     choice: DesignChoice | None = None
     table_summary: dict[str, Any] = field(default_factory=dict)
     cancel_ticks: int = 0
+    observed_at: int = 0
+    """The stream tick at which the load's state for the way back was measured."""
     windows: dict[str, tuple[int, int]] = field(default_factory=dict)
     """Stream ticks (first, last) of each measured window: before, rest, after."""
     measured: dict[str, dict[str, float]] = field(default_factory=dict)
@@ -127,7 +129,8 @@ class Calibration:
                              "tau_a": ch.move.tau_a, "T": ch.move.T, "reason": ch.reason,
                              "insensitive_ranges": {k: [list(r) for r in v]
                                                     for k, v in ch.ranges.items()},
-                             "times": ch.times, "cancel_ticks": self.cancel_ticks}
+                             "times": ch.times, "cancel_ticks": self.cancel_ticks,
+                             "state_observed_at_tick": self.observed_at}
         b, a = self.measured.get("before"), self.measured.get("after")
         if b and a:
             out["reduction"] = {k: (1 - a[k] / b[k]) if b[k] > 0 else None for k in b}
@@ -215,6 +218,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
     """
     def planner(br: SegmentBridge) -> None:
         from msic.plant.identify import identify, make_record
+        from msic.plant.modal_observer import observe_state, sensor_gains
 
         rate = o.rate
         K = first.ticks_total
@@ -253,13 +257,37 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         win = max(int(np.ceil((o.window_s or 2 * 2 * np.pi / w.min()) * rate)), 1)
         result.windows["before"] = (K + 1, K + win)
         here = int(br.targets[K])
-        # through tick K + 1: the axis stops during the tick after its last move target
-        history = axis_profile(np.asarray(br.targets[:K + 2]), o.counts_per_m, rate)
+
+        # the way back cancels every mode found (not only those the table is designed for:
+        # its length is no concern, the load's rest before the shaped move is), from their
+        # state measured just before it (msic.plant.modal_observer): a state predicted from
+        # the excitation alone would carry the frequency error as a phase error growing with
+        # the time spent computing
+        w_all, z_all = ident.freqs, np.clip(ident.zetas, 0.0, 0.99)
+        span = np.arange(1, K + n_rec + 1)          # the move and its free response
+        trace = _window(br, 1, K + n_rec, o.signals)
+        y_span = np.vstack([trace[n] for n in o.signals])
+        ok = np.all(np.isfinite(y_span), axis=0)
+        gains = sensor_gains(span[ok] / rate, y_span[:, ok],
+                             axis_profile(np.asarray(br.targets[:K + n_rec + 1]),
+                                          o.counts_per_m, rate), w_all, z_all)
+        weights = 1.0 / np.maximum(ident.residual_rms, 1e-300)
 
         def back(start: int) -> tuple[np.ndarray, int]:
-            mv = cancel_move(history, w, z, start / rate, rate, o.a_max, o.v_max,
-                             distance=-here / o.counts_per_m)
-            tab = table_from_profile(mv.profile, rate, o.counts_per_m)
+            seen = min(br.fb.last_cycle - (br.stream_cycle0 or 0), br.tick)
+            ticks = np.arange(max(seen - n_rec, K) + 1, seen + 1)
+            trace = _window(br, int(ticks[0]), int(ticks[-1]), o.signals)
+            y = np.vstack([trace[n] for n in o.signals])
+            ok = np.all(np.isfinite(y), axis=0)          # a lost frame: its sample left out
+            st = observe_state(ticks[ok] / rate, y[:, ok], gains, w_all, z_all, weights)
+            # in place: a move back to the start would excite the modes as much as the
+            # excitation did, and leave that times the frequency error
+            mv = cancel_move(st, w_all, z_all, start / rate, rate, o.a_max, o.v_max,
+                             min_duration=2 * 2 * np.pi / w_all.min())
+            n = int(round(mv.profile.duration * rate))
+            acc = mv.profile.accel(mv.profile.t[0] + (np.arange(n) + 0.5) / rate)
+            tab = table_from_ticks(acc, rate, o.counts_per_m)   # each tick's as solved
+            result.observed_at = int(ticks[-1])
             return here + tab.position_counts, tab.ticks_total
 
         start_c, n_c = _add_when_ready(br, o, back)
@@ -267,7 +295,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         rest = (start_c + n_c + 1, start_c + n_c + win)
         result.windows["rest"] = rest
         start_s = rest[1] + 1
-        br.add(start_s, shaped.position_counts - shaped.position_counts[0])
+        br.add(start_s, here + shaped.position_counts - shaped.position_counts[0])
         K_s = shaped.ticks_total
         result.windows["after"] = (start_s + K_s + 1, start_s + K_s + win)
         _wait_feedback(br, start_s + K_s + win)

@@ -22,6 +22,7 @@ from .busopen import DEFAULT_BITRATE, choose_bus
 from .calibrate import SIGNALS, CalibrateOptions, check_signals, run_session
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
+from .sensors import noise_pair
 
 __all__ = ["calibrate_cmd"]
 
@@ -74,6 +75,8 @@ __all__ = ["calibrate_cmd"]
               help="In-process drive: its own acceleration limit, m/s^2.")
 @click.option("--drive-v-max", type=float, default=DriveConfig.v_max, show_default=True,
               help="In-process drive: its own velocity limit, m/s.")
+@click.option("--drive-sensor-noise", default=None, metavar="THETA,ETA",
+              help="In-process drive: white noise of its sensors, std rad and m [none].")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @plant_options
 def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | None, node: int,
@@ -81,7 +84,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                   v_max: float, distance: float, excitation: str, record_s: float,
                   window_s: float | None, signals: tuple[str, ...], fmax: float, robust: str,
                   max_modes: int, table: str, plot_path: str | None, response_timeout: float,
-                  drive_a_max: float, drive_v_max: float, as_json: bool,
+                  drive_a_max: float, drive_v_max: float, drive_sensor_noise: str | None,
+                  as_json: bool,
                   crane: tuple[str, ...], n_slosh: int, zeta: str | None,
                   freqs: str | None) -> None:
     """From an unknown load to a still one, through the drive, in one stream.
@@ -129,7 +133,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                              feedback_timeout_s=response_timeout,
                              ramp_timeout_s=max(30.0, 6 * response_timeout))
         drive_cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m,
-                                a_max=drive_a_max, v_max=drive_v_max)
+                                a_max=drive_a_max, v_max=drive_v_max,
+                                sensor_noise=noise_pair(drive_sensor_noise))
     except MsicError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

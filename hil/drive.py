@@ -50,6 +50,7 @@ from .drive_pdo import PdoEngine
 from .drive_resident import ResidentMover
 from .drive_sdo import check_write
 from .plant_stepper import ModalPlant
+from .sensors import Sensors
 
 __all__ = ["RX_OBJECTS", "CanopenDrive", "DriveStats"]
 
@@ -123,6 +124,7 @@ class CanopenDrive:
         self.nmt = NmtSlave(self)
         self.pdos = PdoEngine(self)
         self.resident = ResidentMover(self)
+        self.sensors = Sensors(cfg, self.axis, lambda: self.sync_count)
         self.axis.on_fault.append(self.emcy.on_fault)
         self._rx: dict[int, float] = {}
         self._fresh: set[int] = set()
@@ -132,8 +134,8 @@ class CanopenDrive:
             O.POSITION_ACTUAL: lambda: round(self.axis.position),
             O.VELOCITY_ACTUAL: lambda: round(self.axis.velocity),
             O.FOLLOWING_ERROR: lambda: round(self.axis.following_error),
-            O.SWING_ANGLE: lambda: self.axis.outputs()[0],
-            O.WALL_ELEVATION: lambda: self.axis.outputs()[1],
+            O.SWING_ANGLE: lambda: self.sensors.read(0),
+            O.WALL_ELEVATION: lambda: self.sensors.read(1),
             O.SYNC_COUNTER: lambda: self.sync_count & 0xFFFF,
             O.FAULT_REASON: lambda: int(self.axis.fault_reason),
             O.FAULT_CYCLE: lambda: 0xFFFFFFFF if self.axis.fault_cycle is None

@@ -23,6 +23,7 @@ from .cia402 import State
 from .drive import CanopenDrive
 from .drive_loop import run_drive
 from .plant_config import config_from_options, plant_options
+from .sensors import noise_pair
 
 __all__ = ["ONCE_QUIET_S", "main"]
 
@@ -50,6 +51,11 @@ ONCE_QUIET_S = 1.0
               help="Serve another EDS [hil/msic_drive.eds].")
 @click.option("--bandwidth", type=float, default=None,
               help="Position-loop bandwidth, rad/s [ideal following].")
+@click.option("--sensor-noise", default=None, metavar="THETA,ETA",
+              help="White noise of the sensor objects: std of the swing angle (rad) and the "
+                   "wall elevation (m) [none: exact].")
+@click.option("--noise-seed", type=int, default=0, show_default=True,
+              help="Seed of the sensor noise.")
 @click.option("--sync-timeout", type=float, default=0.1, show_default=True,
               help="Seconds without SYNC after which a moving drive runs on its own clock.")
 @click.option("--once", is_flag=True,
@@ -60,7 +66,8 @@ ONCE_QUIET_S = 1.0
 def main(interface: str | None, channel: str | None, bitrate: int | None, node: int,
          eds: str | None,
          rate: float, counts_per_m: float, a_max: float, v_max: float, watchdog: int,
-         bandwidth: float | None, sync_timeout: float, once: bool, timeout: float | None,
+         bandwidth: float | None, sensor_noise: str | None, noise_seed: int,
+         sync_timeout: float, once: bool, timeout: float | None,
          as_json: bool, crane: tuple[str, ...], n_slosh: int, zeta: str | None,
          freqs: str | None) -> None:
     """Run a virtual CiA 402 servo drive whose axis moves the simulated crane.
@@ -77,7 +84,8 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
         if timeout is not None and not 0 < timeout < float("inf"):
             raise InputError("timeout", timeout, "seconds > 0")
         cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m, a_max=a_max,
-                          v_max=v_max, watchdog_cycles=watchdog, bandwidth=bandwidth)
+                          v_max=v_max, watchdog_cycles=watchdog, bandwidth=bandwidth,
+                          sensor_noise=noise_pair(sensor_noise), noise_seed=noise_seed)
         drive = CanopenDrive(cfg, config_from_options(crane, n_slosh, zeta, freqs).build(),
                              eds)
         plant = drive.axis.plant

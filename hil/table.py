@@ -11,12 +11,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from msic.core.profile import Profile
 from msic.errors import InputError, TableError, check_positive
 from msic.types import IntArray
 
-__all__ = ["INT32", "StreamTable", "load_table", "table_from_profile"]
+__all__ = ["INT32", "StreamTable", "load_table", "table_from_profile", "table_from_ticks"]
 
 INT32 = (-(2**31), 2**31 - 1)
 
@@ -90,6 +91,38 @@ def table_from_profile(profile: Profile, rate: float = 1000.0, counts_per_m: flo
     t = profile.t[0] + np.arange(n + 1) / rate
     counts = np.rint(profile.position(t) * counts_per_m).astype(np.int64)
     return StreamTable(rate, counts_per_m, counts, a_max, v_max, None, source, profile)
+
+
+def table_from_ticks(accel: ArrayLike, rate: float, counts_per_m: float,
+                     source: str = "ticks") -> StreamTable:
+    """Targets under which the drive's axis has acceleration ``accel[k]`` on tick k + 1.
+
+    The drive steps its axis with the second difference of its targets
+    (:func:`msic_hil.residual.axis_accel`), so targets sampled from a continuous
+    profile (:func:`table_from_profile`) play each acceleration change spread over
+    two ticks, half a tick late.  Here the targets are the double sum instead
+    (v_k = v_(k-1) + a_k T, x_k = x_(k-1) + v_k T, from rest at x_0 = 0), rounded
+    to counts: each tick's acceleration is played as given (to the rounding).
+
+    Parameters
+    ----------
+    accel : array_like
+        m/s^2 per tick.
+    rate, counts_per_m : float
+        Ticks per second, position scale.
+    source : str
+        Where it came from.
+
+    Returns
+    -------
+    StreamTable
+        ``accel.size + 1`` targets, the first 0.
+    """
+    a = np.asarray(accel, dtype=np.longdouble)
+    v = np.cumsum(a) / rate
+    x = np.concatenate(([0.0], np.cumsum(v) / rate))
+    counts = np.rint(np.asarray(x * counts_per_m, dtype=float)).astype(np.int64)
+    return StreamTable(rate, counts_per_m, counts, source=source)
 
 
 def load_table(path: str | Path) -> StreamTable:

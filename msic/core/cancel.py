@@ -28,12 +28,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from msic.core.modal import check_modes, modal_state, residual_amplitude, step_terms
+from msic.core.modal import (
+    ModalState,
+    check_modes,
+    modal_state,
+    residual_amplitude,
+    step_terms,
+)
 from msic.core.profile import Profile, steps_profile
 from msic.errors import DesignError, check_positive
 from msic.types import FloatArray
 
-__all__ = ["CancelMove", "cancel_move"]
+__all__ = ["CancelMove", "cancel_move", "free_state"]
 
 MAX_COND = 1e10
 """Step lengths whose system is worse conditioned than this are skipped (near-singular
@@ -60,9 +66,26 @@ def _terms(w: FloatArray, z: FloatArray, s: FloatArray) -> tuple[FloatArray, Flo
     return S / w**2, D / w
 
 
-def _free(q0: FloatArray, qd0: FloatArray, w: FloatArray, z: FloatArray,
-          s: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Free response from (q0, q0') after ``s`` seconds: (len(s), F) each."""
+def free_state(q0: ArrayLike, qd0: ArrayLike, w: ArrayLike, z: ArrayLike,
+               s: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Free response of every mode from (q0, q0') after each of ``s`` seconds (no input).
+
+    Parameters
+    ----------
+    q0, qd0 : array_like
+        Modal states (F,), p = 1.
+    w, z : array_like
+        Frequencies (rad/s), damping ratios (F,).
+    s : array_like
+        Times since the state, s (may be negative: the past of a free oscillation).
+
+    Returns
+    -------
+    (q, qdot) : tuple of ndarray
+        (len(s), F) each.
+    """
+    q0, qd0 = np.asarray(q0, float), np.asarray(qd0, float)
+    w, z = np.asarray(w, float), np.asarray(z, float)
     wd = w * np.sqrt(1.0 - z**2)
     ss = np.asarray(s, float)[:, None]
     e = np.exp(-z * w * ss)
@@ -73,12 +96,13 @@ def _free(q0: FloatArray, qd0: FloatArray, w: FloatArray, z: FloatArray,
     return q, qd
 
 
-def _shortest(history: Profile, w: FloatArray, z: FloatArray, t0: float, rate: float,
+def _shortest(st: ModalState, w: FloatArray, z: FloatArray, t0: float, rate: float,
               a_max: float, v_max: float, distance: float, max_duration: float,
-              m: int) -> tuple[float, FloatArray, int] | None:
+              m: int, min_duration: float) -> tuple[float, FloatArray, int] | None:
     """The shortest step length (ticks) for ``m`` steps: the least-norm solution of the rows
     (the rest of every mode, end velocity, displacement) within the limits, or None."""
-    n_h = np.arange(1, max(int(max_duration * rate / m), 1) + 1)
+    n_h = np.arange(max(int(np.ceil(min_duration * rate / m - 1e-9)), 1),
+                    max(int(max_duration * rate / m), 1) + 1)
     h = n_h / rate                                                   # (C,)
     k = np.arange(m)
     s1 = (m - k)[None, :] * h[:, None]                               # T - t_k, (C, m)
@@ -91,8 +115,7 @@ def _shortest(history: Profile, w: FloatArray, z: FloatArray, t0: float, rate: f
     M[:, 1:2 * w.size:2] = (d1 - d0) / w[None, :, None]              # q'/w: rows of one scale
     M[:, -2] = h[:, None]                                            # end velocity
     M[:, -1] = h[:, None] * (s1 - h[:, None] / 2)                    # displacement
-    st = modal_state(history, w, z, t0)
-    q, qd = _free(st.q, st.qdot, w, z, m * h)                       # the history's, at T
+    q, qd = free_state(st.q, st.qdot, w, z, t0 - st.t + m * h)     # the load's own, at T
     rhs = np.zeros((n_h.size, nr))
     rhs[:, 0:2 * w.size:2], rhs[:, 1:2 * w.size:2] = -q, -qd / w
     rhs[:, -1] = distance
@@ -115,15 +138,16 @@ def _shortest(history: Profile, w: FloatArray, z: FloatArray, t0: float, rate: f
     return float(h[j]), A[j], int(n_h[j])
 
 
-def cancel_move(history: Profile, freqs: ArrayLike, zetas: ArrayLike | None, t0: float,
+def cancel_move(history: Profile | ModalState, freqs: ArrayLike, zetas: ArrayLike | None, t0: float,
                 rate: float, a_max: float, v_max: float, distance: float = 0.0,
-                max_duration: float = 60.0) -> CancelMove:
+                max_duration: float = 60.0, min_duration: float = 0.0) -> CancelMove:
     """The shortest tick-aligned steps from ``t0`` that leave every mode of ``freqs`` at rest.
 
     Parameters
     ----------
-    history : Profile
-        Every acceleration the jib had before ``t0`` (at rest from its end on).
+    history : Profile or ModalState
+        Every acceleration the jib had before ``t0`` (at rest from its end on), or the
+        modes' state (p = 1) at some time no later than ``t0``, measured.
     freqs, zetas : array_like
         The modes (rad/s) and damping ratios [0].
     t0 : float
@@ -136,6 +160,9 @@ def cancel_move(history: Profile, freqs: ArrayLike, zetas: ArrayLike | None, t0:
         Net displacement of the move, m (0: back where it started).
     max_duration : float
         Longest move searched, s.
+    min_duration : float
+        Shortest move taken, s: a longer one needs smaller steps, which excite the
+        modes left out of ``freqs`` less.
 
     Returns
     -------
@@ -151,16 +178,22 @@ def cancel_move(history: Profile, freqs: ArrayLike, zetas: ArrayLike | None, t0:
     for name, value, unit in (("rate", rate, "Hz"), ("a_max", a_max, "m/s^2"),
                               ("v_max", v_max, "m/s"), ("max_duration", max_duration, "s")):
         check_positive(name, value, unit)
-    if t0 < history.t[-1] - 1e-12:
-        raise DesignError("t0", t0, f"at or after the history's end {history.t[-1]:.6g} s")
-    if abs(history.v_end) > 1e-9 * v_max:
-        raise DesignError("history", f"end velocity {history.v_end:.3g} m/s",
-                          "a jib at rest when the cancelling move starts")
+    if isinstance(history, ModalState):
+        if history.t > t0 + 1e-12:
+            raise DesignError("t0", t0, f"at or after the state's time {history.t:.6g} s")
+        st = history
+    else:
+        if t0 < history.t[-1] - 1e-12:
+            raise DesignError("t0", t0, f"at or after the history's end {history.t[-1]:.6g} s")
+        if abs(history.v_end) > 1e-9 * v_max:
+            raise DesignError("history", f"end velocity {history.v_end:.3g} m/s",
+                              "a jib at rest when the cancelling move starts")
+        st = modal_state(history, w, z, t0)
     r = 2 * w.size + 2
     best: tuple[float, float, FloatArray, int] | None = None       # (T, h, A, ticks)
     for m in STEP_COUNTS:            # more steps than rows: freedom for a shorter move
-        found = _shortest(history, w, z, t0, rate, a_max, v_max, distance, max_duration,
-                          m * r)
+        found = _shortest(st, w, z, t0, rate, a_max, v_max, distance, max_duration,
+                          m * r, min_duration)
         if found is not None and (best is None or found[0] * found[1].size < best[0]):
             best = (found[0] * found[1].size, *found)
     if best is None:
@@ -170,9 +203,7 @@ def cancel_move(history: Profile, freqs: ArrayLike, zetas: ArrayLike | None, t0:
     _, hj, A, n_hj = best
     prof = steps_profile(A, hj, t0)
     end = t0 + A.size * hj
-    before = modal_state(history, w, z, end)
-    both = history.then(Profile(np.array([history.t[-1], t0]), np.zeros(1))).then(prof) \
-        if t0 > history.t[-1] else history.then(prof)
-    after = modal_state(both, w, z, end)
-    return CancelMove(prof, n_hj, residual_amplitude(before.q, before.qdot, w, z),
-                      residual_amplitude(after.q, after.qdot, w, z))
+    q, qd = free_state(st.q, st.qdot, w, z, [end - st.t])
+    own = modal_state(prof, w, z, end)             # superposition: the steps from rest
+    return CancelMove(prof, n_hj, residual_amplitude(q[0], qd[0], w, z),
+                      residual_amplitude(q[0] + own.q, qd[0] + own.qdot, w, z))
