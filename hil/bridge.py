@@ -73,6 +73,8 @@ class BridgeOptions:
     sync: str = "bridge"
     heartbeat_timeout_s: float = 1.0
     master_id: int = 0x7F
+    sensor_objects: tuple[int, ...] | None = None
+    """Objects recorded as the sensor signals (TPDO2, TPDO3) [the crane's, where present]."""
 
 
 class Bridge(Cyclic):
@@ -92,7 +94,8 @@ class Bridge(Cyclic):
         O.check_objects(self.od)   # type: ignore[arg-type]
         self.link = DriveLink(bus, self.od, LinkOptions(  # type: ignore[arg-type]
             node=opt.node, master_id=opt.master_id, heartbeat_timeout_s=opt.heartbeat_timeout_s,
-            response_timeout_s=opt.handshake_timeout_s, velocity_ff=opt.velocity_ff),
+            response_timeout_s=opt.handshake_timeout_s, velocity_ff=opt.velocity_ff,
+            sensor_objects=opt.sensor_objects),
             on_frame=lambda msg, sent: self.take_frame(msg, sent))
         self._own_interrupt = interrupt is None
         Cyclic.__init__(self, bus, self.link, opt, table.period, logger, clock, interrupt)

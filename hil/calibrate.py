@@ -34,11 +34,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from msic.core.cancel import cancel_move
-from msic.errors import BusError, DesignError
+from msic.errors import BusError, InputError
 from msic.io.atomic import atomic_write_text
 from msic.studies.calibration import DesignChoice, choose_design, select_modes
 from msic.studies.excitation import excitation
 
+from . import od as O
 from .cyclic import StreamStopped
 from .residual import axis_profile
 from .segments import SegmentBridge, SegmentLate
@@ -47,12 +48,16 @@ from .table import StreamTable, load_table, table_from_profile, table_from_ticks
 if TYPE_CHECKING:
     from msic.plant.identify import Identification
 
-__all__ = ["COVERAGE_K", "CalibrateOptions", "Calibration", "SIGNALS", "calibrate_planner",
-           "excitation_table"]
+__all__ = ["COVERAGE_K", "REST_WARN", "CalibrateOptions", "Calibration", "SIGNALS",
+           "calibrate_planner", "check_signals", "excitation_table", "run_session",
+           "signal_objects"]
 
-SIGNALS = {"theta": ("swing", "swing angle 0x2000, rad"),
-           "eta": ("slosh", "wall elevation 0x2001, m")}
-"""The drive's sensor objects ``--signal`` names, and the feedback they arrive in."""
+SIGNALS = {"theta": (O.SWING_ANGLE, "swing angle 0x2000, rad"),
+           "eta": (O.WALL_ELEVATION, "wall elevation 0x2001, m")}
+"""The crane's sensor objects ``--signal`` names; any other numeric, PDO-mappable object of
+the drive's EDS is named by its index (``0x6077``, say a vendor's analog input)."""
+REST_WARN = 0.15
+"""A rest window above this fraction of the excitation's residual is reported."""
 COVERAGE_K = 1.645
 """A frequency's interval is +-COVERAGE_K standard deviations (90 % for a Gaussian error)."""
 
@@ -101,6 +106,31 @@ class Calibration:
     traces: dict[str, np.ndarray] = field(default_factory=dict)
     compute_s: float = 0.0
 
+    @property
+    def _win(self) -> int:
+        a, b = self.windows.get("after", (0, 0))
+        return b - a + 1
+
+    def warnings(self) -> list[str]:
+        """What a reader of the figures should know: a load not at rest before the shaped
+        move, a residual at the sensors' noise floor."""
+        out: list[str] = []
+        b, r, a = (self.measured.get(k) for k in ("before", "rest", "after"))
+        ident = self.identification
+        for n in self.options.signals:
+            floor = 0.0 if ident is None else float(ident.residual_rms[
+                self.options.signals.index(n)]) * (np.sqrt(2 * np.log(max(self._win, 2))) + 0.5)
+            if b and r and r[n] > max(REST_WARN * b[n], floor):
+                out.append(f"{n}: the load was not at rest before the shaped move "
+                           f"({r[n]:.3g} against {b[n]:.3g} after the excitation): the "
+                           "residual after it includes what was left")
+            if a and ident is not None and a[n] <= floor:
+                out.append(f"{n}: the residual after the shaped move ({a[n]:.3g}) is at the "
+                           f"sensors' noise floor (the largest of {self._win} noise samples, "
+                           f"~{floor:.3g}): {n}_fit_rms, the identified modes' part, is the "
+                           "figure to compare")
+        return out
+
     def to_json(self) -> dict[str, Any]:
         o = self.options
         ident, ch = self.identification, self.choice
@@ -114,10 +144,13 @@ class Calibration:
             "residual_after": self.measured.get("after"),
             "rest_before_shaped": self.measured.get("rest"),
             "reduction": None,
+            "noise_rms": None,
             "compute_s": self.compute_s,
+            "warnings": self.warnings(),
         }
         if ident is not None:
             out["modes"] = ident.to_json()
+            out["noise_rms"] = dict(zip(o.signals, ident.residual_rms.tolist(), strict=True))
             u = COVERAGE_K * ident.freqs_std
             out["uncertainty"] = {"freqs_90_rad_s": _finite(u),
                                   "relative_90": _finite(u / ident.freqs),
@@ -170,12 +203,19 @@ def _wait_feedback(br: SegmentBridge, tick: int, timeout: float = 60.0) -> None:
 
 
 def _window(br: SegmentBridge, first: int, last: int, names: tuple[str, ...]) -> dict[str, Any]:
+    """The signals' samples at stream ticks first..last (TPDO2 the first, TPDO3 the second)."""
     ticks = np.arange(first, last + 1)
-    return {n: br.sensor(SIGNALS[n][0], ticks) for n in names}
+    return {n: br.sensor(("swing", "slosh")[i], ticks) for i, n in enumerate(names)}
 
 
-def _figures(trace: dict[str, np.ndarray], what: str) -> dict[str, float]:
-    """max |y| and rms of each signal over a window; a window with a lost sample is refused."""
+def _figures(trace: dict[str, np.ndarray], what: str, rate: float,
+             ident: Identification) -> dict[str, float]:
+    """Over a window, per signal: max |y|, its rms, and the rms of the identified modes' part
+    (a least-squares fit at their frequencies: what is left of the noise is ~sigma sqrt(2F/n),
+    so it measures a residual below the noise floor).  A window with a lost sample is refused.
+    """
+    from msic.plant.modal_fit import basis
+
     out: dict[str, float] = {}
     for n, y in trace.items():
         if not np.all(np.isfinite(y)):
@@ -183,6 +223,12 @@ def _figures(trace: dict[str, np.ndarray], what: str) -> dict[str, float]:
                                 f"the {what} window were lost: its residual is not measured")
         out[n] = float(np.max(np.abs(y)))
         out[f"{n}_rms"] = float(np.sqrt(np.mean(y**2)))
+        t = np.arange(y.size) / rate
+        wn = ident.freqs
+        c, s = basis(t, ident.zetas * wn, wn * np.sqrt(1 - np.minimum(ident.zetas**2, 0.99)))
+        B = np.hstack([c, s])
+        coef, *_ = np.linalg.lstsq(np.hstack([B, np.ones((y.size, 1))]), y, rcond=None)
+        out[f"{n}_fit_rms"] = float(np.sqrt(np.mean((B @ coef[:-1]) ** 2)))
     return out
 
 
@@ -200,7 +246,53 @@ def _add_when_ready(br: SegmentBridge, o: CalibrateOptions, build: Any) -> tuple
     raise StreamStopped("could not plan a move ahead of the stream (host too slow)")
 
 
-def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTable) -> Any:
+def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tuple[Any, ...]:
+    """Identify, choose and generate from a record (a worker process runs it).
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times of the free response, s.
+    y : ndarray
+        Its signals, (S, n), named ``o.signals``.
+    o : CalibrateOptions
+
+    Returns
+    -------
+    (Identification, ndarray, DesignChoice, str, dict)
+        The modes, the indices designed for, the choice, the header's text and summary.
+
+    Raises
+    ------
+    MsicError
+        A record the identification refuses, or modes no design serves.
+    """
+    from msic.plant.identify import identify, make_record
+    from msic_codegen.service import TableSpec, generate
+
+    record = make_record(t, y, o.signals)
+    ident = identify(record, fmax=min(o.fmax, 0.8 * np.pi * o.rate))
+    keep = select_modes(ident.amplitudes, o.min_share, o.max_modes)
+    w = ident.freqs[keep]
+    z = np.clip(ident.zetas[keep], 0.0, 0.99)     # an undamped mode fits zeta ~ +-1e-9
+    u = COVERAGE_K * ident.freqs_std[keep] / w
+    u = np.where(np.isfinite(u), u, 0.5)           # no estimate: assume it poorly known
+    choice = choose_design(w, z, u, o.a_max, o.v_max, o.distance, o.tol, o.robust)
+    gen = generate(TableSpec(rate=int(o.rate), freqs=tuple(w), zetas=tuple(z),
+                             a_max=o.a_max, v_max=o.v_max, distance=o.distance,
+                             robust=choice.robust, band=choice.band,
+                             counts_per_m=o.counts_per_m))
+    return ident, keep, choice, gen.text, gen.summary
+
+
+def _warm() -> None:
+    """A worker's first task: the imports, while the excitation plays."""
+    import msic.plant.identify  # noqa: F401
+    import msic_codegen.service  # noqa: F401
+
+
+def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTable,
+                      br_pool: Any) -> Any:
     """The planner thread of the session (see the module docstring), filling ``result``.
 
     Parameters
@@ -210,6 +302,8 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         Filled as the session goes.
     first : StreamTable
         The excitation (the stream's first segment).
+    br_pool : concurrent.futures.Executor
+        Where :func:`design_from_record` runs.
 
     Returns
     -------
@@ -217,7 +311,6 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         ``planner(bridge)`` for :class:`~msic_hil.segments.SegmentBridge`.
     """
     def planner(br: SegmentBridge) -> None:
-        from msic.plant.identify import identify, make_record
         from msic.plant.modal_observer import observe_state, sensor_gains
 
         rate = o.rate
@@ -232,27 +325,17 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
                 raise StreamStopped(f"{int(np.sum(~np.isfinite(y)))} {n} samples of the record "
                                     "were lost (bus errors): record again")
         t = np.arange(n_rec) / rate
-        record = make_record(t, np.vstack([rec[n] for n in o.signals]), o.signals)
-        result.record = (t, record.signals)
-        ident = identify(record, fmax=min(o.fmax, 0.8 * np.pi * rate))
-        result.identification = ident
-        keep = select_modes(ident.amplitudes, o.min_share, o.max_modes)
-        result.designed = keep
-        w = ident.freqs[keep]
-        z = np.clip(ident.zetas[keep], 0.0, 0.99)     # an undamped mode fits zeta ~ +-1e-9
-        u = COVERAGE_K * ident.freqs_std[keep] / w
-        u = np.where(np.isfinite(u), u, 0.5)           # no estimate: assume it poorly known
-        choice = choose_design(w, z, u, o.a_max, o.v_max, o.distance, o.tol, o.robust)
-        result.choice = choice
-        from msic_codegen.service import TableSpec, generate
-
-        gen = generate(TableSpec(rate=int(rate), freqs=tuple(w), zetas=tuple(z),
-                                 a_max=o.a_max, v_max=o.v_max, distance=o.distance,
-                                 robust=choice.robust, band=choice.band,
-                                 counts_per_m=o.counts_per_m))
-        atomic_write_text(o.table, gen.text, "table")
-        result.table_summary = gen.summary
+        y_rec = np.vstack([rec[n] for n in o.signals])
+        result.record = (t, y_rec)
+        # the heavy part in another process: in this one it would hold the interpreter from
+        # the stream thread for seconds (the drive's watchdog counts SYNCs without a target)
+        ident, keep, choice, text, summary = br_pool.submit(
+            design_from_record, t, y_rec, o).result()
+        result.identification, result.designed, result.choice = ident, keep, choice
+        atomic_write_text(o.table, text, "table")
+        result.table_summary = summary
         shaped = load_table(o.table)
+        w = choice.freqs
         result.compute_s = time.perf_counter() - t0
         win = max(int(np.ceil((o.window_s or 2 * 2 * np.pi / w.min()) * rate)), 1)
         result.windows["before"] = (K + 1, K + win)
@@ -302,37 +385,80 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         for name, (a, b) in result.windows.items():
             trace = _window(br, a, b, o.signals)
             result.traces[name] = np.vstack([trace[n] for n in o.signals])
-            result.measured[name] = _figures(trace, name)
+            result.measured[name] = _figures(trace, name, rate, ident)
 
     return planner
 
 
-def check_signals(o: CalibrateOptions, has_sensors: bool) -> None:
+def signal_objects(signals: tuple[str, ...]) -> tuple[int, ...]:
+    """The object index of each ``--signal`` (a name of :data:`SIGNALS` or ``0xIIII``).
+
+    Parameters
+    ----------
+    signals : tuple of str
+
+    Returns
+    -------
+    tuple of int
+
+    Raises
+    ------
+    InputError
+        A name that is neither, none, or more than two (TPDO2 and TPDO3 carry them).
+    """
+    if not 1 <= len(signals) <= 2 or len(set(signals)) != len(signals):
+        raise InputError("signal", ",".join(signals) or "none",
+                         "one or two different signals (TPDO2 and TPDO3 carry them)")
+    out = []
+    for n in signals:
+        if n in SIGNALS:
+            out.append(SIGNALS[n][0])
+            continue
+        try:
+            index = int(n, 16) if n.lower().startswith("0x") else None
+        except ValueError:
+            index = None
+        if index is None or not 0x1000 <= index <= 0xFFFF:
+            raise InputError("signal", n, "one of " + ", ".join(
+                f"{k} ({v[1]})" for k, v in SIGNALS.items()) + ", or an object index 0xIIII "
+                "of the drive's EDS")
+        out.append(index)
+    return tuple(out)
+
+
+def check_signals(o: CalibrateOptions, od: Any) -> tuple[int, ...]:
     """Refuse, before any motion, a session that could not measure what it needs.
 
     Parameters
     ----------
     o : CalibrateOptions
-    has_sensors : bool
-        Whether the drive's EDS (and the drive, by SDO) has the sensor objects.
+    od : ObjectDictionary
+        The drive's EDS.
+
+    Returns
+    -------
+    tuple of int
+        The objects the stream maps (TPDO2, TPDO3).
 
     Raises
     ------
+    InputError
+        A signal that is not a name or an index.
     BusError
-        No sensor objects.
-    DesignError
-        An unknown signal name.
+        The crane's sensor objects asked (the default) of a drive that has none, or an
+        object the EDS lacks or cannot map.
     """
-    for n in o.signals:
-        if n not in SIGNALS:
-            raise DesignError("signal", n, "one of " + ", ".join(
-                f"{k} ({v[1]})" for k, v in SIGNALS.items()))
-    if not has_sensors:
-        raise BusError("signal", ",".join(o.signals) or "none",
+    objs = signal_objects(o.signals)
+    crane = all(n in SIGNALS for n in o.signals)
+    if crane and not O.has_sensors(od):
+        raise BusError("signal", ",".join(o.signals),
                        "a drive with the sensor objects 0x2000 (swing angle) and 0x2001 (wall "
                        "elevation) and the SYNC counter 0x2002; this drive's EDS has none",
-                       "record the free response with an external sensor and identify it "
-                       "with `msic identify`, then `msic-codegen --from`")
+                       "name an object of the drive that carries the load's motion "
+                       "(--signal 0xIIII, e.g. an analog input with an inclinometer)")
+    for index in objs:
+        O.decoder(od, index)           # in the EDS, numeric, PDO-mappable
+    return objs
 
 
 def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = None,
@@ -357,11 +483,31 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
         The result (complete when the summary has no ``stop_reason``), the stream's
         summary and the bridge (for a plot).
     """
+    import multiprocessing
+    import sys
+    from concurrent.futures import ProcessPoolExecutor
     from dataclasses import replace
+
+    # what the planner thread needs is imported now: an import under the stream holds the
+    # interpreter long enough (scipy: seconds on a slow host) for the drive's watchdog to
+    # see the targets stop
+    import msic.plant.identify  # noqa: F401
+    import msic.plant.modal_observer  # noqa: F401
 
     first = excitation_table(o)
     result = Calibration(o)
-    opts = replace(bridge_options, relative=True)
-    br = SegmentBridge(bus, first, calibrate_planner(o, result, first), opts, od=od, **kwargs)
-    summary = br.run()
+    opts = replace(bridge_options, relative=True,
+                   sensor_objects=signal_objects(o.signals))
+    # spawn, not fork: this process has bus threads whose locks a forked child would inherit
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool.submit(_warm)
+        br = SegmentBridge(bus, first, calibrate_planner(o, result, first, pool), opts, od=od,
+                           **kwargs)
+        # the stream thread takes the interpreter back within 1 ms of the planner's work
+        interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(interval, 0.001))
+        try:
+            summary = br.run()
+        finally:
+            sys.setswitchinterval(interval)
     return result, summary, br

@@ -54,9 +54,11 @@ __all__ = ["calibrate_cmd"]
               help="Seconds of free response recorded after the excitation.")
 @click.option("--window", "window_s", type=float, default=None,
               help="Residual window after each move, s [two periods of the slowest mode].")
-@click.option("--signal", "signals", multiple=True, type=click.Choice(list(SIGNALS)),
-              help="Sensor objects recorded (repeat) [all]: " + "; ".join(
-                  f"{k}: {v[1]}" for k, v in SIGNALS.items()) + ".")
+@click.option("--signal", "signals", multiple=True,
+              help="What is recorded, once or twice [theta and eta]: " + "; ".join(
+                  f"{k}: {v[1]}" for k, v in SIGNALS.items()) + "; or an object index 0xIIII "
+                  "of the drive's EDS (numeric, PDO-mappable: a drive without the crane's "
+                  "sensors that has, say, an inclinometer on an analog input).")
 @click.option("--fmax", type=float, default=60.0, show_default=True,
               help="Highest mode looked for, rad/s.")
 @click.option("--robust", type=click.Choice(["auto", *ROBUST_VARIANTS]), default="auto",
@@ -69,6 +71,10 @@ __all__ = ["calibrate_cmd"]
               type=click.Path(dir_okay=False), help="The drive table written.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="PNG: the record's spectrum with the modes, the residuals before and after.")
+@click.option("--sync-period", type=float, default=None,
+              help="Wall seconds between SYNCs [the rate's period; the in-process drive: as "
+                   "fast as it answers]. Longer slows the session for slow hosts: the virtual "
+                   "drive steps its own period per SYNC; a real drive needs the rate's.")
 @click.option("--response-timeout", type=float, default=5.0, show_default=True,
               help="Seconds to wait for the drive's answers.")
 @click.option("--drive-a-max", type=float, default=DriveConfig.a_max, show_default=True,
@@ -83,7 +89,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                   eds: str | None, rate: float, counts_per_m: float, a_max: float,
                   v_max: float, distance: float, excitation: str, record_s: float,
                   window_s: float | None, signals: tuple[str, ...], fmax: float, robust: str,
-                  max_modes: int, table: str, plot_path: str | None, response_timeout: float,
+                  max_modes: int, table: str, plot_path: str | None,
+                  sync_period: float | None, response_timeout: float,
                   drive_a_max: float, drive_v_max: float, drive_sensor_noise: str | None,
                   as_json: bool,
                   crane: tuple[str, ...], n_slosh: int, zeta: str | None,
@@ -111,6 +118,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
             check_positive(name, value, unit)
         if window_s is not None:
             check_positive("window", window_s, "s")
+        if sync_period is not None:
+            check_positive("sync-period", sync_period, "s")
         if not 0 < response_timeout <= 3600:
             raise InputError("response-timeout", response_timeout, "seconds in (0, 3600]")
         if rate != round(rate):
@@ -121,13 +130,14 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                              robust=None if robust == "auto" else robust,
                              max_modes=max_modes, table=table)
         od = O.load_od(node, eds)
-        check_signals(o, O.has_sensors(od))          # before anything moves
+        check_signals(o, od)                         # before anything moves
         choice = choose_bus(interface, channel, bitrate)
         plant = config_from_options(crane, n_slosh, zeta, freqs).build() if choice.embedded \
             else None
         opts = BridgeOptions(node=node, sync="kernel" if choice.interface == "socketcan"
                              else "bridge",
-                             speedup=float("inf") if choice.embedded else 1.0,
+                             speedup=(1.0 / rate) / sync_period if sync_period
+                             else float("inf") if choice.embedded else 1.0,
                              bitrate=float(choice.bitrate or DEFAULT_BITRATE),
                              handshake_timeout_s=response_timeout,
                              feedback_timeout_s=response_timeout,
@@ -201,4 +211,9 @@ def _text(j: dict) -> str:
             if k in b:
                 lines.append(f"residual {k}: {b[k]:.4g} {unit} after the excitation, "
                              f"{a[k]:.4g} {unit} after the shaped move ({r[k]:.1%} less)")
+    rest = j["rest_before_shaped"]
+    if rest:
+        lines.append("at rest before the shaped move: " + ", ".join(
+            f"{k} {rest[k]:.3g}" for k in ("theta", "eta") if k in rest))
+    lines += [f"warning: {w}" for w in j["warnings"]]
     return "\n".join(lines)

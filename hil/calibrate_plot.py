@@ -60,8 +60,8 @@ def plot_calibration(result: Calibration, path: str | Path) -> None:
             tt = np.arange(tr.shape[1]) / o.rate
             ax.plot(tt, tr[j], style, lw=1,
                     label=f"after the {'excitation' if what == 'before' else 'shaped move'}")
-        ax.set_ylabel(SIGNALS[name][1].split(" 0x")[0] + " (" + SIGNALS[name][1].split(", ")[-1]
-                      + ")")
+        what = SIGNALS.get(name, (0, f"object {name}, its units"))[1]
+        ax.set_ylabel(what.split(" 0x")[0] + " (" + what.split(", ")[-1] + ")")
         ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("s after the move's last tick")
     fig.tight_layout()

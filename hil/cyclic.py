@@ -50,7 +50,7 @@ class Cyclic:
                  logger: can.Listener | None, clock: Callable[[], float],
                  interrupt: threading.Event | None) -> None:
         self.bus, self.link, self.opt = bus, link, opt
-        self.fb = Feedback(link.cobs, link.sensors)
+        self.fb = Feedback(link.cobs, link.counter, link.decoders)
         self.logger, self.clock = logger, clock
         self.period = period
         self.wall_period = period / opt.speedup

@@ -11,6 +11,7 @@ before it.  Without a counter the k-th TPDO1 is cycle k.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 
 import can
 
@@ -29,11 +30,18 @@ _EMCY = struct.Struct("<HBBI")
 _REASONS = frozenset(r.value for r in Reason)
 
 
+def _real64(data: bytes) -> float:
+    return float(_REAL64.unpack(data)[0])
+
+
 class Feedback:
     """The drive as its frames tell it: state, position, sensors by cycle, EMCYs, NMT."""
 
-    def __init__(self, cobs: Cobs, counter: bool) -> None:
+    def __init__(self, cobs: Cobs, counter: bool,
+                 decoders: dict[int, tuple[int, Callable[[bytes], float]]] | None = None) -> None:
         self.cobs = cobs
+        self.decoders = decoders or {}
+        """Sensor TPDO COB-ID: (length, decode); default REAL64 (the crane's objects)."""
         self._status = _STATUS_COUNTER if counter else _STATUS
         self.counter = counter
         self.statusword: int | None = None
@@ -87,12 +95,13 @@ class Feedback:
             self.last_cycle = max(self.last_cycle, cycle)
             self._cur = cycle
         elif cid in (c.tpdo_swing, c.tpdo_slosh):
-            if len(data) != 8:
+            size, decode = self.decoders.get(cid, (8, _real64))
+            if len(data) != size:
                 self._reject(f"tpdo{2 if cid == c.tpdo_swing else 3}:length")
                 return
             into = self.swing if cid == c.tpdo_swing else self.slosh
             if self._cur is not None and self._cur not in into:
-                into[self._cur] = _REAL64.unpack(data)[0]
+                into[self._cur] = decode(data)
             else:
                 self.lost += 1          # its TPDO1 was lost: the cycle is unknown
         elif cid == c.emcy and len(data) == 8:

@@ -55,6 +55,9 @@ class LinkOptions:
     velocity_ff: bool = False
     sensors: bool = True
     """Map the crane's swing angle and wall elevation when the EDS has them."""
+    sensor_objects: tuple[int, ...] | None = None
+    """Other objects to map as the two sensor signals (TPDO2, TPDO3; one or two), e.g. a
+    vendor drive's analog input carrying an inclinometer; None: the crane's, as above."""
 
 
 @dataclass(frozen=True)
@@ -86,13 +89,23 @@ class DriveLink:
         self.network.add_node(self.node)
         self.node.sdo.RESPONSE_TIMEOUT = min(max(opts.response_timeout_s / 4, 0.3), 5.0)
         self.node.sdo.MAX_RETRIES = 1
-        self.sensors = opts.sensors and O.has_sensors(od)
-        self.ahead = self.sensors and all(i in od for i in O.AHEAD_OBJECTS)
+        crane = opts.sensors and O.has_sensors(od)
+        self.sensor_objects: tuple[int, ...] = (
+            tuple(opts.sensor_objects) if opts.sensor_objects is not None
+            else (O.SWING_ANGLE, O.WALL_ELEVATION) if crane else ())
+        self.sensors = bool(self.sensor_objects)
+        self.counter = self.sensors and O.SYNC_COUNTER in od
+        """TPDO1 carries the drive's SYNC counter (0x2002): feedback paired by cycle."""
+        self.decoders = {0x280 + opts.node + 0x100 * k: O.decoder(od, index)
+                         for k, index in enumerate(self.sensor_objects)}
+        """Sensor TPDO COB-ID: (length, bytes -> float) of the object it carries."""
+        self.ahead = crane and all(i in od for i in O.AHEAD_OBJECTS)
         """RPDO1 names its SYNC (0x2007): targets may go out ahead (kernel SYNC)."""
         n = opts.node
+        k = len(self.sensor_objects)
         self.cobs = Cobs(0x80, 0x200 + n, 0x300 + n, 0x180 + n,
-                         0x280 + n if self.sensors else None,
-                         0x380 + n if self.sensors else None, 0x80 + n, 0x700 + n,
+                         0x280 + n if k >= 1 else None,
+                         0x380 + n if k >= 2 else None, 0x80 + n, 0x700 + n,
                          0x700 + opts.master_id)
         self._rpdo = struct.Struct("<HiH" if self.ahead else "<Hi")
         self._tasks: list[can.broadcastmanager.CyclicSendTaskABC] = []
@@ -238,9 +251,9 @@ class DriveLink:
             (rp, 2, self.cobs.rpdo_ff, (O.VELOCITY_OFFSET,) if self.opt.velocity_ff else None),
             (rp, 3, 0x400 + n, None), (rp, 4, 0x500 + n, None),
             (tp, 1, self.cobs.tpdo_status, (O.STATUSWORD, O.POSITION_ACTUAL)
-             + ((O.SYNC_COUNTER,) if self.sensors else ())),
-            (tp, 2, 0x280 + n, (O.SWING_ANGLE,) if self.sensors else None),
-            (tp, 3, 0x380 + n, (O.WALL_ELEVATION,) if self.sensors else None),
+             + ((O.SYNC_COUNTER,) if self.counter else ())),
+            (tp, 2, 0x280 + n, self.sensor_objects[0:1] or None),
+            (tp, 3, 0x380 + n, self.sensor_objects[1:2] or None),
             (tp, 4, 0x480 + n, None))
         for maps, k, cob, objects in plan:
             if k not in maps.map:

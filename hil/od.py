@@ -10,15 +10,22 @@ CiA 402 0x6000-0x6FFF).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import canopen
-from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.objectdictionary import (
+    DOMAIN,
+    OCTET_STRING,
+    VISIBLE_STRING,
+    ObjectDictionary,
+    ODVariable,
+)
 
 from msic.errors import BusError
 
 __all__ = ["AHEAD_OBJECTS", "BRIDGE_OBJECTS", "NAMES", "OPTIONAL_OBJECTS", "SENSOR_OBJECTS",
-           "check_objects", "eds_path", "has_sensors", "interpolation_period", "load_od",
+           "check_objects", "decoder", "eds_path", "has_sensors", "interpolation_period", "load_od",
            "period_of", "var_of"]
 
 DEVICE_TYPE = 0x1000
@@ -156,6 +163,37 @@ def check_objects(od: ObjectDictionary, required: tuple[int, ...] = BRIDGE_OBJEC
             raise BusError(source, f"0x{index:04X} missing",
                               f"an EDS with object 0x{index:04X} "
                               f"({NAMES.get(index, 'required').replace('_', ' ')})")
+
+
+def decoder(od: ObjectDictionary, index: int) -> tuple[int, Callable[[bytes], float]]:
+    """(bytes, decode) of a numeric object as a TPDO carries it (its EDS data type).
+
+    Parameters
+    ----------
+    od : ObjectDictionary
+    index : int
+
+    Returns
+    -------
+    (int, callable)
+        Its length in bytes and ``bytes -> float``.
+
+    Raises
+    ------
+    BusError
+        No such object, not PDO-mappable, or not a number.
+    """
+    if index not in od:
+        raise BusError("signal", f"0x{index:04X}", "an object in the drive's EDS")
+    var = var_of(od, index)
+    st = ODVariable.STRUCT_TYPES.get(var.data_type)
+    if st is None or var.data_type in (VISIBLE_STRING, OCTET_STRING, DOMAIN):
+        raise BusError("signal", f"0x{index:04X}", "a numeric object (INTEGERn, UNSIGNEDn, "
+                       "REAL32, REAL64)")
+    if not var.pdo_mappable:
+        raise BusError("signal", f"0x{index:04X}", "an object the EDS marks PDO-mappable "
+                       "(PDOMapping=1): it is read every cycle")
+    return st.size, lambda data: float(var.decode_raw(data))
 
 
 def has_sensors(od: ObjectDictionary) -> bool:

@@ -35,6 +35,10 @@ class MsicError(ValueError):
             msg += f" ({hint})"
         super().__init__(msg)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # pickled by its fields (a worker process raises it, the CLI reports it)
+        return (self.__class__, (self.parameter, self.value, self.allowed, self.hint))
+
 
 class InputError(MsicError):
     """An option, argument, file or path that cannot be used as given."""

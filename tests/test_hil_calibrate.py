@@ -168,3 +168,34 @@ def test_a_drive_without_sensors_is_refused_before_any_motion(tmp_path, monkeypa
 def test_calibrate_bad_input_exits_2(args, word, tmp_path):
     res = CliRunner().invoke(main, ["calibrate", *args, "-o", str(tmp_path / "t.h")])
     assert res.exit_code == 2 and f"error: {word}" in res.stderr, res.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--signal", "0x2123"], "signal=0x2123: an object in the drive's EDS"),
+    (["--signal", "0x1000"], "signal=0x1000: an object the EDS marks PDO-mappable"),
+    (["--signal", "swing"], "signal=swing: one of theta"),
+    (["--signal", "theta", "--signal", "eta", "--signal", "0x2002"], "one or two different"),
+])
+def test_signals_the_drive_cannot_give_are_refused_before_any_motion(args, message, tmp_path,
+                                                                    monkeypatch):
+    import msic_hil.calibrate_cli as cli
+
+    def no_bus(*a, **k):
+        raise AssertionError("the bus was opened")
+
+    monkeypatch.setattr(cli, "choose_bus", no_bus)
+    res = CliRunner().invoke(main, ["calibrate", *args, "-o", str(tmp_path / "t.h")])
+    assert res.exit_code == 2 and message in res.stderr, res.output
+
+
+def test_calibrate_on_one_signal_named_by_its_object_index(tmp_path):
+    """Only the wall elevation, named as any object of a vendor's EDS would be (0x2001, mapped
+    into TPDO2 by the generic path and decoded by its EDS type)."""
+    res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--signal", "0x2001",
+                                    "--crane", "h=0.05", "-o", str(tmp_path / "t.h"), "--json"])
+    assert res.exit_code == 0, res.output
+    j = json.loads(res.stdout)
+    assert j["record"]["signals"] == ["0x2001"] and list(j["noise_rms"]) == ["0x2001"]
+    assert j["reduction"]["0x2001"] >= 0.85
+    truth = modal_model(CraneParams().with_(h=0.05), 6).freqs
+    assert np.min(np.abs(truth / j["design"]["freqs"][1] - 1)) < 1e-3

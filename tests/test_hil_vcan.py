@@ -128,3 +128,47 @@ def test_resident_move_between_two_processes_on_vcan(tmp_path: Path) -> None:
         s["predicted_residual_theta"], 1e-12) + 1e-15
     assert abs(s["residual_eta"] - s["predicted_residual_eta"]) <= 1e-9 * max(
         s["predicted_residual_eta"], 1e-12) + 1e-15
+
+
+def test_calibrate_a_crane_only_the_drive_process_knows(tmp_path: Path) -> None:
+    """msic-drive simulates a crane drawn in the paper's ranges (h/W 0.1-0.4, l/H 1-4, seeded);
+    ``msic-hil calibrate`` in another process is told nothing of it: it excites, records the
+    drive's sensor objects over SocketCAN with kernel SYNC, identifies, writes the table,
+    brings the load to rest and plays the table, >= 85 % less residual sloshing."""
+    import numpy as np
+
+    from msic.plant.crane import CraneParams
+    from msic.plant.slosh_model import modal_model
+
+    rng = np.random.default_rng(15)
+    prm = CraneParams()
+    h, length = rng.uniform(0.1, 0.4) * prm.W, rng.uniform(1.0, 4.0) * prm.H
+    drive = subprocess.Popen(
+        _cmd("msic-drive", "msic_hil.drive_cli")
+        + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
+           "--rate", "100", "--crane", f"h={h}", "--crane", f"l={length}",
+           "--sync-timeout", "60", "--timeout", "800"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    table = tmp_path / "drive_table.h"
+    try:
+        assert drive.stderr is not None
+        ready = drive.stderr.readline()
+        assert "msic-drive node 1" in ready, ready + drive.stderr.read()
+        cal = subprocess.run(
+            _cmd("msic-hil", "msic_hil.cli") + [
+                "calibrate", "--interface", "socketcan", "--channel", CHANNEL, "--rate", "100",
+                "--sync-period", SYNC_PERIOD, "--response-timeout", "120", "-o", str(table),
+                "--json"], capture_output=True, text=True, timeout=800)
+        assert cal.returncode == 0, cal.stderr + cal.stdout
+        d_out, d_err = drive.communicate(timeout=120)
+    finally:
+        if drive.poll() is None:
+            drive.kill()
+    assert drive.returncode == 0, d_err
+    j = json.loads(cal.stdout)
+    assert j["stream"]["stop_reason"] is None and j["stream"]["sync_source"] == "kernel"
+    assert j["reduction"]["eta"] >= 0.85, j
+    truth = modal_model(CraneParams().with_(h=h, l=length), 6).freqs
+    for f in j["design"]["freqs"]:
+        assert np.min(np.abs(truth / f - 1)) < 1e-3, (f, truth)
+    assert load_table(table).rate == 100
