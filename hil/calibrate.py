@@ -191,10 +191,11 @@ def excitation_table(o: CalibrateOptions) -> StreamTable:
 
 
 def _wait_feedback(br: SegmentBridge, tick: int, timeout: float = 60.0) -> None:
-    """Until the drive's TPDOs of stream tick ``tick`` are in (or the stream stopped)."""
-    br.wait_tick(tick)
+    """Until the drive's TPDOs of stream tick ``tick`` are in (or the stream stopped): those
+    of the tick after it, whose TPDO1 follows the sensor TPDOs of ``tick`` on the bus."""
+    br.wait_tick(tick + 1)
     deadline = time.monotonic() + timeout
-    while br.fb.last_cycle < (br.stream_cycle0 or 0) + tick:
+    while br.fb.last_cycle < (br.stream_cycle0 or 0) + tick + 1:
         if br._done.is_set() and br.tick < tick:
             raise StreamStopped(f"the stream stopped before tick {tick}")
         if time.monotonic() > deadline:
@@ -285,12 +286,6 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
     return ident, keep, choice, gen.text, gen.summary
 
 
-def _warm() -> None:
-    """A worker's first task: the imports, while the excitation plays."""
-    import msic.plant.identify  # noqa: F401
-    import msic_codegen.service  # noqa: F401
-
-
 def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTable,
                       br_pool: Any) -> Any:
     """The planner thread of the session (see the module docstring), filling ``result``.
@@ -302,7 +297,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         Filled as the session goes.
     first : StreamTable
         The excitation (the stream's first segment).
-    br_pool : concurrent.futures.Executor
+    br_pool : DesignWorker
         Where :func:`design_from_record` runs.
 
     Returns
@@ -329,8 +324,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         result.record = (t, y_rec)
         # the heavy part in another process: in this one it would hold the interpreter from
         # the stream thread for seconds (the drive's watchdog counts SYNCs without a target)
-        ident, keep, choice, text, summary = br_pool.submit(
-            design_from_record, t, y_rec, o).result()
+        ident, keep, choice, text, summary = br_pool.run(t, y_rec, o)
         result.identification, result.designed, result.choice = ident, keep, choice
         atomic_write_text(o.table, text, "table")
         result.table_summary = summary
@@ -483,9 +477,7 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
         The result (complete when the summary has no ``stop_reason``), the stream's
         summary and the bridge (for a plot).
     """
-    import multiprocessing
     import sys
-    from concurrent.futures import ProcessPoolExecutor
     from dataclasses import replace
 
     # what the planner thread needs is imported now: an import under the stream holds the
@@ -494,13 +486,13 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
     import msic.plant.identify  # noqa: F401
     import msic.plant.modal_observer  # noqa: F401
 
+    from .calibrate_worker import DesignWorker
+
     first = excitation_table(o)
     result = Calibration(o)
     opts = replace(bridge_options, relative=True,
                    sensor_objects=signal_objects(o.signals))
-    # spawn, not fork: this process has bus threads whose locks a forked child would inherit
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        pool.submit(_warm)
+    with DesignWorker() as pool:
         br = SegmentBridge(bus, first, calibrate_planner(o, result, first, pool), opts, od=od,
                            **kwargs)
         # the stream thread takes the interpreter back within 1 ms of the planner's work

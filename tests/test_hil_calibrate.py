@@ -102,7 +102,7 @@ def _random_crane(seed: int) -> tuple[float, float]:
     return (float(rng.uniform(0.1, 0.4) * prm.W), float(rng.uniform(1.0, 4.0) * prm.H))
 
 
-@pytest.mark.parametrize("seed", [2026])
+@pytest.mark.parametrize("seed", [2026, 7, 31])
 def test_calibrate_an_unknown_crane_in_one_command(seed, tmp_path):
     """The crane (seeded) is passed only to the in-process drive's simulator (--crane); the
     session identifies it through the drive's sensor objects, writes the table, and the shaped
@@ -199,3 +199,22 @@ def test_calibrate_on_one_signal_named_by_its_object_index(tmp_path):
     assert j["reduction"]["0x2001"] >= 0.85
     truth = modal_model(CraneParams().with_(h=0.05), 6).freqs
     assert np.min(np.abs(truth / j["design"]["freqs"][1] - 1)) < 1e-3
+
+
+def test_calibrate_with_noisy_sensors_and_a_chirp(tmp_path):
+    """Sensor noise 1 mrad / 0.3 mm (about 10 % / 5 % of the residuals), excited by the chirp:
+    the identified modes' part of the residual (fit rms) is >= 85 % lower; the max |y| figure
+    is at the noise floor, and the warning says so."""
+    res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--excitation", "chirp",
+                                    "--crane", "h=0.07", "--crane", "l=0.9",
+                                    "--drive-sensor-noise", "0.001,0.0003",
+                                    "-o", str(tmp_path / "t.h"), "--json"])
+    assert res.exit_code == 0, res.output
+    j = json.loads(res.stdout)
+    assert j["excitation"]["name"] == "chirp"
+    assert j["reduction"]["eta_fit_rms"] >= 0.85 and j["reduction"]["theta_fit_rms"] >= 0.85
+    assert 0.0002 < j["noise_rms"]["eta"] < 0.0004           # the noise the drive was given
+    assert all(u is not None and 0 < u < 0.05 for u in j["uncertainty"]["relative_90"])
+    truth = modal_model(CraneParams().with_(h=0.07, l=0.9), 6).freqs
+    for f, u in zip(j["design"]["freqs"], j["uncertainty"]["freqs_90_rad_s"], strict=True):
+        assert np.min(np.abs(truth - f)) < max(3 * u, 1e-3 * f)

@@ -1,0 +1,85 @@
+"""The calibration's design step in a process of its own, over pipes.
+
+Identification and design hold the interpreter for seconds on a slow host; in
+the stream's process that starves the stream thread and the drive's watchdog
+faults.  A :class:`concurrent.futures.ProcessPoolExecutor` would do, but it
+needs POSIX semaphores (``/dev/shm``), which small systems (the emulated
+SocketCAN guest here) lack, so this is a child Python on two pipes: pickled
+``(args)`` in, pickled ``("ok", result)`` or ``("error", exception)`` out.
+"""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+from typing import Any
+
+__all__ = ["DesignWorker", "main"]
+
+
+class DesignWorker:
+    """A child process running :func:`msic_hil.calibrate.design_from_record`; started at
+    once, so its imports are done while the excitation plays."""
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen([sys.executable, "-m", "msic_hil.calibrate_worker"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+
+    def run(self, *args: Any) -> Any:
+        """The function's result for ``args``, or its exception raised here.
+
+        Raises
+        ------
+        RuntimeError
+            The worker died.
+        """
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        pickle.dump(args, self.proc.stdin)
+        self.proc.stdin.flush()
+        try:
+            status, value = pickle.load(self.proc.stdout)
+        except EOFError:
+            raise RuntimeError(f"the design worker died (exit {self.proc.wait()})") from None
+        if status == "error":
+            raise value
+        return value
+
+    def close(self) -> None:
+        """End the child (it exits on the closed pipe)."""
+        if self.proc.stdin is not None:
+            self.proc.stdin.close()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+
+    def __enter__(self) -> DesignWorker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def main() -> None:
+    """The child: one job per pickled request until stdin closes."""
+    from msic_hil.calibrate import design_from_record
+
+    out = sys.stdout.buffer
+    while True:
+        try:
+            args = pickle.load(sys.stdin.buffer)
+        except EOFError:
+            return
+        try:
+            reply: tuple[str, Any] = ("ok", design_from_record(*args))
+        except Exception as exc:      # sent back and raised in the parent
+            reply = ("error", exc)
+        pickle.dump(reply, out)
+        out.flush()
+
+
+if __name__ == "__main__":
+    main()
