@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from msic.errors import DesignError
-from msic.plant import modal_fit
+from msic.plant import modal_fit, modal_order
 from msic.plant.record import (
     FIT_SAMPLES,
     Record,
@@ -53,8 +53,11 @@ from msic.plant.record import (
 )
 from msic.types import FloatArray
 
-__all__ = ["FftPeaks", "Identification", "Record", "fft_peaks", "free_response_record",
+__all__ = ["FftPeaks", "Identification", "Record", "U90", "fft_peaks", "free_response_record",
            "identify", "make_record", "read_record"]
+
+U90 = 1.645
+"""Half-width of the reported 90 % interval, in standard errors (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,8 @@ class Identification:
             "zeta": self.zetas.tolist(),
             "freqs_std": _finite(self.freqs_std),
             "zeta_std": _finite(self.zetas_std),
+            "freqs_u90": _finite(U90 * self.freqs_std),
+            "zeta_u90": _finite(U90 * self.zetas_std),
             "freqs_hz": (self.freqs / (2 * np.pi)).tolist(),
             "amplitudes": {s: a.tolist() for s, a in zip(self.signals, self.amplitudes,
                                                          strict=True)},
@@ -185,6 +190,14 @@ def _check_range(record: Record, fmin: float | None, fmax: float | None) -> tupl
     return lo, hi
 
 
+def _too_few(duration: float, found: int, asked: int, need: float | None) -> DesignError:
+    what = f"{asked} modes resolved (the fit finds {found} significant in range)"
+    if need is None:
+        return DesignError("record", f"{duration:.4g} s", what, "a longer or cleaner record")
+    return DesignError("record", f"{duration:.4g} s", f"{what}: the closest pair needs at "
+                       f"least {need:.3g} s at this noise", "record longer or cleaner")
+
+
 def identify(record: Record, n_modes: int | None = None, fmin: float | None = None,
              fmax: float | None = None, max_zeta: float = 0.5) -> Identification:
     """Natural frequencies (rad/s), damping ratios and their 1-sigma errors.
@@ -230,13 +243,10 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     dt = used.dt
     scale = scaled_std(used.signals)
     y = used.signals / scale[:, None]
-    y0 = y - y.mean(axis=1, keepdims=True)
-    poles = modal_fit.pencil(y0, dt, None if n_modes is None else 2 * n_modes + 2)
-    if n_modes is not None:
-        # the asked order may be too small for what the record holds: take the larger
-        auto = modal_fit.pencil(y0, dt, None)
-        if auto.order > poles.order:
-            poles = auto
+    pen = modal_order.pencil_input(record, hi)
+    yp = pen.signals / scaled_std(pen.signals)[:, None]
+    poles = modal_fit.pencil(yp - yp.mean(axis=1, keepdims=True), pen.dt,
+                             None if n_modes is None else 2 * n_modes + 2)
     lam = poles.lam
     warnings = []
     if poles.capped:
@@ -247,29 +257,19 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     zeta = -lam.real / np.where(wn > 0, wn, 1.0)
     # every oscillating pole is kept in the fit, in range or not: a mode left out
     # of the model would bias the others; only the reported ones must be in range
-    keep = (lam.imag > 0) & (wn >= 0.25 * lo) & (lam.imag < np.pi / dt) \
+    keep = (lam.imag > 0) & (wn >= 0.25 * lo) & (lam.imag < min(np.pi / dt, np.pi / pen.dt)) \
         & (zeta < max_zeta) & (zeta > -0.2)
     sig, wd = modal_fit.screen(t, y, -lam.real[keep], lam.imag[keep])
     if not np.any((np.hypot(sig, wd) >= lo) & (np.hypot(sig, wd) <= hi)):
         raise DesignError("record", "no oscillation found",
                           f"a free response with modes between {lo:.4g} and {hi:.4g} rad/s",
                           "the record may be noise at this length: record longer or cleaner")
-    while True:
-        res = modal_fit.fit(t, y, sig, wd)
-        x, cov, resid = res.x, res.cov, res.residual
-        K = sig.size
-        sig, wd = x[:K], x[K:2 * K]
-        lin = x[2 * K:].reshape(y.shape[0], 1 + 2 * K)
-        amp = np.hypot(lin[:, 1::2], lin[:, 2::2])
-        strength = np.sqrt(np.sum(amp**2, axis=0))
-        wn = np.hypot(sig, wd)
-        bad = (strength < modal_fit.SIGNIFICANCE * modal_fit.amp_std(cov, lin, K, y.shape[0])) \
-            | (sig / wn >= max_zeta) | (wd <= 0)
-        if not bad.any() or bad.all():
-            break
-        # drop the weakest offender and refit: the others' estimates move with it
-        worst = np.flatnonzero(bad)[np.argmin(strength[bad])]
-        sig, wd = np.delete(sig, worst), np.delete(wd, worst)
+    st, rejected = modal_order.grow(t, y, modal_order.significant_fit(t, y, sig, wd, max_zeta),
+                                    lo, hi, max_zeta)
+    sig, wd, bad, strength, lin = st.sig, st.wd, st.bad, st.strength, st.lin
+    cov, resid, K = st.fit.cov, st.fit.residual, st.K
+    amp = np.hypot(lin[:, 1::2], lin[:, 2::2])
+    wn = st.wn
     zeta = sig / wn
     idx = np.flatnonzero(~bad & (wn >= lo) & (wn <= hi))
     if idx.size == 0:
@@ -278,8 +278,8 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
                           "the record may be noise at this length: record longer or cleaner")
     if n_modes is not None:
         if idx.size < n_modes:
-            raise DesignError("modes", n_modes, f"at most the {idx.size} significant modes "
-                              "this record holds in range")
+            raise _too_few(record.duration, idx.size, n_modes,
+                           modal_order.needed_duration(record.duration, rejected, lo, hi))
         idx = idx[np.argsort(-strength[idx])[:n_modes]]
     idx = idx[np.argsort(wn[idx])]
     # (w_n, zeta) from (sigma, w_d): the delta method on the fit's covariance

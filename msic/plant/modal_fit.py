@@ -8,9 +8,11 @@ The model of every signal s of a record (times t, the poles shared):
 ``c`` and the amplitudes ``a``, ``b`` the linear ones.
 
 1. :func:`pencil`: the stacked-Hankel matrix pencil (Hua & Sarkar 1990) on at
-   most ``PENCIL_SAMPLES`` leading samples (the SVD is cubic in them): the
-   starting poles and the model order from the singular values above the
-   noise floor, capped at ``MAX_ORDER``;
+   most ``PENCIL_SAMPLES`` samples (the SVD is cubic in them; the caller hands
+   it a copy decimated to span the whole record where the band allows, see
+   :func:`msic.plant.modal_order.pencil_input`): the starting poles and the model
+   order from the singular values above the noise floor (at least the order
+   asked), capped at ``MAX_ORDER``;
 2. :func:`screen`: noise poles dropped by a linear fit (amplitude < 3 standard
    errors);
 3. :func:`fit`: least squares in (sigma, w_d) only, the linear parameters
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import solve_triangular
 from scipy.optimize import least_squares
 
 from msic.types import FloatArray
@@ -38,7 +41,7 @@ __all__ = [
 
 SIGNIFICANCE = 3.0
 MAX_ORDER = 60
-PENCIL_SAMPLES = 2048
+PENCIL_SAMPLES = 1024
 
 
 @dataclass(frozen=True)
@@ -53,14 +56,17 @@ class Poles:
 def pencil(y: FloatArray, dt: float, order: int | None) -> Poles:
     """Poles lambda = log(z) / dt of the stacked-Hankel pencil of ``y`` (signals, n).
 
+    One SVD: the order is the number of singular values above the noise floor,
+    or ``order`` if that is larger.
+
     Parameters
     ----------
     y : ndarray
-        Signals, shape (S, n).
+        Signals, shape (S, n); only the first ``PENCIL_SAMPLES`` are used.
     dt : float
         Sample interval, s.
     order : int or None
-        Model order [from the singular values].
+        Smallest model order [none: from the singular values alone].
 
     Returns
     -------
@@ -71,9 +77,8 @@ def pencil(y: FloatArray, dt: float, order: int | None) -> Poles:
     L = n // 2
     H = np.vstack([np.lib.stride_tricks.sliding_window_view(row, L + 1) for row in y])
     _, sv, vh = np.linalg.svd(H, full_matrices=False)
-    if order is None:
-        floor = float(np.median(sv[sv.size // 2:]))
-        order = int(np.sum(sv > max(4.0 * floor, 1e-10 * sv[0])))
+    floor = float(np.median(sv[sv.size // 2:]))
+    order = max(int(np.sum(sv > max(4.0 * floor, 1e-10 * sv[0]))), order or 0)
     capped = order > MAX_ORDER
     order = int(min(max(order, 2), MAX_ORDER, L - 1))
     V = vh[:order].conj().T
@@ -96,7 +101,8 @@ def basis(t: FloatArray, sig: FloatArray, wd: FloatArray) -> tuple[FloatArray, F
     -------
     (cos, sin) : tuple of ndarray
     """
-    e = np.exp(-np.outer(t, sig))
+    with np.errstate(over="ignore"):        # a trial step of the fit may overshoot
+        e = np.exp(-np.outer(t, sig))
     return e * np.cos(np.outer(t, wd)), e * np.sin(np.outer(t, wd))
 
 
@@ -168,10 +174,16 @@ class _Projection:
         K = theta.size // 2
         self.c, self.s = basis(self.t, theta[:K], theta[K:])
         B = _design(self.c, self.s)
-        u, sv, vh = np.linalg.svd(B, full_matrices=False)
-        keep = sv > sv[0] * max(B.shape) * np.finfo(float).eps
-        self.u = u[:, keep]
-        self.coef = (vh[keep].T / sv[keep]) @ (self.u.T @ self.y.T)      # (1 + 2K, S)
+        q, r = np.linalg.qr(B)
+        d = np.abs(np.diag(r))
+        if d.min() > d.max() * max(B.shape) * np.finfo(float).eps:   # full rank: QR is enough
+            self.u = q
+            self.coef = solve_triangular(r, q.T @ self.y.T)             # (1 + 2K, S)
+        else:
+            u, sv, vh = np.linalg.svd(B, full_matrices=False)
+            keep = sv > sv[0] * max(B.shape) * np.finfo(float).eps
+            self.u = u[:, keep]
+            self.coef = (vh[keep].T / sv[keep]) @ (self.u.T @ self.y.T)
         self.B = B
         self.theta = theta.copy()
         return self
