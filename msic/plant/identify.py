@@ -243,10 +243,7 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     dt = used.dt
     scale = scaled_std(used.signals)
     y = used.signals / scale[:, None]
-    pen = modal_order.pencil_input(record, hi)
-    yp = pen.signals / scaled_std(pen.signals)[:, None]
-    poles = modal_fit.pencil(yp - yp.mean(axis=1, keepdims=True), pen.dt,
-                             None if n_modes is None else 2 * n_modes + 2)
+    poles = modal_order.pencil_poles(record, hi, None if n_modes is None else 2 * n_modes + 2)
     lam = poles.lam
     warnings = []
     if poles.capped:
@@ -257,15 +254,17 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     zeta = -lam.real / np.where(wn > 0, wn, 1.0)
     # every oscillating pole is kept in the fit, in range or not: a mode left out
     # of the model would bias the others; only the reported ones must be in range
-    keep = (lam.imag > 0) & (wn >= 0.25 * lo) & (lam.imag < min(np.pi / dt, np.pi / pen.dt)) \
+    keep = (lam.imag > 0) & (wn >= 0.25 * lo) & (lam.imag < np.pi / dt) \
         & (zeta < max_zeta) & (zeta > -0.2)
     sig, wd = modal_fit.screen(t, y, -lam.real[keep], lam.imag[keep])
     if not np.any((np.hypot(sig, wd) >= lo) & (np.hypot(sig, wd) <= hi)):
         raise DesignError("record", "no oscillation found",
                           f"a free response with modes between {lo:.4g} and {hi:.4g} rad/s",
                           "the record may be noise at this length: record longer or cleaner")
-    st, rejected = modal_order.grow(t, y, modal_order.significant_fit(t, y, sig, wd, max_zeta),
-                                    lo, hi, max_zeta)
+    st = modal_order.significant_fit(t, y, sig, wd, max_zeta)
+    rejected = None
+    if not poles.capped:        # a forced record: no order step on what is not a free response
+        st, rejected = modal_order.grow(t, y, st, lo, hi, max_zeta, modal_order.coarse_copy(record))
     sig, wd, bad, strength, lin = st.sig, st.wd, st.bad, st.strength, st.lin
     cov, resid, K = st.fit.cov, st.fit.residual, st.K
     amp = np.hypot(lin[:, 1::2], lin[:, 2::2])

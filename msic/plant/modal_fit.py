@@ -9,8 +9,8 @@ The model of every signal s of a record (times t, the poles shared):
 
 1. :func:`pencil`: the stacked-Hankel matrix pencil (Hua & Sarkar 1990) on at
    most ``PENCIL_SAMPLES`` samples (the SVD is cubic in them; the caller hands
-   it a copy decimated to span the whole record where the band allows, see
-   :func:`msic.plant.modal_order.pencil_input`): the starting poles and the model
+   it a copy decimated to span the whole record, see
+   :func:`msic.plant.modal_order.pencil_poles`): the starting poles and the model
    order from the singular values above the noise floor (at least the order
    asked), capped at ``MAX_ORDER``;
 2. :func:`screen`: noise poles dropped by a linear fit (amplitude < 3 standard
@@ -201,7 +201,8 @@ class _Projection:
         return np.concatenate((d_sig, d_wd), axis=1)
 
 
-def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray) -> Fit:
+def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray,
+        tol: float = 1e-12) -> Fit:
     """Joint least squares of every signal in ``y`` (S, n) from the poles (sig0, wd0).
 
     Parameters
@@ -212,6 +213,8 @@ def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray) -> Fit:
         Signals, (S, n).
     sig0, wd0 : ndarray
         Starting poles: decay rates (1/s), damped frequencies (rad/s).
+    tol : float
+        The solver's xtol, ftol and gtol (a looser one for trial starts).
 
     Returns
     -------
@@ -231,8 +234,8 @@ def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray) -> Fit:
         return d.transpose(2, 0, 1).reshape(S * n, 2 * K)
 
     theta0 = np.concatenate((sig0, wd0))
-    sol = least_squares(res, theta0, jac=jac, method="lm", xtol=1e-12, ftol=1e-12,
-                        gtol=1e-12, max_nfev=200 * theta0.size)
+    sol = least_squares(res, theta0, jac=jac, method="lm", xtol=tol, ftol=tol, gtol=tol,
+                        max_nfev=200 * theta0.size)
     p = proj.at(sol.x)
     r = p.residual()
     n_par = 2 * K + S * (1 + 2 * K)

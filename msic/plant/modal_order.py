@@ -5,10 +5,11 @@ poles, but two modes closer than about one FFT bin (2 pi / T) on a noisy
 record often come out of it as one pole, and a fit started there stays with
 one mode halfway between them.  Three steps make the order robust:
 
-1. :func:`pencil_input`: the pencil sees the whole record, decimated (the
+1. :func:`pencil_poles`: the pencil sees the whole record, decimated (the
    record's Kaiser anti-alias FIR, :func:`msic.plant.record.decimate`) to at
-   most ``PENCIL_SAMPLES`` samples when the band of interest allows it, instead
-   of the leading ``PENCIL_SAMPLES`` samples of a long record;
+   most ``PENCIL_SAMPLES`` samples, instead of only the leading
+   ``PENCIL_SAMPLES`` samples of a long record (those still give the poles
+   above the decimated copy's band);
 2. :func:`significant_fit`: the nonlinear fit, modes whose amplitude is below
    ``SIGNIFICANCE`` standard errors (or too damped) dropped one at a time;
 3. :func:`grow`: each in-band mode is split into two at +-delta/2 for several
@@ -32,11 +33,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from msic.plant import modal_fit
-from msic.plant.record import BAND_FRACTION, Record, decimate
+from msic.plant.record import BAND_FRACTION, Record, decimate, scaled_std
 from msic.types import FloatArray
 
-__all__ = ["RESOLUTION", "SPLITS", "State", "grow", "needed_duration", "pencil_input",
-           "significant_fit"]
+__all__ = ["Coarse", "RESOLUTION", "SPLITS", "State", "coarse_copy", "grow", "needed_duration",
+           "pencil_poles", "significant_fit"]
 
 SPLITS = (0.2, 0.5, 1.0)
 """Starting separations of a split mode, in FFT bins 2 pi / T."""
@@ -46,29 +47,48 @@ MAX_GROW = 3
 """Most modes the order step adds to what the pencil found."""
 CANDIDATES = 2
 """The strongest in-band modes tried for a split."""
+TRIAL_TOL = 1e-6
+"""The solver's tolerances for the split starts (the best one is then polished)."""
 
 
-def pencil_input(record: Record, hi: float) -> Record:
-    """The record as the pencil sees it: decimated to span its whole length if ``hi`` allows.
+def pencil_poles(record: Record, hi: float, order: int | None) -> modal_fit.Poles:
+    """The pencil's poles of a record of any length, from copies spanning all of it.
 
-    The factor is the smallest that brings the record within ``PENCIL_SAMPLES``,
-    but no larger than keeps ``hi`` below ``BAND_FRACTION`` of the new Nyquist
-    frequency (then only the leading samples are used).
+    A record within ``PENCIL_SAMPLES`` is used as it is.  A longer one is
+    decimated by the smallest factor q that brings it within them; when ``hi``
+    lies above BAND_FRACTION of that copy's Nyquist frequency, the poles above
+    it come from a second pencil on the leading ``PENCIL_SAMPLES`` samples at
+    the full rate (a shorter span, but those modes are many cycles long).
 
     Parameters
     ----------
     record : Record
     hi : float
         Highest frequency of interest, rad/s.
+    order : int or None
+        Smallest model order of each pencil.
 
     Returns
     -------
-    Record
+    Poles
+        The order reported is the largest used.
     """
-    need = math.ceil(record.n / modal_fit.PENCIL_SAMPLES)
-    allow = int(BAND_FRACTION * np.pi / (record.dt * hi))
-    q = max(1, min(need, allow))
-    return record if q == 1 else decimate(record, q).record
+    q = math.ceil(record.n / modal_fit.PENCIL_SAMPLES)
+    parts = []
+    if q > 1:
+        low = decimate(record, q).record
+        band = BAND_FRACTION * np.pi / low.dt
+        parts.append((low, 0.0, band if hi > band else math.inf))
+    if q == 1 or hi > parts[0][2]:
+        parts.append((record, parts[0][2] if parts else 0.0, math.inf))
+    lam, orders, capped = [], [], False
+    for rec, w_lo, w_hi in parts:
+        y = rec.signals / scaled_std(rec.signals)[:, None]
+        p = modal_fit.pencil(y - y.mean(axis=1, keepdims=True), rec.dt, order)
+        lam.append(p.lam[(np.abs(p.lam.imag) >= w_lo) & (np.abs(p.lam.imag) < w_hi)])
+        orders.append(p.order)
+        capped |= p.capped
+    return modal_fit.Poles(np.concatenate(lam), max(orders), capped)
 
 
 @dataclass(frozen=True)
@@ -98,8 +118,8 @@ class State:
 
 
 def _state(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArray,
-           max_zeta: float) -> State:
-    res = modal_fit.fit(t, y, sig, wd)
+           max_zeta: float, tol: float = 1e-12) -> State:
+    res = modal_fit.fit(t, y, sig, wd, tol)
     K = sig.size
     x = res.x
     sig, wd = x[:K], x[K:2 * K]
@@ -169,14 +189,61 @@ def significant_fit(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArra
     return State(st.fit, st.sig, st.wd, st.lin, st.strength, bad)
 
 
+@dataclass(frozen=True)
+class Coarse:
+    """The record decimated to at most ``PENCIL_SAMPLES``: times from the record's start,
+    signals scaled to unit std, and the band it holds (rad/s)."""
+
+    t: FloatArray
+    y: FloatArray
+    band: float
+
+
+def coarse_copy(record: Record) -> Coarse | None:
+    """The whole record decimated to at most ``PENCIL_SAMPLES`` (None if it is no longer).
+
+    Parameters
+    ----------
+    record : Record
+
+    Returns
+    -------
+    Coarse or None
+    """
+    q = math.ceil(record.n / modal_fit.PENCIL_SAMPLES)
+    if q <= 1:
+        return None
+    low = decimate(record, q).record
+    return Coarse(low.t - record.t[0], low.signals / scaled_std(low.signals)[:, None],
+                  BAND_FRACTION * np.pi / low.dt)
+
+
+def _trial(t: FloatArray, y: FloatArray, sig: FloatArray,
+           wd: FloatArray) -> tuple[float, FloatArray, FloatArray] | None:
+    try:
+        f = modal_fit.fit(t, y, sig, wd, TRIAL_TOL)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(f.residual)):
+        return None
+    K = sig.size
+    return float(np.sum(f.residual ** 2)), f.x[:K], f.x[K:2 * K]
+
+
 def _splits(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
-            max_zeta: float) -> State | None:
-    """The best (least RSS) K + 1 mode fit over the split starts, or None."""
+            max_zeta: float, coarse: Coarse | None) -> State | None:
+    """The best (least RSS) K + 1 mode fit over the split starts, or None.
+
+    A split of a mode inside the coarse copy's band is tried there (its modes
+    in that band only: the same information, a fraction of the samples); the
+    best start of each kind is then polished on the full data.
+    """
     inband = np.flatnonzero(~st.bad & (st.wn >= lo) & (st.wn <= hi))
     inband = inband[np.argsort(-st.strength[inband])][:CANDIDATES]
     bin_w = 2 * np.pi / (t[-1] - t[0])
-    best: State | None = None
+    best: dict[bool, tuple[float, FloatArray, FloatArray]] = {}
     for i in inband:
+        on_coarse = coarse is not None and st.wn[i] < coarse.band
         for frac in SPLITS:
             d = 0.5 * frac * bin_w
             if st.wd[i] - d <= 0:
@@ -184,13 +251,28 @@ def _splits(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
             sig = np.concatenate((st.sig, [st.sig[i]]))
             wd = np.concatenate((st.wd, [st.wd[i] + d]))
             wd[i] -= d
-            try:
-                cand = _state(t, y, sig, wd, max_zeta)
-            except (np.linalg.LinAlgError, ValueError):
-                continue
-            if np.all(np.isfinite(cand.fit.residual)) and (best is None or cand.rss < best.rss):
-                best = cand
-    return best
+            if on_coarse:
+                assert coarse is not None
+                sub = np.hypot(sig, wd) < coarse.band
+                r = _trial(coarse.t, coarse.y, sig[sub], wd[sub])
+                if r is not None:
+                    sig[sub], wd[sub] = r[1], r[2]
+            else:
+                r = _trial(t, y, sig, wd)
+                if r is not None:
+                    sig, wd = r[1], r[2]
+            if r is not None and (on_coarse not in best or r[0] < best[on_coarse][0]):
+                best[on_coarse] = (r[0], sig, wd)
+    # the winners polished to full precision on the full data
+    out: State | None = None
+    for _, sig, wd in best.values():
+        try:
+            cand = _state(t, y, sig, wd, max_zeta)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if np.all(np.isfinite(cand.fit.residual)) and (out is None or cand.rss < out.rss):
+            out = cand
+    return out
 
 
 def _prefers(st: State, cand: State, n_total: int, n_sig: int) -> bool:
@@ -201,7 +283,7 @@ def _prefers(st: State, cand: State, n_total: int, n_sig: int) -> bool:
 
 
 def grow(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
-         max_zeta: float) -> tuple[State, State | None]:
+         max_zeta: float, coarse: Coarse | None = None) -> tuple[State, State | None]:
     """Add modes by splitting in-band ones while the information criterion prefers it.
 
     Parameters
@@ -216,6 +298,8 @@ def grow(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
         Band of interest, rad/s: only modes there are split.
     max_zeta : float
         Poles damped more than this are not modes.
+    coarse : Coarse, optional
+        The record decimated (:func:`coarse_copy`), for the trial starts.
 
     Returns
     -------
@@ -225,7 +309,7 @@ def grow(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
     S, n = y.shape
     rejected: State | None = None
     for _ in range(MAX_GROW):
-        cand = _splits(t, y, st, lo, hi, max_zeta)
+        cand = _splits(t, y, st, lo, hi, max_zeta, coarse)
         if cand is None or not _prefers(st, cand, S * n, S):
             rejected = cand
             break
