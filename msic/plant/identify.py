@@ -191,11 +191,15 @@ def _check_range(record: Record, fmin: float | None, fmax: float | None) -> tupl
 
 
 def _too_few(duration: float, found: int, asked: int, need: float | None) -> DesignError:
-    what = f"{asked} modes resolved (the fit finds {found} significant in range)"
+    what = (f"long enough to resolve {asked} modes (the fit finds {found} significant in "
+            "range)")
     if need is None:
-        return DesignError("record", f"{duration:.4g} s", what, "a longer or cleaner record")
-    return DesignError("record", f"{duration:.4g} s", f"{what}: the closest pair needs at "
-                       f"least {need:.3g} s at this noise", "record longer or cleaner")
+        return DesignError("record", f"{duration:.4g} s", what,
+                           "record longer or cleaner, or lower the damping")
+    sep = f"{modal_order.PAIR_SEPARATION:.0%}"
+    return DesignError("record", f"{duration:.4g} s", f"{what}: two modes {sep} apart need "
+                       f"about {need:.3g} s at this noise, closer ones longer",
+                       "record longer or cleaner")
 
 
 def identify(record: Record, n_modes: int | None = None, fmin: float | None = None,
@@ -262,9 +266,8 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
                           f"a free response with modes between {lo:.4g} and {hi:.4g} rad/s",
                           "the record may be noise at this length: record longer or cleaner")
     st = modal_order.significant_fit(t, y, sig, wd, max_zeta)
-    rejected = None
     if not poles.capped:        # a forced record: no order step on what is not a free response
-        st, rejected = modal_order.grow(t, y, st, lo, hi, max_zeta, modal_order.coarse_copy(record))
+        st = modal_order.grow(t, y, st, lo, hi, max_zeta, modal_order.coarse_copy(record))
     sig, wd, bad, strength, lin = st.sig, st.wd, st.bad, st.strength, st.lin
     cov, resid, K = st.fit.cov, st.fit.residual, st.K
     amp = np.hypot(lin[:, 1::2], lin[:, 2::2])
@@ -278,7 +281,7 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     if n_modes is not None:
         if idx.size < n_modes:
             raise _too_few(record.duration, idx.size, n_modes,
-                           modal_order.needed_duration(record.duration, rejected, lo, hi))
+                           modal_order.needed_duration(t, y, st, lo, hi))
         idx = idx[np.argsort(-strength[idx])[:n_modes]]
     idx = idx[np.argsort(wn[idx])]
     # (w_n, zeta) from (sigma, w_d): the delta method on the fit's covariance

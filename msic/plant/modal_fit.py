@@ -35,8 +35,8 @@ from scipy.optimize import least_squares
 from msic.types import FloatArray
 
 __all__ = [
-    "Fit", "MAX_ORDER", "PENCIL_SAMPLES", "Poles", "SIGNIFICANCE", "amp_std", "basis", "fit",
-    "pencil", "screen",
+    "Fit", "MAX_ORDER", "PENCIL_SAMPLES", "Poles", "SIGNIFICANCE", "amp_std", "basis", "evaluate",
+    "fit", "information", "pencil", "screen",
 ]
 
 SIGNIFICANCE = 3.0
@@ -169,6 +169,10 @@ class _Projection:
         self.theta: FloatArray | None = None
 
     def at(self, theta: FloatArray) -> _Projection:
+        with np.errstate(invalid="ignore", over="ignore"):     # a trial step may overshoot
+            return self._at(theta)
+
+    def _at(self, theta: FloatArray) -> _Projection:
         if self.theta is not None and np.array_equal(theta, self.theta):
             return self
         K = theta.size // 2
@@ -189,7 +193,8 @@ class _Projection:
         return self
 
     def residual(self) -> FloatArray:
-        return (self.B @ self.coef - self.y.T).T                      # (S, n)
+        with np.errstate(invalid="ignore", over="ignore"):
+            return (self.B @ self.coef - self.y.T).T                     # (S, n)
 
     def dmodel(self) -> FloatArray:
         """d(model)/d(sigma_k, w_dk) at fixed linear parameters: (n, 2K, S)."""
@@ -236,12 +241,60 @@ def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray,
     theta0 = np.concatenate((sig0, wd0))
     sol = least_squares(res, theta0, jac=jac, method="lm", xtol=tol, ftol=tol, gtol=tol,
                         max_nfev=200 * theta0.size)
-    p = proj.at(sol.x)
+    return _result(proj, sol.x)
+
+
+def evaluate(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArray) -> Fit:
+    """The fit at fixed poles: linear parameters solved, covariance as :func:`fit` gives it.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s.
+    y : ndarray
+        Signals, (S, n).
+    sig, wd : ndarray
+        Poles: decay rates (1/s), damped frequencies (rad/s).
+
+    Returns
+    -------
+    Fit
+    """
+    return _result(_Projection(t, y), np.concatenate((sig, wd)))
+
+
+def information(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArray) -> FloatArray:
+    """J^T J of the full model (poles, then per signal offset and amplitudes) at these poles.
+
+    Divided by the noise variance, the Fisher information of the record.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s.
+    y : ndarray
+        Signals, (S, n): the linear parameters are their least squares fit.
+    sig, wd : ndarray
+        Poles: decay rates (1/s), damped frequencies (rad/s).
+
+    Returns
+    -------
+    ndarray
+        Square, 2K + S (1 + 2K).
+    """
+    p = _Projection(t, y).at(np.concatenate((sig, wd)))
+    return _normal_matrix(p.dmodel(), p.B)
+
+
+def _result(proj: _Projection, theta: FloatArray) -> Fit:
+    p = proj.at(theta)
+    S, n = proj.y.shape
+    K = theta.size // 2
     r = p.residual()
     n_par = 2 * K + S * (1 + 2 * K)
     s2 = float(np.sum(r * r)) / max(S * n - n_par, 1)
     cov = s2 * _inverse(_normal_matrix(p.dmodel(), p.B))
-    x = np.concatenate((sol.x, p.coef.T.ravel()))
+    x = np.concatenate((theta, p.coef.T.ravel()))
     return Fit(x, cov, r)
 
 

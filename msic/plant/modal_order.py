@@ -19,10 +19,10 @@ one mode halfway between them.  Three steps make the order robust:
    of N samples, 2 + 2 S parameters a mode), and all its modes are
    significant; repeated while it improves.
 
-When fewer modes are found than asked, :func:`needed_duration` estimates the
-record length that would resolve them, from the best rejected split: its
-frequency errors fall as T^-3/2 (undamped modes, white noise), and the pair is
-resolved once its separation is ``RESOLUTION`` of its combined standard errors.
+When fewer modes are found than asked, :func:`needed_duration` sizes the
+record that would resolve the strongest mode into a pair ``PAIR_SEPARATION``
+apart at the noise the fit shows: the length at which the pair's Cramer-Rao
+frequency errors are ``RESOLUTION`` times below its separation.
 """
 
 from __future__ import annotations
@@ -41,8 +41,16 @@ __all__ = ["Coarse", "RESOLUTION", "SPLITS", "State", "coarse_copy", "grow", "ne
 
 SPLITS = (0.2, 0.5, 1.0)
 """Starting separations of a split mode, in FFT bins 2 pi / T."""
-RESOLUTION = 4.0
+RESOLUTION = 3.0
 """A pair is resolved when its separation is this many combined standard errors."""
+RSS_FLOOR = 1e-9
+"""Residual rms, relative to the signals' std, below which a fit is exact."""
+PAIR_SEPARATION = 0.1
+"""The separation (fraction of w) of the pair :func:`needed_duration` sizes a record for."""
+PAIR_SAMPLES = 20000
+"""Most samples of the hypothetical record (sparser ones carry the same information)."""
+MAX_LENGTH = 64
+"""Longest record :func:`needed_duration` considers, in record lengths."""
 MAX_GROW = 3
 """Most modes the order step adds to what the pencil found."""
 CANDIDATES = 2
@@ -138,10 +146,16 @@ def _not_mode(sig: FloatArray, wd: FloatArray, max_zeta: float) -> FloatArray:
 
 
 def _bic_gain(fewer: State, more: State, n_total: int, n_sig: int) -> float:
-    """How far the BIC prefers ``more`` (one mode more): > 0 if it does."""
-    if not (more.rss > 0 and fewer.rss > 0):
+    """How far the BIC prefers ``more`` (one mode more): > 0 if it does.
+
+    Residuals below ``RSS_FLOOR`` of the (unit-std) signals per sample are
+    rounding, not noise: a noiseless record gains nothing from another mode.
+    """
+    floor = n_total * RSS_FLOOR**2
+    if not (math.isfinite(more.rss) and math.isfinite(fewer.rss)):
         return -math.inf
-    return n_total * math.log(fewer.rss / more.rss) - (2 + 2 * n_sig) * math.log(n_total)
+    return (n_total * math.log(max(fewer.rss, floor) / max(more.rss, floor))
+            - (2 + 2 * n_sig) * math.log(n_total))
 
 
 def significant_fit(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArray,
@@ -241,7 +255,7 @@ def _splits(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
     inband = np.flatnonzero(~st.bad & (st.wn >= lo) & (st.wn <= hi))
     inband = inband[np.argsort(-st.strength[inband])][:CANDIDATES]
     bin_w = 2 * np.pi / (t[-1] - t[0])
-    best: dict[bool, tuple[float, FloatArray, FloatArray]] = {}
+    best: dict[bool, tuple[float, FloatArray, FloatArray, int]] = {}
     for i in inband:
         on_coarse = coarse is not None and st.wn[i] < coarse.band
         for frac in SPLITS:
@@ -262,16 +276,20 @@ def _splits(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
                 if r is not None:
                     sig, wd = r[1], r[2]
             if r is not None and (on_coarse not in best or r[0] < best[on_coarse][0]):
-                best[on_coarse] = (r[0], sig, wd)
+                best[on_coarse] = (r[0], sig, wd, int(i))
     # the winners polished to full precision on the full data
     out: State | None = None
-    for _, sig, wd in best.values():
+    for _, sig, wd, i in best.values():
         try:
             cand = _state(t, y, sig, wd, max_zeta)
         except (np.linalg.LinAlgError, ValueError):
             continue
         if np.all(np.isfinite(cand.fit.residual)) and (out is None or cand.rss < out.rss):
-            out = cand
+            # the pair is judged by the information criterion, not by each amplitude
+            pair = [i, cand.K - 1]
+            bad = cand.bad.copy()
+            bad[pair] = _not_mode(cand.sig[pair], cand.wd[pair], max_zeta)
+            out = State(cand.fit, cand.sig, cand.wd, cand.lin, cand.strength, bad)
     return out
 
 
@@ -283,7 +301,7 @@ def _prefers(st: State, cand: State, n_total: int, n_sig: int) -> bool:
 
 
 def grow(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
-         max_zeta: float, coarse: Coarse | None = None) -> tuple[State, State | None]:
+         max_zeta: float, coarse: Coarse | None = None) -> State:
     """Add modes by splitting in-band ones while the information criterion prefers it.
 
     Parameters
@@ -303,58 +321,85 @@ def grow(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
 
     Returns
     -------
-    (State, State or None)
-        The fit kept, and the best split it rejected (None if none was fitted).
+    State
+        The fit kept.
     """
     S, n = y.shape
-    rejected: State | None = None
     for _ in range(MAX_GROW):
         cand = _splits(t, y, st, lo, hi, max_zeta, coarse)
         if cand is None or not _prefers(st, cand, S * n, S):
-            rejected = cand
             break
         st = cand
-    return st, rejected
+    return st
 
 
-def needed_duration(duration: float, rejected: State | None, lo: float,
-                    hi: float) -> float | None:
-    """Record length (s) at which the closest in-band pair of the rejected split resolves.
+def needed_duration(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
+                    separation: float = PAIR_SEPARATION) -> float | None:
+    """Record length (s) that would resolve the strongest in-band mode if it were a pair.
 
-    The standard errors of the pair's frequencies scale as T^-3/2; the pair
-    is resolved when its separation is ``RESOLUTION`` x sqrt(s_a^2 + s_b^2).
+    The pair: ``separation`` x w_n apart around the mode, its decay rate (0 if
+    it grows: an unresolved pair beats), its amplitude shared equally, the
+    noise the fit's residual shows, the same sampling.  Its frequency
+    standard errors (the Cramer-Rao bound of the pair alone, which falls with
+    the length) are computed for longer records until the separation is
+    ``RESOLUTION`` x sqrt(s_a^2 + s_b^2), then the length is bisected.
 
     Parameters
     ----------
-    duration : float
-        The record's length, s.
-    rejected : State or None
-        The best split :func:`grow` rejected.
+    t : ndarray
+        Sample times, s.
+    y : ndarray
+        Signals, (S, n).
+    st : State
+        The fit that holds too few modes.
     lo, hi : float
         Band of interest, rad/s.
+    separation : float
+        The pair's separation as a fraction of its mean frequency.
 
     Returns
     -------
     float or None
-        None when there is no pair to judge from.
+        None when no in-band mode is fitted, or none up to ``MAX_LENGTH`` x
+        the record resolves (too damped or too noisy).
     """
-    if rejected is None:
+    inband = np.flatnonzero(~st.bad & (st.wn >= lo) & (st.wn <= hi))
+    if inband.size == 0:
         return None
-    wn = rejected.wn
-    K = rejected.K
-    idx = np.flatnonzero((wn >= lo) & (wn <= hi) & (rejected.wd > 0))
-    if idx.size < 2:
-        return None
-    idx = idx[np.argsort(wn[idx])]
-    gaps = np.diff(wn[idx])
-    j = int(np.argmin(gaps))
-    a, b = idx[j], idx[j + 1]
-    cov = rejected.fit.cov
-    var = 0.0
-    for i in (a, b):
-        g = np.array([rejected.sig[i], rejected.wd[i]]) / wn[i]
-        c2 = cov[np.ix_([i, K + i], [i, K + i])]
-        var += max(float(g @ c2 @ g), 0.0)
-    if not (gaps[j] > 0 and var > 0 and math.isfinite(var)):
-        return None
-    return duration * max(RESOLUTION * math.sqrt(var) / gaps[j], 1.0) ** (2.0 / 3.0)
+    i = int(inband[np.argmax(st.strength[inband])])
+    S, n = y.shape
+    dt = float(t[1] - t[0])
+    duration = float(t[-1] - t[0])
+    n_par = 2 * st.K + S * (1 + 2 * st.K)
+    noise2 = st.rss / max(S * n - n_par, 1)
+    w = float(st.wn[i])
+    sig = np.full(2, max(float(st.sig[i]), 0.0))
+    wd = w * np.array([1 - separation / 2, 1 + separation / 2])
+    ab = st.lin[:, 1 + 2 * i:3 + 2 * i] / 2                    # (S, 2): a, b of each half
+
+    def resolved(T: float) -> bool:
+        q = max(1, math.ceil(T / dt / PAIR_SAMPLES))           # sparser samples, same information
+        tt = np.arange(0.0, T, q * dt)
+        c, s = modal_fit.basis(tt, sig, wd)
+        yy = (c.sum(axis=1)[:, None] * ab[:, 0] + s.sum(axis=1)[:, None] * ab[:, 1]).T
+        N = modal_fit.information(tt, yy, sig, wd) * q / noise2
+        try:
+            cov = np.linalg.inv(N)
+        except np.linalg.LinAlgError:
+            return False
+        var = 0.0
+        for j in (0, 1):
+            g = np.array([sig[j], wd[j]]) / math.hypot(sig[j], wd[j])
+            var += float(g @ cov[np.ix_([j, 2 + j], [j, 2 + j])] @ g)
+        return var > 0 and RESOLUTION * math.sqrt(var) <= separation * w
+
+    hi_T = duration
+    while not resolved(hi_T):
+        hi_T *= 2
+        if hi_T > MAX_LENGTH * duration:
+            return None
+    lo_T = hi_T / 2
+    for _ in range(8):
+        mid = 0.5 * (lo_T + hi_T)
+        lo_T, hi_T = (lo_T, mid) if resolved(mid) else (mid, hi_T)
+    return hi_T
