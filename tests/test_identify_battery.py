@@ -23,11 +23,14 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
+from msic.plant import modal_fit
 from msic.plant.crane import CraneParams
 from msic.plant.identify import free_response_record, identify
+from msic.plant.record import scaled_std
 from msic.plant.simulate import modal_response
 from msic.plant.slosh_model import modal_model
 
@@ -174,6 +177,125 @@ def table(cases: list[tuple[Case, range, float | None]]) -> None:
                   f"{rz:11.1f} {fz[k] / case.zetas[k] * 100:8.1f} {cf:6.2f} {cz:6.2f} "
                   f"{tr.failed:4d}")
         sys.stdout.flush()
+
+
+# --- the battery ----------------------------------------------------------------------------
+
+BOTH = ("theta", "eta_rel")
+FREQ_TARGET, ZETA_TARGET = 0.005, 0.20
+CRB_MARGIN = 3.0
+"""A target is feasible (the CRB allows it) when it is at least 3 CRB standard deviations."""
+RATIO = 2.5
+"""Where it is not: the rms error over the seeds within 2.5 x the CRB (an efficient
+estimator gives 1; the margin covers 8-seed rms scatter and the weak modes that the
+record holds but the fit cannot afford, which the CRB counts as known-order)."""
+
+ACCURACY = [
+    # (h/W, l/H, rate Hz, outputs, seeds, fmax): noise 5 %, seeds = noise seeds
+    (0.1, 3.0, 100.0, BOTH, range(8), None),           # the paper's crane: 4.65 / 6.47 / 16.7
+    (0.1, 3.0, 100.0, ("eta_rel",), range(8), None),
+    (0.4, 1.0, 100.0, BOTH, range(8), None),
+    (0.25, 4.0, 100.0, ("theta",), range(8), None),
+    (0.05, 3.0, 100.0, BOTH, range(8), None),          # a pair 7 % apart: 4.38 / 4.70
+    (0.05, 3.0, 100.0, ("eta_rel",), range(8), None),  # ... in one signal: CRB 2-2.5 %
+    (0.1, 3.0, 1000.0, BOTH, range(3), 50.0),
+    (0.05, 3.0, 1000.0, BOTH, range(3), 50.0),
+]
+
+
+def _check(err: np.ndarray, bound: float, target: float) -> tuple[bool, str]:
+    """Per record within the target if the CRB allows it, else rms within RATIO x CRB."""
+    if CRB_MARGIN * bound <= target:
+        return bool(np.max(np.abs(err)) <= target), f"max {np.max(np.abs(err)):.4f} > {target}"
+    rms = float(np.sqrt(np.mean(err**2)))
+    return rms <= RATIO * bound, f"rms {rms:.4f} > {RATIO} x CRB {bound:.4f}"
+
+
+@pytest.mark.parametrize("hw,lh,rate,outputs,seeds,fmax", ACCURACY)
+def test_errors_meet_the_target_where_the_crb_allows_it_and_near_the_crb_elsewhere(
+        hw, lh, rate, outputs, seeds, fmax):
+    case = plant_case(hw, lh, rate, outputs)
+    tr = run(case, seeds, fmax)
+    fw, fz = crb(case)
+    assert tr.failed == 0
+    for j, k in enumerate(case.required):
+        fe, ze = tr.f_err[:, j], tr.z_err[:, j]
+        assert not np.isnan(fe).any(), f"mode {case.freqs[k]:.3f} not found"
+        ok, why = _check(fe, fw[k] / case.freqs[k], FREQ_TARGET)
+        assert ok, f"{case.name}: w {case.freqs[k]:.3f}: {why}"
+        if case.zetas[k] >= 0.01:
+            ok, why = _check(ze, fz[k] / case.zetas[k], ZETA_TARGET)
+            assert ok, f"{case.name}: zeta of {case.freqs[k]:.3f}: {why}"
+
+
+def test_the_battery_holds_the_targets_where_they_are_feasible():
+    # not vacuous: the CRB allows <= 0.5 % for the paper's crane's first three modes from
+    # both signals at 100 Hz (not its fourth, 5 % of the rms: 0.26 %) and for the 7 % pair
+    # at 1 kHz, so there the battery holds every record to 0.5 %
+    for hw, rate, modes in ((0.1, 100.0, [0, 1, 2]), (0.05, 1000.0, [0, 1, 2, 3])):
+        case = plant_case(hw, 3.0, rate, BOTH)
+        fw, _ = crb(case)
+        assert set(modes) <= set(case.required.tolist())
+        assert np.all(CRB_MARGIN * fw[modes] / case.freqs[modes] <= FREQ_TARGET)
+    # and one the CRB rules out: the 7 % pair in eta alone at 100 Hz
+    case = plant_case(0.05, 3.0, 100.0, ("eta_rel",))
+    fw, _ = crb(case)
+    assert np.all(fw[:2] / case.freqs[:2] > 0.015)
+
+
+def test_the_crb_here_is_the_one_measured_for_the_two_mode_record():
+    # the lead's figures for 4.7 / 5.17 rad/s, zeta 0.01 / 0.02, amplitudes 1 / 0.7, 5 %
+    W, Z = np.array([4.7, 5.17]), np.array([0.01, 0.02])
+    for dur, rate, expect in ((4, 100, (2.39, 3.27)), (4, 1000, (0.76, 1.04)),
+                              (8, 1000, (0.053, 0.085))):
+        t = np.arange(round(dur * rate)) / rate
+        e = np.exp(-np.outer(t, Z * W))
+        wd = W * np.sqrt(1 - Z**2)
+        parts = np.array([[e[:, 0] * np.cos(wd[0] * t), 0.7 * e[:, 1] * np.sin(wd[1] * t)]])
+        fw, _ = crb(Case("pair", t, parts.sum(axis=1), parts, W, Z, ("y",)))
+        assert fw / W * 100 == pytest.approx(expect, rel=0.02)
+
+
+@pytest.mark.parametrize("hw,outputs", [(0.1, BOTH), (0.05, ("eta_rel",))])
+def test_the_fit_ends_at_the_least_squares_minimum_not_a_local_one(hw, outputs):
+    # started from the true poles, the same model order can do no better than identify did
+    case = plant_case(hw, 3.0, 100.0, outputs)
+    for seed in range(4):
+        rec = case.record(seed)
+        res = identify(rec)
+        scale = scaled_std(rec.signals)
+        rss = float(np.sum((res.residual_rms / scale) ** 2)) * rec.n
+        sig, wd = res.zetas * res.freqs, res.freqs * np.sqrt(1 - res.zetas**2)
+        match = [int(np.argmin(np.abs(res.freqs - case.freqs[k]))) for k in case.required]
+        assert len(set(match)) == len(match), "two true modes merged into one"
+        sig[match] = case.zetas[case.required] * case.freqs[case.required]
+        wd[match] = case.freqs[case.required] * np.sqrt(1 - case.zetas[case.required] ** 2)
+        y = rec.signals / scale[:, None]
+        truth = modal_fit.fit(rec.t - rec.t[0], y, sig, wd)
+        assert rss <= float(np.sum(truth.residual**2)) * (1 + 1e-6)
+
+
+COVERAGE = [(0.05, 3.0, BOTH)]
+"""The close pair (4.38 / 4.70 rad/s, 7 % apart) and two sloshing modes: four intervals a seed."""
+
+
+def test_the_reported_90_percent_interval_covers_the_truth_in_90_percent_of_50_seeds():
+    # 50 noise seeds (0..49) x the modes carrying >= 5 % of the rms, 5 % noise, 4 s at 100 Hz
+    # (the per-case figures over the whole range: python tests/test_identify_battery.py)
+    hits_f, hits_z = [], []
+    for hw, lh, outputs in COVERAGE:
+        case = plant_case(hw, lh, 100.0, outputs)
+        tr = run(case, range(50))
+        assert tr.failed == 0 and not np.isnan(tr.f_err).any()
+        cf = np.abs(tr.f_err) <= tr.f_u90
+        cz = np.abs(tr.z_err) <= tr.z_u90
+        # every mode on its own, not just the pool
+        assert np.all(cf.mean(axis=0) >= 0.9), (case.name, cf.mean(axis=0))
+        assert np.all(cz.mean(axis=0) >= 0.85), (case.name, cz.mean(axis=0))
+        hits_f.append(cf.ravel())
+        hits_z.append(cz.ravel())
+    assert np.mean(np.concatenate(hits_f)) >= 0.9
+    assert np.mean(np.concatenate(hits_z)) >= 0.9
 
 
 if __name__ == "__main__":

@@ -56,7 +56,7 @@ from msic.types import FloatArray
 __all__ = ["FftPeaks", "Identification", "Record", "U90", "fft_peaks", "free_response_record",
            "identify", "make_record", "read_record"]
 
-U90 = 1.645
+U90 = 3.0
 """Half-width of the reported 90 % interval, in standard errors (see the module docstring)."""
 
 
