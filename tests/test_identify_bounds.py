@@ -1,6 +1,7 @@
 """Identification stays bounded: long records, forced responses, extreme scales (issue 11)."""
 
 import json
+import re
 import tracemalloc
 
 import numpy as np
@@ -9,8 +10,8 @@ from click.testing import CliRunner
 
 from msic.cli.identify import identify_cmd
 from msic.cli.sim import simulate_cmd
-from msic.errors import MsicError
-from msic.plant.identify import free_response_record, identify, make_record
+from msic.errors import DesignError, MsicError
+from msic.plant.identify import U90, free_response_record, identify, make_record
 from msic.plant.modal_fit import PENCIL_SAMPLES
 from msic.plant.record import FIT_SAMPLES, band_limit, decimate, filter_gain
 
@@ -105,3 +106,43 @@ def test_a_long_csv_is_read_and_identified(tmp_path):
     out = json.loads(r.stdout)
     assert out["record"]["n"] == 100_000 and out["record"]["decimation"] == 7
     assert np.allclose(out["freqs"], W, rtol=1e-6)
+
+
+def _pair(duration, rate=100.0, seed=0):
+    t = np.arange(round(duration * rate) + 1) / rate
+    return free_response_record(t, two_modes(t)[0], noise=0.05, seed=seed)
+
+
+def test_a_record_too_short_for_two_modes_names_the_length_they_need():
+    # 4.7 / 5.17 rad/s (10 % apart) in one signal with 5 % noise: 2 s cannot separate them
+    with pytest.raises(DesignError) as exc:
+        identify(_pair(2.0), n_modes=2, fmax=20.0)
+    assert exc.value.parameter == "record" and exc.value.value == "2 s"
+    m = re.search(r"10% apart need about ([0-9.]+) s", str(exc.value))
+    assert m, str(exc.value)
+    need = float(m.group(1))
+    assert 2.0 < need < 20.0
+    # and a record of that length does resolve them, for every seed tried
+    for seed in range(3):
+        res = identify(_pair(need, seed=seed), n_modes=2, fmax=20.0)
+        assert res.freqs.size == 2
+        assert np.all(np.abs(res.freqs / W - 1) < 0.1)
+
+
+def test_the_cli_says_the_record_is_too_short_and_exits_2(tmp_path):
+    rec = _pair(2.0)
+    path = tmp_path / "short.csv"
+    np.savetxt(path, np.column_stack((rec.t, rec.signals[0])), delimiter=",", header="t,eta",
+               comments="")
+    r = CliRunner().invoke(identify_cmd, [str(path), "--modes", "2", "--fmax", "20"])
+    assert r.exit_code == 2
+    assert r.stderr.startswith("error: record=2 s:") and "need about" in r.stderr
+    assert "Traceback" not in r.output
+
+
+def test_the_json_has_the_90_percent_intervals_beside_the_standard_errors():
+    res = identify(_pair(4.0, seed=2), n_modes=2, fmax=20.0)
+    out = res.to_json()
+    assert out["freqs_u90"] == pytest.approx(list(U90 * res.freqs_std))
+    assert out["zeta_u90"] == pytest.approx(list(U90 * res.zetas_std))
+    assert {"freqs", "zeta", "freqs_std", "zeta_std"} <= set(out)
