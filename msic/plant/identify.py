@@ -8,26 +8,49 @@ sum of damped sinusoids, which resolves modes far closer than a bin when the
 noise allows:
 
 1. matrix pencil (Hua & Sarkar 1990; with stacked Hankel matrices for several
-   signals, which share the poles): the signal subspace's shift invariance
-   gives the discrete poles z_k = exp(lambda_k dt) in one eigenproblem, the
-   model order from the singular values above the noise floor;
+   signals, which share the poles) on a copy decimated to span the whole
+   record: the signal subspace's shift invariance gives the discrete poles
+   z_k = exp(lambda_k dt) in one eigenproblem, the model order from the
+   singular values above the noise floor;
 2. nonlinear least squares (``scipy.optimize.least_squares``) of all signals
    at once, y_s(t) = c_s + sum_k exp(-sigma_k t) (a_sk cos w_dk t + b_sk sin w_dk t),
    from the pencil's poles, by variable projection (the linear parameters
-   solved inside); modes whose amplitude is not significant (< 3 standard
-   errors) are dropped and the fit repeated;
-3. uncertainty: the fit's covariance s^2 (J^T J)^-1 (white noise, correct
-   model order), carried to w_n = |lambda| and zeta = sigma / w_n.
+   solved inside); a mode whose amplitude is not significant (< 3 standard
+   errors) is dropped and the fit repeated, unless the Bayesian information
+   criterion prefers the fit with it (two close modes: each amplitude alone
+   looks insignificant, the pair is not);
+3. the model order: every in-band mode split in two at several separations
+   (a multi-start, a fraction of an FFT bin to one bin), refitted, and the
+   best K + 1 mode fit kept when the BIC prefers it; so a pair the pencil saw
+   as one pole is resolved as far as the noise allows (close to the
+   Cramer-Rao bound in the seeded battery, ``tests/test_identify_battery.py``);
+4. uncertainty: the fit's covariance s^2 (J^T J)^-1 (white noise, correct
+   model order), carried to w_n = |lambda| and zeta = sigma / w_n: the 1-sigma
+   ``freqs_std`` / ``zeta_std``.  ``freqs_u90`` / ``zeta_u90`` are the
+   half-widths of 90 % intervals, ``U90`` = 3 standard errors: the Gaussian
+   1.645 inflated by 1.8 for what the linearized covariance leaves out (weak
+   modes the record holds but the fit cannot afford, the nonlinearity near
+   the resolution limit), so that w +- u90 held the truth in >= 90 % of the
+   battery's trials for every mode carrying >= 5 % of a record's rms (50
+   seeds, 5 % noise, 4 s).  Not for a pair the record cannot resolve (its
+   Cramer-Rao bound above about a third of the separation): that is reported
+   as one mode, between the two, and its interval covers neither.
 
-The steps live in :mod:`msic.plant.modal_fit`; records, and the decimation that
-keeps a long record's cost bounded, in :mod:`msic.plant.record`.
+With ``n_modes`` asked and fewer found, the error names the record length that
+would resolve a pair 10 % apart at the noise the record shows
+(:func:`msic.plant.modal_order.needed_duration`).
+
+The steps live in :mod:`msic.plant.modal_fit` and :mod:`msic.plant.modal_order`;
+records, and the decimation that keeps a long record's cost bounded, in
+:mod:`msic.plant.record`.
 
 A Hann-windowed, zero-padded FFT with parabolic peak interpolation is reported
 beside it as a cross-check, with its bin spacing, so the resolution claimed is
 visible next to what a plain spectrum would give.
 
 The JSON (:meth:`Identification.to_json`) has ``freqs`` (rad/s) and ``zeta``
-(one per frequency): what ``msic design --from FILE`` reads.
+(one per frequency): what ``msic design --from FILE`` reads; beside them
+``freqs_std``, ``zeta_std`` (1-sigma) and ``freqs_u90``, ``zeta_u90`` (90 %).
 """
 
 from __future__ import annotations
@@ -149,7 +172,8 @@ class Identification:
                                           if self.freqs.size else None),
                 "closest_pair_rad_s": (float(np.min(np.diff(self.freqs)))
                                        if self.freqs.size > 1 else None),
-                "note": "1-sigma from the fit's covariance (white noise, right model order)",
+                "note": "1-sigma from the fit's covariance (white noise, right model order); "
+                        f"the 90 % intervals are {U90:g} of them (calibrated on seeded trials)",
             },
             "fft_peaks": self.fft.freqs.tolist(),
             "range_rad_s": [self.fmin, self.fmax],
@@ -247,7 +271,9 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     dt = used.dt
     scale = scaled_std(used.signals)
     y = used.signals / scale[:, None]
-    poles = modal_order.pencil_poles(record, hi, None if n_modes is None else 2 * n_modes + 2)
+    coarse = modal_order.coarse_copy(record)
+    poles = modal_order.pencil_poles(record, hi, None if n_modes is None else 2 * n_modes + 2,
+                                     coarse)
     lam = poles.lam
     warnings = []
     if poles.capped:
@@ -267,7 +293,7 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
                           "the record may be noise at this length: record longer or cleaner")
     st = modal_order.significant_fit(t, y, sig, wd, max_zeta)
     if not poles.capped:        # a forced record: no order step on what is not a free response
-        st = modal_order.grow(t, y, st, lo, hi, max_zeta, modal_order.coarse_copy(record))
+        st = modal_order.grow(t, y, st, lo, hi, max_zeta, coarse)
     sig, wd, bad, strength, lin = st.sig, st.wd, st.bad, st.strength, st.lin
     cov, resid, K = st.fit.cov, st.fit.residual, st.K
     amp = np.hypot(lin[:, 1::2], lin[:, 2::2])

@@ -3,21 +3,17 @@
 The matrix pencil (:func:`msic.plant.modal_fit.pencil`) gives the starting
 poles, but two modes closer than about one FFT bin (2 pi / T) on a noisy
 record often come out of it as one pole, and a fit started there stays with
-one mode halfway between them.  Three steps make the order robust:
+one mode between them.  So:
 
-1. :func:`pencil_poles`: the pencil sees the whole record, decimated (the
-   record's Kaiser anti-alias FIR, :func:`msic.plant.record.decimate`) to at
-   most ``PENCIL_SAMPLES`` samples, instead of only the leading
-   ``PENCIL_SAMPLES`` samples of a long record (those still give the poles
-   above the decimated copy's band);
-2. :func:`significant_fit`: the nonlinear fit, modes whose amplitude is below
-   ``SIGNIFICANCE`` standard errors (or too damped) dropped one at a time;
-3. :func:`grow`: each in-band mode is split into two at +-delta/2 for several
-   delta (a fraction of a bin to one bin: a multi-start), every split refitted,
-   and the best K + 1 mode fit is kept when the Bayesian information
-   criterion prefers it, S N ln(RSS_K / RSS_K+1) > (2 + 2 S) ln(S N) (S signals
-   of N samples, 2 + 2 S parameters a mode), and all its modes are
-   significant; repeated while it improves.
+1. :func:`pencil_poles`: the pencil sees the whole record, decimated by the
+   record's anti-alias FIR to at most ``PENCIL_SAMPLES`` (:func:`coarse_copy`),
+   not only its leading samples (those still give poles above that band);
+2. :func:`significant_fit`: insignificant modes dropped one at a time;
+3. :func:`grow`: each in-band mode split in two at +-delta/2 for several delta
+   (a multi-start, tried on the coarse copy, the best polished on the full
+   data); the K + 1 mode fit is kept when the Bayesian information criterion
+   prefers it, S N ln(RSS_K / RSS_K+1) > (2 + 2 S) ln(S N) (S signals of N
+   samples, 2 + 2 S parameters a mode); repeated while it does.
 
 When fewer modes are found than asked, :func:`needed_duration` sizes the
 record that would resolve the strongest mode into a pair ``PAIR_SEPARATION``
@@ -47,26 +43,51 @@ RSS_FLOOR = 1e-9
 """Residual rms, relative to the signals' std, below which a fit is exact."""
 PAIR_SEPARATION = 0.1
 """The separation (fraction of w) of the pair :func:`needed_duration` sizes a record for."""
-PAIR_SAMPLES = 20000
-"""Most samples of the hypothetical record (sparser ones carry the same information)."""
-MAX_LENGTH = 64
-"""Longest record :func:`needed_duration` considers, in record lengths."""
-MAX_GROW = 3
-"""Most modes the order step adds to what the pencil found."""
-CANDIDATES = 2
-"""The strongest in-band modes tried for a split."""
+PAIR_SAMPLES, MAX_LENGTH = 20000, 64
+"""The hypothetical record's most samples (sparser carry the same information) and length."""
+MAX_GROW, CANDIDATES = 3, 2
+"""Most modes the order step adds; the strongest in-band modes tried for a split."""
 TRIAL_TOL = 1e-6
 """The solver's tolerances for the split starts (the best one is then polished)."""
 
 
-def pencil_poles(record: Record, hi: float, order: int | None) -> modal_fit.Poles:
+@dataclass(frozen=True)
+class Coarse:
+    """The record decimated: times from its start, signals at unit std, the band (rad/s)."""
+
+    t: FloatArray
+    y: FloatArray
+    band: float
+
+
+def coarse_copy(record: Record) -> Coarse | None:
+    """The whole record decimated to at most ``PENCIL_SAMPLES`` (None if it is no longer).
+
+    Parameters
+    ----------
+    record : Record
+
+    Returns
+    -------
+    Coarse or None
+    """
+    q = math.ceil(record.n / modal_fit.PENCIL_SAMPLES)
+    if q <= 1:
+        return None
+    low = decimate(record, q).record
+    return Coarse(low.t - record.t[0], low.signals / scaled_std(low.signals)[:, None],
+                  BAND_FRACTION * np.pi / low.dt)
+
+
+def pencil_poles(record: Record, hi: float, order: int | None,
+                 coarse: Coarse | None) -> modal_fit.Poles:
     """The pencil's poles of a record of any length, from copies spanning all of it.
 
-    A record within ``PENCIL_SAMPLES`` is used as it is.  A longer one is
-    decimated by the smallest factor q that brings it within them; when ``hi``
-    lies above BAND_FRACTION of that copy's Nyquist frequency, the poles above
-    it come from a second pencil on the leading ``PENCIL_SAMPLES`` samples at
-    the full rate (a shorter span, but those modes are many cycles long).
+    A record within ``PENCIL_SAMPLES`` is used as it is, a longer one through
+    its :func:`coarse_copy`; when ``hi`` lies above that copy's band, the
+    poles above it come from a second pencil on the leading
+    ``PENCIL_SAMPLES`` samples at the full rate (a shorter span, but those
+    modes are many cycles long).
 
     Parameters
     ----------
@@ -75,24 +96,24 @@ def pencil_poles(record: Record, hi: float, order: int | None) -> modal_fit.Pole
         Highest frequency of interest, rad/s.
     order : int or None
         Smallest model order of each pencil.
+    coarse : Coarse or None
+        The record decimated, from :func:`coarse_copy`.
 
     Returns
     -------
     Poles
         The order reported is the largest used.
     """
-    q = math.ceil(record.n / modal_fit.PENCIL_SAMPLES)
     parts = []
-    if q > 1:
-        low = decimate(record, q).record
-        band = BAND_FRACTION * np.pi / low.dt
-        parts.append((low, 0.0, band if hi > band else math.inf))
-    if q == 1 or hi > parts[0][2]:
-        parts.append((record, parts[0][2] if parts else 0.0, math.inf))
+    if coarse is not None:
+        parts.append((coarse.y, float(coarse.t[1] - coarse.t[0]), 0.0,
+                      coarse.band if hi > coarse.band else math.inf))
+    if coarse is None or hi > coarse.band:
+        parts.append((record.signals / scaled_std(record.signals)[:, None], record.dt,
+                      parts[0][3] if parts else 0.0, math.inf))
     lam, orders, capped = [], [], False
-    for rec, w_lo, w_hi in parts:
-        y = rec.signals / scaled_std(rec.signals)[:, None]
-        p = modal_fit.pencil(y - y.mean(axis=1, keepdims=True), rec.dt, order)
+    for y, dt, w_lo, w_hi in parts:
+        p = modal_fit.pencil(y - y.mean(axis=1, keepdims=True), dt, order)
         lam.append(p.lam[(np.abs(p.lam.imag) >= w_lo) & (np.abs(p.lam.imag) < w_hi)])
         orders.append(p.order)
         capped |= p.capped
@@ -201,35 +222,6 @@ def significant_fit(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArra
         st, kept = without, np.delete(kept, worst)
     bad = st.bad & ~kept | _not_mode(st.sig, st.wd, max_zeta)
     return State(st.fit, st.sig, st.wd, st.lin, st.strength, bad)
-
-
-@dataclass(frozen=True)
-class Coarse:
-    """The record decimated to at most ``PENCIL_SAMPLES``: times from the record's start,
-    signals scaled to unit std, and the band it holds (rad/s)."""
-
-    t: FloatArray
-    y: FloatArray
-    band: float
-
-
-def coarse_copy(record: Record) -> Coarse | None:
-    """The whole record decimated to at most ``PENCIL_SAMPLES`` (None if it is no longer).
-
-    Parameters
-    ----------
-    record : Record
-
-    Returns
-    -------
-    Coarse or None
-    """
-    q = math.ceil(record.n / modal_fit.PENCIL_SAMPLES)
-    if q <= 1:
-        return None
-    low = decimate(record, q).record
-    return Coarse(low.t - record.t[0], low.signals / scaled_std(low.signals)[:, None],
-                  BAND_FRACTION * np.pi / low.dt)
 
 
 def _trial(t: FloatArray, y: FloatArray, sig: FloatArray,
