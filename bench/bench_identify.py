@@ -1,12 +1,15 @@
 """Identification cost and accuracy against the record's length and rate.
 
-Run: ``.venv/bin/python bench/bench_identify.py``.  Free responses of the
-crane model (swing and first sloshing mode, 10 % apart here as at h/W 0.1)
-with 5 % Gaussian sensor noise, one seed per row; prints the time (best of
-repeats), the peak Python memory (tracemalloc), the decimation, and the worst
-frequency error of the two modes.  Targets: bounded memory whatever the
-length (issue 11: a 100 000-sample record once needed a 37 GiB Hankel
-matrix); an 8 s record at 1 kHz in under 5 s and 200 MB (issue 15).
+Run: ``.venv/bin/python bench/bench_identify.py``.  Free responses of two modes
+10 % apart (4.7 / 5.17 rad/s, zeta 0.01 / 0.02, amplitudes 1 / 0.7 in one
+signal, as swing and first sloshing mode can be) with 5 % Gaussian sensor
+noise.  Per row: the time (best of 3, seed 1), the peak Python memory
+(tracemalloc), the decimation, the rms frequency error over seeds 0-4 of each
+mode against its Cramer-Rao bound (the Fisher information J^T J / s^2 of the
+exact model, computed here), and the ratios to the targets of issue 15:
+<= 0.5 % frequency error (feasible only where the CRB is well below it), an
+8 s record at 1 kHz in under 5 s and 200 MB; memory bounded whatever the
+length (issue 11: a 100 000-sample record once needed a 37 GiB Hankel matrix).
 """
 
 from __future__ import annotations
@@ -21,19 +24,44 @@ from msic.plant.identify import free_response_record, identify
 
 W = np.array([4.7, 5.17])
 Z = np.array([0.01, 0.02])
+AMP = np.array([1.0, 0.7])
+NOISE = 0.05
+SEEDS = range(5)
+
+
+def clean(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The signal, and the modes' (cos, sin) bases."""
+    wd = W * np.sqrt(1 - Z**2)
+    e = np.exp(-np.outer(t, Z * W))
+    c, s = e * np.cos(np.outer(t, wd)), e * np.sin(np.outer(t, wd))
+    return AMP[0] * c[:, 0] + AMP[1] * s[:, 1], c, s
 
 
 def record(duration: float, rate: float, seed: int):
     t = np.arange(round(duration * rate)) / rate
-    wd = W * np.sqrt(1 - Z**2)
-    e = np.exp(-np.outer(t, Z * W))
-    y = e[:, 0] * np.cos(wd[0] * t) + 0.7 * e[:, 1] * np.sin(wd[1] * t)
-    return free_response_record(t, y, noise=0.05, seed=seed)
+    return free_response_record(t, clean(t)[0], noise=NOISE, seed=seed)
+
+
+def crb(duration: float, rate: float) -> np.ndarray:
+    """1-sigma CRB of w_n (rad/s) of both modes, offset and amplitudes unknown too."""
+    t = np.arange(round(duration * rate)) / rate
+    y, c, s = clean(t)
+    a, b = np.array([AMP[0], 0.0]), np.array([0.0, AMP[1]])
+    J = np.column_stack((-t[:, None] * (c * a + s * b), t[:, None] * (b * c - a * s),
+                         np.ones_like(t), c[:, 0], s[:, 0], c[:, 1], s[:, 1]))
+    sd = NOISE * np.sqrt(np.mean(y**2))
+    cov = np.linalg.inv(J.T @ J) * sd**2
+    sig, wd = Z * W, W * np.sqrt(1 - Z**2)
+    out = np.empty(2)
+    for k in range(2):
+        g = np.array([sig[k], wd[k]]) / W[k]
+        out[k] = np.sqrt(g @ cov[np.ix_([k, 2 + k], [k, 2 + k])] @ g)
+    return out
 
 
 def main() -> None:
-    print(f"{'record':>16} {'samples':>8} {'dec':>4} {'time s':>8} {'peak MB':>8} "
-          f"{'max |err| %':>11}")
+    print(f"{'record':>16} {'samples':>8} {'dec':>4} {'time s':>7} {'peak MB':>8} "
+          f"{'rms err % (w1, w2)':>19} {'CRB %':>13} {'err/CRB':>11} {'err/0.5 %':>11}")
     for duration, rate, target in ((4, 100, None), (4, 1000, None), (8, 1000, (5.0, 200.0)),
                                    (100, 1000, None)):
         rec = record(duration, rate, seed=1)
@@ -41,18 +69,23 @@ def main() -> None:
         try:
             for _ in range(3):
                 t0 = time.perf_counter()
-                res = identify(rec, n_modes=2)
+                identify(rec, n_modes=2)
                 best = min(best, time.perf_counter() - t0)
-        except DesignError as exc:              # a row the method cannot resolve yet
+            tracemalloc.start()
+            res = identify(rec, n_modes=2)
+            peak = tracemalloc.get_traced_memory()[1] / 1e6
+            tracemalloc.stop()
+            err = np.array([identify(record(duration, rate, s), n_modes=2).freqs / W - 1
+                            for s in SEEDS])
+        except DesignError as exc:              # a row the method cannot resolve
             print(f"{duration:>5g} s @ {rate:>5g} Hz {rec.n:>8d}  not resolved: {exc}")
             continue
-        tracemalloc.start()
-        identify(rec, n_modes=2)
-        peak = tracemalloc.get_traced_memory()[1] / 1e6
-        tracemalloc.stop()
-        err = float(np.max(np.abs(res.freqs / W - 1))) * 100
+        rms = np.sqrt(np.mean(err**2, axis=0)) * 100
+        bound = crb(duration, rate) / W * 100
         line = (f"{duration:>5g} s @ {rate:>5g} Hz {rec.n:>8d} {res.decimation:>4d} "
-                f"{best:>8.3f} {peak:>8.1f} {err:>11.3f}")
+                f"{best:>7.3f} {peak:>8.1f} {rms[0]:>9.3f} {rms[1]:>9.3f} "
+                f"{bound[0]:>6.3f} {bound[1]:>6.3f} {rms[0] / bound[0]:>5.2f} "
+                f"{rms[1] / bound[1]:>5.2f} {rms[0] / 0.5:>5.2f} {rms[1] / 0.5:>5.2f}")
         if target:
             line += (f"   target < {target[0]:g} s, < {target[1]:g} MB: "
                      f"{best / target[0]:.2f}x, {peak / target[1]:.2f}x of it")
