@@ -256,7 +256,9 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     Raises
     ------
     DesignError
-        A band the record cannot serve, or no (or too few) significant modes.
+        A band the record cannot serve, or no significant mode; fewer than
+        ``n_modes`` resolved: parameter ``record``, with the length a pair
+        10 % apart would need at this noise.
     """
     lo, hi = _check_range(record, fmin, fmax)
     if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, int)
