@@ -36,11 +36,12 @@ noise allows:
    Cramer-Rao bound above about a third of the separation): that is reported
    as one mode, between the two, and its interval covers neither.
 
-With ``n_modes`` asked and fewer found, the error names the record length that
-would resolve a pair 10 % apart at the noise the record shows
-(:func:`msic.plant.modal_order.needed_duration`).
+With ``n_modes`` asked and fewer found, the error says how close a pair the
+record resolves at its noise and names the record length closer ones need
+(:func:`msic.plant.modal_resolution.resolution`).
 
-The steps live in :mod:`msic.plant.modal_fit` and :mod:`msic.plant.modal_order`;
+The steps live in :mod:`msic.plant.modal_fit`, :mod:`msic.plant.modal_order` and
+:mod:`msic.plant.modal_resolution`;
 records, and the decimation that keeps a long record's cost bounded, in
 :mod:`msic.plant.record`.
 
@@ -62,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from msic.errors import DesignError
-from msic.plant import modal_fit, modal_order
+from msic.plant import modal_fit, modal_order, modal_resolution
 from msic.plant.record import (
     FIT_SAMPLES,
     Record,
@@ -214,15 +215,22 @@ def _check_range(record: Record, fmin: float | None, fmax: float | None) -> tupl
     return lo, hi
 
 
-def _too_few(duration: float, found: int, asked: int, need: float | None) -> DesignError:
+def _too_few(duration: float, found: int, asked: int,
+             res: modal_resolution.Resolution | None) -> DesignError:
     what = (f"long enough to resolve {asked} modes (the fit finds {found} significant in "
             "range)")
-    if need is None:
+    if res is None:
         return DesignError("record", f"{duration:.4g} s", what,
                            "record longer or cleaner, or lower the damping")
-    sep = f"{modal_order.PAIR_SEPARATION:.0%}"
-    return DesignError("record", f"{duration:.4g} s", f"{what}: two modes {sep} apart need "
-                       f"about {need:.3g} s at this noise, closer ones longer",
+    need = ", ".join(f"{sep:.0%} apart " + ("need about " if j == 0 else "")
+                     + (f"{T:.3g} s" if T is not None else
+                        f"more than {modal_resolution.MAX_LENGTH * duration:.3g} s")
+                     for j, (sep, T) in enumerate(res.lengths))
+    close = (f"two modes down to about {res.separation:.1%} apart"
+             if res.separation < modal_resolution.MAX_SEPARATION * 0.999
+             else f"no pair closer than {modal_resolution.MAX_SEPARATION:.0%} apart")
+    return DesignError("record", f"{duration:.4g} s",
+                       f"{what}: at this noise it resolves {close}; two modes {need}",
                        "record longer or cleaner")
 
 
@@ -257,8 +265,8 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     ------
     DesignError
         A band the record cannot serve, or no significant mode; fewer than
-        ``n_modes`` resolved: parameter ``record``, with the length a pair
-        10 % apart would need at this noise.
+        ``n_modes`` resolved: parameter ``record``, with the lengths closer
+        pairs need at this noise.
     """
     lo, hi = _check_range(record, fmin, fmax)
     if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, int)
@@ -309,7 +317,7 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     if n_modes is not None:
         if idx.size < n_modes:
             raise _too_few(record.duration, idx.size, n_modes,
-                           modal_order.needed_duration(t, y, st, lo, hi))
+                           modal_resolution.resolution(t, y, st, lo, hi))
         idx = idx[np.argsort(-strength[idx])[:n_modes]]
     idx = idx[np.argsort(wn[idx])]
     # (w_n, zeta) from (sigma, w_d): the delta method on the fit's covariance

@@ -15,10 +15,8 @@ one mode between them.  So:
    prefers it, S N ln(RSS_K / RSS_K+1) > (2 + 2 S) ln(S N) (S signals of N
    samples, 2 + 2 S parameters a mode); repeated while it does.
 
-When fewer modes are found than asked, :func:`needed_duration` sizes the
-record that would resolve the strongest mode into a pair ``PAIR_SEPARATION``
-apart at the noise the fit shows: the length at which the pair's Cramer-Rao
-frequency errors are ``RESOLUTION`` times below its separation.
+When fewer modes are found than asked, :mod:`msic.plant.modal_resolution`
+says how close a pair the record resolves and sizes one for closer pairs.
 """
 
 from __future__ import annotations
@@ -32,19 +30,12 @@ from msic.plant import modal_fit
 from msic.plant.record import BAND_FRACTION, Record, decimate, scaled_std
 from msic.types import FloatArray
 
-__all__ = ["Coarse", "RESOLUTION", "SPLITS", "State", "coarse_copy", "grow", "needed_duration",
-           "pencil_poles", "significant_fit"]
+__all__ = ["Coarse", "SPLITS", "State", "coarse_copy", "grow", "pencil_poles", "significant_fit"]
 
 SPLITS = (0.2, 0.5, 1.0)
 """Starting separations of a split mode, in FFT bins 2 pi / T."""
-RESOLUTION = 3.0
-"""A pair is resolved when its separation is this many combined standard errors."""
 RSS_FLOOR = 1e-9
 """Residual rms, relative to the signals' std, below which a fit is exact."""
-PAIR_SEPARATION = 0.1
-"""The separation (fraction of w) of the pair :func:`needed_duration` sizes a record for."""
-PAIR_SAMPLES, MAX_LENGTH = 20000, 64
-"""The hypothetical record's most samples (sparser carry the same information) and length."""
 MAX_GROW, CANDIDATES = 3, 2
 """Most modes the order step adds; the strongest in-band modes tried for a split."""
 TRIAL_TOL = 1e-6
@@ -323,75 +314,3 @@ def grow(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
             break
         st = cand
     return st
-
-
-def needed_duration(t: FloatArray, y: FloatArray, st: State, lo: float, hi: float,
-                    separation: float = PAIR_SEPARATION) -> float | None:
-    """Record length (s) that would resolve the strongest in-band mode if it were a pair.
-
-    The pair: ``separation`` x w_n apart around the mode, its decay rate (0 if
-    it grows: an unresolved pair beats), its amplitude shared equally, the
-    noise the fit's residual shows, the same sampling.  Its frequency
-    standard errors (the Cramer-Rao bound of the pair alone, which falls with
-    the length) are computed for longer records until the separation is
-    ``RESOLUTION`` x sqrt(s_a^2 + s_b^2), then the length is bisected.
-
-    Parameters
-    ----------
-    t : ndarray
-        Sample times, s.
-    y : ndarray
-        Signals, (S, n).
-    st : State
-        The fit that holds too few modes.
-    lo, hi : float
-        Band of interest, rad/s.
-    separation : float
-        The pair's separation as a fraction of its mean frequency.
-
-    Returns
-    -------
-    float or None
-        None when no in-band mode is fitted, or none up to ``MAX_LENGTH`` x
-        the record resolves (too damped or too noisy).
-    """
-    inband = np.flatnonzero(~st.bad & (st.wn >= lo) & (st.wn <= hi))
-    if inband.size == 0:
-        return None
-    i = int(inband[np.argmax(st.strength[inband])])
-    S, n = y.shape
-    dt = float(t[1] - t[0])
-    duration = float(t[-1] - t[0])
-    n_par = 2 * st.K + S * (1 + 2 * st.K)
-    noise2 = st.rss / max(S * n - n_par, 1)
-    w = float(st.wn[i])
-    sig = np.full(2, max(float(st.sig[i]), 0.0))
-    wd = w * np.array([1 - separation / 2, 1 + separation / 2])
-    ab = st.lin[:, 1 + 2 * i:3 + 2 * i] / 2                    # (S, 2): a, b of each half
-
-    def resolved(T: float) -> bool:
-        q = max(1, math.ceil(T / dt / PAIR_SAMPLES))           # sparser samples, same information
-        tt = np.arange(0.0, T, q * dt)
-        c, s = modal_fit.basis(tt, sig, wd)
-        yy = (c.sum(axis=1)[:, None] * ab[:, 0] + s.sum(axis=1)[:, None] * ab[:, 1]).T
-        N = modal_fit.information(tt, yy, sig, wd) * q / noise2
-        try:
-            cov = np.linalg.inv(N)
-        except np.linalg.LinAlgError:
-            return False
-        var = 0.0
-        for j in (0, 1):
-            g = np.array([sig[j], wd[j]]) / math.hypot(sig[j], wd[j])
-            var += float(g @ cov[np.ix_([j, 2 + j], [j, 2 + j])] @ g)
-        return var > 0 and RESOLUTION * math.sqrt(var) <= separation * w
-
-    hi_T = duration
-    while not resolved(hi_T):
-        hi_T *= 2
-        if hi_T > MAX_LENGTH * duration:
-            return None
-    lo_T = hi_T / 2
-    for _ in range(8):
-        mid = 0.5 * (lo_T + hi_T)
-        lo_T, hi_T = (lo_T, mid) if resolved(mid) else (mid, hi_T)
-    return hi_T
