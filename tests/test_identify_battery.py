@@ -19,6 +19,7 @@ Run ``python tests/identify_battery.py`` for the table (cases, error / CRB, cove
 
 from __future__ import annotations
 
+import re
 import sys
 from dataclasses import dataclass
 
@@ -71,9 +72,10 @@ class Case:
 
 
 def plant_case(h_over_w: float, l_over_h: float, rate: float, outputs: tuple[str, ...],
-               zetas: float | tuple[float, ...] = 0.02, n_slosh: int = 4) -> Case:
+               zetas: float | tuple[float, ...] = 0.02, n_slosh: int = 4,
+               duration: float = DURATION) -> Case:
     m = modal_model(CraneParams.from_ratios(h_over_w, l_over_h), n_slosh, zetas=zetas)
-    t = 0.3 + np.arange(round(DURATION * rate) + 1) / rate
+    t = 0.3 + np.arange(round(duration * rate) + 1) / rate
     q, _ = modal_response(KICK, m.freqs, m.zetas, m.p, t)
     parts = np.stack([m.coef(o)[:, None] * q for o in outputs])
     name = f"h/W {h_over_w:g} l/H {l_over_h:g} {'+'.join(outputs)} {rate:g} Hz"
@@ -273,6 +275,24 @@ def test_the_fit_ends_at_the_least_squares_minimum_not_a_local_one(hw, outputs):
         y = rec.signals / scale[:, None]
         truth = modal_fit.fit(rec.t - rec.t[0], y, sig, wd)
         assert rss <= float(np.sum(truth.residual**2)) * (1 + 1e-6)
+
+
+def test_a_pair_the_record_cannot_resolve_is_refused_with_the_length_that_resolves_it():
+    # h/W 0.1, l/H 1: swing and first sloshing 2.7 % apart (5.99 / 6.16 rad/s); in theta alone
+    # at 4 s, 100 Hz, 5 % noise their CRB is 13-17 %: one mode is all the data support
+    case = plant_case(0.1, 1.0, 100.0, ("theta",))
+    with pytest.raises(DesignError) as exc:
+        identify(case.record(0), n_modes=2, fmax=10.0)
+    assert exc.value.parameter == "record" and exc.value.value == "4 s"
+    m = re.search(r"2% apart (?:need about )?([0-9.]+) s", str(exc.value))
+    assert m, str(exc.value)
+    need = float(m.group(1))
+    assert 4.0 < need < 60.0
+    # a record of the length named for a 2 % pair separates this 2.7 % one (seeds 0, 1)
+    longer = plant_case(0.1, 1.0, 100.0, ("theta",), duration=need)
+    for seed in (0, 1):
+        res = identify(longer.record(seed), n_modes=2, fmax=10.0)
+        assert np.all(np.abs(res.freqs / longer.freqs[:2] - 1) < 0.01)
 
 
 COVERAGE = [(0.05, 3.0, BOTH)]
