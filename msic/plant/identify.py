@@ -8,26 +8,50 @@ sum of damped sinusoids, which resolves modes far closer than a bin when the
 noise allows:
 
 1. matrix pencil (Hua & Sarkar 1990; with stacked Hankel matrices for several
-   signals, which share the poles): the signal subspace's shift invariance
-   gives the discrete poles z_k = exp(lambda_k dt) in one eigenproblem, the
-   model order from the singular values above the noise floor;
+   signals, which share the poles) on a copy decimated to span the whole
+   record: the signal subspace's shift invariance gives the discrete poles
+   z_k = exp(lambda_k dt) in one eigenproblem, the model order from the
+   singular values above the noise floor;
 2. nonlinear least squares (``scipy.optimize.least_squares``) of all signals
    at once, y_s(t) = c_s + sum_k exp(-sigma_k t) (a_sk cos w_dk t + b_sk sin w_dk t),
    from the pencil's poles, by variable projection (the linear parameters
-   solved inside); modes whose amplitude is not significant (< 3 standard
-   errors) are dropped and the fit repeated;
-3. uncertainty: the fit's covariance s^2 (J^T J)^-1 (white noise, correct
-   model order), carried to w_n = |lambda| and zeta = sigma / w_n.
+   solved inside); a mode whose amplitude is not significant (< 3 standard
+   errors) is dropped and the fit repeated, unless the Bayesian information
+   criterion prefers the fit with it (two close modes: each amplitude alone
+   looks insignificant, the pair is not);
+3. the model order: every in-band mode split in two at several separations
+   (a multi-start, a fraction of an FFT bin to one bin), refitted, and the
+   best K + 1 mode fit kept when the BIC prefers it; so a pair the pencil saw
+   as one pole is resolved as far as the noise allows (close to the
+   Cramer-Rao bound in the seeded battery, ``tests/test_identify_battery.py``);
+4. uncertainty: the fit's covariance s^2 (J^T J)^-1 (white noise, correct
+   model order), carried to w_n = |lambda| and zeta = sigma / w_n: the 1-sigma
+   ``freqs_std`` / ``zeta_std``.  ``freqs_u90`` / ``zeta_u90`` are the
+   half-widths of 90 % intervals, ``U90`` = 3 standard errors: the Gaussian
+   1.645 inflated by 1.8 for what the linearized covariance leaves out (weak
+   modes the record holds but the fit cannot afford, the nonlinearity near
+   the resolution limit), so that w +- u90 held the truth in >= 90 % of the
+   battery's trials for every mode carrying >= 5 % of a record's rms (50
+   seeds, 5 % noise, 4 s).  Not for a pair the record cannot resolve (its
+   Cramer-Rao bound above about a third of the separation): that is reported
+   as one mode, between the two, and its interval covers neither.
 
-The steps live in :mod:`msic.plant.modal_fit`; records, and the decimation that
-keeps a long record's cost bounded, in :mod:`msic.plant.record`.
+With ``n_modes`` asked and fewer found, the error says how close a pair the
+record resolves at its noise and names the record length closer ones need
+(:func:`msic.plant.modal_resolution.resolution`).
+
+The steps live in :mod:`msic.plant.modal_fit`, :mod:`msic.plant.modal_order` and
+:mod:`msic.plant.modal_resolution`;
+records, and the decimation that keeps a long record's cost bounded, in
+:mod:`msic.plant.record`.
 
 A Hann-windowed, zero-padded FFT with parabolic peak interpolation is reported
 beside it as a cross-check, with its bin spacing, so the resolution claimed is
 visible next to what a plain spectrum would give.
 
 The JSON (:meth:`Identification.to_json`) has ``freqs`` (rad/s) and ``zeta``
-(one per frequency): what ``msic design --from FILE`` reads.
+(one per frequency): what ``msic design --from FILE`` reads; beside them
+``freqs_std``, ``zeta_std`` (1-sigma) and ``freqs_u90``, ``zeta_u90`` (90 %).
 """
 
 from __future__ import annotations
@@ -39,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from msic.errors import DesignError
-from msic.plant import modal_fit
+from msic.plant import modal_fit, modal_order, modal_resolution
 from msic.plant.record import (
     FIT_SAMPLES,
     Record,
@@ -53,8 +77,11 @@ from msic.plant.record import (
 )
 from msic.types import FloatArray
 
-__all__ = ["FftPeaks", "Identification", "Record", "fft_peaks", "free_response_record",
+__all__ = ["FftPeaks", "Identification", "Record", "U90", "fft_peaks", "free_response_record",
            "identify", "make_record", "read_record"]
+
+U90 = 3.0
+"""Half-width of the reported 90 % interval, in standard errors (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +159,8 @@ class Identification:
             "zeta": self.zetas.tolist(),
             "freqs_std": _finite(self.freqs_std),
             "zeta_std": _finite(self.zetas_std),
+            "freqs_u90": _finite(U90 * self.freqs_std),
+            "zeta_u90": _finite(U90 * self.zetas_std),
             "freqs_hz": (self.freqs / (2 * np.pi)).tolist(),
             "amplitudes": {s: a.tolist() for s, a in zip(self.signals, self.amplitudes,
                                                          strict=True)},
@@ -144,7 +173,8 @@ class Identification:
                                           if self.freqs.size else None),
                 "closest_pair_rad_s": (float(np.min(np.diff(self.freqs)))
                                        if self.freqs.size > 1 else None),
-                "note": "1-sigma from the fit's covariance (white noise, right model order)",
+                "note": "1-sigma from the fit's covariance (white noise, right model order); "
+                        f"the 90 % intervals are {U90:g} of them (calibrated on seeded trials)",
             },
             "fft_peaks": self.fft.freqs.tolist(),
             "range_rad_s": [self.fmin, self.fmax],
@@ -185,6 +215,25 @@ def _check_range(record: Record, fmin: float | None, fmax: float | None) -> tupl
     return lo, hi
 
 
+def _too_few(duration: float, found: int, asked: int,
+             res: modal_resolution.Resolution | None) -> DesignError:
+    what = (f"long enough to resolve {asked} modes (the fit finds {found} significant in "
+            "range)")
+    if res is None:
+        return DesignError("record", f"{duration:.4g} s", what,
+                           "record longer or cleaner, or lower the damping")
+    need = ", ".join(f"{sep:.0%} apart " + ("need about " if j == 0 else "")
+                     + (f"{T:.3g} s" if T is not None else
+                        f"more than {modal_resolution.MAX_LENGTH * duration:.3g} s")
+                     for j, (sep, T) in enumerate(res.lengths))
+    close = (f"two modes down to about {res.separation:.1%} apart"
+             if res.separation < modal_resolution.MAX_SEPARATION * 0.999
+             else f"no pair closer than {modal_resolution.MAX_SEPARATION:.0%} apart")
+    return DesignError("record", f"{duration:.4g} s",
+                       f"{what}: at this noise it resolves {close}; two modes {need}",
+                       "record longer or cleaner")
+
+
 def identify(record: Record, n_modes: int | None = None, fmin: float | None = None,
              fmax: float | None = None, max_zeta: float = 0.5) -> Identification:
     """Natural frequencies (rad/s), damping ratios and their 1-sigma errors.
@@ -215,7 +264,9 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     Raises
     ------
     DesignError
-        A band the record cannot serve, or no (or too few) significant modes.
+        A band the record cannot serve, or no significant mode; fewer than
+        ``n_modes`` resolved: parameter ``record``, with the lengths closer
+        pairs need at this noise.
     """
     lo, hi = _check_range(record, fmin, fmax)
     if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, int)
@@ -230,13 +281,9 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     dt = used.dt
     scale = scaled_std(used.signals)
     y = used.signals / scale[:, None]
-    y0 = y - y.mean(axis=1, keepdims=True)
-    poles = modal_fit.pencil(y0, dt, None if n_modes is None else 2 * n_modes + 2)
-    if n_modes is not None:
-        # the asked order may be too small for what the record holds: take the larger
-        auto = modal_fit.pencil(y0, dt, None)
-        if auto.order > poles.order:
-            poles = auto
+    coarse = modal_order.coarse_copy(record)
+    poles = modal_order.pencil_poles(record, hi, None if n_modes is None else 2 * n_modes + 2,
+                                     coarse)
     lam = poles.lam
     warnings = []
     if poles.capped:
@@ -254,22 +301,13 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
         raise DesignError("record", "no oscillation found",
                           f"a free response with modes between {lo:.4g} and {hi:.4g} rad/s",
                           "the record may be noise at this length: record longer or cleaner")
-    while True:
-        res = modal_fit.fit(t, y, sig, wd)
-        x, cov, resid = res.x, res.cov, res.residual
-        K = sig.size
-        sig, wd = x[:K], x[K:2 * K]
-        lin = x[2 * K:].reshape(y.shape[0], 1 + 2 * K)
-        amp = np.hypot(lin[:, 1::2], lin[:, 2::2])
-        strength = np.sqrt(np.sum(amp**2, axis=0))
-        wn = np.hypot(sig, wd)
-        bad = (strength < modal_fit.SIGNIFICANCE * modal_fit.amp_std(cov, lin, K, y.shape[0])) \
-            | (sig / wn >= max_zeta) | (wd <= 0)
-        if not bad.any() or bad.all():
-            break
-        # drop the weakest offender and refit: the others' estimates move with it
-        worst = np.flatnonzero(bad)[np.argmin(strength[bad])]
-        sig, wd = np.delete(sig, worst), np.delete(wd, worst)
+    st = modal_order.significant_fit(t, y, sig, wd, max_zeta)
+    if not poles.capped:        # a forced record: no order step on what is not a free response
+        st = modal_order.grow(t, y, st, lo, hi, max_zeta, coarse)
+    sig, wd, bad, strength, lin = st.sig, st.wd, st.bad, st.strength, st.lin
+    cov, resid, K = st.fit.cov, st.fit.residual, st.K
+    amp = np.hypot(lin[:, 1::2], lin[:, 2::2])
+    wn = st.wn
     zeta = sig / wn
     idx = np.flatnonzero(~bad & (wn >= lo) & (wn <= hi))
     if idx.size == 0:
@@ -278,8 +316,8 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
                           "the record may be noise at this length: record longer or cleaner")
     if n_modes is not None:
         if idx.size < n_modes:
-            raise DesignError("modes", n_modes, f"at most the {idx.size} significant modes "
-                              "this record holds in range")
+            raise _too_few(record.duration, idx.size, n_modes,
+                           modal_resolution.resolution(t, y, st, lo, hi))
         idx = idx[np.argsort(-strength[idx])[:n_modes]]
     idx = idx[np.argsort(wn[idx])]
     # (w_n, zeta) from (sigma, w_d): the delta method on the fit's covariance

@@ -8,9 +8,11 @@ The model of every signal s of a record (times t, the poles shared):
 ``c`` and the amplitudes ``a``, ``b`` the linear ones.
 
 1. :func:`pencil`: the stacked-Hankel matrix pencil (Hua & Sarkar 1990) on at
-   most ``PENCIL_SAMPLES`` leading samples (the SVD is cubic in them): the
-   starting poles and the model order from the singular values above the
-   noise floor, capped at ``MAX_ORDER``;
+   most ``PENCIL_SAMPLES`` samples (the SVD is cubic in them; the caller hands
+   it a copy decimated to span the whole record, see
+   :func:`msic.plant.modal_order.pencil_poles`): the starting poles and the model
+   order from the singular values above the noise floor (at least the order
+   asked), capped at ``MAX_ORDER``;
 2. :func:`screen`: noise poles dropped by a linear fit (amplitude < 3 standard
    errors);
 3. :func:`fit`: least squares in (sigma, w_d) only, the linear parameters
@@ -27,18 +29,19 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import solve_triangular
 from scipy.optimize import least_squares
 
 from msic.types import FloatArray
 
 __all__ = [
-    "Fit", "MAX_ORDER", "PENCIL_SAMPLES", "Poles", "SIGNIFICANCE", "amp_std", "basis", "fit",
-    "pencil", "screen",
+    "Fit", "MAX_ORDER", "PENCIL_SAMPLES", "Poles", "SIGNIFICANCE", "amp_std", "basis", "evaluate",
+    "fit", "information", "pencil", "screen",
 ]
 
 SIGNIFICANCE = 3.0
 MAX_ORDER = 60
-PENCIL_SAMPLES = 2048
+PENCIL_SAMPLES = 1024
 
 
 @dataclass(frozen=True)
@@ -53,14 +56,17 @@ class Poles:
 def pencil(y: FloatArray, dt: float, order: int | None) -> Poles:
     """Poles lambda = log(z) / dt of the stacked-Hankel pencil of ``y`` (signals, n).
 
+    One SVD: the order is the number of singular values above the noise floor,
+    or ``order`` if that is larger.
+
     Parameters
     ----------
     y : ndarray
-        Signals, shape (S, n).
+        Signals, shape (S, n); only the first ``PENCIL_SAMPLES`` are used.
     dt : float
         Sample interval, s.
     order : int or None
-        Model order [from the singular values].
+        Smallest model order [none: from the singular values alone].
 
     Returns
     -------
@@ -71,9 +77,8 @@ def pencil(y: FloatArray, dt: float, order: int | None) -> Poles:
     L = n // 2
     H = np.vstack([np.lib.stride_tricks.sliding_window_view(row, L + 1) for row in y])
     _, sv, vh = np.linalg.svd(H, full_matrices=False)
-    if order is None:
-        floor = float(np.median(sv[sv.size // 2:]))
-        order = int(np.sum(sv > max(4.0 * floor, 1e-10 * sv[0])))
+    floor = float(np.median(sv[sv.size // 2:]))
+    order = max(int(np.sum(sv > max(4.0 * floor, 1e-10 * sv[0]))), order or 0)
     capped = order > MAX_ORDER
     order = int(min(max(order, 2), MAX_ORDER, L - 1))
     V = vh[:order].conj().T
@@ -96,7 +101,8 @@ def basis(t: FloatArray, sig: FloatArray, wd: FloatArray) -> tuple[FloatArray, F
     -------
     (cos, sin) : tuple of ndarray
     """
-    e = np.exp(-np.outer(t, sig))
+    with np.errstate(over="ignore"):        # a trial step of the fit may overshoot
+        e = np.exp(-np.outer(t, sig))
     return e * np.cos(np.outer(t, wd)), e * np.sin(np.outer(t, wd))
 
 
@@ -163,21 +169,32 @@ class _Projection:
         self.theta: FloatArray | None = None
 
     def at(self, theta: FloatArray) -> _Projection:
+        with np.errstate(invalid="ignore", over="ignore"):     # a trial step may overshoot
+            return self._at(theta)
+
+    def _at(self, theta: FloatArray) -> _Projection:
         if self.theta is not None and np.array_equal(theta, self.theta):
             return self
         K = theta.size // 2
         self.c, self.s = basis(self.t, theta[:K], theta[K:])
         B = _design(self.c, self.s)
-        u, sv, vh = np.linalg.svd(B, full_matrices=False)
-        keep = sv > sv[0] * max(B.shape) * np.finfo(float).eps
-        self.u = u[:, keep]
-        self.coef = (vh[keep].T / sv[keep]) @ (self.u.T @ self.y.T)      # (1 + 2K, S)
+        q, r = np.linalg.qr(B)
+        d = np.abs(np.diag(r))
+        if d.min() > d.max() * max(B.shape) * np.finfo(float).eps:   # full rank: QR is enough
+            self.u = q
+            self.coef = solve_triangular(r, q.T @ self.y.T)             # (1 + 2K, S)
+        else:
+            u, sv, vh = np.linalg.svd(B, full_matrices=False)
+            keep = sv > sv[0] * max(B.shape) * np.finfo(float).eps
+            self.u = u[:, keep]
+            self.coef = (vh[keep].T / sv[keep]) @ (self.u.T @ self.y.T)
         self.B = B
         self.theta = theta.copy()
         return self
 
     def residual(self) -> FloatArray:
-        return (self.B @ self.coef - self.y.T).T                      # (S, n)
+        with np.errstate(invalid="ignore", over="ignore"):
+            return (self.B @ self.coef - self.y.T).T                     # (S, n)
 
     def dmodel(self) -> FloatArray:
         """d(model)/d(sigma_k, w_dk) at fixed linear parameters: (n, 2K, S)."""
@@ -189,7 +206,8 @@ class _Projection:
         return np.concatenate((d_sig, d_wd), axis=1)
 
 
-def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray) -> Fit:
+def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray,
+        tol: float = 1e-12) -> Fit:
     """Joint least squares of every signal in ``y`` (S, n) from the poles (sig0, wd0).
 
     Parameters
@@ -200,6 +218,8 @@ def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray) -> Fit:
         Signals, (S, n).
     sig0, wd0 : ndarray
         Starting poles: decay rates (1/s), damped frequencies (rad/s).
+    tol : float
+        The solver's xtol, ftol and gtol (a looser one for trial starts).
 
     Returns
     -------
@@ -219,14 +239,62 @@ def fit(t: FloatArray, y: FloatArray, sig0: FloatArray, wd0: FloatArray) -> Fit:
         return d.transpose(2, 0, 1).reshape(S * n, 2 * K)
 
     theta0 = np.concatenate((sig0, wd0))
-    sol = least_squares(res, theta0, jac=jac, method="lm", xtol=1e-12, ftol=1e-12,
-                        gtol=1e-12, max_nfev=200 * theta0.size)
-    p = proj.at(sol.x)
+    sol = least_squares(res, theta0, jac=jac, method="lm", xtol=tol, ftol=tol, gtol=tol,
+                        max_nfev=200 * theta0.size)
+    return _result(proj, sol.x)
+
+
+def evaluate(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArray) -> Fit:
+    """The fit at fixed poles: linear parameters solved, covariance as :func:`fit` gives it.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s.
+    y : ndarray
+        Signals, (S, n).
+    sig, wd : ndarray
+        Poles: decay rates (1/s), damped frequencies (rad/s).
+
+    Returns
+    -------
+    Fit
+    """
+    return _result(_Projection(t, y), np.concatenate((sig, wd)))
+
+
+def information(t: FloatArray, y: FloatArray, sig: FloatArray, wd: FloatArray) -> FloatArray:
+    """J^T J of the full model (poles, then per signal offset and amplitudes) at these poles.
+
+    Divided by the noise variance, the Fisher information of the record.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times, s.
+    y : ndarray
+        Signals, (S, n): the linear parameters are their least squares fit.
+    sig, wd : ndarray
+        Poles: decay rates (1/s), damped frequencies (rad/s).
+
+    Returns
+    -------
+    ndarray
+        Square, 2K + S (1 + 2K).
+    """
+    p = _Projection(t, y).at(np.concatenate((sig, wd)))
+    return _normal_matrix(p.dmodel(), p.B)
+
+
+def _result(proj: _Projection, theta: FloatArray) -> Fit:
+    p = proj.at(theta)
+    S, n = proj.y.shape
+    K = theta.size // 2
     r = p.residual()
     n_par = 2 * K + S * (1 + 2 * K)
     s2 = float(np.sum(r * r)) / max(S * n - n_par, 1)
     cov = s2 * _inverse(_normal_matrix(p.dmodel(), p.B))
-    x = np.concatenate((sol.x, p.coef.T.ravel()))
+    x = np.concatenate((theta, p.coef.T.ravel()))
     return Fit(x, cov, r)
 
 
