@@ -28,18 +28,17 @@ limits guard every target as in any stream; any failure quick-stops it to rest.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from msic.core.cancel import cancel_move
-from msic.errors import BusError, InputError
 from msic.io.atomic import atomic_write_text
-from msic.studies.calibration import DesignChoice, choose_design, select_modes
+from msic.studies.calibration import choose_design, select_modes
 from msic.studies.excitation import excitation
 
-from . import od as O
+from .calibrate_result import CalibrateOptions, Calibration
+from .calibrate_signals import signal_objects
 from .cyclic import StreamStopped
 from .residual import axis_profile
 from .segments import SegmentBridge, SegmentLate
@@ -48,130 +47,7 @@ from .table import StreamTable, load_table, table_from_profile, table_from_ticks
 if TYPE_CHECKING:
     from msic.plant.identify import Identification
 
-__all__ = ["COVERAGE_K", "REST_WARN", "CalibrateOptions", "Calibration", "SIGNALS",
-           "calibrate_planner", "check_signals", "excitation_table", "run_session",
-           "signal_objects"]
-
-SIGNALS = {"theta": (O.SWING_ANGLE, "swing angle 0x2000, rad"),
-           "eta": (O.WALL_ELEVATION, "wall elevation 0x2001, m")}
-"""The crane's sensor objects ``--signal`` names; any other numeric, PDO-mappable object of
-the drive's EDS is named by its index (``0x6077``, say a vendor's analog input)."""
-REST_WARN = 0.15
-"""A rest window above this fraction of the excitation's residual is reported."""
-COVERAGE_K = 1.645
-"""A frequency's interval is +-COVERAGE_K standard deviations (90 % for a Gaussian error)."""
-
-
-@dataclass(frozen=True)
-class CalibrateOptions:
-    """What the session does (defaults: the paper's nominal move)."""
-
-    rate: float = 1000.0
-    counts_per_m: float = 1e6
-    a_max: float = 1.0
-    v_max: float = 0.4
-    distance: float = 1.5
-    excitation: str = "trapezoid"
-    record_s: float = 8.0
-    window_s: float | None = None
-    """Residual windows after each move, s [two periods of the slowest designed mode]."""
-    signals: tuple[str, ...] = ("theta", "eta")
-    fmax: float = 60.0
-    robust: str | None = None
-    tol: float = 0.05
-    max_modes: int = 4
-    min_share: float = 0.02
-    table: str = "drive_table.h"
-    margin_s: float = 0.5
-    """Lead of a computed move's first tick over the stream when it is added."""
-
-
-@dataclass
-class Calibration:
-    """What the session measured and chose; ``to_json`` keys are the command's contract."""
-
-    options: CalibrateOptions
-    excitation_ticks: int = 0
-    record: tuple[np.ndarray, np.ndarray] | None = None
-    identification: Identification | None = None
-    designed: np.ndarray | None = None
-    choice: DesignChoice | None = None
-    table_summary: dict[str, Any] = field(default_factory=dict)
-    cancel_ticks: int = 0
-    observed_at: int = 0
-    """The stream tick at which the load's state for the way back was measured."""
-    windows: dict[str, tuple[int, int]] = field(default_factory=dict)
-    """Stream ticks (first, last) of each measured window: before, rest, after."""
-    measured: dict[str, dict[str, float]] = field(default_factory=dict)
-    traces: dict[str, np.ndarray] = field(default_factory=dict)
-    compute_s: float = 0.0
-
-    @property
-    def _win(self) -> int:
-        a, b = self.windows.get("after", (0, 0))
-        return b - a + 1
-
-    def warnings(self) -> list[str]:
-        """What a reader of the figures should know: a load not at rest before the shaped
-        move, a residual at the sensors' noise floor."""
-        out: list[str] = []
-        b, r, a = (self.measured.get(k) for k in ("before", "rest", "after"))
-        ident = self.identification
-        for n in self.options.signals:
-            floor = 0.0 if ident is None else float(ident.residual_rms[
-                self.options.signals.index(n)]) * (np.sqrt(2 * np.log(max(self._win, 2))) + 0.5)
-            if b and r and r[n] > max(REST_WARN * b[n], floor):
-                out.append(f"{n}: the load was not at rest before the shaped move "
-                           f"({r[n]:.3g} against {b[n]:.3g} after the excitation): the "
-                           "residual after it includes what was left")
-            if a and ident is not None and a[n] <= floor:
-                out.append(f"{n}: the residual after the shaped move ({a[n]:.3g}) is at the "
-                           f"sensors' noise floor (the largest of {self._win} noise samples, "
-                           f"~{floor:.3g}): {n}_fit_rms, the identified modes' part, is the "
-                           "figure to compare")
-        return out
-
-    def to_json(self) -> dict[str, Any]:
-        o = self.options
-        ident, ch = self.identification, self.choice
-        out: dict[str, Any] = {
-            "excitation": {"name": o.excitation, "ticks": self.excitation_ticks,
-                           "distance_m": o.distance, "a_max": o.a_max, "v_max": o.v_max},
-            "record": {"seconds": o.record_s, "rate_hz": o.rate, "signals": list(o.signals)},
-            "modes": None, "uncertainty": None, "design": None,
-            "table": o.table if self.table_summary else None,
-            "residual_before": self.measured.get("before"),
-            "residual_after": self.measured.get("after"),
-            "rest_before_shaped": self.measured.get("rest"),
-            "reduction": None,
-            "noise_rms": None,
-            "compute_s": self.compute_s,
-            "warnings": self.warnings(),
-        }
-        if ident is not None:
-            out["modes"] = ident.to_json()
-            out["noise_rms"] = dict(zip(o.signals, ident.residual_rms.tolist(), strict=True))
-            u = COVERAGE_K * ident.freqs_std
-            out["uncertainty"] = {"freqs_90_rad_s": _finite(u),
-                                  "relative_90": _finite(u / ident.freqs),
-                                  "k": COVERAGE_K}
-        if ch is not None and self.designed is not None:
-            out["design"] = {"robust": ch.robust, "band": list(ch.band),
-                             "freqs": ch.freqs.tolist(), "zeta": ch.zetas.tolist(),
-                             "modes_used": self.designed.tolist(),
-                             "tau_a": ch.move.tau_a, "T": ch.move.T, "reason": ch.reason,
-                             "insensitive_ranges": {k: [list(r) for r in v]
-                                                    for k, v in ch.ranges.items()},
-                             "times": ch.times, "cancel_ticks": self.cancel_ticks,
-                             "state_observed_at_tick": self.observed_at}
-        b, a = self.measured.get("before"), self.measured.get("after")
-        if b and a:
-            out["reduction"] = {k: (1 - a[k] / b[k]) if b[k] > 0 else None for k in b}
-        return out
-
-
-def _finite(a: np.ndarray) -> list[float | None]:
-    return [float(x) if np.isfinite(x) else None for x in np.asarray(a, dtype=float)]
+__all__ = ["calibrate_planner", "design_from_record", "excitation_table", "run_session"]
 
 
 def excitation_table(o: CalibrateOptions) -> StreamTable:
@@ -268,7 +144,7 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
     MsicError
         A record the identification refuses, or modes no design serves.
     """
-    from msic.plant.identify import identify, make_record
+    from msic.plant.identify import U90, identify, make_record
     from msic_codegen.service import TableSpec, generate
 
     record = make_record(t, y, o.signals)
@@ -276,7 +152,7 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
     keep = select_modes(ident.amplitudes, o.min_share, o.max_modes)
     w = ident.freqs[keep]
     z = np.clip(ident.zetas[keep], 0.0, 0.99)     # an undamped mode fits zeta ~ +-1e-9
-    u = COVERAGE_K * ident.freqs_std[keep] / w
+    u = U90 * ident.freqs_std[keep] / w
     u = np.where(np.isfinite(u), u, 0.5)           # no estimate: assume it poorly known
     choice = choose_design(w, z, u, o.a_max, o.v_max, o.distance, o.tol, o.robust)
     gen = generate(TableSpec(rate=int(o.rate), freqs=tuple(w), zetas=tuple(z),
@@ -382,77 +258,6 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
             result.measured[name] = _figures(trace, name, rate, ident)
 
     return planner
-
-
-def signal_objects(signals: tuple[str, ...]) -> tuple[int, ...]:
-    """The object index of each ``--signal`` (a name of :data:`SIGNALS` or ``0xIIII``).
-
-    Parameters
-    ----------
-    signals : tuple of str
-
-    Returns
-    -------
-    tuple of int
-
-    Raises
-    ------
-    InputError
-        A name that is neither, none, or more than two (TPDO2 and TPDO3 carry them).
-    """
-    if not 1 <= len(signals) <= 2 or len(set(signals)) != len(signals):
-        raise InputError("signal", ",".join(signals) or "none",
-                         "one or two different signals (TPDO2 and TPDO3 carry them)")
-    out = []
-    for n in signals:
-        if n in SIGNALS:
-            out.append(SIGNALS[n][0])
-            continue
-        try:
-            index = int(n, 16) if n.lower().startswith("0x") else None
-        except ValueError:
-            index = None
-        if index is None or not 0x1000 <= index <= 0xFFFF:
-            raise InputError("signal", n, "one of " + ", ".join(
-                f"{k} ({v[1]})" for k, v in SIGNALS.items()) + ", or an object index 0xIIII "
-                "of the drive's EDS")
-        out.append(index)
-    return tuple(out)
-
-
-def check_signals(o: CalibrateOptions, od: Any) -> tuple[int, ...]:
-    """Refuse, before any motion, a session that could not measure what it needs.
-
-    Parameters
-    ----------
-    o : CalibrateOptions
-    od : ObjectDictionary
-        The drive's EDS.
-
-    Returns
-    -------
-    tuple of int
-        The objects the stream maps (TPDO2, TPDO3).
-
-    Raises
-    ------
-    InputError
-        A signal that is not a name or an index.
-    BusError
-        The crane's sensor objects asked (the default) of a drive that has none, or an
-        object the EDS lacks or cannot map.
-    """
-    objs = signal_objects(o.signals)
-    crane = all(n in SIGNALS for n in o.signals)
-    if crane and not O.has_sensors(od):
-        raise BusError("signal", ",".join(o.signals),
-                       "a drive with the sensor objects 0x2000 (swing angle) and 0x2001 (wall "
-                       "elevation) and the SYNC counter 0x2002; this drive's EDS has none",
-                       "name an object of the drive that carries the load's motion "
-                       "(--signal 0xIIII, e.g. an analog input with an inclinometer)")
-    for index in objs:
-        O.decoder(od, index)           # in the EDS, numeric, PDO-mappable
-    return objs
 
 
 def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = None,

@@ -19,7 +19,9 @@ from . import od as O
 from .axis import DriveConfig
 from .bridge import BridgeOptions
 from .busopen import DEFAULT_BITRATE, choose_bus
-from .calibrate import SIGNALS, CalibrateOptions, check_signals, run_session
+from .calibrate import run_session
+from .calibrate_result import CalibrateOptions
+from .calibrate_signals import SIGNALS, check_signals
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
 from .sensors import noise_pair
@@ -130,7 +132,7 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                              robust=None if robust == "auto" else robust,
                              max_modes=max_modes, table=table)
         od = O.load_od(node, eds)
-        check_signals(o, od)                         # before anything moves
+        check_signals(o.signals, od)                         # before anything moves
         choice = choose_bus(interface, channel, bitrate)
         plant = config_from_options(crane, n_slosh, zeta, freqs).build() if choice.embedded \
             else None

@@ -10,7 +10,8 @@ import numpy as np
 from msic.io.atomic import atomic_write
 from msic.io.plots import pyplot
 
-from .calibrate import SIGNALS, Calibration
+from .calibrate_result import Calibration
+from .calibrate_signals import SIGNALS
 
 __all__ = ["plot_calibration"]
 
