@@ -148,7 +148,7 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
     from msic_codegen.service import TableSpec, generate
 
     record = make_record(t, y, o.signals)
-    ident = identify(record, fmax=min(o.fmax, 0.8 * np.pi * o.rate))
+    ident = identify(record, fmin=o.fmin, fmax=min(o.fmax, 0.8 * np.pi * o.rate))
     keep = select_modes(ident.amplitudes, o.min_share, o.max_modes)
     w = ident.freqs[keep]
     z = np.clip(ident.zetas[keep], 0.0, 0.99)     # an undamped mode fits zeta ~ +-1e-9

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import signal
 import sys
 import threading
@@ -61,6 +62,8 @@ __all__ = ["calibrate_cmd"]
                   f"{k}: {v[1]}" for k, v in SIGNALS.items()) + "; or an object index 0xIIII "
                   "of the drive's EDS (numeric, PDO-mappable: a drive without the crane's "
                   "sensors that has, say, an inclinometer on an analog input).")
+@click.option("--fmin", type=float, default=2.0, show_default=True,
+              help="Lowest mode looked for, rad/s: --record must hold two periods of it.")
 @click.option("--fmax", type=float, default=60.0, show_default=True,
               help="Highest mode looked for, rad/s.")
 @click.option("--robust", type=click.Choice(["auto", *ROBUST_VARIANTS]), default="auto",
@@ -90,7 +93,8 @@ __all__ = ["calibrate_cmd"]
 def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | None, node: int,
                   eds: str | None, rate: float, counts_per_m: float, a_max: float,
                   v_max: float, distance: float, excitation: str, record_s: float,
-                  window_s: float | None, signals: tuple[str, ...], fmax: float, robust: str,
+                  window_s: float | None, signals: tuple[str, ...], fmin: float, fmax: float,
+                  robust: str,
                   max_modes: int, table: str, plot_path: str | None,
                   sync_period: float | None, response_timeout: float,
                   drive_a_max: float, drive_v_max: float, drive_sensor_noise: str | None,
@@ -115,9 +119,16 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
             raise InputError("node", node, "a CANopen node ID 1..127")
         for name, value, unit in (("rate", rate, "Hz"), ("a-max", a_max, "m/s^2"),
                                   ("v-max", v_max, "m/s"), ("distance", distance, "m"),
-                                  ("record", record_s, "s"), ("fmax", fmax, "rad/s"),
+                                  ("record", record_s, "s"), ("fmin", fmin, "rad/s"),
+                                  ("fmax", fmax, "rad/s"),
                                   ("counts-per-m", counts_per_m, "counts/m")):
             check_positive(name, value, unit)
+        if fmin >= fmax:
+            raise InputError("fmin", fmin, f"below fmax={fmax:g} rad/s")
+        if record_s < 4 * math.pi / fmin * (1 - 1e-9):
+            raise InputError("record", f"{record_s:g} s", f"at least two periods of fmin="
+                             f"{fmin:g} rad/s: {4 * math.pi / fmin:.3g} s",
+                             "record longer, or raise --fmin if no mode is that slow")
         if window_s is not None:
             check_positive("window", window_s, "s")
         if sync_period is not None:
@@ -128,7 +139,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
             raise InputError("rate", rate, "a whole number of ticks per second")
         o = CalibrateOptions(rate=rate, counts_per_m=counts_per_m, a_max=a_max, v_max=v_max,
                              distance=distance, excitation=excitation, record_s=record_s,
-                             window_s=window_s, signals=signals or tuple(SIGNALS), fmax=fmax,
+                             window_s=window_s, signals=signals or tuple(SIGNALS), fmin=fmin,
+                             fmax=fmax,
                              robust=None if robust == "auto" else robust,
                              max_modes=max_modes, table=table)
         od = O.load_od(node, eds)
@@ -191,6 +203,11 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
     if summary.stop_reason:
         click.echo(f"stopped: {summary.stop_reason} (at tick {summary.stopped_at_tick}; the "
                    "drive was brought to rest)", err=True)
+        sys.exit(1)
+    if not out["verified"]:
+        click.echo(f"not verified: the shaped move left more than {1 - o.min_reduction:.0%} "
+                   "of the excitation's residual in the identified modes (see reduction); the "
+                   f"table {table} is what was designed", err=True)
         sys.exit(1)
 
 

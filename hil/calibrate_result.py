@@ -12,10 +12,13 @@ from msic.studies.calibration import DesignChoice
 if TYPE_CHECKING:
     from msic.plant.identify import Identification
 
-__all__ = ["REST_WARN", "CalibrateOptions", "Calibration"]
+__all__ = ["MIN_REDUCTION", "REST_WARN", "CalibrateOptions", "Calibration"]
 
 REST_WARN = 0.15
 """A rest window above this fraction of the excitation's residual is reported."""
+MIN_REDUCTION = 0.5
+"""A session whose shaped move leaves more than half the excitation's residual (the
+identified modes' part, ``_fit_rms``) is not verified: the command says so and exits 1."""
 
 
 @dataclass(frozen=True)
@@ -32,12 +35,15 @@ class CalibrateOptions:
     window_s: float | None = None
     """Residual windows after each move, s [two periods of the slowest designed mode]."""
     signals: tuple[str, ...] = ("theta", "eta")
+    fmin: float = 2.0
+    """Lowest mode looked for, rad/s (a 2.5 m pendulum); the record holds two periods of it."""
     fmax: float = 60.0
     robust: str | None = None
     tol: float = 0.05
     max_modes: int = 4
     min_share: float = 0.02
     table: str = "drive_table.h"
+    min_reduction: float = MIN_REDUCTION
     margin_s: float = 0.5
     """Lead of a computed move's first tick over the stream when it is added."""
 
@@ -66,6 +72,13 @@ class Calibration:
     def _win(self) -> int:
         a, b = self.windows.get("after", (0, 0))
         return b - a + 1
+
+    def verified(self, reduction: dict[str, float | None] | None) -> bool:
+        """Whether every signal's identified part fell by at least ``options.min_reduction``."""
+        if not reduction:
+            return False
+        return all((reduction.get(f"{n}_fit_rms") or 0.0) >= self.options.min_reduction
+                   for n in self.options.signals)
 
     def warnings(self) -> list[str]:
         """What a reader of the figures should know: a load not at rest before the shaped
@@ -124,6 +137,7 @@ class Calibration:
         b, a = self.measured.get("before"), self.measured.get("after")
         if b and a:
             out["reduction"] = {k: (1 - a[k] / b[k]) if b[k] > 0 else None for k in b}
+        out["verified"] = self.verified(out["reduction"])
         return out
 
 

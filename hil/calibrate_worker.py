@@ -65,6 +65,12 @@ class DesignWorker:
 
 def main() -> None:
     """The child: one job per pickled request until stdin closes."""
+    import os
+
+    # background work: on a host with few cores the stream and the drive come first (its
+    # imports alone are 20 s of CPU in the emulated guest, where they starved the stream)
+    if hasattr(os, "nice"):
+        os.nice(19)
     from msic_hil.calibrate import design_from_record
 
     out = sys.stdout.buffer

@@ -119,6 +119,7 @@ def test_calibrate_an_unknown_crane_in_one_command(seed, tmp_path):
         assert key in j
     assert j["reduction"]["eta"] >= 0.85 and j["reduction"]["theta"] >= 0.85
     assert j["residual_after"]["eta"] < 0.15 * j["residual_before"]["eta"]
+    assert j["verified"] is True
     # the modes found are the drive's crane's (the truth the command never saw)
     truth = modal_model(CraneParams().with_(h=h, l=length), 6).freqs
     for f in j["design"]["freqs"]:
@@ -164,6 +165,8 @@ def test_a_drive_without_sensors_is_refused_before_any_motion(tmp_path, monkeypa
     (["--distance", "-1"], "distance=-1"),
     (["--rate", "100.5"], "rate=100.5"),
     (["--window", "nan"], "window=nan"),
+    (["--record", "3"], "record=3 s: at least two periods of fmin=2 rad/s: 6.28 s"),
+    (["--fmin", "70"], "fmin=70: below fmax=60"),
 ])
 def test_calibrate_bad_input_exits_2(args, word, tmp_path):
     res = CliRunner().invoke(main, ["calibrate", *args, "-o", str(tmp_path / "t.h")])
@@ -218,3 +221,17 @@ def test_calibrate_with_noisy_sensors_and_a_chirp(tmp_path):
     truth = modal_model(CraneParams().with_(h=0.07, l=0.9), 6).freqs
     for f, u in zip(j["design"]["freqs"], j["uncertainty"]["freqs_90_rad_s"], strict=True):
         assert np.min(np.abs(truth - f)) < max(3 * u, 1e-3 * f)
+
+
+def test_a_session_that_misses_a_mode_says_so_and_exits_1(tmp_path):
+    """--fmin above the swing mode (3.33 rad/s here): the table is designed without it, the
+    measured swing after the shaped move is no better, and the command does not call that a
+    calibration."""
+    res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--fmin", "5", "--crane",
+                                    "h=0.07", "--crane", "l=0.9", "-o", str(tmp_path / "t.h"),
+                                    "--json"])
+    assert res.exit_code == 1, res.output
+    j = json.loads(res.stdout)
+    assert j["verified"] is False and min(j["design"]["freqs"]) > 5
+    assert j["reduction"]["theta_fit_rms"] < 0.5
+    assert "not verified" in res.stderr and (tmp_path / "t.h").exists()
