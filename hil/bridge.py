@@ -171,12 +171,7 @@ class Bridge(Cyclic):
         for k in range(K + S + 1):
             if self.on_cycle is not None:
                 self.on_cycle(k)
-            self.check_nmt()
-            st = self.fb.state
-            if st is not State.OPERATION_ENABLED:
-                reason = self.fb.fault_reason.name.lower()
-                raise StreamStopped(f"drive left operation enabled ({st.value if st else '?'}, "
-                                    f"reason {reason})")
+            self.check_enabled()
             i = min(k, K)
             self.cycle(cia402.ENABLE_OPERATION, int(counts[i]),
                        None if ff is None else float(ff[i]) if k <= K else 0.0)
@@ -184,6 +179,15 @@ class Bridge(Cyclic):
         self.close_window()
         self.wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
         self.counting = False
+
+    def check_enabled(self) -> None:
+        """StreamStopped unless the drive is still NMT operational and operation enabled."""
+        self.check_nmt()
+        st = self.fb.state
+        if st is not State.OPERATION_ENABLED:
+            reason = self.fb.fault_reason.name.lower()
+            raise StreamStopped(f"drive left operation enabled ({st.value if st else '?'}, "
+                                f"reason {reason})")
 
     def stop_drive(self, faulted: bool) -> None:
         """Quick stop to rest, then disable (a faulted drive stays in fault)."""

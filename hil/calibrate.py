@@ -47,7 +47,8 @@ from .table import StreamTable, load_table, table_from_profile, table_from_ticks
 if TYPE_CHECKING:
     from msic.plant.identify import Identification
 
-__all__ = ["calibrate_planner", "design_from_record", "excitation_table", "run_session"]
+__all__ = ["calibrate_planner", "design_from_record", "excitation_table", "run_session",
+           "warm_up"]
 
 
 def excitation_table(o: CalibrateOptions) -> StreamTable:
@@ -160,6 +161,15 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
                              robust=choice.robust, band=choice.band,
                              counts_per_m=o.counts_per_m))
     return ident, keep, choice, gen.text, gen.summary
+
+
+def warm_up() -> None:
+    """One design from a synthetic record: every lazy import and first-call cost of the
+    design step paid before a stream runs."""
+    t = np.arange(400) / 100.0
+    y = np.exp(-0.02 * t) * np.cos(4.0 * t) + 0.5 * np.exp(-0.05 * t) * np.sin(9.0 * t)
+    o = CalibrateOptions(rate=100.0, signals=("theta",), table="")
+    design_from_record(t, y[None, :], o)
 
 
 def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTable,
@@ -290,6 +300,7 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
     # see the targets stop
     import msic.plant.identify  # noqa: F401
     import msic.plant.modal_observer  # noqa: F401
+    import msic_codegen.reader  # noqa: F401
 
     from .calibrate_worker import DesignWorker
 
@@ -298,6 +309,7 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
     opts = replace(bridge_options, relative=True,
                    sensor_objects=signal_objects(o.signals))
     with DesignWorker() as pool:
+        pool.ready()
         br = SegmentBridge(bus, first, calibrate_planner(o, result, first, pool), opts, od=od,
                            **kwargs)
         # the stream thread takes the interpreter back within 1 ms of the planner's work

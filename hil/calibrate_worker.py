@@ -15,16 +15,36 @@ import subprocess
 import sys
 from typing import Any
 
-__all__ = ["DesignWorker", "main"]
+__all__ = ["DesignWorker", "READY", "main"]
+
+READY = b"R"
 
 
 class DesignWorker:
     """A child process running :func:`msic_hil.calibrate.design_from_record`; started at
     once, so its imports are done while the excitation plays."""
 
-    def __init__(self) -> None:
+    def __init__(self, timeout: float = 300.0) -> None:
         self.proc = subprocess.Popen([sys.executable, "-m", "msic_hil.calibrate_worker"],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.timeout = timeout
+
+    def ready(self) -> None:
+        """Until the child has imported and run everything once (a warm-up design): on a host
+        whose file system is slow (the emulated guest's) an import stalls every process, so
+        none may happen once the stream runs.
+
+        Raises
+        ------
+        RuntimeError
+            The child did not come up.
+        """
+        assert self.proc.stdout is not None
+        import select
+
+        r, _, _ = select.select([self.proc.stdout], [], [], self.timeout)
+        if not r or self.proc.stdout.read(1) != READY:
+            raise RuntimeError(f"the design worker did not start within {self.timeout:g} s")
 
     def run(self, *args: Any) -> Any:
         """The function's result for ``args``, or its exception raised here.
@@ -71,9 +91,15 @@ def main() -> None:
     # imports alone are 20 s of CPU in the emulated guest, where they starved the stream)
     if hasattr(os, "nice"):
         os.nice(19)
-    from msic_hil.calibrate import design_from_record
+    from msic_hil.calibrate import design_from_record, warm_up
 
     out = sys.stdout.buffer
+    try:
+        warm_up()
+    except Exception:           # a warm-up is only a warm-up: the real job reports its own
+        pass
+    out.write(READY)
+    out.flush()
     while True:
         try:
             args = pickle.load(sys.stdin.buffer)

@@ -27,7 +27,6 @@ import numpy as np
 
 from . import cia402
 from .bridge import Bridge
-from .cia402 import State
 from .cyclic import StreamStopped
 from .table import StreamTable
 
@@ -120,12 +119,7 @@ class SegmentBridge(Bridge):
         worker.start()
         try:
             while True:
-                self.check_nmt()
-                st = self.fb.state
-                if st is not State.OPERATION_ENABLED:
-                    reason = self.fb.fault_reason.name.lower()
-                    raise StreamStopped(f"drive left operation enabled "
-                                        f"({st.value if st else '?'}, reason {reason})")
+                self.check_enabled()
                 if self.planner_error is not None:
                     raise StreamStopped(f"the planner stopped: {self.planner_error}")
                 if self._done.is_set() and self._idle():

@@ -27,6 +27,7 @@ from .plant_stepper import ModalPlant
 from .table import StreamTable, table_from_profile
 
 __all__ = ["Run", "canopen_master", "default_plant", "fast", "held_clock", "move_table",
+           "plain_eds",
            "run_embedded", "write_default_header"]
 
 
@@ -72,6 +73,32 @@ def write_default_header(path: Path) -> Path:
     except ImportError:
         return _header_from_api(path)
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=120)
+    return path
+
+
+def plain_eds(path: Path) -> Path:
+    """The virtual drive's EDS without its own objects 0x2000-0x2012 (the crane's sensors,
+    the SYNC counter, its diagnostics): what a vendor's plain CiA 402 drive describes.
+
+    Parameters
+    ----------
+    path : Path
+        The EDS written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    import re
+
+    from . import od as O
+
+    text = O.eds_path().read_text()
+    for index in range(0x2000, 0x2013):
+        text = re.sub(rf"\[{index:04X}(sub\d+)?\][^\[]*", "", text)
+        text = re.sub(rf"^\d+=0x{index:04X}\r?\n", "", text, flags=re.M)
+    path.write_text(text)
     return path
 
 

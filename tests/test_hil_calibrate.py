@@ -4,8 +4,6 @@ session on a virtual drive whose crane the command is not told."""
 from __future__ import annotations
 
 import json
-import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,8 +17,8 @@ from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import modal_model
 from msic.studies.calibration import choose_design, select_modes
 from msic.studies.excitation import chirp
-from msic_hil import od as O
 from msic_hil.cli import main
+from msic_hil.testing import plain_eds
 
 RATE = 1000
 
@@ -136,16 +134,6 @@ def test_calibrate_an_unknown_crane_in_one_command(seed, tmp_path):
     assert f"{j['design']['freqs'][0]:.6g}"[:5] in text
 
 
-def _plain_eds(tmp_path: Path) -> Path:
-    text = O.eds_path().read_text()
-    for index in range(0x2000, 0x2013):
-        text = re.sub(rf"\[{index:04X}(sub\d+)?\][^\[]*", "", text)
-        text = re.sub(rf"^\d+=0x{index:04X}\r?\n", "", text, flags=re.M)
-    eds = tmp_path / "plain402.eds"
-    eds.write_text(text)
-    return eds
-
-
 def test_a_drive_without_sensors_is_refused_before_any_motion(tmp_path, monkeypatch):
     import msic_hil.calibrate_cli as cli
 
@@ -153,7 +141,7 @@ def test_a_drive_without_sensors_is_refused_before_any_motion(tmp_path, monkeypa
         raise AssertionError("the bus was opened")
 
     monkeypatch.setattr(cli, "choose_bus", no_bus)
-    res = CliRunner().invoke(main, ["calibrate", "--eds", str(_plain_eds(tmp_path)),
+    res = CliRunner().invoke(main, ["calibrate", "--eds", str(plain_eds(tmp_path / "p.eds")),
                                     "-o", str(tmp_path / "t.h")])
     assert res.exit_code == 2
     assert "error: signal=theta,eta: a drive with the sensor objects 0x2000" in res.stderr

@@ -17,7 +17,7 @@ import pytest
 from msic_hil import od as O
 from msic_hil.bridge import Bridge, BridgeOptions
 from msic_hil.cia402 import State
-from msic_hil.testing import fast, move_table, run_embedded
+from msic_hil.testing import fast, move_table, plain_eds, run_embedded
 
 
 @pytest.fixture(scope="module")
@@ -94,12 +94,7 @@ def test_a_drive_without_the_crane_sensors_streams_and_reports_position_only(
         short: object, tmp_path: Path) -> None:
     """A vendor's CiA 402 drive has no 0x2000-0x2007: the bridge maps the standard 6-byte
     TPDO1 and RPDO1, pairs TPDO1s by order, and leaves the residual unmeasured."""
-    text = O.eds_path().read_text()
-    for index in range(0x2000, 0x2013):
-        text = re.sub(rf"\[{index:04X}(sub\d+)?\][^\[]*", "", text)
-        text = re.sub(rf"^\d+=0x{index:04X}\r?\n", "", text, flags=re.M)
-    eds = tmp_path / "plain402.eds"
-    eds.write_text(text)
+    eds = plain_eds(tmp_path / "plain402.eds")
     assert not O.has_sensors(O.load_od(1, eds))
     log = Frames()
     run = run_embedded(short, options=fast(), eds=str(eds), logger=log)

@@ -57,29 +57,33 @@ def _cmd(script: str, module: str) -> list[str]:
                                             f"from {module} import main; main()"]
 
 
-def _drive_and_bridge(header: Path, *bridge_args: str) -> tuple[dict, dict]:
-    """msic-drive and ``msic-hil stream HEADER ...`` as two processes on the bus: their JSON."""
+def _with_drive(master_args: list[str], *drive_args: str) -> tuple[dict, dict]:
+    """msic-drive (``drive_args`` added) and ``msic-hil MASTER_ARGS`` as two processes on the
+    bus: their JSON."""
     drive = subprocess.Popen(
         _cmd("msic-drive", "msic_hil.drive_cli")
         + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
-           "--sync-timeout", "60", "--timeout", "800"],
+           "--sync-timeout", "60", "--timeout", "800", *drive_args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert drive.stderr is not None
         ready = drive.stderr.readline()           # printed once its bus is open
         assert "msic-drive node 1" in ready, ready + drive.stderr.read()
-        bridge = subprocess.run(
-            _cmd("msic-hil", "msic_hil.cli") + ["stream", str(header), "--interface", "socketcan",
-                                           "--channel", CHANNEL, "--json",
-                                           "--heartbeat-timeout", "5", *bridge_args],
-            capture_output=True, text=True, timeout=800)
-        assert bridge.returncode == 0, bridge.stderr + bridge.stdout
+        master = subprocess.run(_cmd("msic-hil", "msic_hil.cli") + master_args,
+                                capture_output=True, text=True, timeout=800)
+        assert master.returncode == 0, master.stderr + master.stdout
         d_out, d_err = drive.communicate(timeout=120)
     finally:
         if drive.poll() is None:
             drive.kill()
     assert drive.returncode == 0, d_err
-    return json.loads(bridge.stdout), json.loads(d_out)
+    return json.loads(master.stdout), json.loads(d_out)
+
+
+def _drive_and_bridge(header: Path, *bridge_args: str) -> tuple[dict, dict]:
+    """msic-drive and ``msic-hil stream HEADER ...`` as two processes on the bus: their JSON."""
+    return _with_drive(["stream", str(header), "--interface", "socketcan", "--channel", CHANNEL,
+                        "--json", "--heartbeat-timeout", "5", *bridge_args])
 
 
 def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
@@ -143,29 +147,11 @@ def test_calibrate_a_crane_only_the_drive_process_knows(tmp_path: Path) -> None:
     rng = np.random.default_rng(15)
     prm = CraneParams()
     h, length = rng.uniform(0.1, 0.4) * prm.W, rng.uniform(1.0, 4.0) * prm.H
-    drive = subprocess.Popen(
-        _cmd("msic-drive", "msic_hil.drive_cli")
-        + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
-           "--rate", "100", "--crane", f"h={h}", "--crane", f"l={length}",
-           "--sync-timeout", "60", "--timeout", "800"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     table = tmp_path / "drive_table.h"
-    try:
-        assert drive.stderr is not None
-        ready = drive.stderr.readline()
-        assert "msic-drive node 1" in ready, ready + drive.stderr.read()
-        cal = subprocess.run(
-            _cmd("msic-hil", "msic_hil.cli") + [
-                "calibrate", "--interface", "socketcan", "--channel", CHANNEL, "--rate", "100",
-                "--sync-period", SYNC_PERIOD, "--response-timeout", "120", "-o", str(table),
-                "--json"], capture_output=True, text=True, timeout=800)
-        assert cal.returncode == 0, cal.stderr + cal.stdout
-        d_out, d_err = drive.communicate(timeout=120)
-    finally:
-        if drive.poll() is None:
-            drive.kill()
-    assert drive.returncode == 0, d_err
-    j = json.loads(cal.stdout)
+    j, _ = _with_drive(["calibrate", "--interface", "socketcan", "--channel", CHANNEL,
+                        "--rate", "100", "--sync-period", SYNC_PERIOD, "--response-timeout",
+                        "120", "-o", str(table), "--json"],
+                       "--rate", "100", "--crane", f"h={h}", "--crane", f"l={length}")
     assert j["stream"]["stop_reason"] is None and j["stream"]["sync_source"] == "kernel"
     assert j["reduction"]["eta"] >= 0.85, j
     truth = modal_model(CraneParams().with_(h=h, l=length), 6).freqs
