@@ -28,6 +28,7 @@ limits guard every target as in any stream; any failure quick-stops it to rest.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -173,7 +174,7 @@ def warm_up() -> None:
 
 
 def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTable,
-                      br_pool: Any) -> Any:
+                      br_pool: Any, progress: Callable[[str], None] | None = None) -> Any:
     """The planner thread of the session (see the module docstring), filling ``result``.
 
     Parameters
@@ -185,12 +186,16 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         The excitation (the stream's first segment).
     br_pool : DesignWorker
         Where :func:`design_from_record` runs.
+    progress : callable, optional
+        Told each phase as it ends (one line).
 
     Returns
     -------
     callable
         ``planner(bridge)`` for :class:`~msic_hil.segments.SegmentBridge`.
     """
+    say = progress or (lambda _: None)
+
     def planner(br: SegmentBridge) -> None:
         from msic.plant.modal_observer import observe_state, sensor_gains
 
@@ -199,6 +204,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         result.excitation_ticks = K
         n_rec = int(round(o.record_s * rate))
         _wait_feedback(br, K + n_rec)
+        say(f"excitation played ({K} ticks), free response recorded ({o.record_s:g} s)")
         t0 = time.perf_counter()
         rec = _window(br, K + 1, K + n_rec, o.signals)
         for n, y in rec.items():
@@ -217,6 +223,8 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         shaped = load_table(o.table)
         w = choice.freqs
         result.compute_s = time.perf_counter() - t0
+        say(f"identified {ident.freqs.size} modes, designed {choice.robust} on {w.size}, "
+            f"table {o.table} written ({result.compute_s:.1f} s)")
         win = max(int(np.ceil((o.window_s or 2 * 2 * np.pi / w.min()) * rate)), 1)
         result.windows["before"] = (K + 1, K + win)
         here = int(br.targets[K])
@@ -255,6 +263,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
 
         start_c, n_c = _add_when_ready(br, o, back)
         result.cancel_ticks = n_c
+        say(f"cancelling move planned ({n_c} ticks), then the rest window and the table")
         rest = (start_c + n_c + 1, start_c + n_c + win)
         result.windows["rest"] = rest
         start_s = rest[1] + 1
@@ -271,6 +280,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
 
 
 def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = None,
+                progress: Callable[[str], None] | None = None,
                 **kwargs: Any) -> tuple[Calibration, Any, SegmentBridge]:
     """The whole session on ``bus``: the stream, then what it measured.
 
@@ -283,6 +293,8 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
         The stream's (``relative`` is forced on: the session starts wherever the drive is).
     od : ObjectDictionary, optional
         The drive's EDS [the virtual drive's].
+    progress : callable, optional
+        Told each phase as it ends.
     **kwargs
         Passed to :class:`~msic_hil.segments.SegmentBridge` (logger, interrupt, sync_bus).
 
@@ -310,7 +322,8 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
                    sensor_objects=signal_objects(o.signals))
     with DesignWorker() as pool:
         pool.ready()
-        br = SegmentBridge(bus, first, calibrate_planner(o, result, first, pool), opts, od=od,
+        br = SegmentBridge(bus, first, calibrate_planner(o, result, first, pool, progress), opts,
+                           od=od,
                            **kwargs)
         # the stream thread takes the interpreter back within 1 ms of the planner's work
         interval = sys.getswitchinterval()

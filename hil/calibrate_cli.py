@@ -123,6 +123,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                                   ("fmax", fmax, "rad/s"),
                                   ("counts-per-m", counts_per_m, "counts/m")):
             check_positive(name, value, unit)
+        if max_modes < 1:
+            raise InputError("max-modes", max_modes, "at least 1 mode to design for")
         if fmin >= fmax:
             raise InputError("fmin", fmin, f"below fmax={fmax:g} rad/s")
         if record_s < 4 * math.pi / fmin * (1 - 1e-9):
@@ -170,11 +172,11 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
         if choice.embedded:
             emb = EmbeddedDrive(drive_cfg, plant, channel=choice.channel, eds=eds)  # type: ignore[arg-type]
             with emb as bus:
-                result, summary, br = run_session(bus, o, opts, od, interrupt=interrupt)
+                result, summary, br = run_session(bus, o, opts, od, _progress, interrupt=interrupt)
         else:
             bus = choice.open()
             try:
-                result, summary, br = run_session(bus, o, opts, od, interrupt=interrupt)
+                result, summary, br = run_session(bus, o, opts, od, _progress, interrupt=interrupt)
             finally:
                 bus.shutdown()
     except (can.CanError, OSError) as exc:
@@ -209,6 +211,10 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                    "of the excitation's residual in the identified modes (see reduction); the "
                    f"table {table} is what was designed", err=True)
         sys.exit(1)
+
+
+def _progress(line: str) -> None:
+    click.echo(line, err=True)           # stderr: --json output stays one object
 
 
 def _text(j: dict) -> str:

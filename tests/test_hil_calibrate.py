@@ -155,6 +155,8 @@ def test_a_drive_without_sensors_is_refused_before_any_motion(tmp_path, monkeypa
     (["--window", "nan"], "window=nan"),
     (["--record", "3"], "record=3 s: at least two periods of fmin=2 rad/s: 6.28 s"),
     (["--fmin", "70"], "fmin=70: below fmax=60"),
+    (["--max-modes", "0"], "max-modes=0: at least 1"),
+    (["--excitation", "sine"], "excitation=sine"),
 ])
 def test_calibrate_bad_input_exits_2(args, word, tmp_path):
     res = CliRunner().invoke(main, ["calibrate", *args, "-o", str(tmp_path / "t.h")])
