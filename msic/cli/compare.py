@@ -44,7 +44,8 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
                n_slosh: int, zeta: str | None, design_modes: int, a_max: float, v_max: float,
                distance: float, rate: float, rows: str | None, whole_move: bool,
                time_limit: float, tol: float, simulate: bool,
-               optimal_zvd: bool = False) -> CompareSpec:
+               optimal_zvd: bool = False, spill: bool = False, eta_max: float | None = None,
+               theta_max: float | None = None) -> CompareSpec:
     """The comparison the options describe (the plant is built here, nothing is run).
 
     Parameters
@@ -59,8 +60,10 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
         Drive rate, Hz.
     rows : str or None
         Comma-separated comparator names (None: the default ones).
-    whole_move, optimal_zvd : bool
-        Add the optional rows.
+    whole_move, optimal_zvd, spill : bool
+        Add the optional rows (``spill`` also follows from a bound).
+    eta_max, theta_max : float or None
+        The optimal-spill row's bounds, m and rad (None: MSIC-ZV's peaks).
     time_limit, tol : float
         Seconds per optimal command's LP bisection; insensitive-range tolerance.
     simulate : bool
@@ -94,19 +97,27 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
                              f"between 1 and the plant's {model.n_modes} modes")
         sub = model.first(design_modes)
         w, zz = list(sub.freqs), list(sub.zetas)
+    spill = spill or eta_max is not None or theta_max is not None
+    if spill and (freqs is not None or not simulate):
+        raise InputError("eta_max" if eta_max is not None or theta_max is None else
+                         "theta_max", eta_max if eta_max is not None else theta_max,
+                         "a crane model's participation and eta/theta coefficients per "
+                         "designed mode: bounds on sloshing need the plant's modes "
+                         "(--design-modes, without --freqs or --no-sim)")
     names = None
     if rows is not None:
         names = tuple(r.strip() for r in rows.split(",") if r.strip())
         if not names:
             raise InputError("rows", rows, "one or more row names, comma-separated (omit "
                              "--rows for all)")
-        flags = {"optimal_zvd": optimal_zvd, "whole_move": whole_move}
+        flags = {"optimal_zvd": optimal_zvd, "whole_move": whole_move, "spill": spill}
         for name, c in COMPARATORS.items():
             if c.added_by is not None and flags[c.added_by] and name not in names:
                 names = (*names, name)
     return CompareSpec(tuple(w), None if zz is None else tuple(zz), a_max, v_max, distance,
                        rate, model if simulate else None, tol=tol, time_limit=time_limit,
-                       whole_move=whole_move, optimal_zvd=optimal_zvd, rows=names)
+                       whole_move=whole_move, optimal_zvd=optimal_zvd, rows=names,
+                       spill=spill, eta_max=eta_max, theta_max=theta_max)
 
 
 def _f(x: float | None, fmt: str, scale: float = 1.0) -> str:
@@ -134,9 +145,10 @@ def format_table(cmp: Comparison) -> str:
             f"rate={sp.rate:g} Hz   T_TORB={cmp.T_torb:.4f} s")
     cols = (f"{'command':<14}{'ZV':>3}{'@r':>3}{'T (s)':>9}{'+T %':>7}{'tau_a':>8}{'a_pk':>6}"
             f"{'res':>9}{'res@rate':>9}{'th_rms':>8}{'eta_rms':>8}{'|eta|pk':>8}"
-            f"{'res_eta':>8}{'sw':>5}{'min gap':>9}{'design':>9}")
+            f"{'res_eta':>8}{'eta_mv':>8}{'th_mv':>7}{'sw':>5}{'min gap':>9}{'design':>9}")
     units = (f"{'':<14}{'':>3}{'':>3}{'':>9}{'':>7}{'(s)':>8}{'':>6}{'max':>9}{'max':>9}"
-             f"{'(deg)':>8}{'(mm)':>8}{'(mm)':>8}{'(mm)':>8}{'':>5}{'(ms)':>9}{'(ms)':>9}")
+             f"{'(deg)':>8}{'(mm)':>8}{'(mm)':>8}{'(mm)':>8}{'(mm)':>8}{'(deg)':>7}{'':>5}"
+             f"{'(ms)':>9}{'(ms)':>9}")
     lines = [head, "", cols, units]
     for r in cmp.rows:
         if not r.ok:
@@ -151,10 +163,12 @@ def format_table(cmp: Comparison) -> str:
             f"{_f(max(r.residual_sampled or [np.nan]), '9.1e')}"
             f"{_f(r.theta_rms, '8.3f', 180 / np.pi)}{_f(r.eta_rms, '8.4f', 1e3)}"
             f"{_f(r.eta_peak, '8.3f', 1e3)}{_f(r.residual_eta, '8.4f', 1e3)}"
+            f"{_f(r.eta_peak_move, '8.3f', 1e3)}{_f(r.theta_peak_move, '7.2f', 180 / np.pi)}"
             f"{r.n_switches:>5d} {_f(r.min_interval, '8.4g', 1e3)}"
             f"{_f(r.design_time_s, '9.1f', 1e3)}")
     lines += ["", "ZV: designed to leave the modes at rest; @r: at rest (<= 1e-9) as played at "
-              "the rate", *shortest_at_rate(cmp)]
+              "the rate; eta_mv, th_mv: peaks at the ticks during the move",
+              *shortest_at_rate(cmp)]
     lines += ["", "residual per mode (amplitude w / v_max; 1 = unshaped step): "
               "continuous | after playback at the rate"]
     for r in cmp.rows:
@@ -272,6 +286,13 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = FIGURE1
                    "ranges as its robustness band (seconds to minutes).")
 @click.option("--whole-move", is_flag=True,
               help="Add the optimal digital command's whole-move variant (seconds).")
+@click.option("--spill", is_flag=True,
+              help="Add optimal-spill: the optimal digital stage with |eta| and |theta| at "
+                   "every tick of the move bounded (default bounds: MSIC-ZV's peaks).")
+@click.option("--eta-max", type=float, default=None,
+              help="optimal-spill's bound on the wall elevation eta, m (implies --spill).")
+@click.option("--theta-max", type=float, default=None,
+              help="optimal-spill's bound on the swing angle theta, rad (implies --spill).")
 @click.option("--time-limit", type=float, default=60.0, show_default=True,
               help="Seconds each optimal command's LP bisection may take.")
 @click.option("--tol", type=float, default=0.05, show_default=True,
@@ -285,7 +306,8 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = FIGURE1
 def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: float,
                 n_slosh: int, zeta: str | None, design_modes: int, a_max: float, v_max: float,
                 distance: float, rate: float, rows: str | None, optimal_zvd: bool,
-                whole_move: bool, time_limit: float, tol: float, no_sim: bool,
+                whole_move: bool, spill: bool, eta_max: float | None,
+                theta_max: float | None, time_limit: float, tol: float, no_sim: bool,
                 plot: str | None, as_json: bool, strict: bool) -> None:
     """Compare TORB, input shapers, MMZV, TOZV, an S-curve, MSIC and the optimal digital command.
 
@@ -297,7 +319,7 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
 
     spec = build_spec(freqs, design_zeta, h, l_link, n_slosh, zeta, design_modes, a_max,
                       v_max, distance, rate, rows, whole_move, time_limit, tol, not no_sim,
-                      optimal_zvd)
+                      optimal_zvd, spill, eta_max, theta_max)
     if plot:
         from msic.io.atomic import check_output_path
 

@@ -40,13 +40,14 @@ from msic.core.modal import check_modes, modal_state
 from msic.core.profile import Profile
 from msic.errors import DesignError, InfeasibleError, check_positive
 from msic.grid.optimal_lp import SolverTimeLimitError
-from msic.grid.optimal_options import OptimalOptions
+from msic.grid.optimal_options import OptimalOptions, SpillBound
 from msic.grid.optimal_rows import tick_profile
 from msic.grid.optimal_search import MAX_LP_TICKS, TickSearch, msic_upper_bound
 from msic.types import FloatArray
 
 __all__ = ["COARSE_TICKS", "MAX_LP_TICKS", "DigitalCommand", "DigitalMove", "OptimalOptions",
-           "SolverTimeLimitError", "optimal_move", "optimal_stage", "tick_profile"]
+           "SolverTimeLimitError", "SpillBound", "optimal_move", "optimal_stage",
+           "tick_profile"]
 
 COARSE_TICKS = 250
 """The whole move is bracketed by itself at half the rate while TORB takes at least this
@@ -147,6 +148,8 @@ def optimal_stage(freqs: ArrayLike, a_max: float, v_f: float, rate: float = 1000
     if v_f > v_lim * (1 + 1e-12):
         raise DesignError("v_f", v_f, f"at most v_max={v_lim:g} m/s")
     ts = 1.0 / rate
+    if opts.spill is not None:
+        return _spill_stage(w, z, a_max, v_f, rate, opts)
     search = TickSearch(w, z, a_max, v_f, v_lim, rate, opts)
     n_lo = int(np.ceil(v_f / (a_max * ts) - 1e-9)) - 1     # fewer ticks cannot reach v_f
     if n_lo > MAX_LP_TICKS:                                  # before any LP is built
@@ -169,6 +172,46 @@ def optimal_stage(freqs: ArrayLike, a_max: float, v_f: float, rate: float = 1000
         search.known(n_hi, ub[1])
     n, a = search.smallest(n_lo, n_hi)
     return DigitalCommand(a, rate, w, z, v_f, search.solves, search.n_lo, opts)
+
+
+def _check_spill(w: FloatArray, opts: OptimalOptions) -> SpillBound:
+    spill = opts.spill
+    assert spill is not None
+    if len(spill.p) != w.size:
+        raise DesignError("spill", len(spill.p), f"participation and output coefficients for "
+                          f"each of the {w.size} designed modes")
+    if opts.band is not None:
+        raise DesignError("band", list(opts.bands(w.size)), "no band with --eta-max / "
+                          "--theta-max (ZVD rows and a jerk limit go with them)")
+    return spill
+
+
+def _spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: float,
+                 opts: OptimalOptions) -> DigitalCommand:
+    """The unbounded optimum, then (if it passes a bound) the bounded search above it.
+
+    Over the whole move the stage's bound holds too: every designed mode is at rest
+    after the stage, so the cruise adds nothing and the deceleration is the stage
+    negated and scaled by at most 1.
+    """
+    from msic.grid.optimal_spill import spill_ok
+    from msic.grid.optimal_spill_search import spill_smallest
+
+    spill = _check_spill(w, opts)
+    t0 = time.perf_counter()
+    base = optimal_stage(w, a_max, v_f, rate, z, replace(opts, spill=None))
+    if spill_ok(w, z, spill, base.a, 1.0 / rate):
+        return replace(base, options=opts)
+    left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)
+    v_lim = v_f if opts.v_max is None else opts.v_max
+    search = TickSearch(w, z, a_max, v_f, v_lim, rate, replace(opts, time_limit=left))
+    cap = int(np.ceil(spill.tick_factor * base.n))
+    by_distance = spill.max_ticks is not None and spill.max_ticks < cap
+    if by_distance:
+        cap = max(int(spill.max_ticks or 0), base.n)
+    n, a = spill_smallest(search, base.n - 1, cap, by_distance)
+    return DigitalCommand(a, rate, w, z, v_f, base.lp_solves + search.solves, search.n_lo,
+                          opts)
 
 
 @dataclass(frozen=True)
@@ -243,7 +286,12 @@ def optimal_move(freqs: ArrayLike, a_max: float, v_max: float, distance: float,
     rate = check_positive("rate", rate, "Hz")
     opts = options or OptimalOptions()
     if whole:
+        if opts.spill is not None:
+            return _spill_whole(w, z, a_max, v_max, d, rate, opts)
         return _whole_move(w, z, a_max, v_max, d, rate, opts)
+    if opts.spill is not None:   # the stage may be at most d / v_max long (cruise >= 0)
+        opts = replace(opts, spill=replace(opts.spill, max_ticks=int(np.floor(
+            d / v_max * rate + 1e-9))))
     stage = optimal_stage(w, a_max, v_max, rate, z, opts)
     n = stage.n
     ts = 1.0 / rate
@@ -302,3 +350,23 @@ def _whole_move(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: flo
     n, a = search.smallest(n_lo, n_hi, descend)
     T = n / rate
     return DigitalMove(a, rate, d, v_max, T - d / v_max, None, search.solves + extra, True)
+
+
+def _spill_whole(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: float,
+                 rate: float, opts: OptimalOptions) -> DigitalMove:
+    """The unbounded whole move, then (if it passes a bound) the bounded search above it."""
+    from msic.grid.optimal_spill import spill_ok
+    from msic.grid.optimal_spill_search import spill_smallest
+
+    spill = _check_spill(w, opts)
+    t0 = time.perf_counter()
+    base = _whole_move(w, z, a_max, v_max, d, rate, replace(opts, spill=None))
+    if spill_ok(w, z, spill, base.a, 1.0 / rate):
+        return base
+    left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)
+    search = TickSearch(w, z, check_positive("a_max", a_max, "m/s^2"), v_max, v_max, rate,
+                        replace(opts, time_limit=left), d)
+    n, a = spill_smallest(search, base.n - 1, int(np.ceil(spill.tick_factor * base.n)))
+    T = n / rate
+    return DigitalMove(a, rate, d, v_max, T - d / v_max, None,
+                       base.lp_solves + search.solves, True)

@@ -23,7 +23,7 @@ from scipy.optimize import linprog
 
 from msic.core.modal import RESIDUAL_LIMIT, modal_state
 from msic.errors import DesignError, InfeasibleError
-from msic.grid.optimal_options import OptimalOptions
+from msic.grid.optimal_options import OptimalOptions, SpillBound
 from msic.grid.optimal_rows import (
     BAND_MARGIN,
     band_rows,
@@ -59,6 +59,8 @@ class LinearProgram:
     G: FloatArray
     """Equalities on x = a / a_max only (rest, end velocity, end position): for the polish."""
     g: FloatArray
+    outputs: slice | None = None
+    """Columns of the bounded outputs (eta, theta per tick: :mod:`msic.grid.optimal_spill`)."""
 
 
 def build_lp(w: FloatArray, z: FloatArray, n: int, ts: float, a_max: float, v_ref: float,
@@ -129,22 +131,45 @@ def build_lp(w: FloatArray, z: FloatArray, n: int, ts: float, a_max: float, v_re
         kin = sparse.hstack([sparse.diags_array([-k * np.ones(n)], offsets=[0], shape=(n, n)),
                              sparse.diags_array([-np.ones(n), np.ones(n)], offsets=[0, 1],
                                                 shape=(n, n + 1))]).tocsr()
-        A_eq = sparse.vstack([sparse.hstack([sparse.csr_array(Gm),
-                                             sparse.csr_array((Gm.shape[0], n + 1))]),
+        keep = np.arange(Gm.shape[0])
+        if opts.spill is not None:
+            # the output rows' states end at the modes' residuals and y_n is the end
+            # velocity: rest and v_end become bounds (optimal_spill), no dense rows for
+            # HiGHS; the ZVD rows and the end position stay
+            keep = keep[rest.shape[0] // (2 if opts.zvd else 1):]
+            keep = keep[keep != rest.shape[0]]
+        A_eq = sparse.vstack([sparse.hstack([sparse.csr_array(Gm[keep]),
+                                             sparse.csr_array((keep.size, n + 1))]),
                               kin]).tocsr()
-        b_eq = np.concatenate((gv, np.zeros(n)))
+        b_eq = np.concatenate((gv[keep], np.zeros(n)))
         ubs = [sparse.hstack([u, sparse.csr_array((u.shape[0], n + 1))]).tocsr() for u in ubs]
         yb = np.tile([-1.0, 1.0], (n + 1, 1))
         if distance is None:          # the negated stage, v_f - v, must keep |v| <= v_lim too
             yb[:, 0] = max(-1.0, (v_ref - v_lim) / v_lim)
         yb[0] = 0.0
+        if opts.spill is not None:
+            yb[n] = v_end / v_lim
         bounds = np.vstack((bounds, yb))
         c = np.concatenate((c, np.zeros(n + 1)))
     else:
         A_eq, b_eq = Gm, gv
+    outputs = None
+    if opts.spill is not None:
+        from msic.grid.optimal_spill import spill_rows
+
+        width = bounds.shape[0]
+        S, sb, outputs = spill_rows(w, z, opts.spill, n, ts, a_max, width, rest=velocity)
+        extra = S.shape[1] - width
+        A_eq = sparse.vstack([sparse.hstack([sparse.csr_array(A_eq),
+                                             sparse.csr_array((A_eq.shape[0], extra))]),
+                              S]).tocsr()
+        b_eq = np.concatenate((b_eq, np.zeros(S.shape[0])))
+        ubs = [sparse.hstack([u, sparse.csr_array((u.shape[0], extra))]).tocsr() for u in ubs]
+        bounds = np.vstack((bounds, sb))
+        c = np.concatenate((c, np.zeros(extra)))
     A_ub = sparse.vstack(ubs).tocsr() if ubs else None
     b_ub = np.concatenate(bs) if bs else None
-    return LinearProgram(c, A_eq, b_eq, A_ub, b_ub, bounds, n, Gm, gv)
+    return LinearProgram(c, A_eq, b_eq, A_ub, b_ub, bounds, n, Gm, gv, outputs)
 
 
 def solve_lp(lp: LinearProgram, deadline: float, limit: float | None = None
@@ -183,7 +208,9 @@ def solve_lp(lp: LinearProgram, deadline: float, limit: float | None = None
     # stays on: without presolve HiGHS (1.12) takes a limit spent before the IPM starts
     # (~1 ms of setup) as no limit, while presolve checks it first.
     quick = remaining > PRESOLVE_OFF_MARGIN
-    methods = ([("highs-ipm", not quick), ("highs-ds", True)] if lp.bounds.shape[0] > lp.n_a
+    # the output rows' states (optimal_spill) are a chain presolve shortens: keep it there
+    methods = ([("highs-ipm", not quick or lp.outputs is not None), ("highs-ds", True)]
+               if lp.bounds.shape[0] > lp.n_a
                else [("highs", True), ("highs-ipm", True)])
     for method, presolve in methods:         # a numerical failure of one method: try the other
         res = linprog(lp.c, A_ub=lp.A_ub, b_ub=lp.b_ub, A_eq=lp.A_eq, b_eq=lp.b_eq,
@@ -233,7 +260,8 @@ def polish(lp: LinearProgram, x: FloatArray) -> FloatArray:
 
 def accept_vertex(lp: LinearProgram, x: FloatArray, w: FloatArray, z: FloatArray,
                   a_max: float, v_ref: float, v_lim: float, rate: float, v_end: float,
-                  distance: float | None) -> FloatArray | None:
+                  distance: float | None, spill: SpillBound | None = None
+                  ) -> FloatArray | None:
     """Independent check of a polished vertex with the closed-form modal response.
 
     Parameters
@@ -252,6 +280,8 @@ def accept_vertex(lp: LinearProgram, x: FloatArray, w: FloatArray, z: FloatArray
         End velocity, m/s.
     distance : float or None
         End position of a whole move (m); None: a stage, also played negated.
+    spill : SpillBound or None
+        Bounds on eta and theta at every tick, checked by direct convolution.
 
     Returns
     -------
@@ -273,4 +303,8 @@ def accept_vertex(lp: LinearProgram, x: FloatArray, w: FloatArray, z: FloatArray
           and abs(prof.v_end - v_end) <= 1e-9 * v_ref
           and np.max(v) <= v_lim * (1 + 1e-9) and np.min(v) >= v_low - 1e-9 * v_lim
           and (distance is None or abs(prof.x_end - distance) <= 1e-9 * distance))
+    if ok and spill is not None:
+        from msic.grid.optimal_spill import spill_ok
+
+        ok = spill_ok(w, z, spill, a, 1.0 / rate)
     return a if ok else None

@@ -177,7 +177,7 @@ class TickSearch:
             result = (True, accept_vertex(lp, xp, self.w, self.z, self.a_max, self.v_ref,
                                           self.v_lim, self.rate,
                                           0.0 if self.distance is not None else self.v_ref,
-                                          self.distance))
+                                          self.distance, self.opts.spill))
             break
         else:
             raise InfeasibleError("band", list(self.opts.bands(self.w.size)),
@@ -233,7 +233,8 @@ class TickSearch:
                       self.opts, self.distance, velocity=False)
         return accept_vertex(lp, a / self.a_max, self.w, self.z, self.a_max, self.v_ref,
                              self.v_lim, self.rate,
-                             0.0 if self.distance is not None else self.v_ref, self.distance)
+                             0.0 if self.distance is not None else self.v_ref, self.distance,
+                             self.opts.spill)
 
     def known(self, n: int, a: FloatArray) -> None:
         """Record a command of ``n`` ticks known to be feasible (e.g. a grid MSIC).

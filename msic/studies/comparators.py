@@ -23,7 +23,11 @@ m, the drive's ``rate`` in Hz) into a rest-to-rest command:
 - ``optimal-ZVD`` (optional): the same with ZVD rows and a robustness band
   equal to MSIC-ZVD's insensitive ranges, capped at +100 % (so it is at least
   as robust over that band, see the docs);
-- ``optimal-whole`` (optional): the whole-move LP.
+- ``optimal-whole`` (optional): the whole-move LP;
+- ``optimal-spill`` (optional): the optimal digital stage with |eta| <= eta_max and
+  |theta| <= theta_max at every tick of the move on the designed modes of the crane
+  model (:mod:`msic.grid.optimal_spill`); bounds not given are MSIC-ZV's peaks over its
+  move as played at ``rate`` (the fastest command as still as the MSIC during the move).
 
 A new comparator is one builder and one :data:`COMPARATORS` entry.  Builders
 import their method on first use, so reading the registry (the CLI's help)
@@ -34,7 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -48,7 +52,7 @@ if TYPE_CHECKING:
     from msic.studies.compare import CompareSpec
 
 __all__ = ["BAND_CAP", "COMPARATORS", "FIGURE10_ROWS", "ROW_NAMES", "SWITCH_TOL", "Built",
-           "Comparator", "spec_band"]
+           "Comparator", "design_model", "spec_band", "spill_bounds"]
 
 SWITCH_TOL = 1e-9
 """Relative size (of a_max) below which an acceleration change is not a switch."""
@@ -201,6 +205,83 @@ def _optimal(variant: str) -> Callable[[CompareSpec], Built]:
     return build
 
 
+def spill_bounds(spec: CompareSpec) -> tuple[float | None, float | None]:
+    """The optimal-spill row's bounds: those given, else MSIC-ZV's peaks over its move.
+
+    Parameters
+    ----------
+    spec : CompareSpec
+        With a crane model whose lowest modes are the designed ones.
+
+    Returns
+    -------
+    (float or None, float or None)
+        eta_max (m), theta_max (rad).
+
+    Raises
+    ------
+    MsicError
+        No crane model for the designed modes, or MSIC-ZV cannot be designed.
+    """
+    model = design_model(spec)
+    if spec.eta_max is not None or spec.theta_max is not None:
+        return spec.eta_max, spec.theta_max
+    from msic.core.move import plan_move
+    from msic.grid.playback import sampled_profile
+    from msic.plant.simulate import simulate
+
+    mv = plan_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.z)
+    played = sampled_profile(mv.profile, spec.rate)
+    resp = simulate(model, played, np.arange(round(played.duration * spec.rate) + 1)
+                    / spec.rate)
+    return float(np.max(np.abs(resp.eta_rel))), float(np.max(np.abs(resp.theta)))
+
+
+def design_model(spec: CompareSpec) -> Any:
+    """The crane model cut to the designed modes (the bounded rows' participation).
+
+    Parameters
+    ----------
+    spec : CompareSpec
+
+    Returns
+    -------
+    ModalModel
+        ``spec.model.first(len(spec.freqs))``.
+
+    Raises
+    ------
+    DesignError
+        No model, or the designed frequencies are not its lowest modes (``--freqs``).
+    """
+    from msic.errors import DesignError
+
+    k = len(spec.freqs)
+    m = spec.model
+    if m is None or m.n_modes < k or not np.allclose(m.freqs[:k], spec.w, rtol=1e-12):
+        raise DesignError("eta_max", spec.eta_max, "a crane model's participation and "
+                          "eta/theta coefficients per designed mode: design from the "
+                          "plant's modes (--design-modes, without --freqs or --no-sim)")
+    return m.first(k)
+
+
+def _spill(spec: CompareSpec) -> Built:
+    from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
+
+    eta, theta = spill_bounds(spec)
+    model = design_model(spec)
+    opts = OptimalOptions(time_limit=spec.time_limit, spill=SpillBound.of(model, eta, theta))
+    mv = optimal_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.rate, spec.z, opts)
+    assert mv.stage is not None
+    given = "" if spec.eta_max is not None or spec.theta_max is not None else " (MSIC-ZV's)"
+    bounds = ", ".join(x for x in (f"|eta| <= {1e3 * eta:.4g} mm" if eta else "",
+                                   f"|theta| <= {np.degrees(theta):.4g} deg" if theta else "")
+                       if x)
+    return Built(mv.profile, mv.T, mv.tau_a, mv.stage.profile,
+                 note=f"{bounds}{given} at every tick on the designed modes; "
+                      f"{mv.lp_solves} LPs at {spec.rate:g} Hz")
+
+
 BAND_CAP = 1.0
 """The optimal-ZVD row's band stops at +100 % (MSIC-ZVD's range can reach the scan's +400 %)."""
 
@@ -250,6 +331,7 @@ COMPARATORS: dict[str, Comparator] = {
     "optimal-ZVD": Comparator(_optimal("zvd"), True, added_by="optimal_zvd"),
     "optimal-whole": Comparator(_optimal("whole"), True, added_by="whole_move",
                                 figure10=True),
+    "optimal-spill": Comparator(_spill, True, added_by="spill"),
 }
 """Every comparator, in the order of the report's rows."""
 

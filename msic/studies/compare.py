@@ -26,7 +26,9 @@ Vocabulary of a row:
   (:func:`msic.grid.playback.sampled_profile`);
 - ``theta_rms``, ``eta_rms``, ``eta_peak``, ``residual_eta``: on the simulator
   (:mod:`msic.plant.merit`, the played-back command, every plant mode including
-  those not designed for), when a plant is given;
+  those not designed for), when a plant is given; ``eta_peak_move``,
+  ``theta_peak_move``: the largest |eta| and |theta| at the drive's ticks during the
+  move (what spills and what swings into things; the optimal-spill row bounds them);
 - ``n_switches``, ``min_interval``: instants where the acceleration jumps (for
   the S-curve and optimal-jerk, where the jerk changes) and the shortest gap between them;
 - ``insensitive``: per modelled mode, the 5 % insensitive range (lo, hi) of
@@ -84,6 +86,12 @@ class CompareSpec:
     mmzv_starts: int = 64
     whole_move: bool = False
     optimal_zvd: bool = False
+    spill: bool = False
+    """Add the optimal-spill row (bounds on eta and theta during the move)."""
+    eta_max: float | None = None
+    """The optimal-spill row's bound on |eta|, m (both None: MSIC-ZV's peaks)."""
+    theta_max: float | None = None
+    """Its bound on |theta|, rad."""
     record_t_end: float = 8.0
     rows: tuple[str, ...] | None = None
     """Which rows to build (default: all but optimal-ZVD and optimal-whole, which
@@ -95,6 +103,9 @@ class CompareSpec:
         object.__setattr__(self, "zetas", tuple(float(x) for x in z))
         for name in ("a_max", "v_max", "distance", "rate", "time_limit", "record_t_end"):
             object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        for name in ("eta_max", "theta_max"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check_positive(name, getattr(self, name)))
         if self.rows is not None:
             for r in self.rows:
                 check_choice("rows", r, ROW_NAMES)
@@ -137,6 +148,10 @@ class CompareRow:
     eta_rms: float | None = None
     eta_peak: float | None = None
     residual_eta: float | None = None
+    eta_peak_move: float | None = None
+    """Largest |eta| at the ticks of the move (0..T at ``rate``), every plant mode, m."""
+    theta_peak_move: float | None = None
+    """Largest |theta| at the ticks of the move, every plant mode, rad."""
     n_switches: int | None = None
     min_interval: float | None = None
     insensitive: list[tuple[float, float]] | None = None
@@ -253,8 +268,12 @@ def measure(name: str, b: Built, spec: CompareSpec, T_torb: float, design_time: 
 
         resp = simulate(spec.model, played, record_times(record_t_end))
         m = merit_of(spec.model, played, resp)
+        ticks = simulate(spec.model, played,
+                         np.arange(round(played.duration * spec.rate) + 1) / spec.rate)
         kw = {"theta_rms": m.theta_rms, "eta_rms": m.eta_rms, "eta_peak": m.eta_peak,
-              "residual_eta": m.residual_eta}
+              "residual_eta": m.residual_eta,
+              "eta_peak_move": float(np.max(np.abs(ticks.eta_rel))),
+              "theta_peak_move": float(np.max(np.abs(ticks.theta)))}
     v_peak = float(np.max(np.abs(prof.velocity(prof.t))))
     note = b.note
     if v_peak > spec.v_max * (1 + 1e-9):
