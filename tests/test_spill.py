@@ -1,0 +1,137 @@
+"""Bounds on sloshing and swing during the move: the optimal digital command with --eta-max.
+
+Every check plays the command through the crane model's own simulator
+(msic.plant.simulate, the closed-form modal response), not the LP's rows.
+"""
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from msic.cli.main import main
+from msic.core.modal import normalized_residual
+from msic.errors import DesignError, InputError, MsicError
+from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
+from msic.grid.playback import sampled_profile
+from msic.plant.crane import CraneParams
+from msic.plant.simulate import simulate
+from msic.studies.compare import CompareSpec, compare
+
+N_MODES = 3
+
+
+@pytest.fixture(scope="module")
+def crane():
+    """The default crane (the paper's Table 1) and its modal model, 3 lowest modes designed."""
+    from msic.plant.slosh_model import modal_model
+
+    return modal_model(CraneParams())
+
+
+def peaks(model, profile, rate):
+    """|eta| and |theta| at every tick of the move, simulated (not the LP's rows)."""
+    t = np.arange(round(profile.duration * rate) + 1) / rate
+    r = simulate(model, profile, t)
+    return float(np.max(np.abs(r.eta_rel))), float(np.max(np.abs(r.theta)))
+
+
+def bounded(crane, v_max, d, rate, frac, whole=False, theta=True):
+    sub = crane.first(N_MODES)
+    w, z = sub.freqs, sub.zetas
+    free = optimal_move(w, 1.0, v_max, d, rate, z, whole=whole)
+    eta0, th0 = peaks(sub, free.profile, rate)
+    sb = SpillBound.of(sub, frac * eta0, frac * th0 if theta else None)
+    mv = optimal_move(w, 1.0, v_max, d, rate, z, OptimalOptions(spill=sb), whole=whole)
+    return sub, free, sb, mv
+
+
+@pytest.mark.parametrize("v_max,d,rate,whole", [(0.4, 1.5, 1000.0, False),
+                                                (1.4, 4.0, 250.0, False),
+                                                (0.4, 1.5, 100.0, True)])
+def test_within_bounds_and_at_rest(crane, v_max, d, rate, whole):
+    sub, free, sb, mv = bounded(crane, v_max, d, rate, 0.8, whole)
+    eta, th = peaks(sub, mv.profile, rate)
+    assert eta <= sb.eta_max * (1 + 1e-9)
+    assert th <= sb.theta_max * (1 + 1e-9)
+    # the unbounded optimum breaks a bound, so the bound costs ticks
+    e0, t0 = peaks(sub, free.profile, rate)
+    assert e0 > sb.eta_max and mv.n > free.n
+    played = sampled_profile(mv.profile, rate)
+    assert np.max(normalized_residual(played, sub.freqs, sub.zetas, mv.v_cruise)) <= 1e-9
+    assert played.v_end == pytest.approx(0.0, abs=1e-12)
+    assert played.x_end == pytest.approx(d, rel=1e-9)
+    assert np.max(np.abs(mv.a)) <= 1.0 + 1e-12
+    assert np.max(np.abs(played.velocity(played.t))) <= v_max * (1 + 1e-9)
+
+
+def test_fewest_ticks(crane):
+    """One tick fewer cannot meet the bound: the tightest bound there is above it."""
+    from msic.grid.optimal_search import TickSearch
+    from msic.grid.optimal_spill_search import tightest
+
+    sub, _, sb, mv = bounded(crane, 0.4, 1.5, 200.0, 0.7)
+    st = mv.stage
+    s = TickSearch(sub.freqs, sub.zetas, 1.0, 0.4, 0.4, 200.0, OptimalOptions(spill=sb))
+    lam, a = tightest(s, st.n - 1)
+    assert a is None and lam > 1.0
+    lam, a = tightest(s, st.n)
+    assert a is not None and lam <= 1.0
+
+
+def test_no_longer_than_any_command_within_the_bounds(crane):
+    """In msic compare: every row whose peaks during the move are within the bounds is no
+    shorter than optimal-spill (designed on all the model's modes: the rows' peaks are on
+    the same model)."""
+    sub = crane.first(N_MODES)
+    rows = ("TORB", "ZV", "ZVD", "EI", "S-curve", "MSIC-ZV", "MSIC-ZVD", "MSIC-ZV@rate",
+            "MSIC-ZVD@rate", "optimal", "optimal-jerk", "optimal-spill")
+    cmp = compare(CompareSpec(tuple(sub.freqs), a_max=1.0, v_max=0.4, distance=1.5,
+                              rate=500.0, model=sub, rows=rows, spill=True))
+    sp = cmp.row("optimal-spill")
+    assert sp.ok, sp.error
+    eta_b, th_b = float(sp.note.split("|eta| <= ")[1].split(" mm")[0]) * 1e-3, None
+    th_b = np.radians(float(sp.note.split("|theta| <= ")[1].split(" deg")[0]))
+    # the bounds printed to 4 digits: the row meets them to that
+    assert sp.eta_peak_move <= eta_b * (1 + 1e-3) and sp.theta_peak_move <= th_b * (1 + 1e-3)
+    within = [r for r in cmp.rows if r.ok and r.name != "optimal-spill"
+              and r.eta_peak_move <= eta_b * (1 - 1e-3) and r.theta_peak_move <= th_b * (1 - 1e-3)]
+    assert within, "no other command within MSIC-ZV's peaks"
+    for r in within:
+        assert sp.T <= r.T + 1e-12, r.name
+    assert sp.T < cmp.row("MSIC-ZV").T
+
+
+def test_too_tight_names_the_tightest(crane):
+    sub = crane.first(N_MODES)
+    sb = SpillBound.of(sub, 1e-5, None)
+    with pytest.raises(DesignError) as exc:
+        optimal_move(sub.freqs, 1.0, 0.4, 1.5, 100.0, sub.zetas, OptimalOptions(spill=sb))
+    msg = str(exc.value)
+    assert "eta_max" in msg and "tightest bound found" in msg
+    tight = float(msg.split("eta_max >= ")[1].split(" m")[0])
+    assert tight > 1e-5
+    # the bound it names is met (to its printed digits)
+    sb2 = SpillBound.of(sub, tight * 1.0001, None)
+    mv = optimal_move(sub.freqs, 1.0, 0.4, 1.5, 100.0, sub.zetas, OptimalOptions(spill=sb2))
+    assert peaks(sub, mv.profile, 100.0)[0] <= tight * 1.0001 * (1 + 1e-9)
+
+
+def test_bad_bounds(crane):
+    sub = crane.first(2)
+    with pytest.raises(InputError):
+        SpillBound((1.0,), (1.0,), (1.0,))
+    with pytest.raises(InputError):
+        SpillBound.of(sub, -1.0)
+    with pytest.raises(DesignError):
+        SpillBound((1.0, 2.0), None, (1.0, 1.0), eta_max=1e-3)
+    with pytest.raises(MsicError):       # coefficients for 2 modes, 3 designed
+        optimal_move(crane.freqs[:3], 1.0, 0.4, 1.5, 100.0,
+                     options=OptimalOptions(spill=SpillBound.of(sub, 1e-3)))
+
+
+@pytest.mark.parametrize("args", [["--freqs", "4.7,6.3", "--eta-max", "0.001"],
+                                  ["--no-sim", "--theta-max", "0.05"]])
+def test_cli_needs_a_crane_model(args):
+    res = CliRunner().invoke(main, ["compare", "--rows", "TORB", *args])
+    assert res.exit_code == 2
+    assert "error:" in res.output and "crane model" in res.output
