@@ -137,6 +137,12 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
 @click.option("--j-max", type=float, default=None,
               help="With --quantize optimal: jerk limit, m/s^3 (|a_(j+1) - a_j| <= j_max / "
                    "rate at every tick, from rest to rest) [none].")
+@click.option("--eta-max", type=float, default=None,
+              help="With --quantize optimal on the crane model: |eta| (wall elevation, m) at "
+                   "every tick of the move at most this [none].")
+@click.option("--theta-max", type=float, default=None,
+              help="With --quantize optimal on the crane model: |theta| (swing, rad) at every "
+                   "tick of the move at most this [none].")
 @click.option("--split", is_flag=True,
               help="A library instead of one header: the tables in a .c beside the .h (extern "
                    "const, defined once, however many files include the header).")
@@ -165,7 +171,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
          dtype: str | None, prefix: str, quantize: str, time_limit: float,
-         j_max: float | None, split: bool, distance_range: str | None, stage_gain: float,
+         j_max: float | None, eta_max: float | None, theta_max: float | None, split: bool, distance_range: str | None, stage_gain: float,
          schedule: str | None, schedule_l: str | None, schedule_bound: float,
          as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.
@@ -205,7 +211,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
         zvd_modes=parse_ints("zvd_modes", zvd_modes) if zvd_modes else None, band=(b[0], b[1]),
         ei_modes=parse_ints("ei_modes", ei_modes) if ei_modes else None, fmt=fmt, units=units,
         dtype=dtype, counts_per_m=counts_per_m, prefix=prefix, quantize=quantize,
-        time_limit=time_limit if given else None, j_max=j_max,
+        time_limit=time_limit if given else None, j_max=j_max, eta_max=eta_max,
+        theta_max=theta_max,
         split=(Path(out).name, Path(source).name) if source is not None else None,
         distance_range=(dr[0], dr[1]) if dr else None, stage_gain=stage_gain,
         schedule=axes["schedule"], schedule_l=axes["schedule_l"],

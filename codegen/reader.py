@@ -178,8 +178,9 @@ def parse_header(text: str) -> tuple[DriveTable, int, list[str]]:
         raise _bad(f"the steps and cruise add up to {total} ticks, more than any table "
                    f"msic-codegen writes ({MAX_PLAYBACK_TICKS})")
     kw: dict[str, Any] = {}
-    if "J_MAX" in macros:
-        kw["j_max"] = _float("J_MAX", mac("J_MAX"))
+    for key in ("J_MAX", "ETA_MAX", "THETA_MAX", "PLANT_H_OVER_W", "PLANT_L_OVER_H"):
+        if key in macros:
+            kw[key.lower()] = _float(key, mac(key))
     if is_int:
         kw["q_scale"] = _int("Q_SCALE", mac("Q_SCALE"))
         kw["target_counts"] = _int("TARGET_COUNTS", mac("TARGET_COUNTS"))

@@ -17,6 +17,7 @@ from msic.errors import TableError
 from msic_codegen.choices import QUANTIZE_MODES, UNITS, header_note
 from msic_codegen.planner_render import schedule_entries, stage_entries
 from msic_codegen.table import DriveTable
+from msic_codegen.table_bounds import bound_items
 from msic_codegen.version import __version__
 
 __all__ = ["END_MARKER", "c_double", "c_int", "c_lines", "command_name", "comment_block",
@@ -190,9 +191,7 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
             {"name": "TARGET_COUNTS", "value": c_int(tab.target_counts),
              "comment": "final position setpoint, counts"},
         ]
-    if tab.j_max > 0:
-        macros.append({"name": "J_MAX", "value": c_double(tab.j_max),
-                       "comment": "jerk limit the table keeps, m/s^3 (every tick, rest to rest)"})
+    macros += [{"name": k, "value": c_double(v), "comment": c} for k, v, c in bound_items(tab)]
     if tab.samples is not None and is_int:
         macros += [
             {"name": "VEL_DIV", "value": c_int(tab.samples.vel_div),

@@ -28,6 +28,7 @@ from msic.grid.tick_timing import check_nyquist, check_rate
 from msic.io.spec import DesignSpec
 from msic_codegen.choices import DEFAULT_TYPE, QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
 from msic_codegen.counts import check_position_scale
+from msic_codegen.table_bounds import check_bounds, spill_of, with_bounds
 
 if TYPE_CHECKING:
     from msic.core.design import DesignModes
@@ -113,6 +114,9 @@ class TableSpec:
     quantize: str = "exact"
     time_limit: float | None = None
     j_max: float | None = None
+    eta_max: float | None = None
+    theta_max: float | None = None
+    """Bounds on |eta| (m) and |theta| (rad) at every tick, on the crane model's modes."""
     split: tuple[str, str] | None = None
     """(header name, source name): the tables in a source of their own (``--split``)."""
     distance_range: tuple[float, float] | None = None
@@ -144,6 +148,8 @@ class TableSpec:
             if self.quantize != "optimal":
                 raise InputError("j_max", self.j_max, "a jerk limit only with --quantize "
                                  "optimal (an MSIC's acceleration jumps at every step)")
+        for name, value in check_bounds(self).items():
+            put(name, value)
         for name, value, registry in (("format", self.fmt, TABLE_FORMATS),
                                       ("units", self.units, UNITS),
                                       ("quantize", self.quantize, QUANTIZE_MODES),
@@ -280,7 +286,8 @@ def generate(spec: TableSpec) -> Generated:
     exact = quantize_exact(dm, r, spec.a_max, spec.v_max, d, reference=ref)
     if spec.quantize == "optimal":
         qd = quantize_optimal(dm, r, spec.a_max, spec.v_max, d, reference=ref,
-                              time_limit=spec.time_limit or DEFAULT_TIME_LIMIT, j_max=spec.j_max)
+                              time_limit=spec.time_limit or DEFAULT_TIME_LIMIT, j_max=spec.j_max,
+                              spill=spill_of(spec))
         alt = exact
     else:
         rounded = quantize_round(ref, r, spec.a_max)
@@ -293,6 +300,7 @@ def generate(spec: TableSpec) -> Generated:
         enc = encode_counts(qd, c)
     tab = build_table(qd, units=units, dtype=spec.dtype, fmt=spec.fmt, prefix=spec.prefix,
                       robust=spec.robust, counts_per_m=c, encoding=enc)
+    tab = with_bounds(tab, spec)
     stage_set = None
     if spec.distance_range is not None:
         from msic.grid.stages import choose_stages
@@ -352,6 +360,7 @@ def generate(spec: TableSpec) -> Generated:
         "tau_a": tab.tau_a, "T": tab.T, "v_cruise": tab.v_cruise, "distance": tab.distance,
         "distance_played": played,
         "a_max": spec.a_max, "v_max": spec.v_max, "j_max": spec.j_max, "jerk_peak": jerk_peak,
+        "eta_max": spec.eta_max, "theta_max": spec.theta_max,
         "limited_by": qd.limited_by,
         "residual": [float(x) for x in res],
         "residual_abs_m": [float(x) for x in amp],

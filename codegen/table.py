@@ -36,6 +36,7 @@ from msic_codegen.counts import INT32_MAX, CountsEncoding
 from msic_codegen.crc import crc_of_items
 from msic_codegen.planner import VLIM_SHIFT, StageTables
 from msic_codegen.schedule import ScheduleTables
+from msic_codegen.table_bounds import bound_items
 from msic_codegen.version import __version__
 
 __all__ = ["MAX_SAMPLES", "DriveTable", "Playback", "SampleTables", "build_table",
@@ -129,6 +130,12 @@ class DriveTable(TickTiming):
     target_counts: int = 0
     j_max: float = 0.0
     """Jerk limit of the design, m/s^3 (0: none; only optimal tables have one)."""
+    eta_max: float = 0.0
+    theta_max: float = 0.0
+    """Bounds on |eta| (m) and |theta| (rad) at every tick of the move (0: none)."""
+    plant_h_over_w: float = 0.0
+    plant_l_over_h: float = 0.0
+    """The crane model (h/W, l/H of msic.plant.slosh_model) the bounds hold on."""
     samples: SampleTables | None = None
     stages: StageTables | None = None
     """The run-time planner's stages (``--distance-range``), or None."""
@@ -235,8 +242,7 @@ class DriveTable(TickTiming):
                       ("a_i32", "ACCEL_Q", self.accel_table)]
         else:
             items += [("a_f64", "ACCEL", self.accel_table)]
-        if self.j_max > 0:
-            items += [("f64", "J_MAX", self.j_max)]
+        items += [("f64", name, value) for name, value, _ in bound_items(self)]
         if self.stages is not None:
             st = self.stages
             items += [("i64", "STAGES", len(st.ns)), ("i64", "DIST_MIN", st.dist_min),

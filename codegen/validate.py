@@ -255,7 +255,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
             + ("" if tab.ticks_total <= bound else
                " (over it: the |A_k| <= a_max window at the continuous tau_a is narrower than "
                "the tick grid allows; the table is still exact, only slower)"), warn=True)
-    if tab.quantize == "optimal" and tab.j_max <= 0:
+    if tab.quantize == "optimal" and tab.j_max <= 0 and tab.eta_max + tab.theta_max <= 0:
         # the LP's optimum is over every command on this grid, the tick-exact MSIC included
         rep.add("optimal", tab.ticks_total <= alt.ticks_total, tab.ticks_total, alt.ticks_total,
                 f"ticks; the tick-exact MSIC of the same inputs takes {alt.ticks_total}")
@@ -293,6 +293,9 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
         _band_checks(rep, tab, prof, ref, alt_tab, band, tol)
     if plant is not None:
         _plant_check(rep, tab, prof, plant)
+    if tab.eta_max > 0 or tab.theta_max > 0:
+        from msic_codegen.spill_check import spill_checks
+        spill_checks(rep, tab, prof)
     if tab.samples is not None:
         _samples_check(rep, tab)
     if tab.stages is not None:

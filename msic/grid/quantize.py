@@ -34,9 +34,7 @@ not always (see ``cost_bound_ticks``; the validator warns).
 
 The grid itself (rate, phases in ticks, :class:`~msic.grid.tick_timing.QuantizedDesign`)
 is :mod:`msic.grid.tick_timing`; the same command as integers for a drive in
-counts is :mod:`msic_codegen.counts`.
-
-Pure functions; nothing here does I/O.
+counts is :mod:`msic_codegen.counts`.  Pure functions; nothing here does I/O.
 """
 
 from __future__ import annotations
@@ -327,7 +325,8 @@ def quantize_round(move: Move, rate: object, a_max: float | None = None) -> Quan
 
 def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: float = 0.4,
                      distance: float = 1.5, reference: Move | None = None,
-                     time_limit: float = 60.0, j_max: float | None = None) -> QuantizedDesign:
+                     time_limit: float = 60.0, j_max: float | None = None,
+                     spill: object = None) -> QuantizedDesign:
     """The optimal digital command's move (module docstring) as a drive-table design.
 
     ``dm``: the modes, plain or with derivative rows on every mode (ZVD); EI's
@@ -336,8 +335,7 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
     whose acceleration is smallest is split off as a one-tick step when there is
     none, so that the integer encoding can end on the target count
     (:func:`msic_codegen.counts.encode_counts`).  ``reference``: the continuous MSIC to
-    report against.
-    ``j_max``: a jerk limit, m/s^3 (from rest, through the cruise and back to rest:
+    report against.  ``j_max``: a jerk limit, m/s^3 (from rest, through the cruise and back to rest:
     the LP's rows hold at the stage's two ends, where the table joins it to the cruise).
 
     Parameters
@@ -354,6 +352,8 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
         Seconds the LP bisection may take.
     j_max : float, optional
         m/s^3 [none].
+    spill : SpillBound, optional
+        Bounds on eta and theta at every tick (:mod:`msic.grid.optimal_spill`) [none].
 
     Returns
     -------
@@ -381,7 +381,8 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
     ref = reference if reference is not None else plan_move(dm, a_max, v_max, distance)
     w, z = dm.freqs[:dm.n_modes], dm.zetas[:dm.n_modes]
     mv = optimal_move(w, a_max, v_max, distance, rate, z,
-                      OptimalOptions(zvd=zvd, time_limit=time_limit, j_max=j_max))
+                      OptimalOptions(zvd=zvd, time_limit=time_limit, j_max=j_max,
+                                     spill=spill))  # type: ignore[arg-type]
     assert mv.stage is not None
     n = mv.stage.n
     up = mv.a[:n]
