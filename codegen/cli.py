@@ -171,7 +171,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
          dtype: str | None, prefix: str, quantize: str, time_limit: float,
-         j_max: float | None, eta_max: float | None, theta_max: float | None, split: bool, distance_range: str | None, stage_gain: float,
+         j_max: float | None, eta_max: float | None, theta_max: float | None, split: bool,
+         distance_range: str | None, stage_gain: float,
          schedule: str | None, schedule_l: str | None, schedule_bound: float,
          as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.

@@ -135,3 +135,62 @@ def test_cli_needs_a_crane_model(args):
     res = CliRunner().invoke(main, ["compare", "--rows", "TORB", *args])
     assert res.exit_code == 2
     assert "error:" in res.output and "crane model" in res.output
+
+
+# ------------------------------------------------------------------ msic-codegen
+
+def codegen(*args):
+    from msic_codegen.cli import main as cg_main
+
+    return CliRunner().invoke(cg_main, list(args), catch_exceptions=False)
+
+
+@pytest.mark.parametrize("units", ["si", "counts"])
+def test_drive_table_records_and_keeps_the_bounds(tmp_path, units):
+    import json
+
+    from msic_codegen.checking import ValidateSpec, validate_header
+    from msic_codegen.reader import parse_header
+    from msic_codegen.table import replace_table
+    from msic_codegen.validate import validate_table
+
+    extra = ("--units", "counts") if units == "counts" else ()
+    out = tmp_path / "spill.h"
+    base = ("--rate", "200", "--quantize", "optimal", *extra)
+    res = codegen("-o", str(out), *base, "--eta-max", "0.0009", "--theta-max", "0.06",
+                  "--json")
+    assert res.exit_code == 0, res.output
+    s = json.loads(res.stdout)
+    assert s["eta_max"] == 0.0009 and s["theta_max"] == 0.06
+    free = codegen("-o", str(tmp_path / "free.h"), *base, "--json")
+    assert s["ticks_total"] > json.loads(free.stdout)["ticks_total"]    # the bound costs time
+    text = out.read_text()
+    assert "#define MSIC_ETA_MAX 0.0009" in text and "MSIC_PLANT_H_OVER_W 0.1" in text
+    assert "ETA_MAX" not in (tmp_path / "free.h").read_text()
+    rep = validate_header(out, ValidateSpec())
+    checks = {c.name: c for c in rep.checks}
+    assert rep.passed, rep.failures
+    assert checks["eta_max"].value <= 0.0009 * (1 + 1e-9)
+    assert checks["theta_max"].value <= 0.06 * (1 + 1e-9)
+    # the bound is checked data: editing it breaks the CRC ...
+    bad = tmp_path / "edited.h"
+    bad.write_text(text.replace("#define MSIC_ETA_MAX 0.0009", "#define MSIC_ETA_MAX 0.0001"))
+    assert not validate_header(bad, ValidateSpec()).passed
+    # ... and a table that does not keep its bound fails the crane-model check
+    tab, declared, problems = parse_header(text)
+    tight = replace_table(tab, eta_max=0.5 * checks["eta_max"].value)
+    rep2 = validate_table(tight, tight.crc32(), problems)
+    assert [c.name for c in rep2.failures] == ["eta_max"]
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--freqs", "4.7,6.3,11", "--quantize", "optimal", "--eta-max", "0.001"], "crane model"),
+    (["--eta-max", "0.001"], "--quantize optimal"),
+    (["--quantize", "optimal", "--theta-max", "-1"], "theta_max=-1"),
+    (["--rate", "100", "--quantize", "optimal", "--eta-max", "1e-6"], "tightest bound found"),
+])
+def test_drive_table_refuses(tmp_path, args, needle):
+    res = codegen("-o", str(tmp_path / "x.h"), *args)
+    assert res.exit_code == 2 and needle in res.stderr, res.stderr
+    assert res.stderr.startswith("error: ")
+    assert not (tmp_path / "x.h").exists()
