@@ -194,3 +194,26 @@ def test_drive_table_refuses(tmp_path, args, needle):
     assert res.exit_code == 2 and needle in res.stderr, res.stderr
     assert res.stderr.startswith("error: ")
     assert not (tmp_path / "x.h").exists()
+
+
+# ------------------------------------------------------------------ the T-versus-bound curve
+
+def test_curve_is_a_staircase_of_attainable_points(crane, tmp_path):
+    from msic.studies.spill import spill_curve
+
+    sub = crane.first(N_MODES)
+    c = spill_curve(sub, 1.0, 0.4, 1.5, 100.0, points=5)
+    assert np.all(np.diff(c.eta_bound) < 0) and np.all(np.diff(c.T) > 0)
+    free = optimal_move(sub.freqs, 1.0, 0.4, 1.5, 100.0, sub.zetas)
+    assert c.T[0] == pytest.approx(free.T) and c.ticks[0] == free.stage.n
+    # a point of the curve is what the bounded search finds at that bound
+    k = 2
+    sb = SpillBound.of(sub, c.eta_bound[k] * (1 + 1e-6), None)
+    mv = optimal_move(sub.freqs, 1.0, 0.4, 1.5, 100.0, sub.zetas, OptimalOptions(spill=sb))
+    assert mv.T <= c.T[k] + 1e-12 and mv.T > c.T[k - 1]
+    names = [o[0] for o in c.others]
+    assert names == ["TORB", "MSIC-ZV", "MSIC-ZVD"]
+    res = CliRunner().invoke(main, ["compare", "--rows", "TORB", "--rate", "100",
+                                    "--spill-curve", str(tmp_path / "c.png")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "c.png").stat().st_size > 10_000 and "MSIC-ZVD" in res.output

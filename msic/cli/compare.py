@@ -293,6 +293,9 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = FIGURE1
               help="optimal-spill's bound on the wall elevation eta, m (implies --spill).")
 @click.option("--theta-max", type=float, default=None,
               help="optimal-spill's bound on the swing angle theta, rad (implies --spill).")
+@click.option("--spill-curve", type=click.Path(dir_okay=False), default=None,
+              help="Also the minimum T against the bound on |eta| during the move (stage "
+                   "variant, with TORB, MSIC-ZV, MSIC-ZVD): print it and write this PNG.")
 @click.option("--time-limit", type=float, default=60.0, show_default=True,
               help="Seconds each optimal command's LP bisection may take.")
 @click.option("--tol", type=float, default=0.05, show_default=True,
@@ -307,7 +310,8 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
                 n_slosh: int, zeta: str | None, design_modes: int, a_max: float, v_max: float,
                 distance: float, rate: float, rows: str | None, optimal_zvd: bool,
                 whole_move: bool, spill: bool, eta_max: float | None,
-                theta_max: float | None, time_limit: float, tol: float, no_sim: bool,
+                theta_max: float | None, spill_curve: str | None, time_limit: float,
+                tol: float, no_sim: bool,
                 plot: str | None, as_json: bool, strict: bool) -> None:
     """Compare TORB, input shapers, MMZV, TOZV, an S-curve, MSIC and the optimal digital command.
 
@@ -320,10 +324,18 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
     spec = build_spec(freqs, design_zeta, h, l_link, n_slosh, zeta, design_modes, a_max,
                       v_max, distance, rate, rows, whole_move, time_limit, tol, not no_sim,
                       optimal_zvd, spill, eta_max, theta_max)
-    if plot:
-        from msic.io.atomic import check_output_path
+    from msic.io.atomic import check_output_path
 
-        check_output_path(plot, "plot")
+    for path, name in ((plot, "plot"), (spill_curve, "spill_curve")):
+        if path:
+            check_output_path(path, name)
+    curve = None
+    if spill_curve:
+        from msic.studies.comparators import design_model
+        from msic.studies.spill import spill_curve as make_curve
+
+        curve = make_curve(design_model(spec), a_max, v_max, distance, rate,
+                           time_limit=time_limit)
     result = compare(spec)
     failed: list[CompareRow] = [r for r in result.rows if not r.ok]
     for r in failed:
@@ -336,5 +348,12 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
         click.echo(format_table(result))
         if plot:
             click.echo(f"\nplot: {plot}")
+    if curve is not None and spill_curve:
+        from msic.cli.spill_plot import format_curve, plot_spill_curve
+
+        plot_spill_curve(curve, spill_curve, f"v_max={v_max:g} m/s, d={distance:g} m, "
+                         f"a_max={a_max:g} m/s^2, {len(spec.freqs)} modes, {rate:g} Hz")
+        if not as_json:
+            click.echo("\n" + format_curve(curve) + f"\nspill curve: {spill_curve}")
     if strict and failed:
         sys.exit(2)

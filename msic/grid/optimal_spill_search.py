@@ -26,7 +26,7 @@ from dataclasses import replace
 import numpy as np
 from scipy import sparse
 
-from msic.errors import DesignError
+from msic.errors import DesignError, InfeasibleError
 from msic.grid.optimal_lp import accept_vertex, build_lp, polish, solve_lp
 from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import spill_peaks, tightest_program
@@ -173,5 +173,9 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int,
         edge = n == hi - 1
     search.n_lo = lo
     # the LP's canonical vertex at that count (a tidier command); the tightest's if it fails
-    ok, a = search.attempt(hi, True)
+    # (a bound at the tightest one of that count leaves HiGHS an LP on the edge)
+    try:
+        ok, a = search.attempt(hi, True)
+    except InfeasibleError:
+        ok, a = False, None
     return hi, (a if ok and a is not None else hi_a)
