@@ -10,7 +10,11 @@ velocity ``T_s sum_j a_j = v_f`` (Eq. 5), ``|a_j| <= a_max`` and
 negated, keeps the limit too); and optionally (:mod:`msic.grid.optimal_options`)
 ZVD rows (Eq. 12 on the grid), a robustness band by cutting planes, a jerk limit
 ``j_max``, or the whole rest-to-rest move over ``d`` as one LP (end velocity 0,
-end position ``d``, the modes at rest at the end of the move only).
+end position ``d``, the modes at rest at the end of the move only); or bounds on
+the crane model's wall elevation and swing at every tick of the move
+(:class:`~msic.grid.optimal_options.SpillBound`: ``|eta_k| <= eta_max``,
+``|theta_k| <= theta_max``, rows of :mod:`msic.grid.optimal_spill`, the fewest
+ticks found by :mod:`msic.grid.optimal_spill_search` above the unbounded optimum).
 
 Each LP (:mod:`msic.grid.optimal_lp`) is solved by HiGHS, polished and verified
 with the closed-form modal response; the fewest ticks are found by bisection
@@ -120,7 +124,7 @@ def optimal_stage(freqs: ArrayLike, a_max: float, v_f: float, rate: float = 1000
     zetas : array_like or None
         Damping ratios (default 0).
     options : OptimalOptions or None
-        ZVD, band, jerk and velocity limits, time limit.
+        ZVD, band, jerk and velocity limits, bounds on eta and theta, time limit.
 
     Returns
     -------
@@ -133,7 +137,9 @@ def optimal_stage(freqs: ArrayLike, a_max: float, v_f: float, rate: float = 1000
         A limit or the rate not positive.
     DesignError
         ``v_f`` above ``v_max``, or ``a_max`` too low to reach ``v_f`` within
-        ``MAX_LP_TICKS`` ticks.
+        ``MAX_LP_TICKS`` ticks; a bound on eta or theta no command of at most
+        ``SpillBound.tick_factor`` times the unbounded optimum's ticks meets (the
+        tightest one found in the message), or with a band.
     InfeasibleError
         No command of at most ``MAX_LP_TICKS`` ticks, or the band's cuts do not settle.
     SolverTimeLimitError
@@ -209,7 +215,22 @@ def _spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: f
     by_distance = spill.max_ticks is not None and spill.max_ticks < cap
     if by_distance:
         cap = max(int(spill.max_ticks or 0), base.n)
-    n, a = spill_smallest(search, base.n - 1, cap, by_distance)
+    hint = None
+    if base.n >= 2 * COARSE_TICKS:
+        # the same at half the rate (LPs of half the ticks, a few times cheaper): its
+        # answer doubled (less one, the likeliest) is a near-answer here, where two or
+        # three LPs confirm it
+        half_spill = replace(spill, max_ticks=None if spill.max_ticks is None
+                             else spill.max_ticks // 2)
+        try:
+            hint = 2 * _spill_stage(w, z, a_max, v_f, rate / 2, replace(
+                opts, spill=half_spill, time_limit=left / 2)).n - 1
+        except InfeasibleError:
+            pass
+        except DesignError as exc:
+            if isinstance(exc, SolverTimeLimitError):
+                raise
+    n, a = spill_smallest(search, base.n - 1, cap, by_distance, hint)
     return DigitalCommand(a, rate, w, z, v_f, base.lp_solves + search.solves, search.n_lo,
                           opts)
 

@@ -26,7 +26,7 @@ from dataclasses import replace
 import numpy as np
 from scipy import sparse
 
-from msic.errors import DesignError, InfeasibleError
+from msic.errors import DesignError
 from msic.grid.optimal_lp import accept_vertex, build_lp, polish, solve_lp
 from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import spill_peaks, tightest_program
@@ -109,8 +109,8 @@ def _secant(seen: dict[int, float]) -> float | None:
     return n1 + (1.0 - l1) * (n2 - n1) / (l2 - l1)
 
 
-def spill_smallest(search: TickSearch, n_lo: int, n_cap: int,
-                   by_distance: bool = False) -> tuple[int, FloatArray]:
+def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool = False,
+                   start: int | None = None) -> tuple[int, FloatArray]:
     """The fewest ticks above ``n_lo`` (known infeasible) within the bounds, at most ``n_cap``.
 
     Parameters
@@ -123,6 +123,8 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int,
         Most ticks to look at.
     by_distance : bool
         ``n_cap`` is the longest stage the distance allows (for the message).
+    start : int or None
+        A first guess (the answer at half the rate, doubled); None: ``n_lo + 1``.
 
     Returns
     -------
@@ -141,7 +143,8 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int,
     lo, lo_lam = n_lo, np.inf
     hi, hi_a = -1, None
     seen: dict[int, float] = {}
-    n, width, stalls, edge = min(n_lo + 1, n_cap), np.inf, 0, False
+    n = n_lo + 1 if start is None else max(start, n_lo + 1)
+    n, width, stalls, edge = min(n, n_cap), np.inf, 0, False
     while True:
         lam, a = tightest(search, n)
         seen[n] = lam
@@ -153,6 +156,15 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int,
             break
         if hi_a is None and lo >= n_cap:
             raise _refuse(search, n_cap, lo_lam, by_distance)
+        if hi_a is not None and not np.isfinite(lo_lam):
+            # from above (a guess that was feasible): one below, then the secant through
+            # the feasible points, which falls short of the root where lam is convex
+            guess = _secant(seen)
+            n = hi - 1 if guess is None else int(np.clip(np.floor(guess), lo + 1, hi - 1))
+            continue
+        if hi_a is None and start is not None and lo == start < n_cap:
+            n = start + 1               # the guess was one short: its other likely value
+            continue
         if hi_a is None:
             # not bracketed: a small first step, then the secant through the two nearest
             # lam = 1 a little beyond its root (larger LPs cost more: at most doubling)
@@ -172,10 +184,4 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int,
             n, stalls = (lo + hi) // 2, 0
         edge = n == hi - 1
     search.n_lo = lo
-    # the LP's canonical vertex at that count (a tidier command); the tightest's if it fails
-    # (a bound at the tightest one of that count leaves HiGHS an LP on the edge)
-    try:
-        ok, a = search.attempt(hi, True)
-    except InfeasibleError:
-        ok, a = False, None
-    return hi, (a if ok and a is not None else hi_a)
+    return hi, hi_a
