@@ -64,6 +64,31 @@ def test_within_bounds_and_at_rest(crane, v_max, d, rate, whole):
     assert np.max(np.abs(played.velocity(played.t))) <= v_max * (1 + 1e-9)
 
 
+def test_damped_modes_and_json_keys():
+    """With modal damping (the pole's decay and the 1 - i zeta / beta gain) the simulated
+    peaks still meet the bounds; compare's JSON rows carry the peaks during the move."""
+    import json
+
+    from msic.plant.slosh_model import modal_model
+
+    sub = modal_model(CraneParams(), zetas=0.03).first(N_MODES)
+    free = optimal_move(sub.freqs, 1.0, 0.4, 1.5, 100.0, sub.zetas)
+    e0, t0 = peaks(sub, free.profile, 100.0)
+    sb = SpillBound.of(sub, 0.6 * e0, 0.9 * t0)
+    mv = optimal_move(sub.freqs, 1.0, 0.4, 1.5, 100.0, sub.zetas, OptimalOptions(spill=sb))
+    e, t = peaks(sub, mv.profile, 100.0)
+    assert e <= sb.eta_max * (1 + 1e-9) and t <= sb.theta_max * (1 + 1e-9)
+    played = sampled_profile(mv.profile, 100.0)
+    assert np.max(normalized_residual(played, sub.freqs, sub.zetas, mv.v_cruise)) <= 1e-9
+    res = CliRunner().invoke(main, ["compare", "--rows", "TORB", "--rate", "100",
+                                    "--eta-max", "0.002", "--json"])
+    assert res.exit_code == 0, res.output
+    rows = {r["name"]: r for r in json.loads(res.stdout)}
+    assert set(rows) == {"TORB", "optimal-spill"}
+    assert rows["TORB"]["eta_peak_move"] > 0.002 and rows["TORB"]["theta_peak_move"] > 0
+    assert rows["optimal-spill"]["error"] is None
+
+
 def test_fewest_ticks(crane):
     """One tick fewer cannot meet the bound: the tightest bound there is above it."""
     from msic.grid.optimal_search import TickSearch
