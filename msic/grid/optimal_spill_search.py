@@ -144,7 +144,7 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool 
     hi, hi_a = -1, None
     seen: dict[int, float] = {}
     n = n_lo + 1 if start is None else max(start, n_lo + 1)
-    n, width, stalls, edge = min(n, n_cap), np.inf, 0, False
+    n, width, stalls, edge, down = min(n, n_cap), np.inf, 0, False, 0
     while True:
         lam, a = tightest(search, n)
         seen[n] = lam
@@ -159,8 +159,10 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool 
         if hi_a is not None and not np.isfinite(lo_lam):
             # from above (a guess that was feasible): one below, then the secant through
             # the feasible points, which falls short of the root where lam is convex
-            guess = _secant(seen)
-            n = hi - 1 if guess is None else int(np.clip(np.floor(guess), lo + 1, hi - 1))
+            # (galloping: at least 1, 2, 4, ... below, so a flat lam cannot walk tick by tick)
+            guess, step, down = _secant(seen), 2 ** down, down + 1
+            n = hi - step if guess is None else int(min(np.floor(guess), hi - step))
+            n = max(n, lo + 1)
             continue
         if hi_a is None and start is not None and lo == start < n_cap:
             n = start + 1               # the guess was one short: its other likely value
