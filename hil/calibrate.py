@@ -320,7 +320,7 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
     result = Calibration(o)
     opts = replace(bridge_options, relative=True,
                    sensor_objects=signal_objects(o.signals))
-    with DesignWorker() as pool:
+    with DesignWorker(background=bool(np.isfinite(opts.speedup))) as pool:
         pool.ready()
         br = SegmentBridge(bus, first, calibrate_planner(o, result, first, pool, progress), opts,
                            od=od,

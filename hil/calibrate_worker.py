@@ -21,11 +21,15 @@ READY = b"R"
 
 
 class DesignWorker:
-    """A child process running :func:`msic_hil.calibrate.design_from_record`; started at
-    once, so its imports are done while the excitation plays."""
+    """A child process running :func:`msic_hil.calibrate.design_from_record`.
 
-    def __init__(self, timeout: float = 300.0) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "msic_hil.calibrate_worker"],
+    ``background``: at the lowest priority (nice 19), for a stream in real time; a stream
+    in virtual time (the in-process drive, as fast as it answers) has no deadline, and a
+    niced child would wait for it (seen: 112 s for a 4 s design on a loaded host)."""
+
+    def __init__(self, timeout: float = 300.0, background: bool = True) -> None:
+        cmd = [sys.executable, "-m", "msic_hil.calibrate_worker"]
+        self.proc = subprocess.Popen(cmd + ([] if background else ["--foreground"]),
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         self.timeout = timeout
 
@@ -89,7 +93,7 @@ def main() -> None:
 
     # background work: on a host with few cores the stream and the drive come first (its
     # imports alone are 20 s of CPU in the emulated guest, where they starved the stream)
-    if hasattr(os, "nice"):
+    if hasattr(os, "nice") and "--foreground" not in sys.argv:
         os.nice(19)
     from msic_hil.calibrate import design_from_record, warm_up
 

@@ -19,6 +19,7 @@ bridge's quick stop takes the drive to rest.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -30,7 +31,11 @@ from .bridge import Bridge
 from .cyclic import StreamStopped
 from .table import StreamTable
 
-__all__ = ["SegmentBridge", "SegmentLate"]
+__all__ = ["IDLE_S", "SegmentBridge", "SegmentLate"]
+
+IDLE_S = 5e-4
+"""A stream in virtual time (no deadlines) sleeps this long per cycle while it only holds, so
+the planner's computing is not a race against cycles nobody needs."""
 
 
 class SegmentLate(Exception):
@@ -117,6 +122,7 @@ class SegmentBridge(Bridge):
         worker = threading.Thread(target=self._plan, name="msic-calibrate-planner",
                                   daemon=True)
         worker.start()
+        virtual = not np.isfinite(self.wall_period) or self.wall_period == 0
         try:
             while True:
                 self.check_enabled()
@@ -134,6 +140,8 @@ class SegmentBridge(Bridge):
                     self.tick = len(self.targets) - 1
                     self.last_tick_sent = self.tick
                     self._tick_cv.notify_all()
+                if virtual and self._idle():
+                    time.sleep(IDLE_S)      # holding in virtual time: leave the CPU to planning
         finally:
             self._done.set()
             with self._tick_cv:
