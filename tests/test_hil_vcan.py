@@ -148,13 +148,15 @@ def test_calibrate_a_crane_only_the_drive_process_knows(tmp_path: Path) -> None:
     prm = CraneParams()
     h, length = rng.uniform(0.1, 0.4) * prm.W, rng.uniform(1.0, 4.0) * prm.H
     table = tmp_path / "drive_table.h"
+    # 50 Hz, a 6.5 s record and 2 s windows: the guest runs in real time at one SYNC per
+    # SYNC_PERIOD, so the session's ticks are what this test costs
     j, _ = _with_drive(["calibrate", "--interface", "socketcan", "--channel", CHANNEL,
-                        "--rate", "100", "--sync-period", SYNC_PERIOD, "--response-timeout",
-                        "120", "-o", str(table), "--json"],
-                       "--rate", "100", "--crane", f"h={h}", "--crane", f"l={length}")
+                        "--rate", "50", "--record", "6.5", "--window", "2", "--sync-period",
+                        SYNC_PERIOD, "--response-timeout", "120", "-o", str(table), "--json"],
+                       "--rate", "50", "--crane", f"h={h}", "--crane", f"l={length}")
     assert j["stream"]["stop_reason"] is None and j["stream"]["sync_source"] == "kernel"
     assert j["reduction"]["eta"] >= 0.85, j
     truth = modal_model(CraneParams().with_(h=h, l=length), 6).freqs
     for f in j["design"]["freqs"]:
         assert np.min(np.abs(truth / f - 1)) < 1e-3, (f, truth)
-    assert load_table(table).rate == 100
+    assert load_table(table).rate == 50
