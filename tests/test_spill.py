@@ -103,15 +103,17 @@ def test_fewest_ticks(crane):
     assert a is not None and lam <= 1.0
 
 
-def test_no_longer_than_any_command_within_the_bounds(crane):
-    """In msic compare: every row whose peaks during the move are within the bounds is no
-    shorter than optimal-spill (designed on all the model's modes: the rows' peaks are on
-    the same model)."""
+@pytest.mark.parametrize("v_max,d,rate", [(0.4, 1.5, 500.0), (1.4, 4.0, 250.0)])
+def test_no_longer_than_any_command_within_the_bounds(crane, v_max, d, rate):
+    """In msic compare, on the paper's nominal move and on its section 4.3 move (v_max 1.4,
+    d 4): every row whose peaks during the move are within the bounds is no shorter than
+    optimal-spill (designed on all the model's modes: the rows' peaks are on the same
+    model)."""
     sub = crane.first(N_MODES)
     rows = ("TORB", "ZV", "ZVD", "EI", "S-curve", "MSIC-ZV", "MSIC-ZVD", "MSIC-ZV@rate",
             "MSIC-ZVD@rate", "optimal", "optimal-jerk", "optimal-spill")
-    cmp = compare(CompareSpec(tuple(sub.freqs), a_max=1.0, v_max=0.4, distance=1.5,
-                              rate=500.0, model=sub, rows=rows, spill=True))
+    cmp = compare(CompareSpec(tuple(sub.freqs), a_max=1.0, v_max=v_max, distance=d,
+                              rate=rate, model=sub, rows=rows, spill=True))
     sp = cmp.row("optimal-spill")
     assert sp.ok, sp.error
     eta_b, th_b = float(sp.note.split("|eta| <= ")[1].split(" mm")[0]) * 1e-3, None
