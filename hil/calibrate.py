@@ -74,7 +74,7 @@ def _wait_feedback(br: SegmentBridge, tick: int, timeout: float = 60.0) -> None:
     br.wait_tick(tick + 1)
     deadline = time.monotonic() + timeout
     while br.fb.last_cycle < (br.stream_cycle0 or 0) + tick + 1:
-        if br._done.is_set() and br.tick < tick:
+        if br.stopped and br.tick < tick:
             raise StreamStopped(f"the stream stopped before tick {tick}")
         if time.monotonic() > deadline:
             raise StreamStopped(f"no feedback for tick {tick} within {timeout:g} s")

@@ -95,6 +95,11 @@ class SegmentBridge(Bridge):
         if self.tick < tick:
             raise StreamStopped(f"the stream stopped before tick {tick}")
 
+    @property
+    def stopped(self) -> bool:
+        """The stream has ended (done, or stopped early)."""
+        return self._done.is_set()
+
     def sensor(self, which: str, ticks: np.ndarray) -> np.ndarray:
         """Sensor samples (``swing`` or ``slosh``) at stream ticks; NaN where lost."""
         into = self.fb.swing if which == "swing" else self.fb.slosh
