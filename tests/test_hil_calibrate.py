@@ -207,9 +207,14 @@ def test_calibrate_with_noisy_sensors_and_a_chirp(tmp_path):
     assert j["excitation"]["name"] == "chirp"
     assert j["reduction"]["eta_fit_rms"] >= 0.85 and j["reduction"]["theta_fit_rms"] >= 0.85
     assert 0.0002 < j["noise_rms"]["eta"] < 0.0004           # the noise the drive was given
-    assert all(u is not None and 0 < u < 0.05 for u in j["uncertainty"]["relative_90"])
+    # the designed modes (the noise realization depends on the stream's timing, so which weak
+    # modes are found besides them may differ from run to run)
+    used = j["design"]["modes_used"]
+    rel = [j["uncertainty"]["relative_90"][i] for i in used]
+    assert all(u is not None and 0 < u < 0.05 for u in rel)
     truth = modal_model(CraneParams().with_(h=0.07, l=0.9), 6).freqs
-    for f, u in zip(j["design"]["freqs"], j["uncertainty"]["freqs_90_rad_s"], strict=True):
+    u90 = [j["uncertainty"]["freqs_90_rad_s"][i] for i in used]
+    for f, u in zip(j["design"]["freqs"], u90, strict=True):
         assert np.min(np.abs(truth - f)) < max(3 * u, 1e-3 * f)
 
 
