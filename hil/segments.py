@@ -163,3 +163,14 @@ class SegmentBridge(Bridge):
             self.planner_error = exc
         finally:
             self._done.set()
+
+    def summary(self, stop_reason: str | None = None) -> Any:
+        """The stream's summary, its target and ticks those of the whole session (the first
+        segment's alone would say nothing of where the drive should be)."""
+        s = super().summary(stop_reason)
+        if self.targets:
+            s.ticks_total = len(self.targets) - 1
+            s.target_position_counts = int(self.targets[-1]) + self.offset
+            if self.fb.position is not None:
+                s.final_position_error_counts = s.target_position_counts - self.fb.position
+        return s

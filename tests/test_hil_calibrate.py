@@ -124,6 +124,9 @@ def test_calibrate_an_unknown_crane_in_one_command(seed, tmp_path):
         assert np.min(np.abs(truth / f - 1)) < 1e-3
     assert j["design"]["robust"] in ("zv", "zvd", "ei")
     assert j["stream"]["stop_reason"] is None and j["stream"]["frames_lost"] == 0
+    # the session ends where its last move does: the shaped move's distance past the excitation
+    assert j["stream"]["final_position_error_counts"] == 0
+    assert j["stream"]["target_position_counts"] == 2 * round(1.5 * 1e6)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
     # the table written is a valid msic-codegen header for the identified modes
     from msic_codegen.cli import main as codegen
