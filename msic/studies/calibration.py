@@ -132,8 +132,7 @@ def choose_design(freqs: ArrayLike, zetas: ArrayLike, uncertainty: ArrayLike, a_
     order = [robust] if robust else ["zv", "zvd", "ei"]
     ranges: dict[str, list[tuple[float, float]]] = {}
     times: dict[str, float] = {}
-    chosen: tuple[str, Move] | None = None
-    for name in order:
+    for name in order:             # the last one tried stands if none covers
         dm = DesignSpec(tuple(w), tuple(z), name, None, bands[name]).modes()
         move = plan_move(dm, a_max, v_max, distance)
         stage = move.stage.profile
@@ -143,15 +142,11 @@ def choose_design(freqs: ArrayLike, zetas: ArrayLike, uncertainty: ArrayLike, a_
         times[name] = float(move.T)
         covers = all(r.lo <= -ui and r.hi >= ui for r, ui in zip(rr, u, strict=True))
         if covers or robust:
-            chosen = (name, move)
             break
-        chosen = (name, move)          # the last tried stands if none covers
-    assert chosen is not None
-    name, move = chosen
     worst = float(np.max(u)) if u.size else 0.0
     if robust:
         reason = f"{name} as asked"
-    elif all(r[0] <= -ui and r[1] >= ui for r, ui in zip(ranges[name], u, strict=True)):
+    elif covers:
         reason = (f"{name}: its {tol:.0%} insensitive range covers every mode's uncertainty "
                   f"(worst +-{worst:.3%})")
     else:
