@@ -12,6 +12,7 @@ from msic.cli.main import main
 from msic.core.modal import normalized_residual
 from msic.errors import DesignError, InputError, MsicError
 from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
+from msic.grid.optimal_spill import spill_ok
 from msic.grid.playback import sampled_profile
 from msic.plant.crane import CraneParams
 from msic.plant.simulate import simulate
@@ -101,6 +102,23 @@ def test_fewest_ticks(crane):
     assert a is None and lam > 1.0
     lam, a = tightest(s, st.n)
     assert a is not None and lam <= 1.0
+
+
+def test_fewest_ticks_through_the_half_rate_answer(crane):
+    """At 500 Hz the search starts from the 250 Hz answer (its ticks played twice taken as
+    feasible with no LP, the count below it asked yes-or-no): still the fewest ticks, as
+    the lambda LP and the yes-or-no LP both say one tick fewer is out of bounds."""
+    from msic.grid.optimal_search import TickSearch
+    from msic.grid.optimal_spill_search import tightest, within
+
+    sub, _, sb, mv = bounded(crane, 1.4, 4.0, 500.0, 0.8)
+    st = mv.stage
+    s = TickSearch(sub.freqs, sub.zetas, 1.0, 1.4, 1.4, 500.0, OptimalOptions(spill=sb))
+    lam, a = tightest(s, st.n - 1)
+    assert a is None and lam > 1.0
+    assert within(s, st.n - 1) is None
+    a = within(s, st.n)
+    assert a is not None and spill_ok(sub.freqs, sub.zetas, sb, a, 1 / 500.0)
 
 
 @pytest.mark.parametrize("v_max,d,rate", [(0.4, 1.5, 500.0), (1.4, 4.0, 250.0)])

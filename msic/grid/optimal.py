@@ -215,22 +215,28 @@ def _spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: f
     by_distance = spill.max_ticks is not None and spill.max_ticks < cap
     if by_distance:
         cap = max(int(spill.max_ticks or 0), base.n)
-    hint = None
+    hint, known = None, None
     if base.n >= 2 * COARSE_TICKS:
         # the same at half the rate (LPs of half the ticks, a few times cheaper): its
-        # answer doubled (less one, the likeliest) is a near-answer here, where two or
-        # three LPs confirm it
+        # answer doubled (less one, the likeliest) is a near-answer here, where one or
+        # two LPs confirm it; each of its ticks played twice is the same continuous
+        # command, feasible here too when its peaks between the half-rate ticks pass
         half_spill = replace(spill, max_ticks=None if spill.max_ticks is None
                              else spill.max_ticks // 2)
         try:
-            hint = 2 * _spill_stage(w, z, a_max, v_f, rate / 2, replace(
-                opts, spill=half_spill, time_limit=left / 2)).n - 1
-        except InfeasibleError:
-            pass
-        except DesignError as exc:
-            if isinstance(exc, SolverTimeLimitError):
-                raise
-    n, a = spill_smallest(search, base.n - 1, cap, by_distance, hint)
+            half = _spill_stage(w, z, a_max, v_f, rate / 2, replace(
+                opts, spill=half_spill, time_limit=left / 2))
+        except SolverTimeLimitError:
+            raise
+        except DesignError:                 # infeasible or refused there: no hint
+            half = None
+        if half is not None:
+            hint = 2 * half.n - 1
+            twice = search.check(np.repeat(half.a, 2))
+            if twice is not None and 2 * half.n <= cap:
+                known = (2 * half.n, twice)
+            search.solves += half.lp_solves
+    n, a = spill_smallest(search, base.n - 1, cap, by_distance, hint, known)
     return DigitalCommand(a, rate, w, z, v_f, base.lp_solves + search.solves, search.n_lo,
                           opts)
 

@@ -13,6 +13,12 @@ about linearly in ``n``, and the search (:func:`spill_smallest`) steps to
 bisection's dozen.  Every lambda is the exact peak of the LP's polished command
 (direct convolution), not the LP's own value.
 
+Where a feasible count ``hi`` is known, the LP at ``hi - 1`` only has to say yes
+or no (:func:`within`: the plain LP with the outputs bounded, no lambda rows,
+about 30 % quicker at 1 kHz); and the answer at half the rate, each tick played
+twice, is the same continuous command, so when it passes the checks at this rate
+it is a known feasible count with no LP at all (:mod:`msic.grid.optimal`).
+
 Any bound > 0 is met by a slow enough command, so the search stops at a tick
 count ``n_cap`` (``SpillBound.tick_factor`` times the unbounded optimum, or the
 longest stage the distance allows) and a tighter bound is refused with the
@@ -32,7 +38,7 @@ from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import spill_peaks, tightest_program
 from msic.types import FloatArray
 
-__all__ = ["spill_smallest", "tightest"]
+__all__ = ["spill_smallest", "tightest", "within"]
 
 
 def tightest(search: TickSearch, n: int) -> tuple[float, FloatArray | None]:
@@ -83,6 +89,41 @@ def tightest(search: TickSearch, n: int) -> tuple[float, FloatArray | None]:
     return float(lam), a
 
 
+def within(search: TickSearch, n: int) -> FloatArray | None:
+    """A verified command of ``n`` ticks within the bounds, or None: the LP without lambda.
+
+    The output variables keep their bounds ``[-1, 1]`` (the bound less ``SPILL_MARGIN``):
+    an infeasible LP proves no command of ``n`` ticks meets them; a vertex passes the same
+    checks as :func:`tightest`'s.
+
+    Parameters
+    ----------
+    search : TickSearch
+        Modes, limits, rate and options (``opts.spill`` set).
+    n : int
+        Ticks.
+
+    Returns
+    -------
+    FloatArray or None
+        Accelerations per tick (m/s^2), or None.
+
+    Raises
+    ------
+    SolverTimeLimitError
+        The time limit ran out.
+    """
+    lp = build_lp(search.w, search.z, n, 1.0 / search.rate, search.a_max, search.v_ref,
+                  search.v_lim, search.opts, search.distance, True)
+    search.solves += 1
+    x = solve_lp(lp, search.deadline, search.opts.time_limit)
+    if x is None:
+        return None
+    v_end = 0.0 if search.distance is not None else search.v_ref
+    return accept_vertex(lp, polish(lp, x), search.w, search.z, search.a_max, search.v_ref,
+                         search.v_lim, search.rate, v_end, search.distance, search.opts.spill)
+
+
 def _refuse(search: TickSearch, n_cap: int, lam: float, by_distance: bool) -> DesignError:
     spill = search.opts.spill
     assert spill is not None
@@ -110,7 +151,8 @@ def _secant(seen: dict[int, float]) -> float | None:
 
 
 def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool = False,
-                   start: int | None = None) -> tuple[int, FloatArray]:
+                   start: int | None = None,
+                   known: tuple[int, FloatArray] | None = None) -> tuple[int, FloatArray]:
     """The fewest ticks above ``n_lo`` (known infeasible) within the bounds, at most ``n_cap``.
 
     Parameters
@@ -125,6 +167,9 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool 
         ``n_cap`` is the longest stage the distance allows (for the message).
     start : int or None
         A first guess (the answer at half the rate, doubled); None: ``n_lo + 1``.
+    known : (int, FloatArray) or None
+        A tick count known to be feasible and its verified command (the half-rate
+        answer played twice), above ``n_lo``.
 
     Returns
     -------
@@ -141,13 +186,20 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool 
         The time limit ran out.
     """
     lo, lo_lam = n_lo, np.inf
-    hi, hi_a = -1, None
+    hi, hi_a = (-1, None) if known is None else known
     seen: dict[int, float] = {}
     n = n_lo + 1 if start is None else max(start, n_lo + 1)
     n, width, stalls, edge, down = min(n, n_cap), np.inf, 0, False, 0
-    while True:
-        lam, a = tightest(search, n)
-        seen[n] = lam
+    if hi_a is not None and n >= hi:
+        n = hi - 1
+    while hi_a is None or hi - lo > 1:
+        if hi_a is not None and n == hi - 1:
+            # yes or no ends this step: no lambda needed, and none is recorded (a feasible
+            # vertex's peak is no tightest lambda for the secant)
+            lam, a = np.inf, within(search, n)
+        else:
+            lam, a = tightest(search, n)
+            seen[n] = lam
         if a is not None:
             hi, hi_a = n, a
         else:
@@ -178,7 +230,7 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool 
         width = hi - lo
         # regula falsi between the bracket's ends (lam is about linear in n near its
         # root), on its feasible side; bisect when it stalls (a curved lam)
-        hi_lam = seen[hi]
+        hi_lam = seen.get(hi, np.inf)        # a count from within() has no lambda: bisect
         guess = (lo + (lo_lam - 1.0) * width / (lo_lam - hi_lam)
                  if np.isfinite(lo_lam) and lo_lam > hi_lam else (lo + hi) / 2)
         n = int(np.clip(np.ceil(guess - 1e-9), lo + 1, hi - 1))
