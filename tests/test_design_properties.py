@@ -96,5 +96,7 @@ def test_fastest_is_first_feasible(modes, a_max, v_f):
 
     dm = design_modes(w, z)
     taus = np.linspace(v_f / a_max, res.tau_a - 1e-6, 4000)
-    peak = np.nanmax(np.abs(amplitudes_batch(dm, taus, v_f)), axis=-1)
+    amp = np.abs(amplitudes_batch(dm, taus, v_f))
+    # a singular tau_a gives a NaN row: left out (as -inf), not warned about
+    peak = np.max(np.where(np.isnan(amp), -np.inf, amp), axis=-1)
     assert np.all(peak[np.isfinite(peak)] > a_max)
