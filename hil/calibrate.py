@@ -8,7 +8,10 @@ stops), planned while it runs:
    ``record_s`` in which the drive's sensor objects (swing angle 0x2000, wall
    elevation 0x2001) record the free response;
 2. **identify** the modes and their uncertainty on that record
-   (:func:`msic.plant.identify.identify`), keep those worth designing for and
+   (:func:`msic.plant.identify.identify`), refined with the excitation known
+   (:func:`msic.plant.modal_input_fit.refine_identification`: one gain a mode
+   instead of an amplitude and a phase, 2-5x tighter where the noise leaves room;
+   kept only if it fits to the noise), keep those worth designing for and
    **choose** the robust variant whose insensitive range covers their
    uncertainty (:func:`msic.studies.calibration.choose_design`);
 3. **write** the drive table with the code generator (``msic_codegen.service``),
@@ -125,7 +128,9 @@ def _add_when_ready(br: SegmentBridge, o: CalibrateOptions, build: Any) -> tuple
     raise StreamStopped("could not plan a move ahead of the stream (host too slow)")
 
 
-def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tuple[Any, ...]:
+def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
+                       span: tuple[np.ndarray, np.ndarray, Any] | None = None
+                       ) -> tuple[Any, ...]:
     """Identify, choose and generate from a record (a worker process runs it).
 
     Parameters
@@ -135,11 +140,16 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
     y : ndarray
         Its signals, (S, n), named ``o.signals``.
     o : CalibrateOptions
+    span : (ndarray, ndarray, Profile) or None
+        The whole record from rest (times on the axis' clock, signals) and the axis'
+        history: the free-response modes are refined on it with the input known
+        (:func:`msic.plant.modal_input_fit.refine_identification`).
 
     Returns
     -------
-    (Identification, ndarray, DesignChoice, str, dict)
-        The modes, the indices designed for, the choice, the header's text and summary.
+    (Identification, ndarray, DesignChoice, str, dict, bool)
+        The modes, the indices designed for, the choice, the header's text and summary,
+        and whether the output-error fit refined the modes.
 
     Raises
     ------
@@ -151,6 +161,11 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
 
     record = make_record(t, y, o.signals)
     ident = identify(record, fmin=o.fmin, fmax=min(o.fmax, 0.8 * np.pi * o.rate))
+    refined = False
+    if span is not None:
+        from msic.plant.modal_input_fit import refine_identification
+
+        ident, refined = refine_identification(ident, *span)
     keep = select_modes(ident.amplitudes, o.min_share, o.max_modes)
     w = ident.freqs[keep]
     z = np.clip(ident.zetas[keep], 0.0, 0.99)     # an undamped mode fits zeta ~ +-1e-9
@@ -161,16 +176,21 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions) -> tup
                              a_max=o.a_max, v_max=o.v_max, distance=o.distance,
                              robust=choice.robust, band=choice.band,
                              counts_per_m=o.counts_per_m))
-    return ident, keep, choice, gen.text, gen.summary
+    return ident, keep, choice, gen.text, gen.summary, refined
 
 
 def warm_up() -> None:
     """One design from a synthetic record: every lazy import and first-call cost of the
     design step paid before a stream runs."""
-    t = np.arange(400) / 100.0
-    y = np.exp(-0.02 * t) * np.cos(4.0 * t) + 0.5 * np.exp(-0.05 * t) * np.sin(9.0 * t)
+    from msic.core.profile import Profile
+    from msic.plant.simulate import modal_response
+
+    kick = Profile(np.array([0.0, 0.15, 0.3]), np.array([1.0, -1.0]))
+    ts = np.arange(1, 431) / 100.0
+    q, _ = modal_response(kick, [4.0, 9.0], [0.02, 0.05], [1.0, 1.0], ts)
+    y = (q[0] + 0.5 * q[1])[None, :]
     o = CalibrateOptions(rate=100.0, signals=("theta",), table="")
-    design_from_record(t, y[None, :], o)
+    design_from_record(ts[30:] - ts[30], y[:, 30:], o, (ts, y, kick))
 
 
 def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTable,
@@ -214,9 +234,15 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         t = np.arange(n_rec) / rate
         y_rec = np.vstack([rec[n] for n in o.signals])
         result.record = (t, y_rec)
+        span = np.arange(1, K + n_rec + 1)          # the move and its free response
+        trace = _window(br, 1, K + n_rec, o.signals)
+        y_span = np.vstack([trace[n] for n in o.signals])
+        ok = np.all(np.isfinite(y_span), axis=0)
+        history = axis_profile(np.asarray(br.targets[:K + n_rec + 1]), o.counts_per_m, rate)
         # the heavy part in another process: in this one it would hold the interpreter from
         # the stream thread for seconds (the drive's watchdog counts SYNCs without a target)
-        ident, keep, choice, text, summary = br_pool.run(t, y_rec, o)
+        ident, keep, choice, text, summary, result.refined = br_pool.run(
+            t, y_rec, o, (span[ok] / rate, y_span[:, ok], history))
         result.identification, result.designed, result.choice = ident, keep, choice
         atomic_write_text(o.table, text, "table")
         result.table_summary = summary
@@ -235,13 +261,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         # the excitation alone would carry the frequency error as a phase error growing with
         # the time spent computing
         w_all, z_all = ident.freqs, np.clip(ident.zetas, 0.0, 0.99)
-        span = np.arange(1, K + n_rec + 1)          # the move and its free response
-        trace = _window(br, 1, K + n_rec, o.signals)
-        y_span = np.vstack([trace[n] for n in o.signals])
-        ok = np.all(np.isfinite(y_span), axis=0)
-        gains = sensor_gains(span[ok] / rate, y_span[:, ok],
-                             axis_profile(np.asarray(br.targets[:K + n_rec + 1]),
-                                          o.counts_per_m, rate), w_all, z_all)
+        gains = sensor_gains(span[ok] / rate, y_span[:, ok], history, w_all, z_all)
         weights = 1.0 / np.maximum(ident.residual_rms, 1e-300)
 
         def back(start: int) -> tuple[np.ndarray, int]:

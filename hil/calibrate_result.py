@@ -67,6 +67,8 @@ class Calibration:
     measured: dict[str, dict[str, float]] = field(default_factory=dict)
     traces: dict[str, np.ndarray] = field(default_factory=dict)
     compute_s: float = 0.0
+    refined: bool = False
+    """The modes are the output-error fit's (the excitation known), not the free response's."""
 
     @property
     def _win(self) -> int:
@@ -119,12 +121,16 @@ class Calibration:
         }
         if ident is not None:
             out["modes"] = ident.to_json()
+            if self.refined:
+                out["modes"]["method"] += ("; refined by an output-error fit on the excitation "
+                                           "and the record, the axis' motion known")
             out["noise_rms"] = dict(zip(o.signals, ident.residual_rms.tolist(), strict=True))
             from msic.plant.identify import U90
 
             u = U90 * ident.freqs_std
             out["uncertainty"] = {"freqs_90_rad_s": _finite(u),
-                                  "relative_90": _finite(u / ident.freqs), "k": U90}
+                                  "relative_90": _finite(u / ident.freqs), "k": U90,
+                                  "fit": "output-error" if self.refined else "free-response"}
         if ch is not None and self.designed is not None:
             out["design"] = {"robust": ch.robust, "band": list(ch.band),
                              "freqs": ch.freqs.tolist(), "zeta": ch.zetas.tolist(),

@@ -213,6 +213,8 @@ def test_calibrate_with_noisy_sensors_and_a_chirp(tmp_path):
     # the designed modes (the noise realization depends on the stream's timing, so which weak
     # modes are found besides them may differ from run to run)
     used = j["design"]["modes_used"]
+    # with noise the free fit leaves room: the modes are refined with the excitation known
+    assert j["uncertainty"]["fit"] == "output-error" and "output-error" in j["modes"]["method"]
     rel = [j["uncertainty"]["relative_90"][i] for i in used]
     assert all(u is not None and 0 < u < 0.05 for u in rel)
     truth = modal_model(CraneParams().with_(h=0.07, l=0.9), 6).freqs

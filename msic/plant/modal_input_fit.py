@@ -1,0 +1,186 @@
+"""Modes from a record of the response to a known input: the output-error fit.
+
+A free-response fit (:mod:`msic.plant.modal_fit`) gives every mode of every
+signal its own amplitude and phase.  Where the axis' whole history from rest is
+known (a calibration's excitation: the drive played it tick by tick), each
+mode's part of signal ``s`` is ``g_si r_i(t; w_i, zeta_i)``, with ``r_i`` the
+mode's p = 1 response to that history (the paper's Eq. 1, solved exactly as
+Eq. 3-4: :func:`msic.plant.simulate.modal_response`).  So a mode costs one
+gain per signal instead of two, its phase is the physics', and the move itself
+(where the response is largest) is data as well as the free response after it.
+
+Fit: variable projection.  For given ``(w, zeta)`` the gains and one offset per
+signal are a linear least squares; ``scipy.optimize.least_squares`` moves the
+``2 K`` nonlinear parameters, each signal weighted by 1 / its noise (the
+residual's rms).  The standard errors come from the Jacobian of all parameters
+(gains and offsets included) at the solution, so they carry the gains'
+uncertainty as the Fisher information does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import least_squares
+
+from msic.core.profile import Profile
+from msic.errors import DesignError
+from msic.plant.simulate import modal_response
+from msic.types import FloatArray
+
+if TYPE_CHECKING:
+    from msic.plant.identify import Identification
+
+__all__ = ["ACCEPT", "InputFit", "fit_with_input", "refine_identification"]
+
+ZETA_MAX = 0.99
+ACCEPT = 1.25
+"""The output-error fit replaces the free-response one when every signal's residual is
+within this factor of the free fit's (the noise): more and the input the fit was told is
+not the one the load had (a drive's following error, a sensor's delay)."""
+
+
+@dataclass(frozen=True)
+class InputFit:
+    """The modes the output-error fit settles on, their standard errors and the gains."""
+
+    freqs: FloatArray
+    zetas: FloatArray
+    freqs_std: FloatArray
+    zetas_std: FloatArray
+    gains: FloatArray
+    """(S, K): each signal's gain on each mode's p = 1 response."""
+    residual_rms: FloatArray
+    """(S,): per signal, in its units."""
+
+
+def _basis(t: FloatArray, history: Profile, w: FloatArray, z: FloatArray) -> FloatArray:
+    """(n, K + 1): each mode's p = 1 response, then a constant."""
+    r, _ = modal_response(history, w, z, np.ones(w.size), t)
+    return np.hstack([r.T, np.ones((t.size, 1))])
+
+
+def _project(B: FloatArray, yw: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Linear coefficients (K + 1, S) and weighted residuals (S, n) of ``yw`` on ``B``."""
+    coef, *_ = np.linalg.lstsq(B, yw.T, rcond=None)
+    return coef, yw - (B @ coef).T
+
+
+def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLike,
+                   zetas: ArrayLike) -> InputFit:
+    """Refine modes on a record of the response to a known history from rest.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times (n,), s, on the clock of ``history`` (from rest at its start).
+    y : array_like
+        Signals (S, n).
+    history : Profile
+        Every acceleration the axis had, from rest.
+    freqs, zetas : array_like
+        Starting modes (rad/s) and damping ratios (a free-response fit's).
+
+    Returns
+    -------
+    InputFit
+
+    Raises
+    ------
+    DesignError
+        Fewer samples than unknowns, or a non-finite record.
+    """
+    tt = np.asarray(t, dtype=float)
+    yy = np.atleast_2d(np.asarray(y, dtype=float))
+    w0 = np.asarray(freqs, dtype=float)
+    z0 = np.clip(np.broadcast_to(np.asarray(zetas, dtype=float), w0.shape), 0.0, ZETA_MAX)
+    K, (S, n) = w0.size, yy.shape
+    if n != tt.size or not (np.all(np.isfinite(yy)) and np.all(np.isfinite(tt))):
+        raise DesignError("record", f"{S} x {n} samples, {tt.size} times",
+                          "finite signals on the record's sample times")
+    if S * n < 2 * K + S * (K + 1) + 1:
+        raise DesignError("record", f"{S * n} samples", f"more than {2 * K + S * (K + 1)} "
+                          f"for {K} modes")
+    lo = np.concatenate((0.5 * w0, np.zeros(K)))
+    hi = np.concatenate((1.5 * w0, np.full(K, ZETA_MAX)))
+    x = np.concatenate((w0, np.clip(z0, 1e-6, ZETA_MAX - 1e-6)))
+    scale = np.concatenate((w0, np.full(K, 0.01)))
+    for _ in range(2):     # each signal weighted by 1 / its residual: at the start, then fitted
+        _, r0 = _project(_basis(tt, history, x[:K], x[K:]), yy)
+        wt = 1.0 / np.maximum(np.sqrt(np.mean(r0**2, axis=1)), 1e-300)
+
+        def resid(theta: FloatArray, wt: FloatArray = wt) -> FloatArray:
+            B = _basis(tt, history, theta[:K], theta[K:])
+            return _project(B, yy * wt[:, None])[1].ravel()
+
+        x = least_squares(resid, x, bounds=(lo, hi), x_scale=scale, xtol=1e-12, ftol=1e-12,
+                          gtol=1e-12, max_nfev=200).x
+    w, z = x[:K], x[K:]
+    B = _basis(tt, history, w, z)
+    coef, r = _project(B, yy)
+    rms = np.sqrt(np.mean(r**2, axis=1))
+    std = _standard_errors(tt, history, w, z, coef, B, rms)
+    return InputFit(w, z, std[:K], std[K:], coef[:K].T.copy(), rms)
+
+
+def _standard_errors(t: FloatArray, history: Profile, w: FloatArray, z: FloatArray,
+                     coef: FloatArray, B: FloatArray, rms: FloatArray) -> FloatArray:
+    """1-sigma errors of (w, zeta) from the Fisher matrix of every parameter.
+
+    The derivatives in (w, zeta) by central differences of the exact response;
+    the linear ones are the basis itself.
+    """
+    K, S = w.size, coef.shape[1]
+    n = t.size
+    cols = []
+    for j in range(2 * K):
+        h = 1e-6 * (w[j] if j < K else max(z[j - K], 1e-3))
+        th = np.concatenate((w, z))
+        tp, tm = th.copy(), th.copy()
+        tp[j] += h
+        tm[j] = max(th[j] - h, 0.0)                 # one-sided at zeta = 0 (the bound)
+        dB = ((_basis(t, history, tp[:K], tp[K:]) - _basis(t, history, tm[:K], tm[K:]))
+              / (tp[j] - tm[j]))
+        cols.append(dB @ coef)                      # (n, S)
+    J = np.zeros((S, n, 2 * K + S * (K + 1)))
+    sig = np.maximum(rms, 1e-300)
+    for s in range(S):
+        for j in range(2 * K):
+            J[s, :, j] = cols[j][:, s]
+        J[s, :, 2 * K + s * (K + 1): 2 * K + (s + 1) * (K + 1)] = B
+        J[s] /= sig[s]
+    J2 = J.reshape(S * n, -1)
+    cov = np.linalg.pinv(J2.T @ J2)
+    return np.sqrt(np.maximum(np.diag(cov)[: 2 * K], 0.0))
+
+
+def refine_identification(ident: Identification, t: ArrayLike, y: ArrayLike,
+                          history: Profile) -> tuple[Identification, bool]:
+    """A free-response identification refined by :func:`fit_with_input`, where it fits.
+
+    Parameters
+    ----------
+    ident : Identification
+        The free-response fit (its modes start the refinement; its residual is the
+        noise the refined fit is held to, :data:`ACCEPT`).
+    t, y, history
+        As :func:`fit_with_input` (the record from rest: the move and after).
+
+    Returns
+    -------
+    (Identification, bool)
+        The modes refined (frequencies, damping, their errors; amplitudes, residual
+        and the rest kept), ascending; or ``ident`` itself and False where the
+        refined fit is worse than the noise allows or has no error estimate.
+    """
+    fit = fit_with_input(t, y, history, ident.freqs, ident.zetas)
+    ok = (np.all(fit.residual_rms <= ACCEPT * ident.residual_rms)
+          and np.all(np.isfinite(fit.freqs_std)) and np.all(np.isfinite(fit.zetas_std)))
+    if not ok:
+        return ident, False
+    o = np.argsort(fit.freqs)
+    return replace(ident, freqs=fit.freqs[o], zetas=fit.zetas[o], freqs_std=fit.freqs_std[o],
+                   zetas_std=fit.zetas_std[o], amplitudes=ident.amplitudes[:, o]), True
