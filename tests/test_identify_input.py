@@ -149,3 +149,16 @@ def test_bad_records_are_named():
     with pytest.raises(DesignError) as exc:
         fit_with_input(case.t, y, KICK, case.freqs[:3], case.zetas[:3])
     assert exc.value.parameter == "record"
+    with pytest.raises(DesignError) as exc:
+        fit_with_input(case.t, case.clean, KICK, [], [])
+    assert exc.value.parameter == "freqs"
+
+
+def test_an_exact_record_gives_the_exact_modes():
+    # no noise: the refined modes are the plant's to rounding, nothing divides by zero
+    case = plant_case(0.1, 3.0, 100.0, BOTH)
+    keep = np.flatnonzero(np.max(case.share, axis=0) >= 1e-6)
+    fit = fit_with_input(case.t, case.clean, KICK, case.freqs[keep] * 1.002,
+                         case.zetas[keep] * 1.1)
+    assert np.allclose(fit.freqs, case.freqs[keep], rtol=1e-7)
+    assert np.allclose(fit.zetas, case.zetas[keep], rtol=1e-4)

@@ -98,6 +98,8 @@ def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLik
     w0 = np.asarray(freqs, dtype=float)
     z0 = np.clip(np.broadcast_to(np.asarray(zetas, dtype=float), w0.shape), 0.0, ZETA_MAX)
     K, (S, n) = w0.size, yy.shape
+    if K == 0:
+        raise DesignError("freqs", "[]", "at least one mode to refine")
     if n != tt.size or not (np.all(np.isfinite(yy)) and np.all(np.isfinite(tt))):
         raise DesignError("record", f"{S} x {n} samples, {tt.size} times",
                           "finite signals on the record's sample times")
@@ -110,7 +112,9 @@ def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLik
     scale = np.concatenate((w0, np.full(K, 0.01)))
     for _ in range(2):     # each signal weighted by 1 / its residual: at the start, then fitted
         _, r0 = _project(_basis(tt, history, x[:K], x[K:]), yy)
-        wt = 1.0 / np.maximum(np.sqrt(np.mean(r0**2, axis=1)), 1e-300)
+        # floor: an exact record (no noise) must not weigh a signal by 1 / 0
+        floor = 1e-12 * np.max(np.abs(yy), axis=1) + 1e-300
+        wt = 1.0 / np.maximum(np.sqrt(np.mean(r0**2, axis=1)), floor)
 
         def resid(theta: FloatArray, wt: FloatArray = wt) -> FloatArray:
             B = _basis(tt, history, theta[:K], theta[K:])
