@@ -10,6 +10,11 @@ exact model, computed here), and the ratios to the targets of issue 15:
 <= 0.5 % frequency error (feasible only where the CRB is well below it), an
 8 s record at 1 kHz in under 5 s and 200 MB; memory bounded whatever the
 length (issue 11: a 100 000-sample record once needed a 37 GiB Hankel matrix).
+
+Then the crane's own record (the paper's crane, msic.plant.slosh_model, pushed and
+pulled 0.15 s each way, 8 s of theta and eta at 1 kHz, 5 % noise): every mode the
+fit finds (n_modes None), and the output-error refinement with the push known
+(msic.plant.modal_input_fit), its time and the 1-sigma errors before and after.
 """
 
 from __future__ import annotations
@@ -92,5 +97,41 @@ def main() -> None:
         print(line)
 
 
+def crane_record() -> None:
+    from msic.core.profile import Profile
+    from msic.plant.crane import CraneParams
+    from msic.plant.modal_input_fit import refine_identification
+    from msic.plant.simulate import modal_response
+    from msic.plant.slosh_model import modal_model
+
+    m = modal_model(CraneParams(), 4)
+    kick = Profile(np.array([0.0, 0.15, 0.3]), np.array([1.0, -1.0]))
+    t = 0.3 + np.arange(8001) / 1000.0
+    q, _ = modal_response(kick, m.freqs, m.zetas, m.p, t)
+    y = np.stack([m.coef(o) @ q for o in ("theta", "eta_rel")])
+    rec = free_response_record(t, y, noise=NOISE, seed=1, names=("theta", "eta_rel"))
+    best, best_oe = np.inf, np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        res = identify(rec)
+        t1 = time.perf_counter()
+        ref, ok = refine_identification(res, rec.t, rec.signals, kick)
+        best, best_oe = min(best, t1 - t0), min(best_oe, time.perf_counter() - t1)
+    tracemalloc.start()
+    identify(rec)
+    peak = tracemalloc.get_traced_memory()[1] / 1e6
+    tracemalloc.stop()
+    print(f"\nthe crane's record, theta + eta, 8 s @ 1 kHz, 5 % noise: {res.freqs.size} modes "
+          f"in {best:.2f} s, {peak:.1f} MB (target < 5 s, < 200 MB: {best / 5:.2f}x, "
+          f"{peak / 200:.2f}x of it); output-error refinement {best_oe:.2f} s, "
+          f"{'taken' if ok else 'not taken'}")
+    print("  w (rad/s)      " + "  ".join(f"{w:8.4f}" for w in res.freqs))
+    print("  1 sigma free %  " + "  ".join(f"{100 * s / w:7.4f}" for w, s in
+                                          zip(res.freqs, res.freqs_std, strict=True)))
+    print("  1 sigma refined " + "  ".join(f"{100 * s / w:7.4f}" for w, s in
+                                          zip(ref.freqs, ref.freqs_std, strict=True)))
+
+
 if __name__ == "__main__":
     main()
+    crane_record()
