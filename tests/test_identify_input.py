@@ -124,6 +124,25 @@ def test_the_refined_interval_covers_the_truth():
     assert np.all(cover.mean(axis=0) >= 0.9), cover.mean(axis=0)
 
 
+def test_a_pair_closer_than_a_bin_keeps_an_interval_that_covers():
+    # the 7 % pair (0.32 rad/s apart, a 4 s record's bin is 1.57) in eta alone: the local
+    # error of the refined fit is too small there (its own u90 covers ~80 %), so such a
+    # mode keeps the free fit's wider one: 20 seeds, every required mode covered >= 90 %
+    case = plant_case(0.05, 3.0, 100.0, ("eta_rel",))
+    cover = []
+    for seed in range(20):
+        rec = case.record(seed)
+        ident = identify(rec, n_modes=None)
+        ref, refined = refine_identification(ident, rec.t, rec.signals, KICK)
+        assert refined
+        row = []
+        for k in case.required:
+            b = int(np.argmin(np.abs(ref.freqs - case.freqs[k])))
+            row.append(abs(ref.freqs[b] - case.freqs[k]) <= 3 * ref.freqs_std[b])
+        cover.append(row)
+    assert np.all(np.mean(cover, axis=0) >= 0.9), np.mean(cover, axis=0)
+
+
 def test_a_wrong_input_is_not_taken():
     # the record told a history 40 ms late (a drive's following error, a sensor's delay):
     # the refined fit cannot match the noise, and the free fit is kept

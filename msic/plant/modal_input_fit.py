@@ -178,7 +178,9 @@ def refine_identification(ident: Identification, t: ArrayLike, y: ArrayLike,
     (Identification, bool)
         The modes refined (frequencies, damping, their errors; amplitudes, residual
         and the rest kept), ascending; or ``ident`` itself and False where the
-        refined fit is worse than the noise allows or has no error estimate.
+        refined fit is worse than the noise allows or has no error estimate.  A mode
+        closer than one Fourier bin (2 pi / the record's span) to another keeps the
+        larger of the two fits' errors.
     """
     fit = fit_with_input(t, y, history, ident.freqs, ident.zetas)
     ok = (np.all(fit.residual_rms <= ACCEPT * ident.residual_rms)
@@ -186,5 +188,15 @@ def refine_identification(ident: Identification, t: ArrayLike, y: ArrayLike,
     if not ok:
         return ident, False
     o = np.argsort(fit.freqs)
-    return replace(ident, freqs=fit.freqs[o], zetas=fit.zetas[o], freqs_std=fit.freqs_std[o],
-                   zetas_std=fit.zetas_std[o], amplitudes=ident.amplitudes[:, o]), True
+    fs, zs = fit.freqs_std.copy(), fit.zetas_std.copy()
+    # a pair closer than one Fourier bin of the record is fitted in the nonlinear regime,
+    # where the local (Fisher) error is too small (seeded: 80 % coverage of its u90 for a
+    # 7 % pair in one 4 s signal): there the free fit's wider error stands
+    tt = np.asarray(t, dtype=float)
+    gap = np.abs(fit.freqs[:, None] - fit.freqs[None, :]) + np.diag(np.full(fit.freqs.size,
+                                                                          np.inf))
+    close = np.min(gap, axis=1) < 2 * np.pi / (tt[-1] - tt[0])
+    fs[close] = np.maximum(fs[close], ident.freqs_std[close])
+    zs[close] = np.maximum(zs[close], ident.zetas_std[close])
+    return replace(ident, freqs=fit.freqs[o], zetas=fit.zetas[o], freqs_std=fs[o],
+                   zetas_std=zs[o], amplitudes=ident.amplitudes[:, o]), True
