@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one BLAS thread a worker (set before numpy loads): -n auto already puts a worker on
+    # every core, and each worker's own BLAS pool oversubscribed them (suite 4:30 -> 2:42)
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
+from pathlib import Path  # noqa: E402
 
 import numpy as np
 import pytest
