@@ -121,6 +121,21 @@ def test_fewest_ticks_through_the_half_rate_answer(crane):
     assert a is not None and spill_ok(sub.freqs, sub.zetas, sb, a, 1 / 500.0)
 
 
+def test_fewest_ticks_of_the_whole_move_through_the_half_rate_answer(crane):
+    """The whole-move variant at 250 Hz starts from its 125 Hz answer the same way: within
+    the bounds at every tick (simulated), and one tick fewer is out of bounds."""
+    from msic.grid.optimal_search import TickSearch
+    from msic.grid.optimal_spill_search import within
+
+    sub, free, sb, mv = bounded(crane, 0.4, 1.5, 250.0, 0.8, whole=True)
+    assert free.n >= 500                           # the half-rate start is taken
+    eta, th = peaks(sub, mv.profile, 250.0)
+    assert eta <= sb.eta_max * (1 + 1e-9) and th <= sb.theta_max * (1 + 1e-9)
+    s = TickSearch(sub.freqs, sub.zetas, 1.0, 0.4, 0.4, 250.0, OptimalOptions(spill=sb), 1.5)
+    assert within(s, mv.n - 1) is None
+    assert within(s, mv.n) is not None
+
+
 @pytest.mark.parametrize("v_max,d,rate", [(0.4, 1.5, 500.0), (1.4, 4.0, 250.0)])
 def test_no_longer_than_any_command_within_the_bounds(crane, v_max, d, rate):
     """In msic compare, on the paper's nominal move and on its section 4.3 move (v_max 1.4,

@@ -14,7 +14,8 @@ end position ``d``, the modes at rest at the end of the move only); or bounds on
 the crane model's wall elevation and swing at every tick of the move
 (:class:`~msic.grid.optimal_options.SpillBound`: ``|eta_k| <= eta_max``,
 ``|theta_k| <= theta_max``, rows of :mod:`msic.grid.optimal_spill`, the fewest
-ticks found by :mod:`msic.grid.optimal_spill_search` above the unbounded optimum).
+ticks found by :mod:`msic.grid.optimal_spill_search` above the unbounded optimum,
+stage and whole move in :mod:`msic.grid.optimal_spill_move`).
 
 Each LP (:mod:`msic.grid.optimal_lp`) is solved by HiGHS, polished and verified
 with the closed-form modal response; the fewest ticks are found by bisection
@@ -155,7 +156,9 @@ def optimal_stage(freqs: ArrayLike, a_max: float, v_f: float, rate: float = 1000
         raise DesignError("v_f", v_f, f"at most v_max={v_lim:g} m/s")
     ts = 1.0 / rate
     if opts.spill is not None:
-        return _spill_stage(w, z, a_max, v_f, rate, opts)
+        from msic.grid.optimal_spill_move import spill_stage
+
+        return spill_stage(w, z, a_max, v_f, rate, opts)
     search = TickSearch(w, z, a_max, v_f, v_lim, rate, opts)
     n_lo = int(np.ceil(v_f / (a_max * ts) - 1e-9)) - 1     # fewer ticks cannot reach v_f
     if n_lo > MAX_LP_TICKS:                                  # before any LP is built
@@ -178,67 +181,6 @@ def optimal_stage(freqs: ArrayLike, a_max: float, v_f: float, rate: float = 1000
         search.known(n_hi, ub[1])
     n, a = search.smallest(n_lo, n_hi)
     return DigitalCommand(a, rate, w, z, v_f, search.solves, search.n_lo, opts)
-
-
-def _check_spill(w: FloatArray, opts: OptimalOptions) -> SpillBound:
-    spill = opts.spill
-    assert spill is not None
-    if len(spill.p) != w.size:
-        raise DesignError("spill", len(spill.p), f"participation and output coefficients for "
-                          f"each of the {w.size} designed modes")
-    if opts.band is not None:
-        raise DesignError("band", list(opts.bands(w.size)), "no band with --eta-max / "
-                          "--theta-max (ZVD rows and a jerk limit go with them)")
-    return spill
-
-
-def _spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: float,
-                 opts: OptimalOptions) -> DigitalCommand:
-    """The unbounded optimum, then (if it passes a bound) the bounded search above it.
-
-    Over the whole move the stage's bound holds too: every designed mode is at rest
-    after the stage, so the cruise adds nothing and the deceleration is the stage
-    negated and scaled by at most 1.
-    """
-    from msic.grid.optimal_spill import spill_ok
-    from msic.grid.optimal_spill_search import spill_smallest
-
-    spill = _check_spill(w, opts)
-    t0 = time.perf_counter()
-    base = optimal_stage(w, a_max, v_f, rate, z, replace(opts, spill=None))
-    if spill_ok(w, z, spill, base.a, 1.0 / rate):
-        return replace(base, options=opts)
-    left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)
-    v_lim = v_f if opts.v_max is None else opts.v_max
-    search = TickSearch(w, z, a_max, v_f, v_lim, rate, replace(opts, time_limit=left))
-    cap = int(np.ceil(spill.tick_factor * base.n))
-    by_distance = spill.max_ticks is not None and spill.max_ticks < cap
-    if by_distance:
-        cap = max(int(spill.max_ticks or 0), base.n)
-    hint, known = None, None
-    if base.n >= 2 * COARSE_TICKS:
-        # the same at half the rate (LPs of half the ticks, a few times cheaper): its
-        # answer doubled (less one, the likeliest) is a near-answer here, where one or
-        # two LPs confirm it; each of its ticks played twice is the same continuous
-        # command, feasible here too when its peaks between the half-rate ticks pass
-        half_spill = replace(spill, max_ticks=None if spill.max_ticks is None
-                             else spill.max_ticks // 2)
-        try:
-            half = _spill_stage(w, z, a_max, v_f, rate / 2, replace(
-                opts, spill=half_spill, time_limit=left / 2))
-        except SolverTimeLimitError:
-            raise
-        except DesignError:                 # infeasible or refused there: no hint
-            half = None
-        if half is not None:
-            hint = 2 * half.n - 1
-            twice = search.check(np.repeat(half.a, 2))
-            if twice is not None and 2 * half.n <= cap:
-                known = (2 * half.n, twice)
-            search.solves += half.lp_solves
-    n, a = spill_smallest(search, base.n - 1, cap, by_distance, hint, known)
-    return DigitalCommand(a, rate, w, z, v_f, base.lp_solves + search.solves, search.n_lo,
-                          opts)
 
 
 @dataclass(frozen=True)
@@ -314,7 +256,9 @@ def optimal_move(freqs: ArrayLike, a_max: float, v_max: float, distance: float,
     opts = options or OptimalOptions()
     if whole:
         if opts.spill is not None:
-            return _spill_whole(w, z, a_max, v_max, d, rate, opts)
+            from msic.grid.optimal_spill_move import spill_whole
+
+            return spill_whole(w, z, a_max, v_max, d, rate, opts)
         return _whole_move(w, z, a_max, v_max, d, rate, opts)
     if opts.spill is not None:   # the stage may be at most d / v_max long (cruise >= 0)
         opts = replace(opts, spill=replace(opts.spill, max_ticks=int(np.floor(
@@ -377,23 +321,3 @@ def _whole_move(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: flo
     n, a = search.smallest(n_lo, n_hi, descend)
     T = n / rate
     return DigitalMove(a, rate, d, v_max, T - d / v_max, None, search.solves + extra, True)
-
-
-def _spill_whole(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: float,
-                 rate: float, opts: OptimalOptions) -> DigitalMove:
-    """The unbounded whole move, then (if it passes a bound) the bounded search above it."""
-    from msic.grid.optimal_spill import spill_ok
-    from msic.grid.optimal_spill_search import spill_smallest
-
-    spill = _check_spill(w, opts)
-    t0 = time.perf_counter()
-    base = _whole_move(w, z, a_max, v_max, d, rate, replace(opts, spill=None))
-    if spill_ok(w, z, spill, base.a, 1.0 / rate):
-        return base
-    left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)
-    search = TickSearch(w, z, check_positive("a_max", a_max, "m/s^2"), v_max, v_max, rate,
-                        replace(opts, time_limit=left), d)
-    n, a = spill_smallest(search, base.n - 1, int(np.ceil(spill.tick_factor * base.n)))
-    T = n / rate
-    return DigitalMove(a, rate, d, v_max, T - d / v_max, None,
-                       base.lp_solves + search.solves, True)
