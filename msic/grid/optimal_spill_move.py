@@ -19,13 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from msic.errors import DesignError, check_positive
-from msic.grid.optimal import (
-    COARSE_TICKS,
-    DigitalCommand,
-    DigitalMove,
-    _whole_move,
-    optimal_stage,
-)
+from msic.grid.optimal import COARSE_TICKS, DigitalCommand, DigitalMove, optimal_move, optimal_stage
 from msic.grid.optimal_lp import SolverTimeLimitError
 from msic.grid.optimal_options import OptimalOptions, SpillBound
 from msic.grid.optimal_search import TickSearch
@@ -135,7 +129,7 @@ def spill_whole(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: flo
     """
     spill = check_spill(w, opts)
     t0 = time.perf_counter()
-    base = _whole_move(w, z, a_max, v_max, d, rate, replace(opts, spill=None))
+    base = optimal_move(w, a_max, v_max, d, rate, z, replace(opts, spill=None), whole=True)
     if spill_ok(w, z, spill, base.a, 1.0 / rate):
         return base
     left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)
