@@ -15,6 +15,12 @@ Then the crane's own record (the paper's crane, msic.plant.slosh_model, pushed a
 pulled 0.15 s each way, 8 s of theta and eta at 1 kHz, 5 % noise): every mode the
 fit finds (n_modes None), and the output-error refinement with the push known
 (msic.plant.modal_input_fit), its time and the 1-sigma errors before and after.
+
+Last, an external log's clock (msic.plant.clock_align, then the output-error fit with
+the delay as a parameter): the crane's theta and eta logged on a clock of its own for
+14 s around a trapezoid move (0.4 s ramps at 1 m/s^2), 5 % noise, at 173 Hz and 1 kHz,
+the delay searched over 2.2 s (a 2 s logger latency): time (best of 3) and the delay's
+error against its standard error.
 """
 
 from __future__ import annotations
@@ -115,7 +121,7 @@ def crane_record() -> None:
         t0 = time.perf_counter()
         res = identify(rec)
         t1 = time.perf_counter()
-        ref, ok = refine_identification(res, rec.t, rec.signals, kick)
+        ref, ok, _ = refine_identification(res, rec.t, rec.signals, kick)
         best, best_oe = min(best, t1 - t0), min(best_oe, time.perf_counter() - t1)
     tracemalloc.start()
     identify(rec)
@@ -132,6 +138,43 @@ def crane_record() -> None:
                                           zip(ref.freqs, ref.freqs_std, strict=True)))
 
 
+def clock_alignment() -> None:
+    from msic.core.profile import Profile
+    from msic.plant.clock_align import align_clock
+    from msic.plant.crane import CraneParams
+    from msic.plant.modal_input_fit import fit_with_input
+    from msic.plant.simulate import modal_response
+    from msic.plant.slosh_model import modal_model
+
+    m = modal_model(CraneParams(), 4)
+    move = Profile(np.array([0.0, 0.4, 3.75, 4.15]), np.array([1.0, 0.0, -1.0]))
+    d = 12.345678
+    print("\nan external log's clock: crane theta + eta, 14 s, 5 % noise, delay searched "
+          "over 2.2 s")
+    for rate in (173.0, 1000.0):
+        tl = np.arange(int((d - 1) * rate), int((d + 13) * rate)) / rate
+        q, _ = modal_response(move, m.freqs, m.zetas, m.p, tl - d)
+        clean = np.stack([m.coef(o) @ q for o in ("theta", "eta_rel")])
+        y = clean + NOISE * clean.std(axis=1, keepdims=True) * np.random.default_rng(
+            1).standard_normal(clean.shape)
+        free = tl >= d + 1.9 + 4.15
+        ident = identify(free_response_record(tl[free] - tl[free][0], y[:, free],
+                                              names=("theta", "eta_rel")))
+        best_a, best_f = np.inf, np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            al = align_clock(tl, y, move, ident.freqs, ident.zetas, d - 0.3, d + 1.9,
+                             ident.residual_rms)
+            t1 = time.perf_counter()
+            fit = fit_with_input(tl, y, move, ident.freqs, ident.zetas, delay=al.delay)
+            best_a, best_f = min(best_a, t1 - t0), min(best_f, time.perf_counter() - t1)
+        print(f"  {rate:6.0f} Hz, {tl.size} samples: align {best_a:.2f} s ({al.grid} delays, "
+              f"contrast {al.contrast:.0f}), joint fit {best_f:.2f} s; delay error "
+              f"{(fit.delay - d) * 1e3:+.3f} ms, its std {fit.delay_std * 1e3:.3f} ms "
+              f"(ratio {abs(fit.delay - d) / fit.delay_std:.2f})")
+
+
 if __name__ == "__main__":
     main()
     crane_record()
+    clock_alignment()

@@ -23,8 +23,11 @@ from .busopen import DEFAULT_BITRATE, choose_bus
 from .calibrate import run_session
 from .calibrate_result import CalibrateOptions
 from .calibrate_signals import SIGNALS, check_signals
+from .calibrate_sources import CsvSource
+from .csv_tail import CsvTail
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
+from .sensor_log import open_sensor_log
 from .sensors import noise_pair
 
 __all__ = ["calibrate_cmd"]
@@ -62,6 +65,16 @@ __all__ = ["calibrate_cmd"]
                   f"{k}: {v[1]}" for k, v in SIGNALS.items()) + "; or an object index 0xIIII "
                   "of the drive's EDS (numeric, PDO-mappable: a drive without the crane's "
                   "sensors that has, say, an inclinometer on an analog input).")
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False), default=None,
+              help="Record an external sensor's live CSV log instead of the drive's objects: "
+                   "a first line naming its columns, then one sample a line, appended while "
+                   "the session runs; its time column on the logger's own clock (any origin: "
+                   "where the move began is found from the data). --signal names its columns "
+                   "[every one but the time].")
+@click.option("--csv-time", default="t", show_default=True, help="The CSV's time column (s).")
+@click.option("--csv-lag", type=float, default=2.0, show_default=True,
+              help="The most the CSV log trails the drive (its logger's write latency), s: "
+                   "bounds the search for its clock.")
 @click.option("--fmin", type=float, default=2.0, show_default=True,
               help="Lowest mode looked for, rad/s: --record must hold two periods of it.")
 @click.option("--fmax", type=float, default=60.0, show_default=True,
@@ -88,16 +101,29 @@ __all__ = ["calibrate_cmd"]
               help="In-process drive: its own velocity limit, m/s.")
 @click.option("--drive-sensor-noise", default=None, metavar="THETA,ETA",
               help="In-process drive: white noise of its sensors, std rad and m [none].")
+@click.option("--drive-sensor-log", default=None, type=click.Path(dir_okay=False),
+              help="In-process drive: an external sensor's CSV log of the crane (t,theta,eta) "
+                   "on a clock of its own, written as the drive runs (read it with --csv).")
+@click.option("--drive-sensor-log-rate", type=float, default=250.0, show_default=True,
+              help="In-process drive's sensor log: samples per second.")
+@click.option("--drive-sensor-log-clock", type=float, default=None,
+              help="In-process drive's sensor log: its clock at the drive's first cycle, s "
+                   "[the Unix time].")
+@click.option("--drive-sensor-log-noise", default=None, metavar="THETA,ETA",
+              help="In-process drive's sensor log: white noise std, rad and m [none].")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @plant_options
 def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | None, node: int,
                   eds: str | None, rate: float, counts_per_m: float, a_max: float,
                   v_max: float, distance: float, excitation: str, record_s: float,
-                  window_s: float | None, signals: tuple[str, ...], fmin: float, fmax: float,
+                  window_s: float | None, signals: tuple[str, ...], csv_path: str | None,
+                  csv_time: str, csv_lag: float, fmin: float, fmax: float,
                   robust: str,
                   max_modes: int, table: str, plot_path: str | None,
                   sync_period: float | None, response_timeout: float,
                   drive_a_max: float, drive_v_max: float, drive_sensor_noise: str | None,
+                  drive_sensor_log: str | None, drive_sensor_log_rate: float,
+                  drive_sensor_log_clock: float | None, drive_sensor_log_noise: str | None,
                   as_json: bool,
                   crane: tuple[str, ...], n_slosh: int, zeta: str | None,
                   freqs: str | None) -> None:
@@ -107,10 +133,12 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
     wall elevation), identifies the modes and their uncertainty, chooses the
     robust variant that covers it, writes the drive table (-o), brings the load
     back to rest at the start, plays the table and reports the residual after
-    the excitation and after the shaped move, measured by the drive.  Nothing
-    of the crane is told to it: the --crane options only set up the in-process
-    virtual drive's simulated crane (its "unknown" load).
+    the excitation and after the shaped move, measured by the drive (or, with
+    --csv, by an external sensor's live log on its own clock).  Nothing of the
+    crane is told to it: the --crane options only set up the in-process virtual
+    drive's simulated crane (its "unknown" load).
     """
+    log = None
     try:
         check_output_path(table, "output")
         if plot_path:
@@ -139,6 +167,19 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
             raise InputError("response-timeout", response_timeout, "seconds in (0, 3600]")
         if rate != round(rate):
             raise InputError("rate", rate, "a whole number of ticks per second")
+        check_positive("csv-lag", csv_lag, "s")
+        choice = None
+        if drive_sensor_log is not None:
+            choice = choose_bus(interface, channel, bitrate)
+            if not choice.embedded:
+                raise InputError("drive-sensor-log", drive_sensor_log, "the in-process drive's "
+                                 "(a drive on a bus: msic-drive --sensor-log)")
+            log = open_sensor_log(drive_sensor_log, drive_sensor_log_rate,
+                                  drive_sensor_log_clock, drive_sensor_log_noise)
+        tail = None
+        if csv_path is not None:
+            tail = CsvTail(csv_path, csv_time, signals or None)   # before anything moves
+            signals = tail.names
         o = CalibrateOptions(rate=rate, counts_per_m=counts_per_m, a_max=a_max, v_max=v_max,
                              distance=distance, excitation=excitation, record_s=record_s,
                              window_s=window_s, signals=signals or tuple(SIGNALS), fmin=fmin,
@@ -146,8 +187,9 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                              robust=None if robust == "auto" else robust,
                              max_modes=max_modes, table=table)
         od = O.load_od(node, eds)
-        check_signals(o.signals, od)                         # before anything moves
-        choice = choose_bus(interface, channel, bitrate)
+        if tail is None:
+            check_signals(o.signals, od)                     # before anything moves
+        choice = choice or choose_bus(interface, channel, bitrate)
         plant = config_from_options(crane, n_slosh, zeta, freqs).build() if choice.embedded \
             else None
         opts = BridgeOptions(node=node, sync="kernel" if choice.interface == "socketcan"
@@ -162,21 +204,30 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                                 a_max=drive_a_max, v_max=drive_v_max,
                                 sensor_noise=noise_pair(drive_sensor_noise))
     except MsicError as exc:
+        if log is not None:
+            log.close()
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
+    source = None if tail is None else (
+        lambda br: CsvSource(tail, br, rate, csv_lag, response_timeout + csv_lag))
     interrupt = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: interrupt.set())
     click.echo(f"calibrating over {choice.description}: {excitation} excitation over "
-               f"{distance:g} m, {record_s:g} s of {', '.join(o.signals)} recorded", err=True)
+               f"{distance:g} m, {record_s:g} s of {', '.join(o.signals)} recorded"
+               + (f" (from the log {csv_path})" if csv_path else ""), err=True)
     try:
         if choice.embedded:
             emb = EmbeddedDrive(drive_cfg, plant, channel=choice.channel, eds=eds)  # type: ignore[arg-type]
+            if log is not None:
+                emb.drive.loggers.append(log)
             with emb as bus:
-                result, summary, br = run_session(bus, o, opts, od, _progress, interrupt=interrupt)
+                result, summary, br = run_session(bus, o, opts, od, _progress, source,
+                                                  interrupt=interrupt)
         else:
             bus = choice.open()
             try:
-                result, summary, br = run_session(bus, o, opts, od, _progress, interrupt=interrupt)
+                result, summary, br = run_session(bus, o, opts, od, _progress, source,
+                                                  interrupt=interrupt)
             finally:
                 bus.shutdown()
     except (can.CanError, OSError) as exc:
@@ -184,9 +235,16 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
         sys.exit(1)
     finally:
         signal.signal(signal.SIGINT, previous)
+        if log is not None:
+            log.close()
     err = br.planner_error
     if isinstance(err, MsicError):
         click.echo(f"error: {err}", err=True)
+        if summary.stop_reason:
+            click.echo(f"stopped at tick {summary.stopped_at_tick} (the drive was brought to "
+                       "rest); no table written" if not result.table_summary else
+                       f"stopped at tick {summary.stopped_at_tick} (the drive was brought to "
+                       f"rest); the table {table} was written", err=True)
         sys.exit(2)
     if err is not None and not summary.stop_reason:
         raise err
@@ -232,13 +290,20 @@ def _text(j: dict) -> str:
         lines.append(f"table: {j['table']}")
     b, a, r = j["residual_before"], j["residual_after"], j["reduction"]
     if b and a and r:
-        for k, unit in (("theta", "rad"), ("eta", "m")):
+        for k in j["record"]["signals"]:
+            unit = {"theta": " rad", "eta": " m"}.get(k, "")
             if k in b:
-                lines.append(f"residual {k}: {b[k]:.4g} {unit} after the excitation, "
-                             f"{a[k]:.4g} {unit} after the shaped move ({r[k]:.1%} less)")
+                lines.append(f"residual {k}: {b[k]:.4g}{unit} after the excitation, "
+                             f"{a[k]:.4g}{unit} after the shaped move ({r[k]:.1%} less)")
     rest = j["rest_before_shaped"]
     if rest:
         lines.append("at rest before the shaped move: " + ", ".join(
-            f"{k} {rest[k]:.3g}" for k in ("theta", "eta") if k in rest))
+            f"{k} {rest[k]:.3g}" for k in j["record"]["signals"] if k in rest))
+    src = j.get("signal_source") or {}
+    if src.get("source") == "csv" and src.get("delay_s") is not None:
+        sd = src.get("delay_std_s")
+        lines.append(f"log {src['path']}: stream tick 0 at its t = {src['delay_s']:.4f} s"
+                     + (f" (+-{sd * 1e3:.2g} ms)" if sd is not None else "")
+                     + (f", {src['log_rate_hz']:.4g} Hz" if src.get("log_rate_hz") else ""))
     lines += [f"warning: {w}" for w in j["warnings"]]
     return "\n".join(lines)

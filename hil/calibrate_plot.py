@@ -34,7 +34,7 @@ def plot_calibration(result: Calibration, path: str | Path) -> None:
     if result.record is not None:
         t, y = result.record
         n = t.size
-        w = 2 * np.pi * np.fft.rfftfreq(16 * n, 1.0 / o.rate)
+        w = 2 * np.pi * np.fft.rfftfreq(16 * n, (t[-1] - t[0]) / max(n - 1, 1))
         for row, name in zip(y, names, strict=True):
             spec = np.abs(np.fft.rfft((row - row.mean()) * np.hanning(n), 16 * n))
             ax.semilogy(w, spec / spec.max(), label=f"{name} record")
@@ -58,8 +58,7 @@ def plot_calibration(result: Calibration, path: str | Path) -> None:
             tr = result.traces.get(what)
             if tr is None:
                 continue
-            tt = np.arange(tr.shape[1]) / o.rate
-            ax.plot(tt, tr[j], style, lw=1,
+            ax.plot(tr[0], tr[1][j], style, lw=1,
                     label=f"after the {'excitation' if what == 'before' else 'shaped move'}")
         what = SIGNALS.get(name, (0, f"object {name}, its units"))[1]
         ax.set_ylabel(what.split(" 0x")[0] + " (" + what.split(", ")[-1] + ")")

@@ -65,13 +65,19 @@ class Calibration:
     windows: dict[str, tuple[int, int]] = field(default_factory=dict)
     """Stream ticks (first, last) of each measured window: before, rest, after."""
     measured: dict[str, dict[str, float]] = field(default_factory=dict)
-    traces: dict[str, np.ndarray] = field(default_factory=dict)
+    traces: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    """Each window's (times from its first tick, s; signals (S, n))."""
     compute_s: float = 0.0
     refined: bool = False
     """The modes are the output-error fit's (the excitation known), not the free response's."""
+    source: Any = None
+    """Where the signals were read (:mod:`msic_hil.calibrate_sources`)."""
 
     @property
     def _win(self) -> int:
+        """Samples in the window after the shaped move (an external log's own count)."""
+        if "after" in self.traces:
+            return int(self.traces["after"][1].shape[1])
         a, b = self.windows.get("after", (0, 0))
         return b - a + 1
 
@@ -118,6 +124,7 @@ class Calibration:
             "noise_rms": None,
             "compute_s": self.compute_s,
             "warnings": self.warnings(),
+            "signal_source": None if self.source is None else self.source.to_json(),
         }
         if ident is not None:
             out["modes"] = ident.to_json()

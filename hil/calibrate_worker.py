@@ -21,7 +21,7 @@ READY = b"R"
 
 
 class DesignWorker:
-    """A child process running :func:`msic_hil.calibrate.design_from_record`.
+    """A child process running :func:`msic_hil.calibrate_design.design_from_record`.
 
     ``background``: at the lowest priority (nice 19), for a stream in real time; a stream
     in virtual time (the in-process drive, as fast as it answers) has no deadline, and a
@@ -95,7 +95,7 @@ def main() -> None:
     # imports alone are 20 s of CPU in the emulated guest, where they starved the stream)
     if hasattr(os, "nice") and "--foreground" not in sys.argv:
         os.nice(19)
-    from msic_hil.calibrate import design_from_record, warm_up
+    from msic_hil.calibrate_design import design_from_record, warm_up
 
     out = sys.stdout.buffer
     try:

@@ -50,6 +50,7 @@ from .drive_pdo import PdoEngine
 from .drive_resident import ResidentMover
 from .drive_sdo import check_write
 from .plant_stepper import ModalPlant
+from .sensor_log import SensorLog
 from .sensors import Sensors
 
 __all__ = ["RX_OBJECTS", "CanopenDrive", "DriveStats"]
@@ -125,6 +126,8 @@ class CanopenDrive:
         self.pdos = PdoEngine(self)
         self.resident = ResidentMover(self)
         self.sensors = Sensors(cfg, self.axis, lambda: self.sync_count)
+        self.loggers: list[SensorLog] = []
+        """External sensors' logs (:class:`~msic_hil.sensor_log.SensorLog`), fed each cycle."""
         self.axis.on_fault.append(self.emcy.on_fault)
         self._rx: dict[int, float] = {}
         self._fresh: set[int] = set()
@@ -374,6 +377,8 @@ class CanopenDrive:
                         target, rx[O.VELOCITY_OFFSET], self.own_clock)
         if int(rx[O.MODES]) == MODE_RESIDENT:
             self.resident.observe(*self.axis.outputs())
+        for log in self.loggers:
+            log.observe(self.axis.cycles, self.axis.period, self.axis.outputs())
         if before is State.FAULT and self.axis.state is not State.FAULT:
             self.emcy.reset()
 

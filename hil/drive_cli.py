@@ -23,6 +23,7 @@ from .cia402 import State
 from .drive import CanopenDrive
 from .drive_loop import run_drive
 from .plant_config import config_from_options, plant_options
+from .sensor_log import open_sensor_log
 from .sensors import noise_pair
 
 __all__ = ["ONCE_QUIET_S", "main"]
@@ -56,6 +57,16 @@ ONCE_QUIET_S = 1.0
                    "wall elevation (m) [none: exact].")
 @click.option("--noise-seed", type=int, default=0, show_default=True,
               help="Seed of the sensor noise.")
+@click.option("--sensor-log", default=None, type=click.Path(dir_okay=False),
+              help="Also log the crane as an external sensor would: a live CSV t,theta,eta on "
+                   "a clock of its own (for msic-hil calibrate --csv, or a drive with no sensor "
+                   "objects: --eds).")
+@click.option("--sensor-log-rate", type=float, default=250.0, show_default=True,
+              help="The sensor log's samples per second.")
+@click.option("--sensor-log-clock", type=float, default=None,
+              help="The sensor log's clock at the drive's first cycle, s [the Unix time].")
+@click.option("--sensor-log-noise", default=None, metavar="THETA,ETA",
+              help="The sensor log's white noise std, rad and m [none].")
 @click.option("--sync-timeout", type=float, default=0.1, show_default=True,
               help="Seconds without SYNC after which a moving drive runs on its own clock.")
 @click.option("--once", is_flag=True,
@@ -67,6 +78,8 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
          eds: str | None,
          rate: float, counts_per_m: float, a_max: float, v_max: float, watchdog: int,
          bandwidth: float | None, sensor_noise: str | None, noise_seed: int,
+         sensor_log: str | None, sensor_log_rate: float, sensor_log_clock: float | None,
+         sensor_log_noise: str | None,
          sync_timeout: float, once: bool, timeout: float | None,
          as_json: bool, crane: tuple[str, ...], n_slosh: int, zeta: str | None,
          freqs: str | None) -> None:
@@ -94,6 +107,10 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
             raise BusError("interface", interface, "a python-can interface (e.g. "
                               "--interface socketcan --channel vcan0) or python-can's "
                               "configuration naming one")
+        if sensor_log is not None:
+            drive.loggers.append(open_sensor_log(sensor_log, sensor_log_rate,
+                                                 sensor_log_clock, sensor_log_noise,
+                                                 noise_seed + 1))
     except MsicError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
@@ -109,6 +126,8 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
         bus = choice.open()
     except (can.CanError, OSError, ValueError) as exc:
         click.echo(f"error: cannot open {choice.description}: {exc}", err=True)
+        for log in node_.loggers:
+            log.close()
         sys.exit(1)
     click.echo(f"msic-drive node {node} on {choice.description} ({plant.source} plant, "
                f"{plant.freqs.size} modes; CANopen, EDS {eds or O.eds_path().name})", err=True)
@@ -137,6 +156,8 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
         stop.set()
         worker.join(timeout=2)
         bus.shutdown()
+    for log in node_.loggers:
+        log.close()
     summary = node_.summary()
     if as_json:
         click.echo(json.dumps(summary))

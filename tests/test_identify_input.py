@@ -133,7 +133,7 @@ def test_a_pair_closer_than_a_bin_keeps_an_interval_that_covers():
     for seed in range(20):
         rec = case.record(seed)
         ident = identify(rec, n_modes=None)
-        ref, refined = refine_identification(ident, rec.t, rec.signals, KICK)
+        ref, refined, _ = refine_identification(ident, rec.t, rec.signals, KICK)
         assert refined
         row = []
         for k in case.required:
@@ -150,9 +150,9 @@ def test_a_wrong_input_is_not_taken():
     rec = case.record(0)
     ident = identify(rec, n_modes=None)
     late = Profile(KICK.t + 0.04, KICK.a)
-    same, refined = refine_identification(ident, rec.t, rec.signals, late)
+    same, refined, _ = refine_identification(ident, rec.t, rec.signals, late)
     assert refined is False and same is ident
-    better, refined = refine_identification(ident, rec.t, rec.signals, KICK)
+    better, refined, _ = refine_identification(ident, rec.t, rec.signals, KICK)
     assert refined is True
     assert np.all(np.diff(better.freqs) > 0)
     assert np.all(better.freqs_std[:3] < ident.freqs_std[:3])

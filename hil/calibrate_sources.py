@@ -1,0 +1,190 @@
+"""Where ``msic-hil calibrate`` reads the load's motion: the drive's TPDOs, or an external log.
+
+Both answer the planner in stream time (tick ``k`` at ``k / rate`` s):
+
+- :class:`BusSource`: the sensor objects the drive sends each cycle (TPDO2, TPDO3),
+  one sample a tick, NaN where a frame was lost;
+- :class:`CsvSource`: an external sensor's live CSV (:class:`~msic_hil.csv_tail.CsvTail`)
+  on its own clock and rate.  Its delay (the log's time of stream tick 0) is not
+  known; :meth:`CsvSource.free_record` bounds it from when the log was read (the log
+  cannot be ahead of the drive, and trails it by at most ``lag_s``) and the design
+  worker finds it in those bounds (:func:`msic.plant.clock_align.align_clock`).
+  Until then no window can be read.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from msic.errors import InputError
+
+from .csv_tail import CsvTail
+from .cyclic import StreamStopped
+
+__all__ = ["BusSource", "CsvSource", "FreeRecord"]
+
+PRE_ROLL_S = 0.5
+"""Log seconds before the earliest possible start of the move kept in the fit's span: the
+load at rest there pins where the move began."""
+
+
+class FreeRecord:
+    """The free response after the excitation and the whole span from rest, as recorded."""
+
+    def __init__(self, t: np.ndarray, y: np.ndarray, span_t: np.ndarray, span_y: np.ndarray,
+                 delay_range: tuple[float, float] | None) -> None:
+        self.t, self.y = t, y
+        """Free response: times from its first sample, s; signals (S, n)."""
+        self.span_t, self.span_y = span_t, span_y
+        """The move and its free response: the source's clock (stream s, or the log's from
+        its first sample: a Unix time's digits would leave no room for a delay's steps)."""
+        self.delay_range = delay_range
+        """Bounds of the log's time of stream tick 0 on ``span_t``'s clock (None: the
+        stream's)."""
+
+
+class BusSource:
+    """The drive's sensor objects, sampled each tick (the stream's own clock)."""
+
+    kind = "drive"
+
+    def __init__(self, br: Any, names: tuple[str, ...], rate: float,
+                 wait: Any) -> None:
+        self.br, self.names, self.rate, self._wait = br, names, rate, wait
+
+    def window(self, first: int, last: int) -> tuple[np.ndarray, np.ndarray]:
+        """Stream ticks first..last: times (stream s) and signals (S, n), NaN where lost."""
+        self._wait(self.br, last)
+        ticks = np.arange(first, last + 1)
+        y = np.vstack([self.br.sensor(("swing", "slosh")[i], ticks)
+                       for i in range(len(self.names))])
+        return ticks / self.rate, y
+
+    def latest_tick(self) -> int:
+        """The last stream tick whose samples are in."""
+        br = self.br
+        return int(min(br.fb.last_cycle - (br.stream_cycle0 or 0), br.tick))
+
+    def free_record(self, K: int, n_rec: int) -> FreeRecord:
+        """Ticks K+1..K+n_rec (the free response) and 1..K+n_rec (the span, lost ones left
+        out).
+
+        Raises
+        ------
+        StreamStopped
+            A sample of the free response was lost.
+        """
+        _, y = self.window(K + 1, K + n_rec)
+        for n, row in zip(self.names, y, strict=True):
+            if not np.all(np.isfinite(row)):
+                raise StreamStopped(f"{int(np.sum(~np.isfinite(row)))} {n} samples of the "
+                                    "record were lost (bus errors): record again")
+        ts, ys = self.window(1, K + n_rec)
+        ok = np.all(np.isfinite(ys), axis=0)
+        return FreeRecord(np.arange(n_rec) / self.rate, y, ts[ok], ys[:, ok], None)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"source": self.kind}
+
+
+class CsvSource:
+    """An external sensor's live CSV log, its clock found from the data.
+
+    Parameters
+    ----------
+    tail : CsvTail
+    br : SegmentBridge
+    rate : float
+        Stream ticks per second.
+    lag_s : float
+        The most the log may trail the drive (its logger's write latency), s.
+    timeout : float
+        Seconds to wait for the log to reach a window's end.
+    """
+
+    kind = "csv"
+
+    def __init__(self, tail: CsvTail, br: Any, rate: float, lag_s: float,
+                 timeout: float) -> None:
+        self.tail, self.br, self.rate = tail, br, rate
+        self.names = tail.names
+        self.lag_s, self.timeout = lag_s, timeout
+        self.delay: float | None = None
+        """The log's time of stream tick 0, its own clock."""
+        self._t0 = 0.0                    # the log's first time: what its fits count from
+        self._d: float | None = None      # the delay from it
+        self.delay_std: float | None = None
+        self.delay_range: tuple[float, float] | None = None
+        self.contrast: float | None = None
+        self.log_rate: float | None = None
+
+    def _read_until(self, t_log: float) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            return self.tail.wait_until(t_log, self.timeout)
+        except TimeoutError as exc:
+            raise StreamStopped(str(exc)) from None
+
+    def aligned(self, delay: float, std: float | None, contrast: float) -> None:
+        """The design worker's delay (on :class:`FreeRecord`'s clock), its error, contrast."""
+        self._d, self.delay_std, self.contrast = delay, std, contrast
+        self.delay = self._t0 + delay
+
+    def window(self, first: int, last: int) -> tuple[np.ndarray, np.ndarray]:
+        """The log's samples within stream ticks first..last, times on the stream's clock."""
+        if self._d is None:
+            raise RuntimeError("the log's clock is not aligned yet")
+        t, y = self._read_until(self._t0 + self._d + last / self.rate)
+        ts = (t - self._t0) - self._d
+        m = (ts >= first / self.rate - 1e-9) & (ts <= last / self.rate + 1e-9)
+        return ts[m], y[:, m]
+
+    def latest_tick(self) -> int:
+        if self._d is None:
+            raise RuntimeError("the log's clock is not aligned yet")
+        t, _ = self.tail.read()
+        return int(min(math.floor(((t[-1] - self._t0) - self._d) * self.rate + 1e-9),
+                       self.br.tick))
+
+    def free_record(self, K: int, n_rec: int) -> FreeRecord:
+        """The log's free response after the excitation, the span from before it, and the
+        bounds of the delay, from the log as it stands once the drive is past the record.
+
+        Raises
+        ------
+        StreamStopped
+            The log has no samples, or too few after the latest the excitation could
+            have ended.
+        """
+        before = self.br.tick
+        t, y = self.tail.read()
+        after = self.br.tick
+        if t.size < 16:
+            raise StreamStopped(f"the CSV log {self.tail.path} has {t.size} samples after the "
+                                "excitation and its record: is the logger writing?")
+        self._t0 = float(t[0])
+        t = t - self._t0
+        # the log is never ahead of the drive: its last sample is at a stream tick <= now;
+        # and never behind it by more than lag_s
+        lo = t[-1] - (after + 2) / self.rate
+        hi = t[-1] - before / self.rate + self.lag_s
+        self.delay_range = (float(lo + self._t0), float(hi + self._t0))
+        self.log_rate = float((t.size - 1) / (t[-1] - t[0])) if t[-1] > t[0] else None
+        free = t >= hi + K / self.rate
+        length = float(t[-1] - hi - K / self.rate)
+        if np.sum(free) < 16 or length < 0.5 * n_rec / self.rate:
+            raise InputError("csv-lag", f"{self.lag_s:g} s", "a latency that leaves at least "
+                             f"half the record ({0.5 * n_rec / self.rate:g} s) of free "
+                             f"response in the log (it leaves {max(length, 0):.3g} s)",
+                             "record longer (--record) or bound the logger's latency tighter")
+        span = t >= lo - PRE_ROLL_S
+        tf = t[free]
+        return FreeRecord(tf - tf[0], y[:, free], t[span], y[:, span], (float(lo), float(hi)))
+
+    def to_json(self) -> dict[str, Any]:
+        return {"source": self.kind, "path": str(self.tail.path), "columns": list(self.names),
+                "delay_s": self.delay, "delay_std_s": self.delay_std,
+                "delay_range_s": None if self.delay_range is None else list(self.delay_range),
+                "contrast": self.contrast, "log_rate_hz": self.log_rate}
