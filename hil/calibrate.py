@@ -112,6 +112,28 @@ def _figures(t: np.ndarray, y: np.ndarray, names: tuple[str, ...], what: str,
     return out
 
 
+HISTORY_MIN_SHARE = 0.9
+"""Position actual stands for the axis' motion when at least this share of the ticks have
+it (lost TPDO1 frames interpolated); else the targets do."""
+
+
+def _history(br: SegmentBridge, o: CalibrateOptions) -> tuple[Any, str]:
+    """The axis' motion from stream tick 0 as the drive reported it (0x6064 in TPDO1, through
+    the last tick it has reported), or as commanded where it reported too little.
+
+    A drive's position loop lags its targets (following error): the load moves with the
+    axis, so the fits that take the motion as known take it from the drive.
+    """
+    cmd = np.asarray(br.targets[:], dtype=float)
+    act = br.actual(np.arange(cmd.size))
+    known = np.flatnonzero(np.isfinite(act))
+    if known.size >= HISTORY_MIN_SHARE * cmd.size and known.size >= 2:
+        last = int(known[-1])
+        filled = np.interp(np.arange(last + 1), known, act[known])
+        return axis_profile(filled, o.counts_per_m, o.rate), "position actual 0x6064"
+    return axis_profile(cmd, o.counts_per_m, o.rate), "targets"
+
+
 def _add_when_ready(br: SegmentBridge, o: CalibrateOptions, build: Any) -> tuple[int, Any]:
     """Add the segment ``build(start_tick)`` returns, at a start tick still ahead of the stream."""
     lead = max(int(o.margin_s * o.rate), 1)
@@ -170,9 +192,9 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         t0 = time.perf_counter()
         fr = src.free_record(K, n_rec)
         result.record = (fr.t, fr.y)
-        # every target so far: on the stream's clock the span ends at K + n_rec, a log's may
-        # run on (the axis held still since)
-        history = axis_profile(np.asarray(br.targets[:]), o.counts_per_m, rate)
+        # the axis' motion so far: on the stream's clock the span ends at K + n_rec, a log's
+        # may run on (the axis held still since)
+        history, result.history = _history(br, o)
         # the heavy part in another process: in this one it would hold the interpreter from
         # the stream thread for seconds (the drive's watchdog counts SYNCs without a target)
         ident, keep, choice, text, summary, result.refined, clock = br_pool.run(

@@ -99,6 +99,9 @@ __all__ = ["calibrate_cmd"]
               help="In-process drive: its own acceleration limit, m/s^2.")
 @click.option("--drive-v-max", type=float, default=DriveConfig.v_max, show_default=True,
               help="In-process drive: its own velocity limit, m/s.")
+@click.option("--drive-bandwidth", type=float, default=None,
+              help="In-process drive: its position loop's bandwidth, rad/s [ideal following]: "
+                   "the axis then lags its targets, as a real drive's does.")
 @click.option("--drive-sensor-noise", default=None, metavar="THETA,ETA",
               help="In-process drive: white noise of its sensors, std rad and m [none].")
 @click.option("--drive-sensor-log", default=None, type=click.Path(dir_okay=False),
@@ -121,7 +124,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                   robust: str,
                   max_modes: int, table: str, plot_path: str | None,
                   sync_period: float | None, response_timeout: float,
-                  drive_a_max: float, drive_v_max: float, drive_sensor_noise: str | None,
+                  drive_a_max: float, drive_v_max: float, drive_bandwidth: float | None,
+                  drive_sensor_noise: str | None,
                   drive_sensor_log: str | None, drive_sensor_log_rate: float,
                   drive_sensor_log_clock: float | None, drive_sensor_log_noise: str | None,
                   as_json: bool,
@@ -202,6 +206,7 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                              ramp_timeout_s=max(30.0, 6 * response_timeout))
         drive_cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m,
                                 a_max=drive_a_max, v_max=drive_v_max,
+                                bandwidth=drive_bandwidth,
                                 sensor_noise=noise_pair(drive_sensor_noise))
     except MsicError as exc:
         if log is not None:

@@ -72,6 +72,8 @@ class Calibration:
     """The modes are the output-error fit's (the excitation known), not the free response's."""
     source: Any = None
     """Where the signals were read (:mod:`msic_hil.calibrate_sources`)."""
+    history: str | None = None
+    """What the fits took as the axis' motion: ``position actual 0x6064`` or ``targets``."""
 
     @property
     def _win(self) -> int:
@@ -114,7 +116,8 @@ class Calibration:
         out: dict[str, Any] = {
             "excitation": {"name": o.excitation, "ticks": self.excitation_ticks,
                            "distance_m": o.distance, "a_max": o.a_max, "v_max": o.v_max},
-            "record": {"seconds": o.record_s, "rate_hz": o.rate, "signals": list(o.signals)},
+            "record": {"seconds": o.record_s, "rate_hz": o.rate, "signals": list(o.signals),
+                       "history": self.history},
             "modes": None, "uncertainty": None, "design": None,
             "table": o.table if self.table_summary else None,
             "residual_before": self.measured.get("before"),

@@ -50,6 +50,8 @@ class Feedback:
         self._cur: int | None = None
         self.swing: dict[int, float] = {}
         self.slosh: dict[int, float] = {}
+        self.positions: dict[int, int] = {}
+        """Position actual (0x6064, counts) by cycle: the axis' motion as the drive made it."""
         self.fault_reason = Reason.NONE
         self.fault_cycle: int | None = None
         self.emcy: list[tuple[int, int, int]] = []
@@ -91,6 +93,7 @@ class Feedback:
             if cycle > self.last_cycle + 1 and self.last_cycle >= 0:
                 self.lost += cycle - self.last_cycle - 1
             self.statusword, self.position = sw, pos
+            self.positions[cycle] = pos
             self.operational, self.nmt_state = True, 5   # TPDOs only come in operational
             self.last_cycle = max(self.last_cycle, cycle)
             self._cur = cycle

@@ -106,6 +106,12 @@ class SegmentBridge(Bridge):
         c0 = self.stream_cycle0 or 0
         return np.array([into.get(int(k) + c0, np.nan) for k in ticks])
 
+    def actual(self, ticks: np.ndarray) -> np.ndarray:
+        """Position actual (0x6064, counts) at stream ticks; NaN where its TPDO1 was lost."""
+        c0 = self.stream_cycle0 or 0
+        got = self.fb.positions
+        return np.array([got.get(int(k) + c0, np.nan) for k in ticks], dtype=float)
+
     # ---- the stream ----------------------------------------------------------------
     def _target(self, tick: int) -> int:
         with self._lock:

@@ -235,3 +235,35 @@ def test_a_session_that_misses_a_mode_says_so_and_exits_1(tmp_path):
     assert j["verified"] is False and min(j["design"]["freqs"]) > 5
     assert j["reduction"]["theta_fit_rms"] < 0.5
     assert "not verified" in res.stderr and (tmp_path / "t.h").exists()
+
+
+@pytest.mark.parametrize("history", ["position actual", "targets"])
+def test_a_lagging_drive_is_fitted_on_its_position_actual(history, tmp_path, monkeypatch):
+    """The in-process drive's position loop at 100 rad/s: the axis lags its targets by ~10 ms,
+    and the load moves with the axis.  The fits take its motion from 0x6064 (TPDO1): the
+    output-error fit is taken and every designed mode is near the truth (1.5 u90).  Told
+    the targets instead (the motion commanded), the residual check refuses that fit."""
+    import msic_hil.calibrate as cal
+    from msic_hil.residual import axis_profile
+
+    if history == "targets":
+        monkeypatch.setattr(cal, "_history", lambda br, o: (axis_profile(
+            np.asarray(br.targets[:], float), o.counts_per_m, o.rate), "targets"))
+    res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--drive-bandwidth", "100",
+                                    "--crane", "h=0.035", "--crane", "l=0.31",
+                                    "--drive-sensor-noise", "0.001,0.0003",
+                                    "-o", str(tmp_path / "t.h"), "--json"])
+    assert res.exit_code == 0, res.output
+    j = json.loads(res.stdout)
+    if history == "targets":
+        assert j["record"]["history"] == "targets"
+        assert j["uncertainty"]["fit"] == "free-response"
+        return
+    assert j["record"]["history"] == "position actual 0x6064"
+    assert j["uncertainty"]["fit"] == "output-error"
+    truth = modal_model(CraneParams().with_(h=0.035, l=0.31), 6).freqs
+    for i in j["design"]["modes_used"]:
+        f, u = j["modes"]["freqs"][i], j["uncertainty"]["freqs_90_rad_s"][i]
+        # (measured over 6 runs: at most 0.8 u90; the noise realization follows the timing)
+        assert np.min(np.abs(truth - f)) < 1.5 * u, (f, u, truth)
+    assert j["reduction"]["eta_fit_rms"] >= 0.85 and j["reduction"]["theta_fit_rms"] >= 0.85
