@@ -93,6 +93,9 @@ __all__ = ["calibrate_cmd"]
               help="Wall seconds between SYNCs [the rate's period; the in-process drive: as "
                    "fast as it answers]. Longer slows the session for slow hosts: the virtual "
                    "drive steps its own period per SYNC; a real drive needs the rate's.")
+@click.option("--velocity-ff", is_flag=True,
+              help="Also send the velocity feed-forward (0x60B1) with each target: a drive's "
+                   "position loop then does not lag the moves.")
 @click.option("--response-timeout", type=float, default=5.0, show_default=True,
               help="Seconds to wait for the drive's answers.")
 @click.option("--drive-a-max", type=float, default=DriveConfig.a_max, show_default=True,
@@ -123,7 +126,7 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                   csv_time: str, csv_lag: float, fmin: float, fmax: float,
                   robust: str,
                   max_modes: int, table: str, plot_path: str | None,
-                  sync_period: float | None, response_timeout: float,
+                  sync_period: float | None, velocity_ff: bool, response_timeout: float,
                   drive_a_max: float, drive_v_max: float, drive_bandwidth: float | None,
                   drive_sensor_noise: str | None,
                   drive_sensor_log: str | None, drive_sensor_log_rate: float,
@@ -201,6 +204,7 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                              speedup=(1.0 / rate) / sync_period if sync_period
                              else float("inf") if choice.embedded else 1.0,
                              bitrate=float(choice.bitrate or DEFAULT_BITRATE),
+                             velocity_ff=velocity_ff,
                              handshake_timeout_s=response_timeout,
                              feedback_timeout_s=response_timeout,
                              ramp_timeout_s=max(30.0, 6 * response_timeout))

@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from msic.studies.calibration import choose_design, select_modes
+from msic.studies.calibration import design_for_modes
+from msic.studies.excitation import excitation
 
 from .calibrate_result import CalibrateOptions
 
@@ -49,11 +50,12 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
 
     Returns
     -------
-    (Identification, ndarray, DesignChoice, str, dict, bool, tuple or None)
+    (Identification, ndarray, DesignChoice, str, dict, bool, tuple or None, ndarray)
         The modes, the indices designed for, the choice, the header's text and summary,
-        whether the output-error fit refined the modes, and with ``delay_range`` the
-        delay, its standard error (None if the refined fit was not taken) and the
-        alignment's contrast.
+        whether the output-error fit refined the modes, with ``delay_range`` the delay,
+        its standard error (None if the refined fit was not taken) and the alignment's
+        contrast; and each signal's predicted reduction
+        (:func:`msic.studies.calibration.design_for_modes`).
 
     Raises
     ------
@@ -78,17 +80,19 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
         if delay is not None:
             clock = (fit.delay, fit.delay_std, contrast) if refined else (delay, None, contrast)
             _check_log_fit(ident, fit, span[1])
-    keep = select_modes(ident.amplitudes, o.min_share, o.max_modes)
-    w = ident.freqs[keep]
-    z = np.clip(ident.zetas[keep], 0.0, 0.99)     # an undamped mode fits zeta ~ +-1e-9
-    u = U90 * ident.freqs_std[keep] / w
-    u = np.where(np.isfinite(u), u, 0.5)           # no estimate: assume it poorly known
-    choice = choose_design(w, z, u, o.a_max, o.v_max, o.distance, o.tol, o.robust)
+    z_all = np.clip(ident.zetas, 0.0, 0.99)        # an undamped mode fits zeta ~ +-1e-9
+    u_all = U90 * ident.freqs_std / ident.freqs
+    u_all = np.where(np.isfinite(u_all), u_all, 0.5)   # no estimate: assume it poorly known
+    keep, choice, predicted = design_for_modes(
+        ident.amplitudes, ident.freqs, z_all, u_all,
+        excitation(o.excitation, o.a_max, o.v_max, o.distance, o.rate), o.a_max, o.v_max,
+        o.distance, o.tol, o.robust, o.min_share, o.max_modes)
+    w, z = ident.freqs[keep], z_all[keep]
     gen = generate(TableSpec(rate=int(o.rate), freqs=tuple(w), zetas=tuple(z),
                              a_max=o.a_max, v_max=o.v_max, distance=o.distance,
                              robust=choice.robust, band=choice.band,
                              counts_per_m=o.counts_per_m))
-    return ident, keep, choice, gen.text, gen.summary, refined, clock
+    return ident, keep, choice, gen.text, gen.summary, refined, clock, predicted
 
 
 MIN_CONTRAST = 4.0

@@ -72,6 +72,8 @@ class Calibration:
     """The modes are the output-error fit's (the excitation known), not the free response's."""
     source: Any = None
     """Where the signals were read (:mod:`msic_hil.calibrate_sources`)."""
+    predicted: np.ndarray | None = None
+    """Each signal's reduction the design predicts (the identified modes' residual)."""
     history: str | None = None
     """What the fits took as the axis' motion: ``position actual 0x6064`` or ``targets``."""
 
@@ -149,6 +151,9 @@ class Calibration:
                              "insensitive_ranges": {k: [list(r) for r in v]
                                                     for k, v in ch.ranges.items()},
                              "times": ch.times, "cancel_ticks": self.cancel_ticks,
+                             "predicted_reduction": None if self.predicted is None else
+                             dict(zip(o.signals, np.asarray(self.predicted).tolist(),
+                                      strict=True)),
                              "state_observed_at_tick": self.observed_at}
         b, a = self.measured.get("before"), self.measured.get("after")
         if b and a:

@@ -143,7 +143,12 @@ class SegmentBridge(Bridge):
                     break
                 tick = self.n - self.stream_cycle0
                 target = self._target(tick)
-                self.cycle(cia402.ENABLE_OPERATION, target + self.offset)
+                # the velocity feed-forward (0x60B1): the target's last difference, so that a
+                # drive's position loop does not lag the move
+                ff = (target - self.targets[-1]) * self.table.rate \
+                    if self.opt.velocity_ff and self.targets else 0.0 if self.opt.velocity_ff \
+                    else None
+                self.cycle(cia402.ENABLE_OPERATION, target + self.offset, ff)
                 # a kernel-SYNC cycle skipped inside cycle() is held by the drive
                 while len(self.targets) < self.n - self.stream_cycle0:
                     self.targets.append(target)

@@ -86,6 +86,42 @@ def test_select_modes_keeps_the_strong_ones():
         select_modes(amp, 0.02, max_modes=0)
 
 
+def _lsim_amplitude(profile, w: float) -> float:
+    """The free oscillation (zeta 0, p = 1) a profile leaves, by scipy.signal.lsim on 0.1 ms."""
+    from scipy import signal
+
+    grid = np.arange(0.0, profile.t[-1] + 0.2, 1e-4)
+    _, q, x = signal.lsim(signal.lti([1.0], [1.0, 0.0, w * w]), profile.accel(grid), grid)
+    qd = x[-1, 0]          # the state is (q', q) for 1 / (s^2 + w^2)
+    return float(np.hypot(q[-1], qd / w))
+
+
+def test_a_left_out_mode_the_design_would_excite_is_designed_for():
+    """A crane's modes after the trapezoid excitation (a noisy session's identification):
+    the third carries 1.9 % of eta's strongest, under the 2 % share, the fourth 2.3 %.  The
+    move designed for the other three leaves ~7x the third's excitation residual (checked
+    here by lsim): predicted 87 % reduction in eta, so it is designed for too."""
+    from msic.studies.calibration import design_for_modes, left_ratio
+    from msic.studies.excitation import excitation
+
+    w = np.array([4.9319, 7.7383, 18.1025, 24.6179])
+    z = np.zeros(4)
+    amp = np.array([[0.0589, 0.00582, 2.4e-5, 4.1e-5], [0.00095, 0.00534, 0.0001, 0.000123]])
+    u = np.array([4e-5, 2e-4, 3e-3, 2e-3])
+    exc = excitation("trapezoid", 1.0, 0.4, 1.5, 100.0)
+    assert select_modes(amp).tolist() == [0, 1, 3]
+    without = choose_design(w[[0, 1, 3]], z[[0, 1, 3]], u[[0, 1, 3]], 1.0, 0.4, 1.5)
+    ratio = left_ratio(without.move, exc, w, z)
+    expect = _lsim_amplitude(without.move.profile, w[2]) / _lsim_amplitude(exc, w[2])
+    assert ratio[2] == pytest.approx(expect, rel=2e-3) and ratio[2] > 5
+    keep, choice, predicted = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5)
+    assert keep.tolist() == [0, 1, 2, 3] and np.all(predicted >= 0.95)
+    assert choice.freqs.tolist() == w.tolist()
+    # capped by max_modes: the three strongest stand, and the prediction says what is left
+    keep, _, predicted = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5, max_modes=3)
+    assert keep.tolist() == [0, 1, 3] and predicted[1] < 0.9
+
+
 def test_chirp_within_limits_and_at_rest():
     p = chirp(1.0, 0.4, RATE)
     assert p.a_peak <= 1.0 + 1e-12 and np.max(np.abs(p.v_edges)) <= 0.4 + 1e-12
@@ -237,12 +273,15 @@ def test_a_session_that_misses_a_mode_says_so_and_exits_1(tmp_path):
     assert "not verified" in res.stderr and (tmp_path / "t.h").exists()
 
 
-@pytest.mark.parametrize("history", ["position actual", "targets"])
-def test_a_lagging_drive_is_fitted_on_its_position_actual(history, tmp_path, monkeypatch):
+@pytest.mark.parametrize("history, ff", [("position actual", False), ("targets", False),
+                                         ("position actual", True)])
+def test_a_lagging_drive_is_fitted_on_its_position_actual(history, ff, tmp_path, monkeypatch):
     """The in-process drive's position loop at 100 rad/s: the axis lags its targets by ~10 ms,
     and the load moves with the axis.  The fits take its motion from 0x6064 (TPDO1): the
     output-error fit is taken and every designed mode is near the truth (1.5 u90).  Told
-    the targets instead (the motion commanded), the residual check refuses that fit."""
+    the targets instead (the motion commanded), the residual check refuses that fit.  The
+    moves themselves go through the loop too: the velocity feed-forward (0x60B1) takes most
+    of its lag out of them."""
     import msic_hil.calibrate as cal
     from msic_hil.residual import axis_profile
 
@@ -252,7 +291,8 @@ def test_a_lagging_drive_is_fitted_on_its_position_actual(history, tmp_path, mon
     res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--drive-bandwidth", "100",
                                     "--crane", "h=0.035", "--crane", "l=0.31",
                                     "--drive-sensor-noise", "0.001,0.0003",
-                                    "-o", str(tmp_path / "t.h"), "--json"])
+                                    "-o", str(tmp_path / "t.h"), "--json"]
+                             + (["--velocity-ff"] if ff else []))
     assert res.exit_code == 0, res.output
     j = json.loads(res.stdout)
     if history == "targets":
@@ -264,8 +304,9 @@ def test_a_lagging_drive_is_fitted_on_its_position_actual(history, tmp_path, mon
     truth = modal_model(CraneParams().with_(h=0.035, l=0.31), 6).freqs
     for i in j["design"]["modes_used"]:
         f, u = j["modes"]["freqs"][i], j["uncertainty"]["freqs_90_rad_s"][i]
-        # (measured over 6 runs: at most 0.8 u90; the noise realization follows the timing)
+        # (measured over 18 runs: at most 0.8 u90; the noise realization follows the timing)
         assert np.min(np.abs(truth - f)) < 1.5 * u, (f, u, truth)
-    # the moves themselves go through the lagging loop, which the table does not model: the
-    # reduction is less than with ideal following (measured 0.77-0.96 in eta over 18 runs)
-    assert j["verified"] is True
+    # measured over 6-8 runs each: eta 0.92-0.95 / theta 0.97 without, 0.94-0.98 / 0.995 with
+    assert j["reduction"]["eta_fit_rms"] >= 0.85 and j["reduction"]["theta_fit_rms"] >= 0.85
+    if ff:
+        assert j["reduction"]["theta_fit_rms"] >= 0.985

@@ -10,7 +10,13 @@ for each candidate's fastest move:
 1. the modes designed for: those carrying at least ``min_share`` of the
    strongest mode's amplitude in some signal (the paper designs for the swing and
    the first sloshing modes; a mode a sensor barely sees adds steps and time
-   for nothing), at most ``max_modes``, the strongest kept;
+   for nothing), at most ``max_modes``, the strongest kept; then every mode
+   left out is checked against the move designed without it: its residual after
+   that move is predicted from what the excitation left of it (Eq. 4-5, p = 1
+   both: the ratio needs no gain), and while some signal's predicted reduction
+   is below :data:`PREDICTED_REDUCTION` the mode contributing most is added (a
+   weak mode after the excitation can be a strong one after a move whose steps
+   happen to excite it: seen, 12x, in a crane's third mode);
 2. the variant: the first of ZV (Eq. 6-7), ZVD (Eq. 12-13) and EI (section
    4.4.2, its band the uncertainty itself) whose insensitive range covers
    every designed mode's interval ``w (1 +- u)``; ZV is the fastest, so it is
@@ -24,13 +30,20 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
+from msic.core.modal import modal_state
 from msic.core.move import Move, plan_move
+from msic.core.profile import Profile
 from msic.core.robust import ROBUST_VARIANTS, insensitive_range
 from msic.errors import DesignError, check_choice
 from msic.io.spec import DesignSpec
 from msic.types import FloatArray
 
-__all__ = ["DesignChoice", "EI_MIN_BAND", "choose_design", "select_modes"]
+__all__ = ["DesignChoice", "EI_MIN_BAND", "PREDICTED_REDUCTION", "choose_design",
+           "design_for_modes", "left_ratio", "select_modes"]
+
+PREDICTED_REDUCTION = 0.95
+"""Modes left out are added while the design's predicted reduction in some signal is below
+this (the paper's Table 2 asks 85 %: the margin is for what the prediction leaves out)."""
 
 EI_MIN_BAND = 0.05
 """EI's band is never narrower than +-5 %: closer virtual frequencies make a near-singular
@@ -153,3 +166,74 @@ def choose_design(freqs: ArrayLike, zetas: ArrayLike, uncertainty: ArrayLike, a_
         reason = (f"no variant's {tol:.0%} insensitive range covers +-{worst:.3%}: EI over it "
                   "is the most robust tried; identify on a longer or cleaner record")
     return DesignChoice(name, bands[name], move, w, z, u, ranges, times, reason)
+
+
+def left_ratio(move: Move, excitation: Profile, freqs: ArrayLike,
+               zetas: ArrayLike) -> FloatArray:
+    """Per mode: the free oscillation ``move`` leaves over what ``excitation`` left (p = 1).
+
+    Parameters
+    ----------
+    move : Move
+        The designed move (from rest; the whole move).
+    excitation : Profile
+        The excitation (from rest).
+    freqs, zetas : array_like
+        Every identified mode, rad/s, damping ratios.
+
+    Returns
+    -------
+    ndarray
+        Amplitude ratios (0 where the excitation left nothing: nothing to scale).
+    """
+    a = move.state_after(freqs, zetas).amplitude
+    b = modal_state(excitation, freqs, zetas).amplitude
+    return np.where(b > 0, a / np.where(b > 0, b, 1.0), 0.0)
+
+
+def design_for_modes(amplitudes: ArrayLike, freqs: ArrayLike, zetas: ArrayLike,
+                     uncertainty: ArrayLike, excitation: Profile, a_max: float, v_max: float,
+                     distance: float, tol: float = 0.05, robust: str | None = None,
+                     min_share: float = 0.02, max_modes: int = 4
+                     ) -> tuple[np.ndarray, DesignChoice, FloatArray]:
+    """The modes to design for and the design: :func:`select_modes`, then the modes a design
+    without them would leave too much of (the module docstring, step 1).
+
+    Parameters
+    ----------
+    amplitudes : array_like
+        (signals, modes): each mode's amplitude in each signal after the excitation.
+    freqs, zetas, uncertainty : array_like
+        Every mode's frequency (rad/s), damping ratio and relative half-width.
+    excitation : Profile
+        The move that left ``amplitudes``.
+    a_max, v_max, distance, tol, robust
+        As :func:`choose_design`.
+    min_share, max_modes
+        As :func:`select_modes` (``max_modes`` caps the additions too).
+
+    Returns
+    -------
+    (ndarray, DesignChoice, ndarray)
+        The modes designed for, the choice, and each signal's predicted reduction of the
+        modes' residual (1 - after / after the excitation, in rms over the modes).
+
+    Raises
+    ------
+    DesignError
+        As :func:`select_modes` and :func:`choose_design`.
+    """
+    amp = np.atleast_2d(np.asarray(amplitudes, dtype=float))
+    w, z = np.asarray(freqs, dtype=float), np.asarray(zetas, dtype=float)
+    u = np.asarray(uncertainty, dtype=float)
+    keep = select_modes(amp, min_share, max_modes)
+    before = np.sqrt(np.sum(amp**2, axis=1))
+    while True:
+        choice = choose_design(w[keep], z[keep], u[keep], a_max, v_max, distance, tol, robust)
+        part = amp * left_ratio(choice.move, excitation, w, z)[None, :]
+        red = 1.0 - np.sqrt(np.sum(part**2, axis=1)) / np.where(before > 0, before, 1.0)
+        out = np.setdiff1d(np.arange(w.size), keep)
+        if np.min(red) >= PREDICTED_REDUCTION or keep.size >= max_modes or out.size == 0:
+            return keep, choice, red
+        worst = int(np.argmin(red))
+        keep = np.sort(np.append(keep, out[np.argmax(part[worst, out])]))
