@@ -71,6 +71,21 @@ def test_calibrate_from_an_external_log_on_its_own_clock(seed, tmp_path):
     assert t[-1] > src["delay_s"] + j["stream"]["ticks_streamed"] / 100 - 0.05
 
 
+def test_a_plain_cia402_drive_is_calibrated_from_the_log(tmp_path):
+    """The user's case: a vendor's plain CiA 402 drive (an EDS without the sensor objects and
+    the SYNC counter), refused without a signal, calibrated from the external log."""
+    from msic_hil.testing import plain_eds
+
+    eds, log = plain_eds(tmp_path / "p.eds"), tmp_path / "log.csv"
+    res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--eds", str(eds),
+                                    "--crane", "h=0.05", "--crane", "l=0.4", *_log_args(log),
+                                    "-o", str(tmp_path / "t.h"), "--json"])
+    assert res.exit_code == 0, res.output
+    j = json.loads(res.stdout)
+    assert j["signal_source"]["source"] == "csv" and j["verified"] is True
+    assert j["reduction"]["eta_fit_rms"] >= 0.85 and j["reduction"]["theta_fit_rms"] >= 0.85
+
+
 @pytest.mark.parametrize("swinging, message", [
     (True, "error: csv="),                 # a response, but not to this session's moves
     (False, "error: record=no oscillation found"),            # noise alone
