@@ -120,6 +120,8 @@ class CsvSource:
         self.delay_range: tuple[float, float] | None = None
         self.contrast: float | None = None
         self.log_rate: float | None = None
+        self.resampled = False
+        """The free response was put on a uniform grid (the log's stamps are irregular)."""
 
     def _read_until(self, t_log: float) -> tuple[np.ndarray, np.ndarray]:
         try:
@@ -180,11 +182,28 @@ class CsvSource:
                              f"response in the log (it leaves {max(length, 0):.3g} s)",
                              "record longer (--record) or bound the logger's latency tighter")
         span = t >= lo - PRE_ROLL_S
-        tf = t[free]
-        return FreeRecord(tf - tf[0], y[:, free], t[span], y[:, span], (float(lo), float(hi)))
+        tf, yf = _uniform(t[free], y[:, free])
+        self.resampled = tf.size != int(np.sum(free)) or not np.array_equal(tf, t[free])
+        # the fits that take the motion as known use the log's own instants (span)
+        return FreeRecord(tf - tf[0], yf, t[span], y[:, span], (float(lo), float(hi)))
 
     def to_json(self) -> dict[str, Any]:
         return {"source": self.kind, "path": str(self.tail.path), "columns": list(self.names),
                 "delay_s": self.delay, "delay_std_s": self.delay_std,
                 "delay_range_s": None if self.delay_range is None else list(self.delay_range),
-                "contrast": self.contrast, "log_rate_hz": self.log_rate}
+                "contrast": self.contrast, "log_rate_hz": self.log_rate,
+                "resampled": self.resampled}
+
+
+def _uniform(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The samples as they are where their stamps are uniform (as ``make_record`` requires),
+    else linearly interpolated onto a uniform grid of their mean spacing (an operating
+    system's logger samples late by varying amounts)."""
+    from msic.plant.record import UNIFORM_TOL
+
+    d = np.diff(t)
+    dt = (t[-1] - t[0]) / max(t.size - 1, 1)
+    if t.size < 2 or np.max(np.abs(d - dt)) <= 0.5 * UNIFORM_TOL * dt:
+        return t, y
+    grid = t[0] + np.arange(t.size) * dt
+    return grid, np.vstack([np.interp(grid, t, row) for row in y])

@@ -11,6 +11,9 @@ and appends ``t,theta,eta`` lines, flushed every ``flush_s`` of its clock.
 
 Its clock reads ``clock0 + (1 + drift_ppm 1e-6) c T`` after the drive's cycle
 ``c`` (period ``T``): what ``msic-hil calibrate --csv`` must find out itself.
+With ``jitter`` its samples are taken late by up to that fraction of a period
+(a logger polled by an operating system), each stamped with its true instant:
+irregular, as real logs are.
 """
 
 from __future__ import annotations
@@ -45,6 +48,9 @@ class SensorLog:
         Its clock's rate error against the drive's, parts per million.
     flush_s : float
         Logger seconds between flushes (the log's latency).
+    jitter : float
+        Each sample late by a fraction of a period in [0, jitter) (a fixed hash of its
+        index: reproducible), 0 <= jitter < 1.
 
     Raises
     ------
@@ -54,13 +60,16 @@ class SensorLog:
 
     def __init__(self, path: str | Path, rate: float = 250.0, clock0: float = 0.0,
                  noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
-                 drift_ppm: float = 0.0, flush_s: float = 0.02) -> None:
+                 drift_ppm: float = 0.0, flush_s: float = 0.02, jitter: float = 0.0) -> None:
         self.rate = check_positive("sensor-log-rate", rate, "Hz")
         check_positive("flush_s", flush_s, "s")
         if not math.isfinite(clock0):
             raise InputError("sensor-log-clock", clock0, "a finite clock reading, s")
         if not (math.isfinite(drift_ppm) and abs(drift_ppm) < 1e4):
             raise InputError("drift_ppm", drift_ppm, "|drift| below 10000 ppm")
+        if not 0 <= jitter < 1:
+            raise InputError("sensor-log-jitter", jitter, "a fraction of a period in [0, 1)")
+        self.jitter = float(jitter)
         std = np.asarray(noise, dtype=float)
         if std.shape != (2,) or not (np.all(np.isfinite(std)) and np.all(std >= 0)):
             raise InputError("sensor-log-noise", list(np.ravel(std)), "two standard "
@@ -95,7 +104,18 @@ class SensorLog:
             return
         # instants from an integer count: a sum of periods would drift at a Unix clock's
         # magnitude (its ulp is 2.4e-7 s)
-        ts = np.arange(self._next, last + 1) / self.rate
+        j = np.arange(self._next, last + 1)
+        ts = j / self.rate
+        if self.jitter:
+            # Knuth's multiplicative hash of the index (uint64 wraps: no overflow at a Unix
+            # clock's index, ~3e11)
+            h = (j.astype(np.uint64) * np.uint64(2654435761)) % np.uint64(4294967296)
+            late = h / 4294967296.0 * self.jitter / self.rate
+            due = ts + late <= now
+            j, ts = j[due], ts[due] + late[due]
+            last = int(j[-1]) if j.size else self._next - 1
+            if not j.size:
+                return
         n = ts.size
         f = np.clip((ts - prev[0]) / (now - prev[0]), 0.0, 1.0)
         y = np.array([prev[1] + f * (th - prev[1]), prev[2] + f * (et - prev[2])])
@@ -118,7 +138,7 @@ class SensorLog:
 
 
 def open_sensor_log(path: str, rate: float, clock0: float | None, noise: str | None,
-                    seed: int = 0) -> SensorLog:
+                    seed: int = 0, jitter: float = 0.0) -> SensorLog:
     """The logger a ``--sensor-log`` option set asks for.
 
     Parameters
@@ -131,6 +151,8 @@ def open_sensor_log(path: str, rate: float, clock0: float | None, noise: str | N
     noise : str, optional
         ``THETA,ETA`` standard deviations [none].
     seed : int
+    jitter : float
+        As :class:`SensorLog`.
 
     Returns
     -------
@@ -146,4 +168,5 @@ def open_sensor_log(path: str, rate: float, clock0: float | None, noise: str | N
     from .sensors import noise_pair
 
     std = noise_pair(noise)
-    return SensorLog(path, rate, time.time() if clock0 is None else clock0, std, seed)
+    return SensorLog(path, rate, time.time() if clock0 is None else clock0, std, seed,
+                     jitter=jitter)

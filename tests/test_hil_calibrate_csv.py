@@ -37,18 +37,22 @@ def _log_args(log) -> list[str]:
             "0.0005,0.0002", "--csv", str(log)]
 
 
-@pytest.mark.parametrize("seed", [11, 2026])
-def test_calibrate_from_an_external_log_on_its_own_clock(seed, tmp_path):
+@pytest.mark.parametrize("seed, jitter", [(11, 0.0), (2026, 0.0), (7, 0.6)])
+def test_calibrate_from_an_external_log_on_its_own_clock(seed, jitter, tmp_path):
+    """jitter: each sample late by up to 0.6 of its period, stamped as taken (an irregular
+    log: its free response is resampled for the free fit, the other fits take its stamps)."""
     h, length = _crane(seed)
     table, log = tmp_path / "t.h", tmp_path / "log.csv"
     res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--crane", f"h={h}",
                                     "--crane", f"l={length}", *_log_args(log), "-o",
-                                    str(table), "--plot", str(tmp_path / "c.png"), "--json"])
+                                    str(table), "--plot", str(tmp_path / "c.png"), "--json",
+                                    "--drive-sensor-log-jitter", str(jitter)])
     assert res.exit_code == 0, res.output
     j = json.loads(res.stdout)
     src = j["signal_source"]
     assert src["source"] == "csv" and src["columns"] == ["theta", "eta"]
-    assert abs(src["log_rate_hz"] - 173) < 1e-3
+    assert abs(src["log_rate_hz"] - 173) < (1e-3 if not jitter else 0.2)
+    assert src["resampled"] is (jitter > 0)
     # the delay, to a fraction of a tick: clock0 + a whole number of 10 ms periods
     ticks = (src["delay_s"] - CLOCK0) * 100
     assert abs(ticks - round(ticks)) < 0.05, ticks
@@ -67,7 +71,7 @@ def test_calibrate_from_an_external_log_on_its_own_clock(seed, tmp_path):
     assert j["stream"]["stop_reason"] is None
     # the log holds every sample the logger took, through the end of the session
     t, y = CsvTail(log).read()
-    assert np.allclose(np.diff(t), 1 / 173, atol=2e-6) and y.shape == (2, t.size)
+    assert np.allclose(np.diff(t), 1 / 173, atol=2e-6 + jitter / 173) and y.shape == (2, t.size)
     assert t[-1] > src["delay_s"] + j["stream"]["ticks_streamed"] / 100 - 0.05
 
 
@@ -173,6 +177,18 @@ def test_a_bad_line_is_named(body, message, tmp_path):
     p.write_text("t,theta,eta\n" + body)
     with pytest.raises(InputError, match=message):
         CsvTail(p).read()
+
+
+def test_a_jittered_log_is_stamped_as_taken(tmp_path):
+    p = tmp_path / "l.csv"
+    lg = SensorLog(p, 50.0, 1.7e9, jitter=0.9)
+    for c in range(300):
+        lg.observe(c, 0.01, (0.25 * c * 0.01, 0.0))
+    lg.close()
+    t, y = CsvTail(p).read()
+    late = (t - 1.7e9) * 50 - np.round((t - 1.7e9) * 50 - 0.45)
+    assert np.all((late > -1e-3) & (late < 0.9 + 1e-3)) and np.ptp(late) > 0.5   # irregular
+    assert np.allclose(y[0], 0.25 * (t - 1.7e9), atol=2e-6)       # each at its own instant
 
 
 def test_the_sensor_log_samples_between_cycles_on_its_own_clock(tmp_path):
