@@ -202,7 +202,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         span_t = fr.span_t
         if clock is not None:
             src.aligned(*clock)
-            span_t = fr.span_t - clock[0]
+            span_t = src.stream_time(fr.span_t)
         result.identification, result.designed, result.choice = ident, keep, choice
         atomic_write_text(o.table, text, "table")
         result.table_summary = summary

@@ -117,6 +117,8 @@ __all__ = ["calibrate_cmd"]
                    "[the Unix time].")
 @click.option("--drive-sensor-log-noise", default=None, metavar="THETA,ETA",
               help="In-process drive's sensor log: white noise std, rad and m [none].")
+@click.option("--drive-sensor-log-drift", type=float, default=0.0, show_default=True,
+              help="In-process drive's sensor log: its clock's rate error, ppm.")
 @click.option("--drive-sensor-log-jitter", type=float, default=0.0, show_default=True,
               help="In-process drive's sensor log: each sample late by up to this fraction of "
                    "its period (stamped as taken: an irregular log).")
@@ -134,7 +136,7 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                   drive_sensor_noise: str | None,
                   drive_sensor_log: str | None, drive_sensor_log_rate: float,
                   drive_sensor_log_clock: float | None, drive_sensor_log_noise: str | None,
-                  drive_sensor_log_jitter: float,
+                  drive_sensor_log_drift: float, drive_sensor_log_jitter: float,
                   as_json: bool,
                   crane: tuple[str, ...], n_slosh: int, zeta: str | None,
                   freqs: str | None) -> None:
@@ -187,7 +189,8 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                                  "(a drive on a bus: msic-drive --sensor-log)")
             log = open_sensor_log(drive_sensor_log, drive_sensor_log_rate,
                                   drive_sensor_log_clock, drive_sensor_log_noise,
-                                  jitter=drive_sensor_log_jitter)
+                                  jitter=drive_sensor_log_jitter,
+                                  drift_ppm=drive_sensor_log_drift)
         tail = None
         if csv_path is not None:
             tail = CsvTail(csv_path, csv_time, signals or None)   # before anything moves

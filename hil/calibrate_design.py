@@ -24,7 +24,7 @@ from .calibrate_result import CalibrateOptions
 if TYPE_CHECKING:
     from msic.plant.identify import Identification
 
-__all__ = ["MIN_CONTRAST", "design_from_record", "warm_up"]
+__all__ = ["LOG_FIT_MAX", "MIN_CONTRAST", "design_from_record", "warm_up"]
 
 
 def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
@@ -53,8 +53,9 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
     (Identification, ndarray, DesignChoice, str, dict, bool, tuple or None, ndarray)
         The modes, the indices designed for, the choice, the header's text and summary,
         whether the output-error fit refined the modes, with ``delay_range`` the delay,
-        its standard error (None if the refined fit was not taken) and the alignment's
-        contrast; and each signal's predicted reduction
+        its standard error (None if the refined fit was not taken), the alignment's
+        contrast, the log clock's rate error and its standard error; and each signal's
+        predicted reduction
         (:func:`msic.studies.calibration.design_for_modes`).
 
     Raises
@@ -76,10 +77,13 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
         delay = None
         if delay_range is not None:
             delay, contrast = _align(ident, span, delay_range)
-        ident, refined, fit = refine_identification(ident, *span, delay=delay)
+        ident, refined, fit = refine_identification(ident, *span, delay=delay,
+                                                    clock_rate=delay is not None)
         if delay is not None:
-            clock = (fit.delay, fit.delay_std, contrast) if refined else (delay, None, contrast)
+            # the clock from the joint fit even where its modes are not taken (a residual a
+            # little over ACCEPT is the weak modes the move excites, not a wrong clock)
             _check_log_fit(ident, fit, span[1])
+            clock = (fit.delay, fit.delay_std, contrast, fit.rate, fit.rate_std)
     z_all = np.clip(ident.zetas, 0.0, 0.99)        # an undamped mode fits zeta ~ +-1e-9
     u_all = U90 * ident.freqs_std / ident.freqs
     u_all = np.where(np.isfinite(u_all), u_all, 0.5)   # no estimate: assume it poorly known
@@ -100,19 +104,24 @@ MIN_CONTRAST = 4.0
 than this times its minimum: the data do not say where the move was."""
 
 
+LOG_FIT_MAX = 2.0
+"""A log whose residual at the delay found is more than this times its noise is not this
+session's (a wrong log leaves the whole response; the weak modes a move excites, unmodelled,
+leave 1.0-1.3x: seen)."""
+
+
 def _check_log_fit(ident: Identification, fit: Any, y: np.ndarray) -> None:
-    """A log the response to the session's moves does not explain (to its noise, or 1 % of
-    its rms for an exact one) at the delay found is not this session's: refused."""
+    """A log the response to the session's moves does not explain (to :data:`LOG_FIT_MAX`
+    times its noise, or 1 % of its rms for an exact one) is not this session's: refused."""
     from msic.errors import DesignError
-    from msic.plant.modal_input_fit import ACCEPT
 
     floor = 0.01 * np.sqrt(np.mean((y - y.mean(axis=1, keepdims=True)) ** 2, axis=1))
     worst = fit.residual_rms / np.maximum(ident.residual_rms, floor)
-    if np.any(worst > ACCEPT):
+    if not np.all(worst <= LOG_FIT_MAX):
         raise DesignError("csv", f"residual {np.max(worst):.3g}x the noise at the best delay",
                           f"a log the response to this session's moves explains (within "
-                          f"{ACCEPT:g}x its noise)", "check that the log is of this load and "
-                          "this session, and that the drive follows its targets")
+                          f"{LOG_FIT_MAX:g}x its noise)", "check that the log is of this load "
+                          "and this session, and that the drive follows its targets")
 
 
 def _align(ident: Identification, span: tuple[np.ndarray, np.ndarray, Any],

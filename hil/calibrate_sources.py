@@ -122,6 +122,9 @@ class CsvSource:
         self.log_rate: float | None = None
         self.resampled = False
         """The free response was put on a uniform grid (the log's stamps are irregular)."""
+        self.rate_error = 0.0
+        """The log clock's seconds per stream second, minus 1 (found with the delay)."""
+        self.rate_error_std: float | None = None
 
     def _read_until(self, t_log: float) -> tuple[np.ndarray, np.ndarray]:
         try:
@@ -129,17 +132,29 @@ class CsvSource:
         except TimeoutError as exc:
             raise StreamStopped(str(exc)) from None
 
-    def aligned(self, delay: float, std: float | None, contrast: float) -> None:
-        """The design worker's delay (on :class:`FreeRecord`'s clock), its error, contrast."""
+    def aligned(self, delay: float, std: float | None, contrast: float, rate: float = 0.0,
+                rate_std: float | None = None) -> None:
+        """The design worker's delay (on :class:`FreeRecord`'s clock), its error, the
+        alignment's contrast, and the log clock's rate error and its error."""
         self._d, self.delay_std, self.contrast = delay, std, contrast
         self.delay = self._t0 + delay
+        self.rate_error, self.rate_error_std = rate, rate_std
+
+    def stream_time(self, t_rel: np.ndarray) -> np.ndarray:
+        """Stream seconds of log times counted from its first sample (:class:`FreeRecord`)."""
+        assert self._d is not None
+        return (t_rel - self._d) / (1.0 + self.rate_error)
+
+    def _log_time(self, stream_s: float) -> float:
+        assert self._d is not None
+        return self._t0 + self._d + stream_s * (1.0 + self.rate_error)
 
     def window(self, first: int, last: int) -> tuple[np.ndarray, np.ndarray]:
         """The log's samples within stream ticks first..last, times on the stream's clock."""
         if self._d is None:
             raise RuntimeError("the log's clock is not aligned yet")
-        t, y = self._read_until(self._t0 + self._d + last / self.rate)
-        ts = (t - self._t0) - self._d
+        t, y = self._read_until(self._log_time(last / self.rate))
+        ts = self.stream_time(t - self._t0)
         m = (ts >= first / self.rate - 1e-9) & (ts <= last / self.rate + 1e-9)
         return ts[m], y[:, m]
 
@@ -147,7 +162,7 @@ class CsvSource:
         if self._d is None:
             raise RuntimeError("the log's clock is not aligned yet")
         t, _ = self.tail.read()
-        return int(min(math.floor(((t[-1] - self._t0) - self._d) * self.rate + 1e-9),
+        return int(min(math.floor(self.stream_time(t[-1:] - self._t0)[0] * self.rate + 1e-9),
                        self.br.tick))
 
     def free_record(self, K: int, n_rec: int) -> FreeRecord:
@@ -192,7 +207,9 @@ class CsvSource:
                 "delay_s": self.delay, "delay_std_s": self.delay_std,
                 "delay_range_s": None if self.delay_range is None else list(self.delay_range),
                 "contrast": self.contrast, "log_rate_hz": self.log_rate,
-                "resampled": self.resampled}
+                "resampled": self.resampled, "clock_rate_ppm": self.rate_error * 1e6,
+                "clock_rate_std_ppm": None if self.rate_error_std is None
+                else self.rate_error_std * 1e6}
 
 
 def _uniform(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -67,6 +67,8 @@ ONCE_QUIET_S = 1.0
               help="The sensor log's clock at the drive's first cycle, s [the Unix time].")
 @click.option("--sensor-log-noise", default=None, metavar="THETA,ETA",
               help="The sensor log's white noise std, rad and m [none].")
+@click.option("--sensor-log-drift", type=float, default=0.0, show_default=True,
+              help="The sensor log's clock rate error, ppm.")
 @click.option("--sensor-log-jitter", type=float, default=0.0, show_default=True,
               help="Each sample of the sensor log late by up to this fraction of its period "
                    "(stamped as taken).")
@@ -82,7 +84,7 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
          rate: float, counts_per_m: float, a_max: float, v_max: float, watchdog: int,
          bandwidth: float | None, sensor_noise: str | None, noise_seed: int,
          sensor_log: str | None, sensor_log_rate: float, sensor_log_clock: float | None,
-         sensor_log_noise: str | None, sensor_log_jitter: float,
+         sensor_log_noise: str | None, sensor_log_drift: float, sensor_log_jitter: float,
          sync_timeout: float, once: bool, timeout: float | None,
          as_json: bool, crane: tuple[str, ...], n_slosh: int, zeta: str | None,
          freqs: str | None) -> None:
@@ -113,7 +115,8 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
         if sensor_log is not None:
             drive.loggers.append(open_sensor_log(sensor_log, sensor_log_rate,
                                                  sensor_log_clock, sensor_log_noise,
-                                                 noise_seed + 1, sensor_log_jitter))
+                                                 noise_seed + 1, sensor_log_jitter,
+                                                 sensor_log_drift))
     except MsicError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

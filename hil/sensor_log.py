@@ -66,7 +66,7 @@ class SensorLog:
         if not math.isfinite(clock0):
             raise InputError("sensor-log-clock", clock0, "a finite clock reading, s")
         if not (math.isfinite(drift_ppm) and abs(drift_ppm) < 1e4):
-            raise InputError("drift_ppm", drift_ppm, "|drift| below 10000 ppm")
+            raise InputError("sensor-log-drift", drift_ppm, "|drift| below 10000 ppm")
         if not 0 <= jitter < 1:
             raise InputError("sensor-log-jitter", jitter, "a fraction of a period in [0, 1)")
         self.jitter = float(jitter)
@@ -138,7 +138,7 @@ class SensorLog:
 
 
 def open_sensor_log(path: str, rate: float, clock0: float | None, noise: str | None,
-                    seed: int = 0, jitter: float = 0.0) -> SensorLog:
+                    seed: int = 0, jitter: float = 0.0, drift_ppm: float = 0.0) -> SensorLog:
     """The logger a ``--sensor-log`` option set asks for.
 
     Parameters
@@ -151,7 +151,7 @@ def open_sensor_log(path: str, rate: float, clock0: float | None, noise: str | N
     noise : str, optional
         ``THETA,ETA`` standard deviations [none].
     seed : int
-    jitter : float
+    jitter, drift_ppm : float
         As :class:`SensorLog`.
 
     Returns
@@ -169,4 +169,4 @@ def open_sensor_log(path: str, rate: float, clock0: float | None, noise: str | N
 
     std = noise_pair(noise)
     return SensorLog(path, rate, time.time() if clock0 is None else clock0, std, seed,
-                     jitter=jitter)
+                     drift_ppm=drift_ppm, jitter=jitter)

@@ -28,12 +28,13 @@ C = np.array([[-0.3, 0.02, 0.0], [0.0, 0.01, 0.006]])
 LO, HI = D - 0.3, D + 1.9              # what a session can bound it to (latency 2 s)
 
 
-def _clean() -> tuple[np.ndarray, np.ndarray]:
+def _clean(rate_error: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     grid = np.arange(ACC.size) / RATE
     q = np.array([signal.lsim(signal.lti([1.0], [1.0, 2 * z * w, w * w]), ACC, grid,
                               interp=False)[1] for w, z in zip(W, Z, strict=True)])
     tl = np.arange(int((D - 1.0) * LOG_RATE), int((D + 14.0) * LOG_RATE)) / LOG_RATE
-    return tl, C @ np.array([np.interp(tl - D, grid, qi, left=0.0) for qi in q])
+    ts = (tl - D) / (1 + rate_error)            # the axis' seconds at the log's stamps
+    return tl, C @ np.array([np.interp(ts, grid, qi, left=0.0) for qi in q])
 
 
 TL, CLEAN = _clean()
@@ -68,6 +69,24 @@ def test_the_delay_is_found_to_a_fraction_of_a_tick_and_its_error_is_reported():
     # the reported error is the spread's scale (between 0.5x and 2x its rms)
     ratio = np.sqrt(np.mean(e**2)) / np.mean(s)
     assert 0.5 < ratio < 2.0, ratio
+
+
+def test_a_log_clock_running_fast_is_found_with_the_delay():
+    # 200 ppm fast: over the 15 s log, 3 ms; the joint fit finds both
+    tl, clean = _clean(200e-6)
+    errs = []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        y = clean + 0.05 * np.sqrt(np.mean(clean**2, axis=1, keepdims=True)) * \
+            rng.standard_normal(clean.shape)
+        ident, al, _ = _trial(seed, y)
+        fit = fit_with_input(TL, y, HISTORY, ident.freqs, ident.zetas, delay=al.delay,
+                             clock_rate=True)
+        assert fit.rate_std < 80e-6 and abs(fit.delay - D) < 1e-3     # (measured: 48 ppm)
+        errs.append((fit.rate - 200e-6) / fit.rate_std)
+        # the modes come out on the axis' clock, not the log's
+        assert np.max(np.abs(np.sort(fit.freqs)[:2] / W[:2] - 1)) < 2e-3
+    assert np.max(np.abs(errs)) < 4 and np.sqrt(np.mean(np.square(errs))) < 2.5
 
 
 def test_exact_log_gives_the_delay_to_microseconds():

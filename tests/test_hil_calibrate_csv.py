@@ -37,25 +37,32 @@ def _log_args(log) -> list[str]:
             "0.0005,0.0002", "--csv", str(log)]
 
 
-@pytest.mark.parametrize("seed, jitter", [(11, 0.0), (2026, 0.0), (7, 0.6)])
-def test_calibrate_from_an_external_log_on_its_own_clock(seed, jitter, tmp_path):
+@pytest.mark.parametrize("seed, jitter, drift", [(11, 0.0, 0.0), (2026, 0.0, 0.0),
+                                                 (7, 0.6, 0.0), (8, 0.0, 250.0)])
+def test_calibrate_from_an_external_log_on_its_own_clock(seed, jitter, drift, tmp_path):
     """jitter: each sample late by up to 0.6 of its period, stamped as taken (an irregular
-    log: its free response is resampled for the free fit, the other fits take its stamps)."""
+    log: its free response is resampled for the free fit, the other fits take its stamps).
+    drift: the log's clock runs 250 ppm fast (found with the delay; unfound, it cost 5-10 %
+    of the reduction at 100-300 ppm)."""
     h, length = _crane(seed)
     table, log = tmp_path / "t.h", tmp_path / "log.csv"
     res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--crane", f"h={h}",
                                     "--crane", f"l={length}", *_log_args(log), "-o",
                                     str(table), "--plot", str(tmp_path / "c.png"), "--json",
-                                    "--drive-sensor-log-jitter", str(jitter)])
+                                    "--drive-sensor-log-jitter", str(jitter),
+                                    "--drive-sensor-log-drift", str(drift)])
     assert res.exit_code == 0, res.output
     j = json.loads(res.stdout)
     src = j["signal_source"]
     assert src["source"] == "csv" and src["columns"] == ["theta", "eta"]
-    assert abs(src["log_rate_hz"] - 173) < (1e-3 if not jitter else 0.2)
+    assert abs(src["log_rate_hz"] - 173) < (1e-3 if not jitter else 0.2)   # its own clock
     assert src["resampled"] is (jitter > 0)
-    # the delay, to a fraction of a tick: clock0 + a whole number of 10 ms periods
-    ticks = (src["delay_s"] - CLOCK0) * 100
+    # the delay, to a fraction of a tick: clock0 + a whole number of 10 ms periods (on the
+    # log's clock: 1 + drift its seconds per drive second)
+    ticks = (src["delay_s"] - CLOCK0) * 100 / (1 + drift * 1e-6)
     assert abs(ticks - round(ticks)) < 0.05, ticks
+    assert abs(src["clock_rate_ppm"] - drift) < 4 * src["clock_rate_std_ppm"] + 1
+    assert src["clock_rate_std_ppm"] < 50
     assert src["delay_std_s"] is not None and src["delay_std_s"] < 1e-3
     lo, hi = src["delay_range_s"]
     assert lo <= src["delay_s"] <= hi
@@ -72,7 +79,8 @@ def test_calibrate_from_an_external_log_on_its_own_clock(seed, jitter, tmp_path)
     # the log holds every sample the logger took, through the end of the session
     t, y = CsvTail(log).read()
     assert np.allclose(np.diff(t), 1 / 173, atol=2e-6 + jitter / 173) and y.shape == (2, t.size)
-    assert t[-1] > src["delay_s"] + j["stream"]["ticks_streamed"] / 100 - 0.05
+    # (log seconds: its last sample is past the session's last tick on its own clock)
+    assert t[-1] > src["delay_s"] + j["stream"]["ticks_streamed"] / 100 * (1 + drift * 1e-6) - 0.05
 
 
 def test_a_plain_cia402_drive_is_calibrated_from_the_log(tmp_path):

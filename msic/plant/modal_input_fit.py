@@ -18,7 +18,11 @@ uncertainty as the Fisher information does.
 
 Where the record's clock is not the axis' (an external sensor's log), one more
 nonlinear parameter, the delay ``d`` (the record's time of the history's
-``t = 0``), moves with them: each basis is ``r_i(t - d)``.
+``t = 0``), moves with them: each basis is ``r_i(t - d)``; and with
+``clock_rate`` a second, the record clock's rate error ``e`` (a logger's crystal:
+tens to hundreds of ppm): ``r_i((t - d) / (1 + e))``.  On the free response alone
+``e`` is one with a common scaling of the frequencies; the move's timing against
+the axis' (its start and end, its steps) is what tells them apart.
 """
 
 from __future__ import annotations
@@ -64,6 +68,9 @@ class InputFit:
     delay: float = 0.0
     """The record's time of the history's t = 0, s (0 unless the fit was asked for it)."""
     delay_std: float = 0.0
+    rate: float = 0.0
+    """The record clock's rate error (its seconds per the axis' second, minus 1)."""
+    rate_std: float = 0.0
 
 
 def response_basis(t: FloatArray, history: Profile, w: FloatArray, z: FloatArray) -> FloatArray:
@@ -107,7 +114,7 @@ def project(B: FloatArray, yw: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLike,
                    zetas: ArrayLike, delay: float | None = None,
-                   delay_span: float = 0.05) -> InputFit:
+                   delay_span: float = 0.05, clock_rate: bool = False) -> InputFit:
     """Refine modes on a record of the response to a known history from rest.
 
     Parameters
@@ -126,6 +133,8 @@ def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLik
         alignment's, :func:`msic.plant.clock_align.align_clock`) [the clocks are one].
     delay_span : float
         How far, s, the delay may move from its start.
+    clock_rate : bool
+        With ``delay``: estimate the record clock's rate error too (within +-2000 ppm).
 
     Returns
     -------
@@ -142,23 +151,27 @@ def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLik
     z0 = np.clip(np.broadcast_to(np.asarray(zetas, dtype=float), w0.shape), 0.0, ZETA_MAX)
     K, (S, n) = w0.size, yy.shape
     D = int(delay is not None)
+    E = int(D and clock_rate)
     if K == 0:
         raise DesignError("freqs", "[]", "at least one mode to refine")
     if n != tt.size or not (np.all(np.isfinite(yy)) and np.all(np.isfinite(tt))):
         raise DesignError("record", f"{S} x {n} samples, {tt.size} times",
                           "finite signals on the record's sample times")
-    if S * n < 2 * K + D + S * (K + 1) + 1:
+    if S * n < 2 * K + D + E + S * (K + 1) + 1:
         raise DesignError("record", f"{S * n} samples", f"more than "
-                          f"{2 * K + D + S * (K + 1)} for {K} modes")
+                          f"{2 * K + D + E + S * (K + 1)} for {K} modes")
     d0 = [] if delay is None else [float(delay)]
-    lo = np.concatenate((0.5 * w0, np.zeros(K), [d - delay_span for d in d0]))
-    hi = np.concatenate((1.5 * w0, np.full(K, ZETA_MAX), [d + delay_span for d in d0]))
-    x = np.concatenate((w0, np.clip(z0, 1e-6, ZETA_MAX - 1e-6), d0))
-    scale = np.concatenate((w0, np.full(K, 0.01), [0.2 / w0.max()] * D))
+    lo = np.concatenate((0.5 * w0, np.zeros(K), [d - delay_span for d in d0], [-2e-3] * E))
+    hi = np.concatenate((1.5 * w0, np.full(K, ZETA_MAX), [d + delay_span for d in d0],
+                         [2e-3] * E))
+    x = np.concatenate((w0, np.clip(z0, 1e-6, ZETA_MAX - 1e-6), d0, [0.0] * E))
+    scale = np.concatenate((w0, np.full(K, 0.01), [0.2 / w0.max()] * D, [1e-5] * E))
 
     def basis(theta: FloatArray) -> FloatArray:
-        return response_basis(tt - theta[2 * K] if D else tt, history, theta[:K],
-                              theta[K:2 * K])
+        ts = tt
+        if D:
+            ts = (tt - theta[2 * K]) / (1.0 + theta[2 * K + 1]) if E else tt - theta[2 * K]
+        return response_basis(ts, history, theta[:K], theta[K:2 * K])
 
     for _ in range(2):     # each signal weighted by 1 / its residual: at the start, then fitted
         _, r0 = project(basis(x), yy)
@@ -176,12 +189,13 @@ def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLik
     rms = np.sqrt(np.mean(r**2, axis=1))
     std = _standard_errors(basis, x, K, coef, B, rms)
     return InputFit(x[:K], x[K:2 * K], std[:K], std[K:2 * K], coef[:K].T.copy(), rms,
-                    float(x[2 * K]) if D else 0.0, float(std[2 * K]) if D else 0.0)
+                    float(x[2 * K]) if D else 0.0, float(std[2 * K]) if D else 0.0,
+                    float(x[2 * K + 1]) if E else 0.0, float(std[2 * K + 1]) if E else 0.0)
 
 
 def _standard_errors(basis: Callable[[FloatArray], FloatArray], x: FloatArray, K: int,
                      coef: FloatArray, B: FloatArray, rms: FloatArray) -> FloatArray:
-    """1-sigma errors of the nonlinear parameters (w, zeta[, delay]) from the Fisher matrix
+    """1-sigma errors of the nonlinear parameters (w, zeta[, delay[, rate]]) from the Fisher matrix
     of every parameter.
 
     Their derivatives by central differences of the exact response; the linear ones are
@@ -190,7 +204,8 @@ def _standard_errors(basis: Callable[[FloatArray], FloatArray], x: FloatArray, K
     m, S, n = x.size, coef.shape[1], B.shape[0]
     cols = []
     for j in range(m):
-        h = 1e-6 * (x[j] if j < K else max(x[j], 1e-3) if j < 2 * K else 1.0 / x[:K].max())
+        h = 1e-6 * (x[j] if j < K else max(x[j], 1e-3) if j < 2 * K
+                    else 1.0 / x[:K].max() if j == 2 * K else 1.0)
         h = max(h, 64 * float(np.spacing(abs(x[j]))))  # a delay of a large clock: no 0 / 0
         tp, tm = x.copy(), x.copy()
         tp[j] += h
@@ -209,8 +224,8 @@ def _standard_errors(basis: Callable[[FloatArray], FloatArray], x: FloatArray, K
 
 
 def refine_identification(ident: Identification, t: ArrayLike, y: ArrayLike,
-                          history: Profile, delay: float | None = None
-                          ) -> tuple[Identification, bool, InputFit]:
+                          history: Profile, delay: float | None = None,
+                          clock_rate: bool = False) -> tuple[Identification, bool, InputFit]:
     """A free-response identification refined by :func:`fit_with_input`, where it fits.
 
     Parameters
@@ -218,7 +233,7 @@ def refine_identification(ident: Identification, t: ArrayLike, y: ArrayLike,
     ident : Identification
         The free-response fit (its modes start the refinement; its residual is the
         noise the refined fit is held to, :data:`ACCEPT`).
-    t, y, history, delay
+    t, y, history, delay, clock_rate
         As :func:`fit_with_input` (the record from rest: the move and after).
 
     Returns
@@ -231,7 +246,8 @@ def refine_identification(ident: Identification, t: ArrayLike, y: ArrayLike,
         larger of the two fits' errors.  Then the fit itself (its delay, whether taken
         or not).
     """
-    fit = fit_with_input(t, y, history, ident.freqs, ident.zetas, delay)
+    fit = fit_with_input(t, y, history, ident.freqs, ident.zetas, delay,
+                         clock_rate=clock_rate)
     ok = (np.all(fit.residual_rms <= ACCEPT * ident.residual_rms)
           and np.all(np.isfinite(fit.freqs_std)) and np.all(np.isfinite(fit.zetas_std)))
     if not ok:
