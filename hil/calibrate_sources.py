@@ -183,9 +183,10 @@ class CsvSource:
                                 "excitation and its record: is the logger writing?")
         self._t0 = float(t[0])
         t = t - self._t0
-        # the log is never ahead of the drive: its last sample is at a stream tick <= now;
-        # and never behind it by more than lag_s
-        lo = t[-1] - (after + 2) / self.rate
+        # the log is never ahead of the drive: its last sample is at a stream tick <= now
+        # (on a clock up to 2000 ppm fast: the joint fit's bound on its rate); and never
+        # behind it by more than lag_s
+        lo = t[-1] - (after + 2) / self.rate * (1 + 2e-3)
         hi = t[-1] - before / self.rate + self.lag_s
         self.delay_range = (float(lo + self._t0), float(hi + self._t0))
         self.log_rate = float((t.size - 1) / (t[-1] - t[0])) if t[-1] > t[0] else None
