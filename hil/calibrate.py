@@ -220,9 +220,17 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         # state measured just before it (msic.plant.modal_observer): a state predicted from
         # the excitation alone would carry the frequency error as a phase error growing with
         # the time spent computing
-        w_all, z_all = ident.freqs, np.clip(ident.zetas, 0.0, 0.99)
+        # (the credible ones: an artefact's state, +-256 % and zeta 0.99, made a move that
+        # left the load swinging: seen)
+        from msic.plant.identify import U90
+        from msic.studies.calibration import credible_modes
+
+        real = credible_modes(ident.zetas, U90 * ident.freqs_std / ident.freqs)
+        real[keep] = True
+        result.ignored = np.flatnonzero(~real)
+        w_all, z_all = ident.freqs[real], np.clip(ident.zetas[real], 0.0, 0.99)
         gains = sensor_gains(span_t, fr.span_y, history, w_all, z_all)
-        weights = 1.0 / np.maximum(ident.residual_rms, 1e-300)
+        weights = 1.0 / np.maximum(ident.residual_rms, 1e-300)      # (per signal)
 
         def back(start: int) -> tuple[np.ndarray, int]:
             seen = src.latest_tick()

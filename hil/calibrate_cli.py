@@ -27,7 +27,7 @@ from .calibrate_sources import CsvSource
 from .csv_tail import CsvTail
 from .embedded import EmbeddedDrive
 from .plant_config import config_from_options, plant_options
-from .sensor_log import open_sensor_log
+from .sensor_log import open_sensor_log, sensor_log_options
 from .sensors import noise_pair
 
 __all__ = ["calibrate_cmd"]
@@ -107,21 +107,7 @@ __all__ = ["calibrate_cmd"]
                    "the axis then lags its targets, as a real drive's does.")
 @click.option("--drive-sensor-noise", default=None, metavar="THETA,ETA",
               help="In-process drive: white noise of its sensors, std rad and m [none].")
-@click.option("--drive-sensor-log", default=None, type=click.Path(dir_okay=False),
-              help="In-process drive: an external sensor's CSV log of the crane (t,theta,eta) "
-                   "on a clock of its own, written as the drive runs (read it with --csv).")
-@click.option("--drive-sensor-log-rate", type=float, default=250.0, show_default=True,
-              help="In-process drive's sensor log: samples per second.")
-@click.option("--drive-sensor-log-clock", type=float, default=None,
-              help="In-process drive's sensor log: its clock at the drive's first cycle, s "
-                   "[the Unix time].")
-@click.option("--drive-sensor-log-noise", default=None, metavar="THETA,ETA",
-              help="In-process drive's sensor log: white noise std, rad and m [none].")
-@click.option("--drive-sensor-log-drift", type=float, default=0.0, show_default=True,
-              help="In-process drive's sensor log: its clock's rate error, ppm.")
-@click.option("--drive-sensor-log-jitter", type=float, default=0.0, show_default=True,
-              help="In-process drive's sensor log: each sample late by up to this fraction of "
-                   "its period (stamped as taken: an irregular log).")
+@sensor_log_options("drive-", "In-process drive:")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
 @plant_options
 def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | None, node: int,
@@ -134,9 +120,9 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                   sync_period: float | None, velocity_ff: bool, response_timeout: float,
                   drive_a_max: float, drive_v_max: float, drive_bandwidth: float | None,
                   drive_sensor_noise: str | None,
-                  drive_sensor_log: str | None, drive_sensor_log_rate: float,
-                  drive_sensor_log_clock: float | None, drive_sensor_log_noise: str | None,
-                  drive_sensor_log_drift: float, drive_sensor_log_jitter: float,
+                  sensor_log: str | None, sensor_log_rate: float,
+                  sensor_log_clock: float | None, sensor_log_noise: str | None,
+                  sensor_log_drift: float, sensor_log_jitter: float,
                   as_json: bool,
                   crane: tuple[str, ...], n_slosh: int, zeta: str | None,
                   freqs: str | None) -> None:
@@ -182,15 +168,14 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
             raise InputError("rate", rate, "a whole number of ticks per second")
         check_positive("csv-lag", csv_lag, "s")
         choice = None
-        if drive_sensor_log is not None:
+        if sensor_log is not None:
             choice = choose_bus(interface, channel, bitrate)
             if not choice.embedded:
-                raise InputError("drive-sensor-log", drive_sensor_log, "the in-process drive's "
+                raise InputError("drive-sensor-log", sensor_log, "the in-process drive's "
                                  "(a drive on a bus: msic-drive --sensor-log)")
-            log = open_sensor_log(drive_sensor_log, drive_sensor_log_rate,
-                                  drive_sensor_log_clock, drive_sensor_log_noise,
-                                  jitter=drive_sensor_log_jitter,
-                                  drift_ppm=drive_sensor_log_drift)
+            log = open_sensor_log(sensor_log, sensor_log_rate, sensor_log_clock,
+                                  sensor_log_noise, jitter=sensor_log_jitter,
+                                  drift_ppm=sensor_log_drift)
         tail = None
         if csv_path is not None:
             tail = CsvTail(csv_path, csv_time, signals or None)   # before anything moves

@@ -72,6 +72,9 @@ class Calibration:
     """The modes are the output-error fit's (the excitation known), not the free response's."""
     source: Any = None
     """Where the signals were read (:mod:`msic_hil.calibrate_sources`)."""
+    ignored: np.ndarray | None = None
+    """Identified modes not credible (:func:`msic.studies.calibration.credible_modes`): left
+    out of the design and the cancelling move."""
     predicted: np.ndarray | None = None
     """Each signal's reduction the design predicts (the identified modes' residual)."""
     history: str | None = None
@@ -98,6 +101,13 @@ class Calibration:
         out: list[str] = []
         b, r, a = (self.measured.get(k) for k in ("before", "rest", "after"))
         ident = self.identification
+        if ident is not None and self.ignored is not None:
+            from msic.plant.identify import U90
+
+            for i in self.ignored:
+                out.append(f"mode {ident.freqs[i]:.4g} rad/s (zeta {ident.zetas[i]:.2g}, +-"
+                           f"{U90 * ident.freqs_std[i] / ident.freqs[i]:.0%}) is not credible: "
+                           "left out of the design and the cancelling move")
         for n in self.options.signals:
             floor = 0.0 if ident is None else float(ident.residual_rms[
                 self.options.signals.index(n)]) * (np.sqrt(2 * np.log(max(self._win, 2))) + 0.5)

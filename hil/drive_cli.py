@@ -23,7 +23,7 @@ from .cia402 import State
 from .drive import CanopenDrive
 from .drive_loop import run_drive
 from .plant_config import config_from_options, plant_options
-from .sensor_log import open_sensor_log
+from .sensor_log import open_sensor_log, sensor_log_options
 from .sensors import noise_pair
 
 __all__ = ["ONCE_QUIET_S", "main"]
@@ -57,21 +57,7 @@ ONCE_QUIET_S = 1.0
                    "wall elevation (m) [none: exact].")
 @click.option("--noise-seed", type=int, default=0, show_default=True,
               help="Seed of the sensor noise.")
-@click.option("--sensor-log", default=None, type=click.Path(dir_okay=False),
-              help="Also log the crane as an external sensor would: a live CSV t,theta,eta on "
-                   "a clock of its own (for msic-hil calibrate --csv, or a drive with no sensor "
-                   "objects: --eds).")
-@click.option("--sensor-log-rate", type=float, default=250.0, show_default=True,
-              help="The sensor log's samples per second.")
-@click.option("--sensor-log-clock", type=float, default=None,
-              help="The sensor log's clock at the drive's first cycle, s [the Unix time].")
-@click.option("--sensor-log-noise", default=None, metavar="THETA,ETA",
-              help="The sensor log's white noise std, rad and m [none].")
-@click.option("--sensor-log-drift", type=float, default=0.0, show_default=True,
-              help="The sensor log's clock rate error, ppm.")
-@click.option("--sensor-log-jitter", type=float, default=0.0, show_default=True,
-              help="Each sample of the sensor log late by up to this fraction of its period "
-                   "(stamped as taken).")
+@sensor_log_options("", "Also write")
 @click.option("--sync-timeout", type=float, default=0.1, show_default=True,
               help="Seconds without SYNC after which a moving drive runs on its own clock.")
 @click.option("--once", is_flag=True,

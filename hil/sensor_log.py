@@ -19,14 +19,15 @@ irregular, as real logs are.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
 from msic.errors import InputError, check_positive
 
-__all__ = ["SensorLog", "open_sensor_log"]
+__all__ = ["SensorLog", "open_sensor_log", "sensor_log_options"]
 
 
 class SensorLog:
@@ -170,3 +171,48 @@ def open_sensor_log(path: str, rate: float, clock0: float | None, noise: str | N
     std = noise_pair(noise)
     return SensorLog(path, rate, time.time() if clock0 is None else clock0, std, seed,
                      drift_ppm=drift_ppm, jitter=jitter)
+
+
+def sensor_log_options(prefix: str, who: str) -> Callable[[Any], Any]:
+    """The ``--{prefix}sensor-log*`` click options, one set for every command that runs a
+    virtual drive; the command gets ``sensor_log``, ``sensor_log_rate``, ``_clock``,
+    ``_noise``, ``_drift``, ``_jitter`` (:func:`open_sensor_log`'s).
+
+    Parameters
+    ----------
+    prefix : str
+        Before each flag (``drive-`` for the in-process drive of ``msic-hil calibrate``).
+    who : str
+        The help's first words ("Also write", "In-process drive:").
+
+    Returns
+    -------
+    decorator
+    """
+    import click
+
+    f = f"--{prefix}sensor-log"
+    opts = [
+        click.option(f, "sensor_log", default=None, type=click.Path(dir_okay=False),
+                     help=f"{who} an external sensor's log of the crane: a live CSV t,theta,eta "
+                          "on a clock of its own, written as the drive runs (read by msic-hil "
+                          "calibrate --csv; for a drive with no sensor objects, --eds)."),
+        click.option(f"{f}-rate", "sensor_log_rate", type=float, default=250.0,
+                     show_default=True, help="Its samples per second."),
+        click.option(f"{f}-clock", "sensor_log_clock", type=float, default=None,
+                     help="Its clock at the drive's first cycle, s [the Unix time]."),
+        click.option(f"{f}-noise", "sensor_log_noise", default=None, metavar="THETA,ETA",
+                     help="Its white noise std, rad and m [none]."),
+        click.option(f"{f}-drift", "sensor_log_drift", type=float, default=0.0,
+                     show_default=True, help="Its clock's rate error, ppm."),
+        click.option(f"{f}-jitter", "sensor_log_jitter", type=float, default=0.0,
+                     show_default=True, help="Each sample late by up to this fraction of its "
+                                             "period (stamped as taken: an irregular log)."),
+    ]
+
+    def add(cmd: Any) -> Any:
+        for o in reversed(opts):
+            cmd = o(cmd)
+        return cmd
+
+    return add

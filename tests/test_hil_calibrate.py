@@ -122,6 +122,29 @@ def test_a_left_out_mode_the_design_would_excite_is_designed_for():
     assert keep.tolist() == [0, 1, 3] and predicted[1] < 0.9
 
 
+def test_a_mode_that_is_not_credible_is_neither_designed_for_nor_predicted():
+    """A noisy session's artefact beside the swing (3.96 rad/s, zeta 0.99, +-256 %, 3 % of
+    theta's strongest): with it the shaped move's prediction was -11500 % and the cancelling
+    move left the load swinging (seen).  It is left out; the others are designed as without it."""
+    from msic.studies.calibration import credible_modes, design_for_modes
+    from msic.studies.excitation import excitation
+
+    w = np.array([3.3345, 3.9622, 10.6584, 19.3084, 24.8704])
+    z = np.array([3e-4, 0.99, 0.0, 8e-5, 1.2e-4])
+    u = np.array([3e-4, 2.56, 4e-5, 9e-5, 7e-4])
+    amp = np.array([[0.0105, 0.00036, 0.0028, 0.00013, 5e-5],
+                    [0.0002, 3e-5, 0.0092, 0.0031, 0.0004]])
+    assert credible_modes(z, u).tolist() == [True, False, True, True, True]
+    exc = excitation("chirp", 1.0, 0.4, 1.5, 100.0)
+    keep, choice, predicted = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5)
+    assert 1 not in keep.tolist() and np.all(predicted >= 0.95)
+    alone = design_for_modes(np.delete(amp, 1, axis=1), np.delete(w, 1), np.delete(z, 1),
+                             np.delete(u, 1), exc, 1.0, 0.4, 1.5)
+    assert choice.freqs.tolist() == alone[1].freqs.tolist() and choice.robust == "zv"
+    with pytest.raises(DesignError, match="none credible"):
+        design_for_modes(amp[:, [1]], w[[1]], z[[1]], u[[1]], exc, 1.0, 0.4, 1.5)
+
+
 def test_chirp_within_limits_and_at_rest():
     p = chirp(1.0, 0.4, RATE)
     assert p.a_peak <= 1.0 + 1e-12 and np.max(np.abs(p.v_edges)) <= 0.4 + 1e-12

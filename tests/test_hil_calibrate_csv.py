@@ -73,8 +73,11 @@ def test_calibrate_from_an_external_log_on_its_own_clock(seed, jitter, drift, tm
     assert 0.00015 < j["noise_rms"]["eta"] < 0.00025       # the noise the log was given
     assert j["verified"] is True
     truth = modal_model(CraneParams().with_(h=h, l=length), 6).freqs
-    for f in j["design"]["freqs"]:
-        assert np.min(np.abs(truth / f - 1)) < 2e-3
+    # each designed mode within its uncertainty (a weak one, added because the shaped move
+    # would excite it, is known only to its u90: seen 2 % off for a 36.8 rad/s mode)
+    for i in j["design"]["modes_used"]:
+        f, u = j["modes"]["freqs"][i], j["uncertainty"]["freqs_90_rad_s"][i]
+        assert np.min(np.abs(truth - f)) < max(1.5 * (u or 0.0), 2e-3 * f), (f, u, truth)
     assert j["stream"]["stop_reason"] is None
     # the log holds every sample the logger took, through the end of the session
     t, y = CsvTail(log).read()

@@ -14,9 +14,10 @@ for each candidate's fastest move:
    left out is checked against the move designed without it: its residual after
    that move is predicted from what the excitation left of it (Eq. 4-5, p = 1
    both: the ratio needs no gain), and while some signal's predicted reduction
-   is below :data:`PREDICTED_REDUCTION` the mode contributing most is added (a
-   weak mode after the excitation can be a strong one after a move whose steps
-   happen to excite it: seen, 12x, in a crane's third mode);
+   is below :data:`PREDICTED_REDUCTION` the mode contributing most (of those known
+   to :data:`ADD_MAX_U`) is added (a weak mode after the excitation can be a
+   strong one after a move whose steps happen to excite it: seen, 6.9x, in a
+   crane's third mode);
 2. the variant: the first of ZV (Eq. 6-7), ZVD (Eq. 12-13) and EI (section
    4.4.2, its band the uncertainty itself) whose insensitive range covers
    every designed mode's interval ``w (1 +- u)``; ZV is the fastest, so it is
@@ -38,9 +39,16 @@ from msic.errors import DesignError, check_choice
 from msic.io.spec import DesignSpec
 from msic.types import FloatArray
 
-__all__ = ["DesignChoice", "EI_MIN_BAND", "PREDICTED_REDUCTION", "choose_design",
-           "design_for_modes", "left_ratio", "select_modes"]
+__all__ = ["ADD_MAX_U", "CREDIBLE_U", "CREDIBLE_ZETA", "EI_MIN_BAND", "PREDICTED_REDUCTION",
+           "DesignChoice", "choose_design", "credible_modes", "design_for_modes", "left_ratio",
+           "select_modes"]
 
+CREDIBLE_U, CREDIBLE_ZETA = 0.3, 0.5
+"""A mode known to worse than +-30 % (90 %), or damped beyond zeta 0.5, is not one to design
+for or to cancel: a noise realization's artefact (seen: 3.96 rad/s, zeta 0.99, +-256 %, beside a
+3.33 rad/s swing; cancelling it left the load swinging)."""
+ADD_MAX_U = 0.05
+"""A left-out mode is added only when its relative 90 % half-width is at most this."""
 PREDICTED_REDUCTION = 0.95
 """Modes left out are added while the design's predicted reduction in some signal is below
 this (the paper's Table 2 asks 85 %: the margin is for what the prediction leaves out)."""
@@ -196,8 +204,9 @@ def design_for_modes(amplitudes: ArrayLike, freqs: ArrayLike, zetas: ArrayLike,
                      distance: float, tol: float = 0.05, robust: str | None = None,
                      min_share: float = 0.02, max_modes: int = 4
                      ) -> tuple[np.ndarray, DesignChoice, FloatArray]:
-    """The modes to design for and the design: :func:`select_modes`, then the modes a design
-    without them would leave too much of (the module docstring, step 1).
+    """The modes to design for and the design: of the credible ones (:func:`credible_modes`),
+    :func:`select_modes`, then the modes a design without them would leave too much of (the
+    module docstring, step 1).
 
     Parameters
     ----------
@@ -226,13 +235,46 @@ def design_for_modes(amplitudes: ArrayLike, freqs: ArrayLike, zetas: ArrayLike,
     amp = np.atleast_2d(np.asarray(amplitudes, dtype=float))
     w, z = np.asarray(freqs, dtype=float), np.asarray(zetas, dtype=float)
     u = np.asarray(uncertainty, dtype=float)
+    ok = credible_modes(z, u)
+    if not ok.any():
+        raise DesignError("modes", f"{w.size} identified, none credible", f"a mode known to "
+                          f"+-{CREDIBLE_U:.0%} with zeta < {CREDIBLE_ZETA:g}")
+    idx = np.flatnonzero(ok)
+    amp, w, z, u = amp[:, idx], w[idx], z[idx], u[idx]
+    keep, choice, red = _design(amp, w, z, u, excitation, a_max, v_max, distance, tol, robust,
+                                min_share, max_modes)
+    return idx[keep], choice, red
+
+
+def credible_modes(zetas: ArrayLike, uncertainty: ArrayLike) -> np.ndarray:
+    """Which identified modes are modes (:data:`CREDIBLE_U`, :data:`CREDIBLE_ZETA`).
+
+    Parameters
+    ----------
+    zetas, uncertainty : array_like
+        Damping ratios and relative 90 % half-widths.
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    z, u = np.asarray(zetas, dtype=float), np.asarray(uncertainty, dtype=float)
+    return (u <= CREDIBLE_U) & (z < CREDIBLE_ZETA)
+
+
+def _design(amp: FloatArray, w: FloatArray, z: FloatArray, u: FloatArray,
+            excitation: Profile, a_max: float, v_max: float, distance: float, tol: float,
+            robust: str | None, min_share: float, max_modes: int
+            ) -> tuple[np.ndarray, DesignChoice, FloatArray]:
     keep = select_modes(amp, min_share, max_modes)
     before = np.sqrt(np.sum(amp**2, axis=1))
     while True:
         choice = choose_design(w[keep], z[keep], u[keep], a_max, v_max, distance, tol, robust)
         part = amp * left_ratio(choice.move, excitation, w, z)[None, :]
         red = 1.0 - np.sqrt(np.sum(part**2, axis=1)) / np.where(before > 0, before, 1.0)
-        out = np.setdiff1d(np.arange(w.size), keep)
+        # a mode known to worse than ADD_MAX_U is not added: no shaping follows it, and its
+        # interval would widen every mode's (EI's band is the widest uncertainty)
+        out = np.setdiff1d(np.flatnonzero(u <= ADD_MAX_U), keep)
         if np.min(red) >= PREDICTED_REDUCTION or keep.size >= max_modes or out.size == 0:
             return keep, choice, red
         worst = int(np.argmin(red))
