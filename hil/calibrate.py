@@ -198,7 +198,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         # the heavy part in another process: in this one it would hold the interpreter from
         # the stream thread for seconds (the drive's watchdog counts SYNCs without a target)
         ident, keep, choice, text, summary, result.refined, clock, result.predicted = br_pool.run(
-            fr.t, fr.y, o, (fr.span_t, fr.span_y, history), fr.delay_range)
+            fr.t, fr.y, o, (fr.span_t, fr.span_y, history), fr.delay_range, fr.noise_gain)
         span_t = fr.span_t
         if clock is not None:
             src.aligned(*clock)

@@ -29,7 +29,8 @@ __all__ = ["LOG_FIT_MAX", "MIN_CONTRAST", "design_from_record", "warm_up"]
 
 def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
                        span: tuple[np.ndarray, np.ndarray, Any] | None = None,
-                       delay_range: tuple[float, float] | None = None) -> tuple[Any, ...]:
+                       delay_range: tuple[float, float] | None = None,
+                       noise_gain: float = 1.0) -> tuple[Any, ...]:
     """Identify, choose and generate from a record (a worker process runs it).
 
     Parameters
@@ -47,6 +48,10 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
         The span's times are a log's own clock: its time of the history's t = 0 lies in
         these bounds, found first (:func:`msic.plant.clock_align.align_clock`), then
         refined with the modes.
+    noise_gain : float
+        What putting the free response on a uniform grid did to white noise: the free fit's
+        residual over it is the record's noise (the refined fit's, on the raw samples, is
+        held to that).
 
     Returns
     -------
@@ -70,6 +75,10 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
 
     record = make_record(t, y, o.signals)
     ident = identify(record, fmin=o.fmin, fmax=min(o.fmax, 0.8 * np.pi * o.rate))
+    if noise_gain != 1.0:
+        from dataclasses import replace
+
+        ident = replace(ident, residual_rms=ident.residual_rms / noise_gain)
     refined, clock = False, None
     if span is not None:
         from msic.plant.modal_input_fit import refine_identification

@@ -35,7 +35,7 @@ class FreeRecord:
     """The free response after the excitation and the whole span from rest, as recorded."""
 
     def __init__(self, t: np.ndarray, y: np.ndarray, span_t: np.ndarray, span_y: np.ndarray,
-                 delay_range: tuple[float, float] | None) -> None:
+                 delay_range: tuple[float, float] | None, noise_gain: float = 1.0) -> None:
         self.t, self.y = t, y
         """Free response: times from its first sample, s; signals (S, n)."""
         self.span_t, self.span_y = span_t, span_y
@@ -44,6 +44,8 @@ class FreeRecord:
         self.delay_range = delay_range
         """Bounds of the log's time of stream tick 0 on ``span_t``'s clock (None: the
         stream's)."""
+        self.noise_gain = noise_gain
+        """What resampling the free response did to white noise (1: not resampled)."""
 
 
 class BusSource:
@@ -198,10 +200,10 @@ class CsvSource:
                              f"response in the log (it leaves {max(length, 0):.3g} s)",
                              "record longer (--record) or bound the logger's latency tighter")
         span = t >= lo - PRE_ROLL_S
-        tf, yf = _uniform(t[free], y[:, free])
-        self.resampled = tf.size != int(np.sum(free)) or not np.array_equal(tf, t[free])
+        tf, yf, gain = _uniform(t[free], y[:, free])
+        self.resampled = gain != 1.0
         # the fits that take the motion as known use the log's own instants (span)
-        return FreeRecord(tf - tf[0], yf, t[span], y[:, span], (float(lo), float(hi)))
+        return FreeRecord(tf - tf[0], yf, t[span], y[:, span], (float(lo), float(hi)), gain)
 
     def to_json(self) -> dict[str, Any]:
         return {"source": self.kind, "path": str(self.tail.path), "columns": list(self.names),
@@ -213,15 +215,20 @@ class CsvSource:
                 else self.rate_error_std * 1e6}
 
 
-def _uniform(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _uniform(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """The samples as they are where their stamps are uniform (as ``make_record`` requires),
     else linearly interpolated onto a uniform grid of their mean spacing (an operating
-    system's logger samples late by varying amounts)."""
+    system's logger samples late by varying amounts); and the interpolation's gain on white
+    noise, rms of sqrt(f^2 + (1 - f)^2) over the weights (1 where none): a fit's residual on
+    the grid is the log's noise times it."""
     from msic.plant.record import UNIFORM_TOL
 
     d = np.diff(t)
     dt = (t[-1] - t[0]) / max(t.size - 1, 1)
     if t.size < 2 or np.max(np.abs(d - dt)) <= 0.5 * UNIFORM_TOL * dt:
-        return t, y
+        return t, y, 1.0
     grid = t[0] + np.arange(t.size) * dt
-    return grid, np.vstack([np.interp(grid, t, row) for row in y])
+    i = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 2)
+    f = np.clip((grid - t[i]) / (t[i + 1] - t[i]), 0.0, 1.0)
+    gain = float(np.sqrt(np.mean(f**2 + (1 - f) ** 2)))
+    return grid, np.vstack([np.interp(grid, t, row) for row in y]), gain
