@@ -68,7 +68,6 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
     MsicError
         A record the identification refuses, modes no design serves, or a log whose
         clock the data do not pin down.
-
     """
     from msic.plant.identify import U90, identify, make_record
     from msic_codegen.service import TableSpec, generate
