@@ -80,6 +80,9 @@ class Summary:
     stop_budget_s: float | None = None
     """Drive time a stop from the table's peak velocity may take at the drive's own quick
     stop deceleration (0x6085, capped by 0x2010), margins included."""
+    drive_mode: str | None = None
+    """The mode the drive was run in: "csp" (8) or "ip" (7), from its 0x6502 (the EDS's until
+    the drive's own is read) or forced by ``--drive-mode``; "resident": its own move (-1)."""
 
     def to_json(self) -> dict[str, Any]:
         return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
@@ -114,6 +117,7 @@ def summary_text(s: Summary) -> str:
         f"{_g(s.predicted_residual_theta)}), sloshing {_g(s.residual_eta)} m (predicted "
         f"{_g(s.predicted_residual_eta)}) over {s.residual_samples} samples",
         f"drive        {s.drive_state}, NMT {s.drive_nmt_state}"
+        + (f", mode {s.drive_mode}" if s.drive_mode else "")
         + (f", EMCY {' '.join(_emcys(s))}" if s.emcy else "")
         + (f", fault: {s.drive_fault_reason or 'EMCY ' + s.emcy[-1]}"
            + (f" at tick {s.drive_fault_tick}" if s.drive_fault_tick is not None else "")

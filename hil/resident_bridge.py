@@ -200,6 +200,7 @@ class ResidentBridge(Bridge):
 
     def summary(self, stop_reason: str | None = None) -> Summary:
         s = super().summary(stop_reason)
+        s.drive_mode = "resident"
         s.warnings = [w for w in s.warnings if not w.startswith("residual not measured")]
         if stop_reason is None and self.drive_residual is not None:
             s.residual_theta, s.residual_eta = self.drive_residual

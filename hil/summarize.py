@@ -59,6 +59,7 @@ def summarize(bridge: Bridge, stop_reason: str | None) -> Summary:
     st = fb.state
     s.drive_state = st.value if st else None
     s.drive_nmt_state = fb.nmt_name
+    s.drive_mode = bridge.link.mode
     s.emcy = [f"0x{c:04X}" for c, _, _ in fb.emcy]
     s.emcy_manufacturer = [b.hex(" ") for b in fb.emcy_bytes]
     if fb.fault_reason:

@@ -225,6 +225,7 @@ def test_bridge_resident_mode_under_faults_ends_exact_where_csp_does_not(planner
     res = run_embedded(load_table(path), downlink=down, uplink=up, on_cycle=stall,
                        options=opts, image=image).summary
     assert res.stop_reason is None and res.final_position_error_counts == 0
+    assert res.drive_mode == "resident"
     assert res.residual_theta == pytest.approx(res.predicted_residual_theta, rel=1e-9)
     assert res.residual_eta == pytest.approx(res.predicted_residual_eta, rel=1e-9)
     assert res.frames_lost > 0                       # the faults were there

@@ -62,6 +62,7 @@ def test_default_table_end_to_end_matches_the_offline_prediction(header: Path) -
     assert abs(s.residual_eta - s.predicted_residual_eta) <= 1e-9
     assert s.residual_theta > 1e-6          # a real swing is measured, not zeros
     assert s.emcy == [] and s.drive_nmt_state == "operational" and s.sync_source == "bridge"
+    assert s.drive_mode == "csp"
     # every target went out once, in order, and the drive followed each exactly
     follow = [p for _, st, p in run.drive.axis.trace if st == State.OPERATION_ENABLED.value]
     assert follow[-(tab.ticks_total + 1 + s.settle_ticks):][:tab.ticks_total + 1] \

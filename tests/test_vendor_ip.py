@@ -107,7 +107,7 @@ def test_cli_streams_a_counts_table_in_ip_to_a_drive_without_csp(
         s = json.loads(out)
         window = int(rig.slave._get(0x6065))
         assert s["stop_reason"] is None and s["frames_lost"] == 0
-        assert s["target_position_counts"] != 0
+        assert s["target_position_counts"] != 0 and s["drive_mode"] == "ip"
         assert abs(s["final_position_counts"] - s["target_position_counts"]) <= window
         assert s["drive_state"] == "switch on disabled" and _at_rest_and_disabled(rig.slave)
         assert "Traceback" not in err
@@ -165,7 +165,7 @@ def test_drive_mode_ip_streams_in_ip_on_a_drive_that_offers_csp_too(
                               "--json", "--settle", "0.3", "--drive-mode", "ip")
         assert code == 0, err
         s = json.loads(out)
-        assert s["stop_reason"] is None
+        assert s["stop_reason"] is None and s["drive_mode"] == "ip"
         assert abs(s["final_position_counts"] - s["target_position_counts"]) \
             <= int(rig.slave._get(0x6065))
         assert _at_rest_and_disabled(rig.slave)

@@ -295,7 +295,7 @@ def test_cli_streams_an_int32_counts_table_to_the_vendor_drive_and_leaves_it_dis
         window = int(rig.slave._get(0x6065))
         assert s["stop_reason"] is None and s["frames_lost"] == 0
         assert abs(s["final_position_counts"] - s["target_position_counts"]) <= window
-        assert s["target_position_counts"] != 0
+        assert s["target_position_counts"] != 0 and s["drive_mode"] == "csp"
         assert s["drive_state"] == "switch on disabled" and _at_rest_and_disabled(rig.slave)
         assert "Traceback" not in err
 
