@@ -52,7 +52,7 @@ from . import cia402
 from . import od as O
 from .cia402 import State
 from .cyclic import SYNC_SOURCES, Cyclic, Refused, StreamStopped
-from .master import DriveLink, LinkError, LinkOptions
+from .master import DriveLink, LinkError, LinkOptions, eds_mode
 from .plant_stepper import ModalPlant
 from .report import Summary
 from .stopping import (
@@ -123,6 +123,7 @@ class Bridge(Cyclic):
         check_choice("sync", opt.sync, SYNC_SOURCES, shown=repr(opt.sync))
         self.table, self.plant = table, plant
         self.od = od if od is not None else O.load_od(opt.node)
+        eds_mode(self.od, opt.drive_mode)   # type: ignore[arg-type]
         O.check_objects(self.od)   # type: ignore[arg-type]
         self.link = DriveLink(bus, self.od, LinkOptions(  # type: ignore[arg-type]
             node=opt.node, master_id=opt.master_id, heartbeat_timeout_s=opt.heartbeat_timeout_s,

@@ -205,6 +205,9 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         else:
             tab = load_table(table)
         od = O.load_od(node, eds)
+        from .master import eds_mode
+
+        eds_mode(od, drive_mode)                 # a drive of neither mode: 0x6502 named first
         O.check_objects(od)
         plant = config_from_options(crane, n_slosh, zeta, freqs).build()
         choice = choose_bus(interface, channel, bitrate)

@@ -39,18 +39,18 @@ import canopen
 from canopen.objectdictionary import ObjectDictionary
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from msic.errors import InputError, MsicError, TableError
+from msic.errors import BusError, InputError, MsicError, TableError
 
 from . import od as O
 from .conet import BusNetwork
-from .drive_facts import read_facts
+from .drive_facts import mode_names, read_facts
 from .link_sdo import MANUFACTURER, Plan, check_mappings, configure_pdo
 from .sdo_abort import ABORT_TIMEOUT, LinkError, SdoFailure, abort_code
 from .table import StreamTable
 from .table_verdict import PROBE_MODES, check_table_against_drive, judge_table
 
 __all__ = ["DRIVE_MODES", "IP_DATA", "IP_SUBMODE", "Cobs", "DriveLink", "LinkError",
-           "LinkOptions", "SdoFailure"]
+           "LinkOptions", "SdoFailure", "eds_mode"]
 
 DRIVE_MODES = {"csp": 8, "ip": 7}
 """CiA 402 modes of operation (0x6060) the bridge streams in; 0x6502 bits in
@@ -136,7 +136,7 @@ class DriveLink:
         self._booted = threading.Event()
         self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
         self.nmt_state: int | None = None
-        self.mode = _eds_mode(od, opts.drive_mode)
+        self.mode = eds_mode(od, opts.drive_mode)
         """"csp" or "ip": the EDS's 0x6502 until the drive's own is read (check_table)."""
 
     # ---- frames ---------------------------------------------------------------------
@@ -398,15 +398,42 @@ class DriveLink:
         self._tasks.clear()
 
 
-def _eds_mode(od: ObjectDictionary, forced: str | None) -> str:
+def eds_mode(od: ObjectDictionary, forced: str | None = None) -> str:
     """The mode the EDS's 0x6502 gives (CSP, else IP; CSP without a value): the mappings
-    are checked for it before a frame is sent, the drive's own 0x6502 decides later."""
-    if forced is not None:
-        if forced not in DRIVE_MODES:
-            raise InputError("drive-mode", forced, "one of " + ", ".join(DRIVE_MODES))
-        return forced
-    modes = int(od[O.SUPPORTED_MODES].default or 0) if O.SUPPORTED_MODES in od else 0
+    are checked for it before a frame is sent, the drive's own 0x6502 decides later.
+
+    Parameters
+    ----------
+    od : ObjectDictionary
+        The drive's EDS.
+    forced : str, optional
+        ``--drive-mode`` (:data:`DRIVE_MODES`).
+
+    Returns
+    -------
+    str
+        "csp" or "ip".
+
+    Raises
+    ------
+    InputError
+        ``forced`` not a drive mode.
+    BusError
+        The EDS's 0x6502 offers neither CSP nor IP (or not ``forced``): named before any
+        object is asked for (a drive of neither mode lacks them too).
+    """
+    if forced is not None and forced not in DRIVE_MODES:
+        raise InputError("drive-mode", forced, "one of " + ", ".join(DRIVE_MODES))
+    stated = O.SUPPORTED_MODES in od and od[O.SUPPORTED_MODES].default is not None
+    modes = int(od[O.SUPPORTED_MODES].default) if stated else 0
     offers = {m: bool(modes >> bit & 1) for m, bit in PROBE_MODES.items()}
+    if stated and not (offers[forced] if forced else offers["csp"] or offers["ip"]):
+        want = f"bit {PROBE_MODES[forced]} ({forced})" if forced else \
+            "bit 7 (csp) or bit 6 (ip)"
+        raise BusError("0x6502", f"0x{modes:08X} ({', '.join(mode_names(modes)) or 'none'})",
+                       f"an EDS offering {want}: cyclic synchronous or interpolated position")
+    if forced is not None:
+        return forced
     return "ip" if offers["ip"] and not offers["csp"] else "csp"
 
 

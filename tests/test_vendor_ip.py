@@ -37,7 +37,7 @@ from test_vendor_stream import (  # noqa: E402
     _bridge,
     _rig,
 )
-from vendor_slave import CSP_BIT, IP_BIT, MODE_IP, SHELF, ShelfEds  # noqa: E402
+from vendor_slave import CSP_BIT, IP_BIT, MODE_IP, SHELF, ShelfEds, SlaveConfig  # noqa: E402
 
 TECHNOSOFT, PILZ = SHELF[1], SHELF[2]
 IP_DRIVES = pytest.mark.parametrize("entry", [TECHNOSOFT, PILZ], ids=["technosoft", "pilz"])
@@ -119,12 +119,16 @@ def table() -> StreamTable:
     return move_table(0.3, rate=RATE)
 
 
-@IP_DRIVES
-def test_ctrl_c_mid_move_in_ip_ends_at_rest_and_disabled_within_2_s(
-        table: StreamTable, entry: ShelfEds) -> None:
+@pytest.mark.parametrize("entry, option", [*((TECHNOSOFT, o) for o in range(9)),
+                                           (PILZ, None)],
+                         ids=[*(f"technosoft-{o}" for o in range(9)), "pilz-no-0x605a"])
+def test_ctrl_c_mid_move_in_ip_ends_at_rest_and_disabled_within_2_s_on_every_option(
+        table: StreamTable, entry: ShelfEds, option: int | None) -> None:
+    """Every quick-stop option the drive can hold (0x605A 0-8 on the iPOS); the PRBT has
+    no 0x605A: its firmware's own stop (option 2's ramp to switch on disabled)."""
     interrupt = Interrupt()
     t: dict[str, float] = {}
-    with _rig(entry) as rig:
+    with _rig(entry, SlaveConfig(node=NODE, quick_stop_option=option)) as rig:
         def ctrl_c(k: int) -> None:
             if k == table.ticks_total // 3:
                 t["asked"] = time.monotonic()
@@ -135,7 +139,7 @@ def test_ctrl_c_mid_move_in_ip_ends_at_rest_and_disabled_within_2_s(
         assert s.stop_reason == "interrupted (Ctrl-C)" and not s.stop_failed
         assert int(rig.slave._get(0x6061)) == MODE_IP
         assert _at_rest_and_disabled(rig.slave), rig.slave.history
-        assert "quick stop active" in rig.slave.history
+        assert ("quick stop active" in rig.slave.history) is (option != 0)
         assert took <= STOP_S, f"{took:.2f} s"
         moved = [t for cw, t in _rpdos(rig) if cw & CW_IP]
         assert moved and max(abs(t - moved[0]) for t in moved) > 0     # it was mid-move

@@ -38,7 +38,7 @@ from msic_hil.table_verdict import table_peaks
 from msic_hil.testing import fast, move_table
 
 sys.path.insert(0, str(Path(__file__).parent))
-from vendor_slave import CSP_BIT, SHELF, ShelfEds, SlaveConfig, VendorSlave  # noqa: E402
+from vendor_slave import CSP_BIT, REFUSED, SHELF, ShelfEds, SlaveConfig, VendorSlave  # noqa: E402
 
 NODE = 3
 ROS = SHELF[0]            # ROS-Industrial CIA402VTD: CSP, no 0x1006, 0x605A = 2
@@ -339,4 +339,24 @@ def test_a_table_over_the_drives_0x607f_or_0x60c5_is_refused_by_stream_before_an
         rpdo = {0x200 + NODE, 0x300 + NODE, 0x400 + NODE, 0x500 + NODE}
         assert not [m for m in rig.spy.drain() if m.arbitration_id in rpdo]
         assert ("read", index, 0, None) in rig.spy.sdo_requests()
+        assert rig.slave.history == ["not ready to switch on", "switch on disabled"]
+
+
+def test_stream_to_a_drive_with_neither_csp_nor_ip_is_refused_naming_0x6502(
+        counts_header: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The Faulhaber MCDC's EDS, unedited (0x6502 = 0x25: pp, pv, hm)."""
+    entry = REFUSED[0]
+    with _rig(entry) as rig:
+        rig.spy.drain()
+        monkeypatch.setattr(cli, "choose_bus", lambda *a: BusChoice("virtual", rig.channel,
+                                                                     None, False))
+        r = CliRunner().invoke(cli.main, ["stream", str(counts_header), "--node", str(NODE),
+                                          "--eds", str(entry.path)])
+        assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
+        assert r.exit_code == 2 and r.stdout == "" and "Traceback" not in r.stderr
+        line = r.stderr.strip().splitlines()[-1]
+        assert line.startswith("error: 0x6502=0x00000025 "), line
+        assert "csp" in line and "ip" in line
+        rpdo = {0x200 + NODE, 0x300 + NODE, 0x400 + NODE, 0x500 + NODE}
+        assert not [m for m in rig.spy.drain() if m.arbitration_id in rpdo]
         assert rig.slave.history == ["not ready to switch on", "switch on disabled"]
