@@ -23,8 +23,8 @@ import time
 
 import numpy as np
 
-from msic_hil.bridge import BridgeOptions
-from msic_hil.testing import move_table, run_embedded
+from msic_hil.master.bridge import BridgeOptions
+from msic_hil.run.testing import move_table, run_embedded
 
 TARGET_P99_S = 0.5e-3
 TARGET_CPU = 0.5

@@ -19,10 +19,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from msic_hil.bridge import BridgeOptions
-from msic_hil.faultbus import Fault
-from msic_hil.table import load_table
-from msic_hil.testing import run_embedded
+from msic_hil.master.bridge import BridgeOptions
+from msic_hil.master.table import load_table
+from msic_hil.protocol.faultbus import Fault
+from msic_hil.run.testing import run_embedded
 
 
 def faults() -> tuple[list[Fault], list[Fault]]:

@@ -18,7 +18,7 @@ import time
 from msic.io.spec import DesignSpec
 from msic.plant.crane import RATIOS
 from msic.studies.schedule import build_schedule, grid_axis
-from msic_codegen.service import PlantModes
+from msic_codegen.spec.table_spec import PlantModes
 
 POINTS = (2, 4, 7, 10, 13, 16, 24, 32, 48, 64)
 CASES = (("zv", 2.0, (-0.3, 0.5)), ("zv", 1.2, (-0.3, 0.5)), ("zvd", 2.0, (-0.3, 0.5)),

@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python bench/bench_target.py`` (needs arm-none-eabi-gcc with newlib and
 qemu-system-arm; ``.ci/run`` installs them).  For the default table as int32 counts and
-as double, each board (:data:`msic_codegen.target.TARGETS`) runs the C player over the
+as double, each board (:data:`msic_codegen.verify.target.TARGETS`) runs the C player over the
 whole move under ``qemu -icount shift=0`` (one virtual nanosecond per instruction) and
 reads SysTick around the loop; a calibration loop of a known instruction count gives the
 instructions per SysTick count, so the figure is instructions, not host time.  Flash and
@@ -21,9 +21,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from msic_codegen.compile import C_FLAGS
-from msic_codegen.render import template_text
-from msic_codegen.target import TARGET_FLAGS, TARGETS, TOOLS, linker_script
+from msic_codegen.header.render import template_text
+from msic_codegen.verify.compile import C_FLAGS
+from msic_codegen.verify.target import TARGET_FLAGS, TARGETS, TOOLS, linker_script
 
 SYSTICK = """#include <stdint.h>
 #include <stdio.h>

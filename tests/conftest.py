@@ -48,9 +48,9 @@ def crane_model(crane):
 
 @pytest.fixture(scope="session")
 def header(tmp_path_factory) -> Path:
-    """The paper-frequency drive table the HIL tests stream (``msic_hil.testing``), written
+    """The paper-frequency drive table the HIL tests stream (``msic_hil.run.testing``), written
     once per session; a test module may override it with its own ``header``."""
-    from msic_hil.testing import write_default_header
+    from msic_hil.run.testing import write_default_header
 
     return write_default_header(tmp_path_factory.mktemp("nominal_table") / "drive_table.h")
 
@@ -60,7 +60,7 @@ def default_header(tmp_path_factory) -> Path:
     """``msic-codegen --rate 1000`` on its defaults, written once per session."""
     from click.testing import CliRunner
 
-    from msic_codegen.cli import main
+    from msic_codegen.cli.main import main
 
     path = tmp_path_factory.mktemp("default_table") / "drive_table.h"
     res = CliRunner().invoke(main, ["--rate", "1000", "-o", str(path)])

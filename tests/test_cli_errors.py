@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-CLIS = {"msic": "msic.cli", "msic-codegen": "msic_codegen.cli", "msic-hil": "msic_hil.cli",
-        "msic-drive": "msic_hil.drive_cli"}
+CLIS = {"msic": "msic.cli", "msic-codegen": "msic_codegen.cli.main", "msic-hil": "msic_hil.cli.hil",
+        "msic-drive": "msic_hil.cli.drive"}
 
 
 @pytest.mark.parametrize("cli,args,want", [

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from msic.cli.main import main as msic_main
-from msic_codegen.cli import main as codegen_main
+from msic_codegen.cli.main import main as codegen_main
 
 WILD = st.one_of(
     st.sampled_from(["nan", "inf", "-inf", "0", "-1", "1e-300", "1e300", "1e-12", "1e12",

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from msic_codegen.cli import main
+from msic_codegen.cli.main import main
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ("--freqs", "4.707,6.275,10.98")
@@ -267,8 +267,8 @@ def test_optimal_refuses_what_its_lp_does_not_model(tmp_path):
 
 @pytest.mark.parametrize("units", ["si", "counts"])
 def test_jerk_limited_optimal_table_keeps_j_max_at_every_tick(tmp_path, units):
-    from msic_codegen.bounds import table_jerk
-    from msic_codegen.reader import parse_header
+    from msic_codegen.header.reader import parse_header
+    from msic_codegen.spec.bounds import table_jerk
 
     extra = ("--units", "counts") if units == "counts" else ()
     out, s = gen(tmp_path, *extra, "--quantize", "optimal", "--j-max", "5", name="j.h")

@@ -18,10 +18,10 @@ from msic.core.design import design_modes
 from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS
 from msic.grid.quantize import quantize_exact, quantize_round
-from msic_codegen.compile import compile_check
-from msic_codegen.counts import encode_counts, target_counts
-from msic_codegen.render import comment_block, render_header
-from msic_codegen.table import build_table
+from msic_codegen.encoding.counts import encode_counts, target_counts
+from msic_codegen.header.render import comment_block, render_header
+from msic_codegen.spec.table import build_table
+from msic_codegen.verify.compile import compile_check
 
 NOMINAL = NOMINAL_FREQS
 GCC, GXX = shutil.which("gcc"), shutil.which("g++")
@@ -156,7 +156,7 @@ def test_randomized_int32_tables_play_identically_in_c(tmp_path, case):
 @needs_gcc
 def test_negative_positions_round_alike_in_c_and_python(tmp_path):
     """floor((x2 + Q) / 2Q) for x2 < 0: C's truncating division is corrected the same way."""
-    from msic_codegen.table import DriveTable
+    from msic_codegen.spec.table import DriveTable
 
     tab = DriveTable("neg", 1000, "counts", 1e3, "int32", "steps", "round", "zv", (5.0,), (0.0,),
                      (), (), 1.0, 1.0, 0.01, 0.01, (3, 5, 2), 4, (-7, 11, -2), 3, 10)

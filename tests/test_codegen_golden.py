@@ -2,7 +2,7 @@
 
 Each case runs the command line with a fixed set of options and compares the
 header it writes with the stored one.  The headers embed no date or time (only
-the generator's version, ``msic_codegen.version``), so any difference is a change of
+the generator's version, ``msic_codegen.spec.version``), so any difference is a change of
 the design, its rendering or the template.
 
 When a change is intended, regenerate every golden header and review the diff::
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from msic_codegen.cli import main
+from msic_codegen.cli.main import main
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 UPDATE = os.environ.get("MSIC_UPDATE_GOLDEN") == "1"

@@ -14,10 +14,10 @@ from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS
 from msic.errors import TableError
 from msic.grid.quantize import quantize_exact, quantize_round
-from msic_codegen.counts import encode_counts, target_counts
-from msic_codegen.reader import parse_header, read_header
-from msic_codegen.render import comment_block, render_header, template_text
-from msic_codegen.table import build_table
+from msic_codegen.encoding.counts import encode_counts, target_counts
+from msic_codegen.header.reader import parse_header, read_header
+from msic_codegen.header.render import comment_block, render_header, template_text
+from msic_codegen.spec.table import build_table
 
 NOMINAL = NOMINAL_FREQS
 

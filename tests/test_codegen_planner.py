@@ -18,15 +18,15 @@ import pytest
 from click.testing import CliRunner
 
 from msic.grid.stages import choose_stages, stage_limits, stage_ticks
-from msic_codegen.cli import main
-from msic_codegen.planner import ERR_RANGE, plan_counts, play_counts, setpoint_hash
-from msic_codegen.planner_check import (
+from msic_codegen.cli.main import main
+from msic_codegen.header.reader import read_header
+from msic_codegen.planner.stages import ERR_RANGE, plan_counts, play_counts, setpoint_hash
+from msic_codegen.verify.planner_check import (
     PLANNER_RESIDUAL_LIMIT,
     check_planner,
     planner_distances,
     reference_output,
 )
-from msic_codegen.reader import read_header
 
 RANGE = "0.005,1.5"
 

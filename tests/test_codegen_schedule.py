@@ -19,13 +19,13 @@ from click.testing import CliRunner
 from msic.core.modal import modal_state
 from msic.core.profile import Profile
 from msic.studies.schedule import Q16, nearest
-from msic_codegen.cli import main
-from msic_codegen.planner import plan_counts, play_counts
-from msic_codegen.planner_check import planner_checks
-from msic_codegen.reader import read_header
-from msic_codegen.service import PlantModes
-from msic_codegen.table import replace_table
-from msic_codegen.validate import ValidationReport
+from msic_codegen.cli.main import main
+from msic_codegen.header.reader import read_header
+from msic_codegen.planner.stages import plan_counts, play_counts
+from msic_codegen.spec.table import replace_table
+from msic_codegen.spec.table_spec import PlantModes
+from msic_codegen.verify.planner_check import planner_checks
+from msic_codegen.verify.validate import ValidationReport
 
 ARGS = ("--rate", "1000", "--units", "counts", "--distance-range", "0.005,1.5",
         "--robust", "zvd", "--schedule", "0.1,0.4,10")

@@ -1,4 +1,5 @@
-"""msic_codegen.service: specs validate on construction; generate is pure, what the CLI writes."""
+"""msic_codegen.design.service: specs validate on construction; generate is pure, what the
+CLI writes."""
 
 from __future__ import annotations
 
@@ -9,10 +10,11 @@ import pytest
 
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import InputError
-from msic_codegen.checking import ValidateSpec, validate_header
-from msic_codegen.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
-from msic_codegen.cli import main
-from msic_codegen.service import PlantModes, TableSpec, generate
+from msic_codegen.cli.main import main
+from msic_codegen.design.service import generate
+from msic_codegen.spec.choices import QUANTIZE_MODES, TABLE_FORMATS, TABLE_TYPES, UNITS
+from msic_codegen.spec.table_spec import PlantModes, TableSpec
+from msic_codegen.verify.checking import ValidateSpec, validate_header
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 

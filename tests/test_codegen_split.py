@@ -12,8 +12,8 @@ import pytest
 from click.testing import CliRunner
 
 from msic.errors import TableError
-from msic_codegen.cli import main
-from msic_codegen.reader import read_header
+from msic_codegen.cli.main import main
+from msic_codegen.header.reader import read_header
 
 CC = shutil.which("cc") or shutil.which("gcc")
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror"]

@@ -15,11 +15,11 @@ import pytest
 from click.testing import CliRunner
 
 from msic.errors import InputError
-from msic_codegen import target as target_mod
-from msic_codegen.cli import main
-from msic_codegen.compile import compile_check
-from msic_codegen.reader import read_header
-from msic_codegen.target import TARGETS, TOOLS, check_target, target_check
+from msic_codegen.cli.main import main
+from msic_codegen.header.reader import read_header
+from msic_codegen.verify import target as target_mod
+from msic_codegen.verify.compile import compile_check
+from msic_codegen.verify.target import TARGETS, TOOLS, check_target, target_check
 
 HAVE = all(shutil.which(t) for t in TOOLS)
 needs_toolchain = pytest.mark.skipif(
@@ -94,7 +94,7 @@ def test_a_missing_toolchain_or_unknown_board_is_a_clear_error(
 
 @needs_toolchain
 def test_planner_moves_on_both_cores_end_on_target_at_rest(tmp_path: Path) -> None:
-    from msic_codegen.planner_check import PLANNER_RESIDUAL_LIMIT, planner_distances
+    from msic_codegen.verify.planner_check import PLANNER_RESIDUAL_LIMIT, planner_distances
 
     header = gen(tmp_path, "p.h", "--units", "counts", "--distance-range", "0.005,1.5")
     r = CliRunner().invoke(main, ["validate", str(header), "--json",

@@ -28,9 +28,9 @@ from hypothesis import strategies as st
 sys.path.insert(0, str(Path(__file__).parent))
 from fuzz_strategies import EXAMPLES, PHASES, mostly, num, tally  # noqa: E402
 
-import msic_hil.calibrate_cli as calibrate_cli
+import msic_hil.cli.calibrate as calibrate_cli
 from msic.grid.tick_timing import MAX_RATE
-from msic_hil.cli import main as hil_main
+from msic_hil.cli.hil import main as hil_main
 
 BOUND_S = 60.0
 """A hang detector, not a speed check: validating the options takes well under a second."""

@@ -32,7 +32,7 @@ from hypothesis import strategies as st
 sys.path.insert(0, str(Path(__file__).parent))
 from fuzz_strategies import EXAMPLES, PHASES, mostly, num, tally  # noqa: E402
 
-from msic_codegen.cli import main as codegen_main
+from msic_codegen.cli.main import main as codegen_main
 
 BOUND_S = 60.0
 """A hang detector, not a speed check: an example takes a few seconds at most."""

@@ -8,7 +8,7 @@ import can
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from msic_hil.busload import bus_load, crc15, cycle_load, frame_bits, stuff_count
+from msic_hil.protocol.busload import bus_load, crc15, cycle_load, frame_bits, stuff_count
 
 
 def _stuff_reference(bits: str) -> int:
@@ -73,7 +73,7 @@ def test_a_socketcan_socket_gets_a_receive_buffer_that_outlasts_a_busy_node():
     is enlarged (root past rmem_max); a bus without one is left alone."""
     import socket
 
-    from msic_hil.busopen import RECEIVE_BUFFER, _enlarge_receive_buffer
+    from msic_hil.protocol.busopen import RECEIVE_BUFFER, _enlarge_receive_buffer
 
     class Fake:
         def __init__(self) -> None:

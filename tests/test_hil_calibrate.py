@@ -17,8 +17,8 @@ from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import modal_model
 from msic.studies.calibration import choose_design, select_modes
 from msic.studies.excitation import chirp
-from msic_hil.cli import main
-from msic_hil.testing import plain_eds
+from msic_hil.cli.hil import main
+from msic_hil.run.testing import plain_eds
 
 RATE = 1000
 
@@ -188,7 +188,7 @@ def test_calibrate_an_unknown_crane_in_one_command(seed, tmp_path):
     assert j["stream"]["target_position_counts"] == 2 * round(1.5 * 1e6)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
     # the table written is a valid msic-codegen header for the identified modes
-    from msic_codegen.cli import main as codegen
+    from msic_codegen.cli.main import main as codegen
 
     v = CliRunner().invoke(codegen, ["validate", str(table)])
     assert v.exit_code == 0, v.output
@@ -197,7 +197,7 @@ def test_calibrate_an_unknown_crane_in_one_command(seed, tmp_path):
 
 
 def test_a_drive_without_sensors_is_refused_before_any_motion(tmp_path, monkeypatch):
-    import msic_hil.calibrate_cli as cli
+    import msic_hil.cli.calibrate as cli
 
     def no_bus(*a, **k):                # reaching the bus would mean moving
         raise AssertionError("the bus was opened")
@@ -233,7 +233,7 @@ def test_calibrate_bad_input_exits_2(args, word, tmp_path):
 ])
 def test_signals_the_drive_cannot_give_are_refused_before_any_motion(args, message, tmp_path,
                                                                     monkeypatch):
-    import msic_hil.calibrate_cli as cli
+    import msic_hil.cli.calibrate as cli
 
     def no_bus(*a, **k):
         raise AssertionError("the bus was opened")
@@ -312,8 +312,8 @@ def test_a_lagging_drive_is_fitted_on_its_position_actual(history, ff, tmp_path,
     the targets instead (the motion commanded), the residual check refuses that fit.  The
     moves themselves go through the loop too: the velocity feed-forward (0x60B1) takes most
     of its lag out of them."""
-    import msic_hil.calibrate as cal
-    from msic_hil.residual import axis_profile
+    import msic_hil.calibrate.session as cal
+    from msic_hil.sim.residual import axis_profile
 
     if history == "targets":
         monkeypatch.setattr(cal, "_history", lambda br, o: (axis_profile(

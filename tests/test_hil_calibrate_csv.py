@@ -1,7 +1,7 @@
 """``msic-hil calibrate --csv``: a drive without the crane's sensors, an external sensor's log.
 
 The in-process drive's crane is drawn at random (seeded) and passed only to it; its
-sensor log (hil/sensor_log.py: the crane sampled at the logger's own instants, 173 Hz,
+sensor log (hil/drive/sensor_log.py: the crane sampled at the logger's own instants, 173 Hz,
 its own noise, a clock that reads 1.7e9 + 0.123456 s at the drive's first cycle) is
 all the session reads: TPDO2/3 carry no sensor objects.  The log's clock is found from
 the data; it is checked against the only thing the test knows of it: stream tick 0 is a
@@ -18,9 +18,9 @@ from click.testing import CliRunner
 
 from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import modal_model
-from msic_hil.cli import main
-from msic_hil.csv_tail import CsvTail
-from msic_hil.sensor_log import SensorLog
+from msic_hil.calibrate.csv_tail import CsvTail
+from msic_hil.cli.hil import main
+from msic_hil.drive.sensor_log import SensorLog
 
 CLOCK0 = 1.7e9 + 0.123456
 
@@ -91,7 +91,7 @@ def test_calibrate_from_an_external_log_on_its_own_clock(seed, jitter, drift, tm
 def test_a_plain_cia402_drive_is_calibrated_from_the_log(tmp_path):
     """The user's case: a vendor's plain CiA 402 drive (an EDS without the sensor objects and
     the SYNC counter), refused without a signal, calibrated from the external log."""
-    from msic_hil.testing import plain_eds
+    from msic_hil.run.testing import plain_eds
 
     eds, log = plain_eds(tmp_path / "p.eds"), tmp_path / "log.csv"
     res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "--eds", str(eds),
@@ -146,7 +146,7 @@ def test_a_latency_that_leaves_too_little_record_names_csv_lag(tmp_path):
      "sensor-log-rate=-5"),
 ])
 def test_bad_log_options_are_refused_before_any_motion(args, message, tmp_path, monkeypatch):
-    import msic_hil.calibrate_cli as cli
+    import msic_hil.cli.calibrate as cli
 
     (tmp_path / "log.csv").write_text("t,theta,eta\n0.0,0,0\n")
     real = cli.EmbeddedDrive

@@ -3,7 +3,7 @@
 Everything on the master side here is the canopen library's unmodified code
 (its SDO client, PDO maps saved by SDO, NMT master, EMCY consumer, the CiA 402
 state machine of ``BaseNode402``, its SYNC producer); the drive is
-``msic-drive``'s :class:`msic_hil.drive.CanopenDrive` on the other end of a
+``msic-drive``'s :class:`msic_hil.drive.node.CanopenDrive` on the other end of a
 python-can virtual bus.
 """
 
@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from msic_hil import od as O
-from msic_hil.axis import DriveConfig
-from msic_hil.drive import CanopenDrive
-from msic_hil.residual import predict_residual
-from msic_hil.table import load_table
-from msic_hil.testing import canopen_master, default_plant
+from msic_hil.drive.axis import DriveConfig
+from msic_hil.drive.node import CanopenDrive
+from msic_hil.master.table import load_table
+from msic_hil.protocol import od as O
+from msic_hil.run.testing import canopen_master, default_plant
+from msic_hil.sim.residual import predict_residual
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""Property tests of the CiA 402 state machine (msic_hil.cia402) and the axis (msic_hil.axis).
+"""Property tests of the CiA 402 state machine (msic_hil.protocol.cia402) and the axis
+(msic_hil.drive.axis).
 
 Random controlword sequences, with faults, quick stops, missing and out-of-limit
 targets interleaved: every state reached is a successor the CiA 402 table of
@@ -20,11 +21,12 @@ import numpy as np
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-from msic_hil import cia402
-from msic_hil.accel_guard import ROUNDING
-from msic_hil.axis import Axis, DriveConfig, Reason
-from msic_hil.cia402 import State
-from msic_hil.plant_stepper import ModalPlant
+from msic_hil.drive.axis import Axis, DriveConfig
+from msic_hil.protocol import cia402
+from msic_hil.protocol.accel_guard import ROUNDING
+from msic_hil.protocol.cia402 import State
+from msic_hil.protocol.reasons import Reason
+from msic_hil.sim.plant_stepper import ModalPlant
 
 NR, SOD, RTSO, SO, OE, QSA, FRA, F = (
     State.NOT_READY_TO_SWITCH_ON, State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON,

@@ -7,12 +7,13 @@ import pytest
 
 from msic.errors import BusError, InputError
 from msic.plant.simulate import modal_response
-from msic_hil import cia402
-from msic_hil.axis import Axis, DriveConfig, Reason
-from msic_hil.cia402 import State
-from msic_hil.plant_stepper import ModalPlant, PlantStepper
-from msic_hil.residual import axis_profile, predicted_outputs
-from msic_hil.testing import default_plant
+from msic_hil.drive.axis import Axis, DriveConfig
+from msic_hil.protocol import cia402
+from msic_hil.protocol.cia402 import State
+from msic_hil.protocol.reasons import Reason
+from msic_hil.run.testing import default_plant
+from msic_hil.sim.plant_stepper import ModalPlant, PlantStepper
+from msic_hil.sim.residual import axis_profile, predicted_outputs
 
 
 def test_state_machine_enable_sequence_and_statusword_round_trip() -> None:
@@ -200,7 +201,7 @@ def _trapezoid_counts(rate: float, a: float, v: float = 0.4, cruise_s: float = 0
 def test_the_acceleration_limit_holds_to_the_counts_rounding_at_every_rate(rate: float) -> None:
     """1 % over a_max faults (it did not: 2 counts of slack per tick let 3 a_max through at
     1 kHz, 200 a_max at 10 kHz); legal tables at exactly a_max never do."""
-    from msic_hil.testing import move_table
+    from msic_hil.run.testing import move_table
 
     def play(counts: np.ndarray) -> Axis:
         node = _node(rate=rate, v_max=0.41)

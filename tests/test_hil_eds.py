@@ -10,7 +10,7 @@ import pytest
 from canopen.objectdictionary import ODVariable
 
 from msic.errors import BusError
-from msic_hil import od as O
+from msic_hil.protocol import od as O
 
 CIA301 = (0x1000, 0x1001, 0x1003, 0x1005, 0x1006, 0x1014, 0x1017, 0x1018,
           *range(0x1400, 0x1404), *range(0x1600, 0x1604), *range(0x1800, 0x1804),
@@ -82,8 +82,8 @@ def test_every_object_a_bridge_run_touches_is_in_the_eds() -> None:
     """Read off the bus: the index of every SDO request and every mapped entry written."""
     import can
 
-    from msic_hil.bridge import BridgeOptions
-    from msic_hil.testing import fast, move_table, run_embedded
+    from msic_hil.master.bridge import BridgeOptions
+    from msic_hil.run.testing import fast, move_table, run_embedded
 
     class Frames(can.Listener):
         def __init__(self) -> None:
@@ -120,9 +120,9 @@ def test_every_object_a_bridge_run_touches_is_in_the_eds() -> None:
 def test_the_eds_states_the_stop_deceleration_range_and_bound_of_the_default_drive() -> None:
     """0x6085's limits are the drive's [minimum stop deceleration, a_max], not 1..2^32-1;
     a drive configured otherwise serves its own range (and its figures in 0x2013 / 0x2014)."""
-    from msic_hil.axis import DriveConfig
-    from msic_hil.drive import CanopenDrive
-    from msic_hil.testing import default_plant
+    from msic_hil.drive.axis import DriveConfig
+    from msic_hil.drive.node import CanopenDrive
+    from msic_hil.run.testing import default_plant
 
     od = O.load_od(1)
     qs = _var(od, O.QUICK_STOP_DECEL)

@@ -14,10 +14,10 @@ import can
 import numpy as np
 import pytest
 
-from msic_hil import od as O
-from msic_hil.bridge import Bridge, BridgeOptions
-from msic_hil.cia402 import State
-from msic_hil.testing import fast, move_table, plain_eds, run_embedded
+from msic_hil.master.bridge import Bridge, BridgeOptions
+from msic_hil.protocol import od as O
+from msic_hil.protocol.cia402 import State
+from msic_hil.run.testing import fast, move_table, plain_eds, run_embedded
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +132,7 @@ def test_a_drive_that_never_boots_is_named_after_a_bounded_time(short: object) -
 def test_a_table_beyond_the_drives_own_limits_is_refused_before_it_moves() -> None:
     fast_move = move_table(0.3)
     counts = fast_move.position_counts * 2                 # twice the acceleration
-    from msic_hil.table import StreamTable
+    from msic_hil.master.table import StreamTable
 
     tab = StreamTable(fast_move.rate, fast_move.counts_per_m, counts)
     s = run_embedded(tab, options=fast()).summary
@@ -142,7 +142,8 @@ def test_a_table_beyond_the_drives_own_limits_is_refused_before_it_moves() -> No
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ)
     env.pop("CAN_INTERFACE", None)
-    return subprocess.run([sys.executable, "-c", "from msic_hil.cli import main; main()", *args],
+    return subprocess.run([sys.executable, "-c",
+                           "from msic_hil.cli.hil import main; main()", *args],
                           capture_output=True, text=True, env=env, timeout=180)
 
 
@@ -186,7 +187,8 @@ def test_cli_refuses_what_would_stream_wrongly(header: Path, args: tuple[str, ..
     base = dict(os.environ)
     base.pop("CAN_INTERFACE", None)
     base.update(env)
-    p = subprocess.run([sys.executable, "-c", "from msic_hil.cli import main; main()", "stream",
+    p = subprocess.run([sys.executable, "-c",
+                           "from msic_hil.cli.hil import main; main()", "stream",
                         str(header), *args], capture_output=True, text=True, env=base,
                        timeout=120)
     assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
@@ -201,7 +203,7 @@ def test_cli_refuses_what_would_stream_wrongly(header: Path, args: tuple[str, ..
                                        (("--stop-decel-min", "2"), "error: stop_decel_min=2"),
                                        (("--stop-decel-min", "0"), "error: stop_decel_min=0")])
 def test_msic_drive_refuses_bad_options(args: tuple[str, ...], want: str) -> None:
-    p = subprocess.run([sys.executable, "-c", "from msic_hil.drive_cli import main; main()", *args],
+    p = subprocess.run([sys.executable, "-c", "from msic_hil.cli.drive import main; main()", *args],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and p.stderr.startswith(want), p.stderr
     assert "Traceback" not in p.stderr
@@ -239,7 +241,8 @@ def test_two_ctrl_c_50_ms_apart_still_end_at_rest_with_a_complete_log(
     log = tmp_path / "run.log"
     env = dict(os.environ)
     env.pop("CAN_INTERFACE", None)
-    p = subprocess.Popen([sys.executable, "-c", "from msic_hil.cli import main; main()", "stream",
+    p = subprocess.Popen([sys.executable, "-c",
+                           "from msic_hil.cli.hil import main; main()", "stream",
                           str(header), "--json", "--log", str(log)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     assert p.stderr is not None and "streaming" in p.stderr.readline()

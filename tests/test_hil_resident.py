@@ -1,7 +1,7 @@
 """Drive-resident moves (issue 14, first part): the virtual drive runs the generated firmware.
 
 The drive builds a downloaded header into a shared object and plans and plays its moves
-with that C (``msic_hil.firmware``); the Python planner is only the reference here.  The
+with that C (``msic_hil.drive.firmware``); the Python planner is only the reference here.  The
 download goes through canopen's own SDO client (segmented, as any master would send it).
 """
 
@@ -17,29 +17,29 @@ import numpy as np
 import pytest
 from canopen.sdo import SdoAbortedError
 
-from msic_codegen.planner import plan_counts, play_counts
-from msic_codegen.reader import read_header
-from msic_hil import od as O
-from msic_hil.axis import DriveConfig
-from msic_hil.cia402 import MODE_RESIDENT
-from msic_hil.drive import CanopenDrive
-from msic_hil.drive_resident import (
+from msic_codegen.header.reader import read_header
+from msic_codegen.planner.stages import plan_counts, play_counts
+from msic_hil.drive.axis import DriveConfig
+from msic_hil.drive.firmware import Firmware
+from msic_hil.drive.node import CanopenDrive
+from msic_hil.drive.resident import (
     ABORT_STATE,
     ABORT_STORE,
     EMCY_MOVE_REFUSED,
     EMCY_TABLE,
     ResidentState,
 )
-from msic_hil.firmware import Firmware
-from msic_hil.residual import predict_residual, predicted_outputs
-from msic_hil.testing import canopen_master, default_plant
+from msic_hil.protocol import od as O
+from msic_hil.protocol.cia402 import MODE_RESIDENT
+from msic_hil.run.testing import canopen_master, default_plant
+from msic_hil.sim.residual import predict_residual, predicted_outputs
 
 
 @pytest.fixture(scope="module")
 def planner_image(tmp_path_factory) -> tuple[bytes, Path]:
     from click.testing import CliRunner
 
-    from msic_codegen.cli import main
+    from msic_codegen.cli.main import main
 
     out = tmp_path_factory.mktemp("fw") / "p.h"
     r = CliRunner().invoke(main, ["--rate", "1000", "--units", "counts", "--distance-range",
@@ -156,7 +156,7 @@ def test_resident_move_over_canopen_is_exact_under_sync_and_tpdo_faults(planner_
     the move, on the drive's own tick, still ends on target with the offline residual."""
     import time
 
-    from msic_hil.faultbus import Fault
+    from msic_hil.protocol.faultbus import Fault
 
     image, path = planner_image
     faults = ([Fault("drop", 0x80, k, direction="rx") for k in range(1, 3000, 3)]
@@ -204,10 +204,10 @@ def test_bridge_resident_mode_under_faults_ends_exact_where_csp_does_not(planner
     stream: RPDO1 and SYNC delayed, 10 % of the monitoring TPDOs dropped, host stalls."""
     import time
 
-    from msic_hil.bridge import BridgeOptions
-    from msic_hil.faultbus import Fault
-    from msic_hil.table import load_table
-    from msic_hil.testing import run_embedded
+    from msic_hil.master.bridge import BridgeOptions
+    from msic_hil.master.table import load_table
+    from msic_hil.protocol.faultbus import Fault
+    from msic_hil.run.testing import run_embedded
 
     image, path = planner_image
 

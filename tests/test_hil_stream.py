@@ -15,14 +15,14 @@ import can
 import numpy as np
 import pytest
 
-from msic_hil import cia402
-from msic_hil.axis import DriveConfig
-from msic_hil.bridge import Bridge, BridgeOptions
-from msic_hil.cia402 import State
-from msic_hil.embedded import EmbeddedDrive
-from msic_hil.faultbus import Fault
-from msic_hil.table import load_table
-from msic_hil.testing import (
+from msic_hil.drive.axis import DriveConfig
+from msic_hil.drive.embedded import EmbeddedDrive
+from msic_hil.master.bridge import Bridge, BridgeOptions
+from msic_hil.master.table import load_table
+from msic_hil.protocol import cia402
+from msic_hil.protocol.cia402 import State
+from msic_hil.protocol.faultbus import Fault
+from msic_hil.run.testing import (
     default_plant,
     fast,
     held_clock,
@@ -134,7 +134,7 @@ def test_drive_in_fault_refuses_to_stream_until_reset(short: object) -> None:
     plant = default_plant()
     cfg = DriveConfig(a_max=1.0, v_max=0.4)
     with EmbeddedDrive(cfg, plant) as bus:
-        from msic_hil.faultbus import FaultBus
+        from msic_hil.protocol.faultbus import FaultBus
 
         faulty = FaultBus(bus, [Fault("drop", SP, 150, 4)], armed=False)
         first = Bridge(faulty, short, plant, fast(),
@@ -182,7 +182,8 @@ def test_ctrl_c_mid_stream_quick_stops_and_leaves_a_complete_log(short: object,
 def _cli(*args: str, **kw: object) -> subprocess.Popen[str]:
     env = dict(os.environ)
     env.pop("CAN_INTERFACE", None)
-    return subprocess.Popen([sys.executable, "-c", "from msic_hil.cli import main; main()", *args],
+    return subprocess.Popen([sys.executable, "-c",
+                           "from msic_hil.cli.hil import main; main()", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env, **kw)
 
@@ -316,7 +317,7 @@ def test_kernel_sync_in_process_and_a_stalled_master(monkeypatch: pytest.MonkeyP
     are skipped, never applied a cycle late, and the drive keeps the velocity for them
     (exact in the cruise, where the stall is put; elsewhere the return to the table would
     be a step beyond a_max, and the drive faults)."""
-    from msic_hil import cyclic
+    from msic_hil.master import cyclic
 
     tab = move_table(0.8, rate=50.0)
     acc = np.abs(np.diff(tab.position_counts, 2))

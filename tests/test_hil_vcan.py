@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 
-from msic_hil.table import load_table
-from msic_hil.testing import write_default_header
+from msic_hil.master.table import load_table
+from msic_hil.run.testing import write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
 SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.025")
@@ -61,7 +61,7 @@ def _with_drive(master_args: list[str], *drive_args: str) -> tuple[dict, dict]:
     """msic-drive (``drive_args`` added) and ``msic-hil MASTER_ARGS`` as two processes on the
     bus: their JSON."""
     drive = subprocess.Popen(
-        _cmd("msic-drive", "msic_hil.drive_cli")
+        _cmd("msic-drive", "msic_hil.cli.drive")
         + ["--interface", "socketcan", "--channel", CHANNEL, "--node", "1", "--once", "--json",
            "--sync-timeout", "60", "--timeout", "800", *drive_args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -69,7 +69,7 @@ def _with_drive(master_args: list[str], *drive_args: str) -> tuple[dict, dict]:
         assert drive.stderr is not None
         ready = drive.stderr.readline()           # printed once its bus is open
         assert "msic-drive node 1" in ready, ready + drive.stderr.read()
-        master = subprocess.run(_cmd("msic-hil", "msic_hil.cli") + master_args,
+        master = subprocess.run(_cmd("msic-hil", "msic_hil.cli.hil") + master_args,
                                 capture_output=True, text=True, timeout=800)
         assert master.returncode == 0, master.stderr + master.stdout
         d_out, d_err = drive.communicate(timeout=120)
@@ -117,7 +117,7 @@ def test_resident_move_between_two_processes_on_vcan(tmp_path: Path) -> None:
     The table is at 100 Hz: the drive's own tick is real time, and at 1 kHz its catch-up
     takes the emulated guest's CPU from the bridge (the walk then times out)."""
     header = tmp_path / "drive_table.h"
-    subprocess.run(_cmd("msic-codegen", "msic_codegen.cli") + [
+    subprocess.run(_cmd("msic-codegen", "msic_codegen.cli.main") + [
         "--rate", "100", "--units", "counts", "--distance-range", "0.005,1.5", "-o",
         str(header)], check=True, capture_output=True, timeout=300)
     # SYNC at 10 Hz (it only monitors in mode -1) and 300 s per handshake: in the guest both

@@ -23,8 +23,8 @@ import pytest
 from click.testing import CliRunner
 
 from msic.errors import InputError
-from msic_hil.calibrate_worker import DesignWorker
-from msic_hil.cli import main
+from msic_hil.calibrate.worker import DesignWorker
+from msic_hil.cli.hil import main
 
 REACT_S = 3.0
 """The issue asks for 1 s from the signal to the stop line; this bound has the margin of a
@@ -47,7 +47,7 @@ def test_a_worker_whose_job_writes_to_fd_1_and_2_still_returns_and_the_output_is
 
 
 def test_the_worker_s_printing_is_a_warning_of_the_session():
-    from msic_hil.calibrate_result import CalibrateOptions, Calibration
+    from msic_hil.calibrate.result import CalibrateOptions, Calibration
 
     c = Calibration(CalibrateOptions())
     c.worker_output = ["** On entry to DLASCL parameter number  4 had an illegal value"]
@@ -155,7 +155,7 @@ def test_sighup_before_anything_moves_is_a_clean_stop(tmp_path):
 ])
 def test_an_option_out_of_its_bounds_is_refused_before_anything_moves(args, message, tmp_path,
                                                                       monkeypatch):
-    import msic_hil.calibrate_cli as cli
+    import msic_hil.cli.calibrate as cli
 
     def no_drive(*a, **k):
         raise AssertionError("the drive was started")
@@ -188,7 +188,7 @@ def test_a_header_only_csv_log_is_a_named_error_exit_2(tmp_path):
 
 
 def test_times_that_do_not_increase_are_shown_with_the_digits_that_differ(tmp_path):
-    from msic_hil.csv_tail import CsvTail
+    from msic_hil.calibrate.csv_tail import CsvTail
 
     p = tmp_path / "l.csv"
     p.write_text("t,theta\n1790000000.002,0\n1790000000.001,0\n")
@@ -201,8 +201,8 @@ def test_times_that_do_not_increase_are_shown_with_the_digits_that_differ(tmp_pa
 def test_sensor_noise_of_a_cycle_does_not_depend_on_the_cycles_read_before():
     """The drive's sensors drew their noise in turn, once per cycle read: a cycle not read
     (the TPDOs not yet mapped, more start-up cycles on a loaded host) shifted every draw."""
-    from msic_hil.axis import DriveConfig
-    from msic_hil.sensors import Sensors
+    from msic_hil.drive.axis import DriveConfig
+    from msic_hil.drive.sensors import Sensors
 
     class _Axis:
         def outputs(self) -> tuple[float, float]:
@@ -225,8 +225,8 @@ def test_sensor_noise_of_a_cycle_does_not_depend_on_the_cycles_read_before():
 def test_sensor_log_noise_of_a_sample_does_not_depend_on_how_cycles_batched_it(tmp_path):
     """The logger drew (2, n) normals per cycle: the same samples taken one cycle at a time
     or several at once got different noise."""
-    from msic_hil.csv_tail import CsvTail
-    from msic_hil.sensor_log import SensorLog
+    from msic_hil.calibrate.csv_tail import CsvTail
+    from msic_hil.drive.sensor_log import SensorLog
 
     def log(path: Path, period: float) -> tuple[np.ndarray, np.ndarray]:
         lg = SensorLog(path, 100.0, 0.0, (1e-3, 1e-3), seed=3)

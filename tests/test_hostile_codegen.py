@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from msic_codegen.cli import main
+from msic_codegen.cli.main import main
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 PLANNER = ("--rate", "1000", "--units", "counts", "--distance-range", "0.005,1.5")
@@ -53,7 +53,7 @@ def planner_header(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in GOLDEN.glob("*.h")))
 def test_every_golden_header_regenerates_byte_for_byte(name: str) -> None:
-    from msic_codegen.regenerate import regenerated_problem
+    from msic_codegen.design.regenerate import regenerated_problem
 
     path = GOLDEN / f"{name}.h"
     assert regenerated_problem(path.read_text(encoding="utf-8"), header_name=path.name) is None
@@ -99,10 +99,10 @@ def test_drive_refuses_a_header_with_a_constructor_added_and_keeps_its_table(
         planner_header: Path, tmp_path: Path) -> None:
     from canopen.sdo import SdoAbortedError
 
-    from msic_hil.axis import DriveConfig
-    from msic_hil.drive import CanopenDrive
-    from msic_hil.drive_resident import ABORT_STORE, EMCY_TABLE
-    from msic_hil.testing import default_plant
+    from msic_hil.drive.axis import DriveConfig
+    from msic_hil.drive.node import CanopenDrive
+    from msic_hil.drive.resident import ABORT_STORE, EMCY_TABLE
+    from msic_hil.run.testing import default_plant
 
     good = planner_header.read_bytes()
     marker = tmp_path / "marker"
@@ -122,7 +122,7 @@ def test_drive_refuses_a_header_with_a_constructor_added_and_keeps_its_table(
 def test_firmware_build_refuses_a_foreign_header_before_the_compiler_runs(
         planner_header: Path, tmp_path: Path) -> None:
     from msic.errors import TableError
-    from msic_codegen.sil import build_firmware
+    from msic_codegen.verify.sil import build_firmware
 
     marker = tmp_path / "marker"
     with pytest.raises(TableError, match="byte for byte"):
@@ -132,7 +132,7 @@ def test_firmware_build_refuses_a_foreign_header_before_the_compiler_runs(
 
 def test_stream_resident_with_a_constructor_added_exits_non_zero_and_runs_nothing(
         planner_header: Path, tmp_path: Path) -> None:
-    from msic_hil.cli import main as hil_main
+    from msic_hil.cli.hil import main as hil_main
 
     marker = tmp_path / "marker"
     evil = tmp_path / "evil.h"
@@ -143,7 +143,7 @@ def test_stream_resident_with_a_constructor_added_exits_non_zero_and_runs_nothin
 
 
 def test_a_header_of_another_version_is_not_regenerated() -> None:
-    from msic_codegen.regenerate import regenerated_problem
+    from msic_codegen.design.regenerate import regenerated_problem
 
     text = (GOLDEN / "default.h").read_text().replace('"msic-codegen 0.1.0"',
                                                       '"msic-codegen 0.0.9"')
@@ -152,7 +152,7 @@ def test_a_header_of_another_version_is_not_regenerated() -> None:
 
 def test_the_firmware_compiler_runs_without_include_paths_from_the_environment(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    from msic_codegen.sil import compiler_env
+    from msic_codegen.verify.sil import compiler_env
 
     monkeypatch.setenv("CPATH", "/tmp")
     monkeypatch.setenv("C_INCLUDE_PATH", "/tmp")
@@ -473,7 +473,7 @@ def test_a_header_whose_doubles_differ_by_a_cpus_last_bits_is_what_msic_codegen_
     the emulated guest (AVX2) differed in its doubles' last bits and so in its CRC, and the
     drive refused it.  Noise in a number passes; anything else, a number moved further,
     a size or any other character, does not."""
-    from msic_codegen.regenerate import NUMBER_RTOL, difference
+    from msic_codegen.design.regenerate import NUMBER_RTOL, difference
 
     want = (GOLDEN / "default.h").read_text(encoding="utf-8")
     a = "0.5413129753279236"

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from msic_codegen.cli import main
+from msic_codegen.cli.main import main
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 
@@ -129,7 +129,7 @@ def test_validate_judges_an_optimal_table_without_solving_its_lps_again(
     """Issue 24's 1 kHz eta case: validate solved the LP again, took 64 s and failed on the
     time limit on a loaded machine; the table's own steps are its design."""
     import msic.grid.quantize as quantize
-    from msic_codegen.regenerate import regenerated_problem
+    from msic_codegen.design.regenerate import regenerated_problem
 
     def refuse(*args: Any, **kw: Any) -> Any:
         raise AssertionError("the optimal LP solved again")
@@ -144,10 +144,10 @@ def test_an_optimal_table_with_a_step_changed_regenerates_but_fails_the_checks(
         tmp_path: Path) -> None:
     """Its steps are data the checks judge: the text written around a changed step is what
     msic-codegen writes for it (regenerated passes), and validate fails its end state."""
-    from msic_codegen.reader import parse_header
-    from msic_codegen.regenerate import spec_of
-    from msic_codegen.service import generate
-    from msic_codegen.table import replace_table
+    from msic_codegen.design.regenerate import spec_of
+    from msic_codegen.design.service import generate
+    from msic_codegen.header.reader import parse_header
+    from msic_codegen.spec.table import replace_table
 
     text = (GOLDEN / "optimal.h").read_text(encoding="utf-8")
     tab, _, problems = parse_header(text)
@@ -171,8 +171,8 @@ def test_an_optimal_table_with_a_step_changed_regenerates_but_fails_the_checks(
 ])
 def test_a_one_point_schedule_states_the_bound_its_integer_stages_hold(
         tmp_path: Path, args: tuple[str, ...]) -> None:
-    from msic_codegen.reader import read_header
-    from msic_codegen.schedule import recheck_residual
+    from msic_codegen.design.schedule import recheck_residual
+    from msic_codegen.header.reader import read_header
 
     out = tmp_path / "s.h"
     r = CliRunner().invoke(main, ["--units", "counts", "--rate", "100", "--distance-range",
@@ -187,7 +187,7 @@ def test_a_one_point_schedule_states_the_bound_its_integer_stages_hold(
 
 
 def test_the_stated_schedule_bound_is_rounded_up_but_never_above_the_bound_asked() -> None:
-    from msic_codegen.schedule import stated_residual
+    from msic_codegen.planner.schedule import stated_residual
 
     assert stated_residual(0.0304, 0.0305) == 0.0305      # 2 digits (0.031) would exceed it
     assert stated_residual(0.0123, 0.05) == pytest.approx(0.013)

@@ -1,7 +1,7 @@
 """A hostile CANopen master against the virtual drive: it cannot make a stop coast (issue 24).
 
 The master is the canopen library's own client (SDO, NMT, RPDO, SYNC) on a python-can
-virtual bus; the drive is :class:`msic_hil.drive.CanopenDrive` served by its own loop.
+virtual bus; the drive is :class:`msic_hil.drive.node.CanopenDrive` served by its own loop.
 The drive bounds 0x6085 by its own configuration ([0x2013, 0x2010]), and every stop (quick
 stop, watchdog, a silent bus, the master's heartbeat lost, NMT stop) ends at rest within
 the cycles its own limits give (0x2014), counted in the drive's cycles, so the assertions
@@ -23,12 +23,13 @@ import canopen
 import pytest
 from canopen.sdo import SdoAbortedError
 
-from msic_hil import od as O
-from msic_hil.axis import DriveConfig, Reason
-from msic_hil.cia402 import RAMPING, State
-from msic_hil.drive import CanopenDrive
-from msic_hil.drive_loop import run_drive
-from msic_hil.testing import default_plant
+from msic_hil.drive.axis import DriveConfig
+from msic_hil.drive.loop import run_drive
+from msic_hil.drive.node import CanopenDrive
+from msic_hil.protocol import od as O
+from msic_hil.protocol.cia402 import RAMPING, State
+from msic_hil.protocol.reasons import Reason
+from msic_hil.run.testing import default_plant
 
 LOW, HIGH = 0x06090032, 0x06090031
 MASTER_ID = 0x7F
@@ -50,7 +51,7 @@ class Rig:
 def canopen_master(drive: CanopenDrive) -> Iterator[tuple[canopen.Network,
                                                           canopen.RemoteNode]]:
     """``drive`` served by its loop on a fresh virtual bus, the library's master on it."""
-    from msic_hil.od import eds_path
+    from msic_hil.protocol.od import eds_path
 
     channel = f"hostile-{uuid.uuid4().hex[:8]}-virtual"
     drive_bus = can.Bus(interface="virtual", channel=channel)

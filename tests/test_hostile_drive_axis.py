@@ -10,10 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from msic.errors import InputError
-from msic_hil import cia402
-from msic_hil.axis import Axis, DriveConfig, Reason
-from msic_hil.cia402 import MODE_CSP, RAMPING, State
-from msic_hil.plant_stepper import ModalPlant
+from msic_hil.drive.axis import Axis, DriveConfig
+from msic_hil.protocol import cia402
+from msic_hil.protocol.cia402 import MODE_CSP, RAMPING, State
+from msic_hil.protocol.reasons import Reason
+from msic_hil.sim.plant_stepper import ModalPlant
 
 PLANT = ModalPlant.from_freqs([2.0, 6.0])
 TRIGGERS = ("quick stop", "shutdown while moving", "watchdog", "heartbeat", "nmt stop",

@@ -15,11 +15,11 @@ import can
 import numpy as np
 import pytest
 
-from msic_hil.axis import Axis, DriveConfig
-from msic_hil.bridge import Bridge, BridgeOptions
-from msic_hil.cia402 import State
-from msic_hil.report import Summary, summary_text
-from msic_hil.testing import fast, move_table, run_embedded
+from msic_hil.drive.axis import Axis, DriveConfig
+from msic_hil.master.bridge import Bridge, BridgeOptions
+from msic_hil.master.report import Summary, summary_text
+from msic_hil.protocol.cia402 import State
+from msic_hil.run.testing import fast, move_table, run_embedded
 
 TPDO1 = 0x181
 HB = 60.0
@@ -27,7 +27,7 @@ HB = 60.0
 and a loaded 2-core host starves the heartbeat thread for a second at times (seen)."""
 
 SLOW_RAMP = """
-import msic_hil.axis as _axis
+import msic_hil.drive.axis as _axis
 _set = _axis.Axis.set_quick_stop_decel
 def _slow(self, counts_per_s2):
     _set(self, counts_per_s2)
@@ -39,7 +39,7 @@ and 0x2014 still reading what a sound drive's do."""
 
 SIGNAL_AT_TICK = """
 import os, signal
-import msic_hil.bridge as _bridge
+import msic_hil.master.bridge as _bridge
 _stream = _bridge.Bridge.stream
 def _stream_and_signal(self):
     user = self.on_cycle
@@ -72,7 +72,7 @@ def _env() -> dict[str, str]:
 
 
 def _cli(*args: str, prelude: str = "", py: tuple[str, ...] = ()) -> subprocess.Popen[str]:
-    code = prelude + "\nfrom msic_hil.cli import main\nmain()\n"
+    code = prelude + "\nfrom msic_hil.cli.hil import main\nmain()\n"
     return subprocess.Popen([sys.executable, *py, "-c", code, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=_env())
 
@@ -195,7 +195,7 @@ def test_sigterm_or_sighup_mid_stream_stop_at_rest_with_a_complete_blf(
     assert len(set(tpdo1)) == 1                                # at rest: position constant
 
 
-@pytest.mark.parametrize("milestone", ["can", "canopen", "msic_codegen.reader"])
+@pytest.mark.parametrize("milestone", ["can", "canopen", "msic_codegen.header.reader"])
 def test_sigint_during_start_up_exits_130_without_a_traceback(header: Path,
                                                               milestone: str) -> None:
     """SIGINT within 0.3 s of start (in the imports, before the bus is open) printed a
@@ -238,7 +238,7 @@ def test_a_refusal_before_motion_is_one_error_line_and_exit_2(header: Path, tmp_
     if case == "drive-a-max":
         args, want = ("--drive-a-max", "0.5"), f"error: table={header}: the table's peak"
     else:
-        from msic_hil import od as O
+        from msic_hil.protocol import od as O
 
         eds = tmp_path / "other.eds"
         eds.write_text(O.eds_path().read_text().replace("ProductNumber=0x4D534943",
@@ -292,8 +292,8 @@ def test_an_unmeasured_summary_prints_no_nan() -> None:
 def test_ctrl_c_during_a_resident_move_reports_the_tick_the_drive_reached(
         tmp_path: Path) -> None:
     """Ctrl-C after 1.19 m of a resident move reported `stopped_at_tick: -1`."""
-    from msic_codegen.cli import main as codegen
-    from msic_hil.table import load_table
+    from msic_codegen.cli.main import main as codegen
+    from msic_hil.master.table import load_table
 
     path = tmp_path / "p.h"
     with pytest.raises(SystemExit) as done:

@@ -1,4 +1,5 @@
-"""Tick-exact quantization (msic.grid.quantize) and the counts encoding (msic_codegen.counts)."""
+"""Tick-exact quantization (msic.grid.quantize) and the counts encoding
+(msic_codegen.encoding.counts)."""
 
 from __future__ import annotations
 
@@ -16,9 +17,9 @@ from msic.core.nominal import NOMINAL_FREQS
 from msic.errors import MsicError
 from msic.grid.quantize import quantize_exact, quantize_optimal, quantize_round
 from msic.grid.tick_timing import check_nyquist, check_rate
-from msic_codegen.count_rounding import round_to_weighted_sum
-from msic_codegen.counts import check_resolution, encode_counts, target_counts
-from msic_codegen.table import build_table
+from msic_codegen.encoding.count_rounding import round_to_weighted_sum
+from msic_codegen.encoding.counts import check_resolution, encode_counts, target_counts
+from msic_codegen.spec.table import build_table
 
 NOMINAL = NOMINAL_FREQS
 
@@ -205,7 +206,7 @@ def test_random_designs_are_tick_exact_smallest_and_zero_vibration(case):
 
 @pytest.mark.parametrize("seed", range(5))
 def test_optimal_design_is_a_shorter_exact_table_float_and_int32(seed):
-    from msic_codegen.bounds import residual_limit
+    from msic_codegen.spec.bounds import residual_limit
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 4))

@@ -200,7 +200,7 @@ def test_cli_needs_a_crane_model(args):
 # ------------------------------------------------------------------ msic-codegen
 
 def codegen(*args):
-    from msic_codegen.cli import main as cg_main
+    from msic_codegen.cli.main import main as cg_main
 
     return CliRunner().invoke(cg_main, list(args), catch_exceptions=False)
 
@@ -209,10 +209,10 @@ def codegen(*args):
 def test_drive_table_records_and_keeps_the_bounds(tmp_path, units):
     import json
 
-    from msic_codegen.checking import ValidateSpec, validate_header
-    from msic_codegen.reader import parse_header
-    from msic_codegen.table import replace_table
-    from msic_codegen.validate import validate_table
+    from msic_codegen.header.reader import parse_header
+    from msic_codegen.spec.table import replace_table
+    from msic_codegen.verify.checking import ValidateSpec, validate_header
+    from msic_codegen.verify.validate import validate_table
 
     extra = ("--units", "counts") if units == "counts" else ()
     out = tmp_path / "spill.h"

@@ -29,9 +29,10 @@ from scipy.signal import cont2discrete
 
 from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import modal_model
-from msic_hil import calibrate_cli, cli
-from msic_hil.busopen import BusChoice
-from msic_hil.sensor_log import SensorLog
+from msic_hil.cli import calibrate as calibrate_cli
+from msic_hil.cli import hil as cli
+from msic_hil.drive.sensor_log import SensorLog
+from msic_hil.protocol.busopen import BusChoice
 
 sys.path.insert(0, str(Path(__file__).parent))
 from vendor_slave import SHELF, ShelfEds, SlaveConfig, VendorSlave  # noqa: E402

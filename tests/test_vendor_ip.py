@@ -22,11 +22,11 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from msic_hil import cli
-from msic_hil.busopen import BusChoice
-from msic_hil.stopping import Interrupt
-from msic_hil.table import StreamTable
-from msic_hil.testing import move_table
+from msic_hil.cli import hil as cli
+from msic_hil.master.stopping import Interrupt
+from msic_hil.master.table import StreamTable
+from msic_hil.protocol.busopen import BusChoice
+from msic_hil.run.testing import move_table
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_vendor_stream import (  # noqa: E402

@@ -23,17 +23,17 @@ from canopen.sdo import SdoAbortedError
 from click.testing import CliRunner
 
 from msic.errors import BusError, InputError, TableError
-from msic_hil import busopen
-from msic_hil.busopen import BusChoice
-from msic_hil.cli import main as hil_main
-from msic_hil.drive_facts import Units
-from msic_hil.od import load_od
-from msic_hil.probe import probe_drive, probe_network
-from msic_hil.probe_cli import probe_cmd
-from msic_hil.sdo_abort import SdoFailure, named_sdo
-from msic_hil.table import load_table, table_from_ticks
-from msic_hil.table_verdict import check_table_against_drive, judge_table, table_peaks
-from msic_hil.testing import move_table, write_default_header
+from msic_hil.cli.hil import main as hil_main
+from msic_hil.cli.probe import probe_cmd
+from msic_hil.master.facts import Units
+from msic_hil.master.table import load_table, table_from_ticks
+from msic_hil.master.verdict import check_table_against_drive, judge_table, table_peaks
+from msic_hil.protocol import busopen
+from msic_hil.protocol.busopen import BusChoice
+from msic_hil.protocol.od import load_od
+from msic_hil.protocol.sdo_abort import SdoFailure, named_sdo
+from msic_hil.run.probe import probe_drive, probe_network
+from msic_hil.run.testing import move_table, write_default_header
 
 sys.path.insert(0, str(Path(__file__).parent))
 from vendor_slave import REFUSED, SHELF, ShelfEds, SlaveConfig, VendorSlave  # noqa: E402

@@ -13,9 +13,10 @@ import time
 
 import canopen
 
-from msic_hil import od as O
-from msic_hil.axis import DriveConfig, Reason
-from msic_hil.cia402 import (
+from msic_hil.drive.axis import DriveConfig
+from msic_hil.drive.node import CanopenDrive
+from msic_hil.protocol import od as O
+from msic_hil.protocol.cia402 import (
     DISABLE_VOLTAGE,
     ENABLE_OPERATION,
     MODE_CSP,
@@ -25,8 +26,8 @@ from msic_hil.cia402 import (
     State,
     state_of,
 )
-from msic_hil.drive import CanopenDrive
-from msic_hil.testing import canopen_master, default_plant
+from msic_hil.protocol.reasons import Reason
+from msic_hil.run.testing import canopen_master, default_plant
 
 HOLD_S = 0.6
 """Enabled at rest with no SYNC for this long: several times the drive's SYNC timeout

@@ -27,15 +27,15 @@ import pytest
 from canopen.objectdictionary import UNSIGNED32, ODVariable
 from click.testing import CliRunner
 
-from msic_hil import cli
-from msic_hil import od as O
-from msic_hil.bridge import Bridge, BridgeOptions
-from msic_hil.busopen import BusChoice
-from msic_hil.report import Summary, summary_text
-from msic_hil.stopping import Interrupt
-from msic_hil.table import StreamTable, load_table
-from msic_hil.table_verdict import table_peaks
-from msic_hil.testing import fast, move_table
+from msic_hil.cli import hil as cli
+from msic_hil.master.bridge import Bridge, BridgeOptions
+from msic_hil.master.report import Summary, summary_text
+from msic_hil.master.stopping import Interrupt
+from msic_hil.master.table import StreamTable, load_table
+from msic_hil.master.verdict import table_peaks
+from msic_hil.protocol import od as O
+from msic_hil.protocol.busopen import BusChoice
+from msic_hil.run.testing import fast, move_table
 
 sys.path.insert(0, str(Path(__file__).parent))
 from vendor_slave import CSP_BIT, REFUSED, SHELF, ShelfEds, SlaveConfig, VendorSlave  # noqa: E402

@@ -117,7 +117,7 @@ def supported_modes(od: canopen.ObjectDictionary) -> int:
 
 
 class _Node(canopen.LocalNode):
-    # the same hook as msic_hil.drive's, written again on purpose: the vendor slave shares no
+    # the same hook as msic_hil.drive.node's, written again on purpose: the vendor slave shares no
     # code with the drive it is meant to check the bridge against
     after_write: Any = None
 

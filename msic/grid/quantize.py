@@ -34,7 +34,7 @@ not always (see ``cost_bound_ticks``; the validator warns).
 
 The grid itself (rate, phases in ticks, :class:`~msic.grid.tick_timing.QuantizedDesign`)
 is :mod:`msic.grid.tick_timing`; the same command as integers for a drive in
-counts is :mod:`msic_codegen.counts`.  Pure functions; nothing here does I/O.
+counts is :mod:`msic_codegen.encoding.counts`.  Pure functions; nothing here does I/O.
 """
 
 from __future__ import annotations
@@ -334,7 +334,7 @@ def quantize_optimal(dm: DesignModes, rate: object, a_max: float = 1.0, v_max: f
     accelerations of the stage is one step; the last single tick of the run
     whose acceleration is smallest is split off as a one-tick step when there is
     none, so that the integer encoding can end on the target count
-    (:func:`msic_codegen.counts.encode_counts`).  ``reference``: the continuous MSIC to
+    (:func:`msic_codegen.encoding.counts.encode_counts`).  ``reference``: the continuous MSIC to
     report against.  ``j_max``: a jerk limit, m/s^3 (from rest, through the cruise and back to rest:
     the LP's rows hold at the stage's two ends, where the table joins it to the cruise).
 

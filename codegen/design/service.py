@@ -1,0 +1,251 @@
+"""The code generator as a pure service: a typed spec in, the header text and its summary out.
+
+:func:`generate` designs the MSIC (Alshaya et al., Eq. 2-8: ``m`` steps of
+amplitude ``A_k``, the acceleration stage ``tau_a``, cruise at ``v_cruise``,
+the whole move ``T``) for the modes ``w_i`` (rad/s) and damping ``zeta_i`` of
+a :class:`TableSpec`, puts it on the drive's tick grid
+(:mod:`msic.grid.quantize`), encodes it (:mod:`msic_codegen.encoding.counts`), builds the
+table (:mod:`msic_codegen.spec.table`) and renders the header (:mod:`msic_codegen.header.render`).
+:func:`msic_codegen.verify.checking.validate_header` reads one back and runs every
+check.  Neither writes a file or prints; the command line
+(:mod:`msic_codegen.cli.main`) only turns options into specs and writes what comes back.
+
+Residuals everywhere are per mode, normalized as the project does:
+amplitude * w_i / v_cruise (0: at rest; 1: an unshaped velocity step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from msic_codegen.spec.table_bounds import spill_of, with_bounds
+from msic_codegen.spec.table_spec import (
+    DEFAULT_TIME_LIMIT,
+    TableSpec,
+    recorded_options,
+)
+
+if TYPE_CHECKING:
+    from msic.core.design import DesignModes
+    from msic.grid.tick_timing import QuantizedDesign
+    from msic_codegen.spec.table import DriveTable
+
+__all__ = ["Generated", "generate"]
+
+
+@dataclass(frozen=True)
+class Generated:
+    """The header's text, the summary ``--json`` prints (less output, bytes), the source."""
+
+    text: str
+    summary: dict[str, Any]
+    source: str | None = None
+
+
+def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
+           jerk_peak: float) -> list[str]:
+    """The header's resolution and jerk notes (empty when there is nothing to say)."""
+    from msic_codegen.spec.bounds import residual_limit
+
+    notes = []
+    if count_res is not None:
+        notes.append(f"  count rounding: half a count is {100 * count_res:.3g} % of the smallest "
+                     "unshaped residual v/w")
+    if enc is not None:
+        notes.append(f"  int32 steps: 1 unit = {enc.resolution():.2e} of the binding step; "
+                     f"residual bound {residual_limit(tab):.2e}")
+    out = ["", "Resolution", *notes] if notes else []
+    if spec.j_max is not None:
+        out += ["", "Jerk", f"  j_max {spec.j_max:.10g} m/s^3; largest |a_(j+1) - a_j| * rate "
+                f"{jerk_peak:.10g} m/s^3"]
+    return out
+
+
+_PREAMBLE = {
+    "round": ["QUANTIZE=round: the continuous step times rounded to ticks, for comparison",
+              "only; this table is not zero-vibration and does not end exactly at the",
+              "distance.", ""],
+    "optimal": ["QUANTIZE=optimal: the optimal digital command, not an MSIC: per-tick",
+                "accelerations from linear programs on this grid, the fewest ticks of any",
+                "command at this rate that leaves the modes at rest within a_max and v_max;",
+                "its runs of equal acceleration are the steps.", ""],
+}
+"""What the header says first about a table that is not the tick-exact MSIC."""
+
+
+def _stored_design(stored: DriveTable, dm: DesignModes, ref: Any) -> QuantizedDesign:
+    """An optimal table's own steps as its design (what :func:`generate` regenerates from)."""
+    import numpy as np
+
+    from msic.grid.tick_timing import QuantizedDesign
+
+    return QuantizedDesign(stored.rate, dm, np.asarray(stored.accel, float),
+                           tuple(stored.step_lengths), stored.ticks_cruise, stored.v_cruise,
+                           stored.a_max, stored.v_max, stored.distance, "optimal", "v_max",
+                           ref.tau_a, ref.T, stored.j_max)
+
+
+def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
+             stored: DriveTable | None = None) -> Generated:
+    """Design, quantize, encode and render the drive table of ``spec``.
+
+    Parameters
+    ----------
+    spec : TableSpec
+        The inputs.
+    progress : callable, optional
+        Told, a line at a time, of long work (a schedule's grid search).
+    stored : DriveTable, optional
+        A header read back (:mod:`msic_codegen.design.regenerate`): with ``quantize='optimal'``
+        its own steps are the design, not the LP solved again (up to a minute of solving,
+        whose path depends on the time left: the same inputs need not give the same
+        ticks); everything around them is generated as ever.  The checks of
+        ``validate`` judge those steps on their own.
+
+    Returns
+    -------
+    Generated
+        The header text and the JSON summary (every key ``msic-codegen --json``
+        prints but ``output`` and ``bytes``; ``warnings`` lists what to warn about).
+
+    Raises
+    ------
+    MsicError
+        Inputs the designer refuses (InputError), or no table as asked (DesignError).
+    """
+    from msic.core.move import plan_move
+    from msic.errors import DesignError
+    from msic.grid.quantize import quantize_exact, quantize_optimal, quantize_round
+    from msic.grid.tick_timing import sparse_frequencies
+    from msic_codegen.encoding.counts import (
+        CountsEncoding,
+        check_resolution,
+        encode_counts,
+        target_counts,
+    )
+    from msic_codegen.header.render import comment_block, render_header, render_library
+    from msic_codegen.spec.bounds import jerk_limit, table_jerk
+    from msic_codegen.spec.table import build_table
+
+    r, c, distance, units = spec.rate, spec.counts_per_m, spec.distance, spec.units
+    dm = spec.modes
+    d = target_counts(distance, c) / c if units == "counts" else distance
+    ref = plan_move(dm, spec.a_max, spec.v_max, d)
+    exact = quantize_exact(dm, r, spec.a_max, spec.v_max, d, reference=ref)
+    reuse = stored if spec.quantize == "optimal" else None
+    if reuse is not None:
+        qd = _stored_design(reuse, dm, ref)
+        alt = exact
+    elif spec.quantize == "optimal":
+        qd = quantize_optimal(dm, r, spec.a_max, spec.v_max, d, reference=ref,
+                              time_limit=spec.time_limit or DEFAULT_TIME_LIMIT, j_max=spec.j_max,
+                              spill=spill_of(spec))
+        alt = exact
+    else:
+        rounded = quantize_round(ref, r, spec.a_max)
+        qd, alt = (exact, rounded) if spec.quantize == "exact" else (rounded, exact)
+    modes_w = dm.freqs[:dm.n_modes]
+    count_res = enc = None
+    if units == "counts":
+        count_res = check_resolution(c, modes_w, qd.v_cruise)
+    if spec.dtype == "int32":
+        enc = encode_counts(qd, c) if reuse is None else CountsEncoding(
+            c, reuse.q_scale, tuple(int(a) for a in reuse.accel_table), reuse.target_counts)
+    tab = build_table(qd, units=units, dtype=spec.dtype, fmt=spec.fmt, prefix=spec.prefix,
+                      robust=spec.robust, counts_per_m=c, encoding=enc,
+                      accel_table=None if reuse is None or spec.dtype == "int32" else
+                      tuple(float(a) for a in reuse.accel_table))
+    tab = with_bounds(tab, spec)
+    stage_set = None
+    if spec.distance_range is not None:
+        from msic.grid.stages import choose_stages
+        from msic_codegen.planner.stages import encode_stages
+        from msic_codegen.spec.table import replace_table
+
+        if spec.schedule is None and spec.schedule_l is None:
+            stage_set = choose_stages(dm, r, spec.a_max, spec.v_max, *spec.distance_range,
+                                      gain_max=spec.stage_gain)
+            tab = replace_table(tab, stages=encode_stages(stage_set, c, spec.a_max,
+                                                          spec.v_max))
+        else:
+            from msic_codegen.design.schedule import design_schedule
+
+            stage_set, stages, sched = design_schedule(spec, progress)
+            tab = replace_table(tab, stages=stages, schedule=sched)
+    res, amp = tab.residual()
+    alt_res, _ = build_table(alt).residual()
+    warnings = [f"{w:.6g} rad/s has only {s:.3g} samples per period at {r} Hz (< 10)"
+                for w, s in sparse_frequencies(r, dm.freqs)]
+    played = float(tab.playback().position[-1])
+    if abs(played - distance) > 1e-9 * max(distance, 1.0):
+        where = "short of" if played < distance else "past"
+        warnings.append(f"the table ends at {played:.9g} m, {1e3 * abs(distance - played):.4g}"
+                        f" mm {where} the distance {distance:g} m (--quantize {spec.quantize})")
+    jerk_peak = table_jerk(tab)
+    if spec.j_max is not None and jerk_peak > jerk_limit(tab):
+        raise DesignError("j_max", spec.j_max, "a jerk limit the table keeps to its resolution",
+                          f"the rounded table jumps by {jerk_peak:.10g} m/s^3 (internal)")
+    record: dict[str, Any] = {
+        "tau_a_continuous": ref.tau_a, "T_continuous": ref.T,
+        "cost_ticks": tab.ticks_total - ref.T * r, "residual": [float(x) for x in res],
+        "residual_alt": [float(x) for x in alt_res], "alt_name": alt.quantize}
+    options = recorded_options(spec)
+    if options:
+        record["options"] = options
+    notes = _notes(spec, tab, enc, count_res, jerk_peak)
+    from msic_codegen.planner.stages import planner_summary
+
+    if stage_set is not None and tab.stages is not None:
+        pl = planner_summary(stage_set, tab.stages)
+        notes += ["", "Planner (<prefix>_plan, <prefix>_move_next)",
+                  f"  any |D| of {pl['dist_min_counts']}..{pl['dist_max_counts']} counts, either "
+                  f"sign; {pl['stages']} stages of {min(tab.stages.ns)}..{max(tab.stages.ns)} "
+                  "ticks per step",
+                  f"  at most {pl['stage_loss_ticks']} ticks ({100 * pl['stage_loss']:.2g} %) over "
+                  f"the best stage length; {pl['plan_divisions']} 64-bit divisions per plan"]
+    if notes:
+        record["notes"] = notes
+    lines = [*_PREAMBLE.get(spec.quantize, []), *comment_block(tab, record)]
+    text, source = (render_header(tab, lines), None) if spec.split is None else \
+        render_library(tab, lines, *spec.split)
+    out: dict[str, Any] = {
+        "rate": r, "freqs": list(tab.freqs), "zeta": list(tab.zetas),
+        "virtual_freqs": list(tab.virtual), "robust": spec.robust, "quantize": spec.quantize,
+        "units": units, "type": spec.dtype, "format": spec.fmt, "prefix": spec.prefix,
+        "m": tab.m, "step_ticks": tab.step_ticks, "step_lengths": list(tab.step_lengths),
+        "accel": list(tab.accel), "ticks_accel": tab.ticks_accel,
+        "ticks_cruise": tab.ticks_cruise, "ticks_total": tab.ticks_total,
+        "tau_a": tab.tau_a, "T": tab.T, "v_cruise": tab.v_cruise, "distance": tab.distance,
+        "distance_played": played,
+        "a_max": spec.a_max, "v_max": spec.v_max, "j_max": spec.j_max, "jerk_peak": jerk_peak,
+        "eta_max": spec.eta_max, "theta_max": spec.theta_max,
+        "limited_by": qd.limited_by,
+        "residual": [float(x) for x in res],
+        "residual_abs_m": [float(x) for x in amp],
+        "residual_note": "per mode: amplitude * w / v_cruise (fraction of an unshaped velocity "
+                         "step's); residual_abs_m: amplitude per unit participation, m",
+        ("residual_round" if spec.quantize == "exact" else "residual_exact"):
+            [float(x) for x in alt_res],
+        "continuous": {"tau_a": ref.tau_a, "T": ref.T, "v_cruise": ref.v_cruise},
+        "cost_ticks": tab.ticks_total - ref.T * r,
+        "cost_bound_ticks": exact.cost_bound_ticks - ref.T * r,
+        "counts_per_m": c, "crc32": f"0x{tab.crc32():08X}", "warnings": warnings,
+    }
+    if enc is not None:
+        out.update({"accel_q": list(enc.accel_q), "q_scale": enc.q_scale,
+                    "target_counts": enc.target_counts,
+                    "accel_resolution": enc.resolution()})
+    if count_res is not None:
+        out["count_resolution"] = float(count_res)
+    if stage_set is not None and tab.stages is not None:
+        out["planner"] = planner_summary(stage_set, tab.stages)
+    if tab.schedule is not None:
+        sc = tab.schedule
+        out["schedule"] = {"h_over_w": list(sc.h_axis), "l_over_h": list(sc.l_axis),
+                           "points": sc.points, "residual_bound": sc.residual,
+                           "bound_asked": spec.schedule_bound, "default_point": sc.default,
+                           "stages": [len(tab.stages.stage_range(p)) for p in range(sc.points)]}
+    return Generated(text, out, source)
+

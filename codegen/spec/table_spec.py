@@ -1,0 +1,282 @@
+"""What a drive table is asked to be: the plant's modes, the table's spec, as recorded.
+
+:class:`TableSpec` is the code generator's input (validated on construction: each field
+named in its error); :class:`PlantModes` the crane model a spec may take its modes from
+(h/W, l/H: the modes of :func:`msic.plant.slosh_model.modal_model`);
+:func:`recorded_options` the header's line of the few inputs no macro carries, so that
+the header can be regenerated from its own values (:mod:`msic_codegen.design.regenerate`).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
+from msic.core.robust import ROBUST_VARIANTS
+from msic.errors import InputError, check_choice, check_positive
+from msic.grid.stages import DEFAULT_GAIN
+from msic.grid.tick_timing import check_nyquist, check_rate
+from msic.io.spec import DesignSpec
+from msic_codegen.encoding.counts import check_position_scale
+from msic_codegen.spec.choices import (
+    DEFAULT_TYPE,
+    QUANTIZE_MODES,
+    TABLE_FORMATS,
+    TABLE_TYPES,
+    UNITS,
+)
+from msic_codegen.spec.table_bounds import check_bounds
+
+if TYPE_CHECKING:
+    from msic.core.design import DesignModes
+    from msic.plant.slosh_model import ModalModel
+
+__all__ = ["DEFAULT_TIME_LIMIT", "MAX_SCHEDULE_POINTS", "PLANT_SLOSH_MODES", "PlantModes",
+           "TableSpec", "option_number", "recorded_options"]
+
+PLANT_SLOSH_MODES = 6
+"""The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
+MAX_SCHEDULE_POINTS = 256
+"""Operating points a schedule may have in all (h points x l points)."""
+DEFAULT_TIME_LIMIT = 60.0
+"""Seconds the optimal command's LP bisection may take when no limit is given."""
+
+
+
+@dataclass(frozen=True)
+class PlantModes:
+    """The crane model's ``n_modes`` lowest modes at ``h/W``, ``l/H`` (what a designer models)."""
+
+    h_over_w: float = 0.1
+    l_over_h: float = 3.0
+    n_modes: int = 3
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.n_modes <= PLANT_SLOSH_MODES + 1:
+            raise InputError("plant_modes", self.n_modes,
+                             f"1 to {PLANT_SLOSH_MODES + 1} modes of the crane model")
+
+    def model(self) -> ModalModel:
+        """The modal model (:mod:`msic.plant.slosh_model`), cut to ``n_modes``.
+
+        Returns
+        -------
+        ModalModel
+            Its freqs (rad/s), zetas, participations.
+
+        Raises
+        ------
+        DesignError
+            A ratio outside the range the crane model covers.
+        """
+        from msic.plant.crane import CraneParams
+        from msic.plant.slosh_model import modal_model
+
+        full = modal_model(CraneParams.from_ratios(self.h_over_w, self.l_over_h),
+                           n_slosh=PLANT_SLOSH_MODES)
+        return full.first(self.n_modes)
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """Everything a drive table is generated from, validated on construction.
+
+    ``freqs`` (rad/s) None: the modes of ``plant``; ``zetas`` None: the plant's
+    damping, or 0.  ``dtype`` None: :data:`msic_codegen.spec.choices.DEFAULT_TYPE` of the
+    units.  ``time_limit`` None: :data:`DEFAULT_TIME_LIMIT` (a limit given is only
+    allowed with ``quantize='optimal'``).  ``j_max`` m/s^3, None: no jerk limit.
+
+    Raises
+    ------
+    InputError
+        A value out of range or a combination that does not go together.
+    DesignError
+        Modes the designer refuses, or above the Nyquist frequency.
+    """
+
+    rate: int = 1000
+    freqs: tuple[float, ...] | None = None
+    zetas: tuple[float, ...] | None = None
+    plant: PlantModes = PlantModes()
+    a_max: float = NOMINAL_A_MAX
+    v_max: float = NOMINAL_V_MAX
+    distance: float = NOMINAL_DISTANCE
+    robust: str = "zv"
+    zvd_modes: tuple[int, ...] | None = None
+    band: tuple[float, float] = (-0.3, 0.5)
+    ei_modes: tuple[int, ...] | None = None
+    fmt: str = "steps"
+    units: str = "si"
+    dtype: str | None = None
+    counts_per_m: float = 1e6
+    prefix: str = "msic"
+    quantize: str = "exact"
+    time_limit: float | None = None
+    j_max: float | None = None
+    eta_max: float | None = None
+    theta_max: float | None = None
+    """Bounds on |eta| (m) and |theta| (rad) at every tick, on the crane model's modes."""
+    split: tuple[str, str] | None = None
+    """(header name, source name): the tables in a source of their own (``--split``)."""
+    distance_range: tuple[float, float] | None = None
+    """(MIN, MAX) |distance|, m: a run-time planner for any distance between (``int32`` only)."""
+    stage_gain: float = DEFAULT_GAIN
+    """The planner's stages: ``sum |A_k| dtau / v`` at most this (``msic.grid.stages``)."""
+    schedule: tuple[float, float, int] | None = None
+    """(LO, HI, POINTS) of h/W: the planner's stages at each grid point (``--schedule``)."""
+    schedule_l: tuple[float, float, int] | None = None
+    """(LO, HI, POINTS) of l/H [the plant's l/H only]."""
+    schedule_bound: float = 0.05
+    """The largest residual between grid points the schedule may leave (1: unshaped)."""
+    modes: DesignModes = field(init=False, repr=False, compare=False)
+    """The designer's modes (Eq. 6 rows), resolved and checked below Nyquist on construction."""
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        if self.time_limit is not None and self.quantize != "optimal":
+            raise InputError("time_limit", self.time_limit,
+                             "a time limit only with --quantize optimal")
+        put("rate", check_rate(self.rate))
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,30}", self.prefix or ""):
+            raise InputError("prefix", self.prefix, "a C identifier (letters, digits, _; not "
+                             "starting with a digit; at most 31 characters)")
+        if self.j_max is not None:
+            put("j_max", check_positive("j_max", self.j_max, "m/s^3"))
+            if self.quantize != "optimal":
+                raise InputError("j_max", self.j_max, "a jerk limit only with --quantize "
+                                 "optimal (an MSIC's acceleration jumps at every step)")
+        for name, value in check_bounds(self).items():
+            put(name, value)
+        for name, value, registry in (("format", self.fmt, TABLE_FORMATS),
+                                      ("units", self.units, UNITS),
+                                      ("quantize", self.quantize, QUANTIZE_MODES),
+                                      ("robust", self.robust, ROBUST_VARIANTS)):
+            check_choice(name, value, registry)
+        put("dtype", self.dtype or DEFAULT_TYPE[self.units])
+        check_choice("type", self.dtype, TABLE_TYPES)
+        if self.dtype == "int32" and self.units != "counts":
+            raise InputError("type", self.dtype, "float with --units si (int32 tables are "
+                             "drive counts: add --units counts --counts-per-m N)")
+        dm = self.design_spec().modes()
+        check_nyquist(self.rate, dm.freqs)
+        put("modes", dm)
+        put("a_max", check_positive("a_max", self.a_max, "m/s^2"))
+        put("v_max", check_positive("v_max", self.v_max, "m/s"))
+        put("distance", check_positive("distance", self.distance, "m"))
+        put("counts_per_m", check_position_scale(self.counts_per_m, self.distance))
+        if self.time_limit is not None:
+            put("time_limit", check_positive("time_limit", self.time_limit, "s"))
+        if self.distance_range is not None:
+            lo, hi = self.distance_range
+            text = f"{lo:g},{hi:g}"
+            if self.dtype != "int32" or self.quantize != "exact":
+                raise InputError("distance_range", text, "a planner in drive counts: "
+                                 "--units counts (int32) with --quantize exact")
+            if not (lo > 0 and hi >= lo and hi < float("inf")):
+                raise InputError("distance_range", text, "MIN,MAX in m with 0 < MIN <= MAX "
+                                 "(|distance|; the planner takes either sign)")
+        if self.schedule is not None or self.schedule_l is not None:
+            if self.distance_range is None:
+                raise InputError("schedule", self.schedule or self.schedule_l,
+                                 "a schedule of the planner: add --distance-range MIN,MAX")
+            if self.freqs is not None:
+                raise InputError("schedule", self.schedule or self.schedule_l,
+                                 "the crane model's modes (a schedule recomputes them at each "
+                                 "h/W, l/H), not --freqs / --from")
+            put("schedule_bound", check_positive("schedule_bound", self.schedule_bound,
+                                                 "(fraction of an unshaped move's residual)"))
+            counts = [int(a[2]) for a in (self.schedule, self.schedule_l) if a is not None]
+            if counts and counts[0] * (counts[1] if len(counts) > 1 else 1) > MAX_SCHEDULE_POINTS:
+                raise InputError("schedule", "x".join(map(str, counts)) + " points",
+                                 f"at most {MAX_SCHEDULE_POINTS} operating points in all (each "
+                                 "is designed and stored; the bound is checked between them)")
+
+    def design_spec(self) -> DesignSpec:
+        """The designer's inputs (:class:`msic.io.spec.DesignSpec`), the plant's modes resolved.
+
+        Returns
+        -------
+        DesignSpec
+            Frequencies, damping, robust variant and its options.
+
+        Raises
+        ------
+        DesignError
+            The crane model's ratios out of range.
+        """
+        f, z = self.freqs, self.zetas
+        if f is None:
+            model = self.plant.model()
+            f = tuple(float(w) for w in model.freqs)
+            if z is None:
+                z = tuple(float(x) for x in model.zetas)
+        return DesignSpec(f, z, self.robust, self.zvd_modes, self.band, self.ei_modes)
+
+
+def option_number(x: float) -> str:
+    """A float as the header records an option: the shortest text that reads back the same.
+
+    Parameters
+    ----------
+    x : float
+        The value.
+
+    Returns
+    -------
+    str
+        ``repr`` without a trailing ``.0`` (``1`` for 1.0, ``0.005``).
+    """
+    s = repr(float(x))
+    return s[:-2] if s.endswith(".0") else s
+
+
+def recorded_options(spec: TableSpec) -> str:
+    """The options the header's macros and tables do not carry, as ``msic-codegen`` takes them.
+
+    With these, the macros and the tables, the header's inputs are complete:
+    :mod:`msic_codegen.design.regenerate` writes the header again from them, byte for byte.
+    Options at their defaults are left out, so most headers record none.
+
+    Parameters
+    ----------
+    spec : TableSpec
+        The inputs.
+
+    Returns
+    -------
+    str
+        ``--name value`` pairs, space-separated (empty: none).
+    """
+    def nums(values: Any) -> str:
+        return ",".join(str(v) if isinstance(v, int) else option_number(v) for v in values)
+
+    defaults = TableSpec.__dataclass_fields__
+    items: list[tuple[str, str]] = []
+    if spec.zvd_modes is not None:
+        items.append(("--zvd-modes", nums(spec.zvd_modes)))
+    if spec.robust == "ei" and spec.band != defaults["band"].default:
+        items.append(("--band", nums(spec.band)))
+    if spec.ei_modes is not None:
+        items.append(("--ei-modes", nums(spec.ei_modes)))
+    if spec.distance_range is not None:
+        items.append(("--distance-range", nums(spec.distance_range)))
+        if spec.stage_gain != DEFAULT_GAIN:
+            items.append(("--stage-gain", option_number(spec.stage_gain)))
+    for name, axis in (("--schedule", spec.schedule), ("--schedule-l", spec.schedule_l)):
+        if axis is not None:
+            items.append((name, nums((axis[0], axis[1], int(axis[2])))))
+    if spec.schedule is not None or spec.schedule_l is not None:
+        # the plant's own ratios pick the default point and the axis not scheduled
+        if spec.schedule_bound != defaults["schedule_bound"].default:
+            items.append(("--schedule-bound", option_number(spec.schedule_bound)))
+        for name, value, default in (("--h-over-w", spec.plant.h_over_w, PlantModes.h_over_w),
+                                     ("--l-over-h", spec.plant.l_over_h, PlantModes.l_over_h)):
+            if value != default:
+                items.append((name, option_number(value)))
+    return " ".join(f"{k} {v}" for k, v in items)
+
+

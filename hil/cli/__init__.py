@@ -1,0 +1,3 @@
+"""The commands: ``msic-hil`` (stream, calibrate, probe) and ``msic-drive``."""
+
+__all__: list[str] = []

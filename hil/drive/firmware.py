@@ -1,0 +1,125 @@
+"""The generated firmware, loaded: the drive's planner and player are the C that msic-codegen wrote.
+
+:class:`Firmware` builds a header image into a shared object
+(:func:`msic_codegen.verify.sil.build_firmware`, the host's C compiler) and calls it
+through ``ctypes``: the table's CRC as the C computes it, ``plan(d)`` (the
+C ``<p>_plan``: 0, or the planner's error code) and ``next()`` (one setpoint of
+``<p>_move_next`` per drive cycle).  The Python planner
+(:mod:`msic_codegen.planner.stages`) is only the reference the tests compare with.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import tempfile
+import zlib
+
+import numpy as np
+
+from msic.types import IntArray
+
+__all__ = ["Firmware"]
+
+
+class Firmware:
+    """One loaded firmware image (its own folder, removed by :meth:`close`).
+
+    Parameters
+    ----------
+    image : bytes
+        A generated header with a planner, UTF-8.
+
+    Raises
+    ------
+    TableError
+        Not a table with a planner, or it does not compile.
+    InputError
+        No C compiler.
+    """
+
+    def __init__(self, image: bytes) -> None:
+        from msic_codegen.verify.sil import build_firmware
+
+        self.image = bytes(image)
+        self.image_crc = zlib.crc32(self.image)
+        self._dir = tempfile.TemporaryDirectory(prefix="msic-fw-")
+        lib = ctypes.CDLL(str(build_firmware(self.image.decode("utf-8", errors="replace"),
+                                             self._dir.name)))
+        i32, u32, i64 = ctypes.c_int32, ctypes.c_uint32, ctypes.c_int64
+        for name, res, args in (
+                ("fw_crc_computed", u32, []), ("fw_crc_declared", u32, []),
+                ("fw_dist_min", i32, []), ("fw_dist_max", i32, []), ("fw_rate", u32, []),
+                ("fw_plan", ctypes.c_int, [i32]), ("fw_ticks", u32, []), ("fw_q", i64, []),
+                ("fw_next", ctypes.c_int, [ctypes.POINTER(i32), ctypes.POINTER(i32),
+                                           ctypes.POINTER(i64), ctypes.POINTER(i64)]),
+                ("fw_play", i64, [i32, ctypes.POINTER(i32), u32])):
+            fn = getattr(lib, name)
+            fn.restype, fn.argtypes = res, args
+        self._lib = lib
+        self._sp = (i32(), i32(), i64(), i64())
+        self.crc = int(lib.fw_crc_declared())
+        self.dist_min, self.dist_max = int(lib.fw_dist_min()), int(lib.fw_dist_max())
+        self.rate = int(lib.fw_rate())
+
+    @property
+    def crc_ok(self) -> bool:
+        """The table's data hashes, in C, to the CRC the header declares."""
+        return int(self._lib.fw_crc_computed()) == self.crc
+
+    def plan(self, distance: int) -> int:
+        """Plan a move of ``distance`` counts: 0, or the C planner's error code.
+
+        Parameters
+        ----------
+        distance : int
+            D, counts.
+
+        Returns
+        -------
+        int
+        """
+        return int(self._lib.fw_plan(int(distance)))
+
+    @property
+    def ticks(self) -> int:
+        """The planned move's ticks (setpoints 0..ticks)."""
+        return int(self._lib.fw_ticks())
+
+    def next(self) -> int | None:
+        """The planned move's next position setpoint (counts), None after the last.
+
+        Returns
+        -------
+        int or None
+        """
+        p, vi, vf, a = self._sp
+        if not self._lib.fw_next(ctypes.byref(p), ctypes.byref(vi), ctypes.byref(vf),
+                                 ctypes.byref(a)):
+            return None
+        return int(p.value)
+
+    def play(self, distance: int) -> IntArray:
+        """Every position setpoint of the move of ``distance`` counts, in one C call.
+
+        Parameters
+        ----------
+        distance : int
+            D, counts.
+
+        Returns
+        -------
+        ndarray of int32
+            Empty when the planner refuses ``distance``.
+        """
+        rc = self.plan(distance)
+        if rc:
+            return np.zeros(0, np.int32)
+        buf = np.empty(self.ticks + 1, dtype=np.int32)
+        n = int(self._lib.fw_play(int(distance),
+                                  buf.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)), buf.size))
+        return buf[:max(n, 0)]
+
+    def close(self) -> None:
+        """Unload (as far as ctypes can) and remove the build folder."""
+        self._lib = None
+        self._dir.cleanup()

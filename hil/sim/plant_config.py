@@ -1,0 +1,104 @@
+"""Which crane the drive simulates: one definition shared by msic-drive and the bridge.
+
+The drive and the bridge's offline prediction must use the same plant, so both
+build it here from the same options: the crane simulator's modal model of
+``CraneParams`` (the paper's Table 1 by default, ``n_slosh`` sloshing modes,
+modal damping ``zeta``), or a stand-in from bare frequencies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from msic.cli.options import crane_items
+from msic.cli.options import plant_options as _shared_plant_options
+from msic.errors import InputError
+from msic.io.spec import parse_floats
+from msic.plant.crane import CraneParams
+from msic.plant.slosh_model import modal_model
+from msic_hil.sim.plant_stepper import ModalPlant
+
+__all__ = ["PlantConfig", "config_from_options", "plant_options"]
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The simulated crane: CraneParams overrides, sloshing modes, damping, or bare modes."""
+
+    crane: tuple[tuple[str, float], ...] = ()
+    """Overrides of CraneParams fields, e.g. (("h", 0.03),)."""
+    n_slosh: int = 6
+    zeta: tuple[float, ...] | None = None
+    freqs: tuple[float, ...] | None = None
+    """Bare modes instead of the crane (stand-in plant: p = 1)."""
+
+    def build(self) -> ModalPlant:
+        """The modal plant (modes in rad/s, participation p, swing / elevation outputs).
+
+        Returns
+        -------
+        ModalPlant
+            The crane simulator's modal model, or the stand-in of bare ``freqs``.
+
+        Raises
+        ------
+        InputError
+            ``crane`` overrides together with ``freqs``.
+        MsicError
+            What the crane model refuses (e.g. a parameter out of range).
+        """
+        if self.freqs is not None:
+            if self.crane:
+                raise InputError("crane", dict(self.crane), "not together with freqs")
+            return ModalPlant.from_freqs(self.freqs, self.zeta)
+        prm = CraneParams().with_(**dict(self.crane))
+        z = None if self.zeta is None else np.asarray(self.zeta)
+        model = modal_model(prm, self.n_slosh, z)
+        return ModalPlant(model.freqs, model.zetas, model.p, model.theta, model.eta_rel,
+                          np.zeros_like(model.freqs), np.zeros_like(model.freqs), "crane")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The configuration as JSON-ready values."""
+        return {"crane": dict(self.crane), "n_slosh": self.n_slosh,
+                "zeta": None if self.zeta is None else list(self.zeta),
+                "freqs": None if self.freqs is None else list(self.freqs)}
+
+
+def config_from_options(crane: Sequence[str], n_slosh: int, zeta: str | None,
+                        freqs: str | None) -> PlantConfig:
+    """The plant the shared click options (:func:`plant_options`) describe.
+
+    Parameters
+    ----------
+    crane : sequence of str
+        ``--crane`` items.
+    n_slosh : int
+        Sloshing modes.
+    zeta, freqs : str, optional
+        Comma-separated damping ratios / modes in rad/s.
+
+    Returns
+    -------
+    PlantConfig
+        The configuration (built by :meth:`PlantConfig.build`).
+
+    Raises
+    ------
+    InputError
+        An item or list that does not parse.
+    """
+    return PlantConfig(crane_items(crane), n_slosh,
+                       None if zeta is None else parse_floats("zeta", zeta),
+                       None if freqs is None else parse_floats("freqs", freqs))
+
+
+plant_options = _shared_plant_options(
+    names=("crane", "n_slosh", "zeta", "freqs"),
+    wording={"n_slosh": "Sloshing modes of the simulated liquid.",
+             "zeta": "Modal damping: one ratio or one per mode [0]."})
+"""The plant's click options, identical on msic-drive and msic-hil (declared in
+:data:`msic.cli.options.PLANT_OPTIONS`)."""
