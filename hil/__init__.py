@@ -3,7 +3,7 @@
 ``msic-hil stream`` (:mod:`msic_hil.cli.hil`) is the bridge; ``msic-drive``
 (:mod:`msic_hil.cli.drive`) the virtual drive whose axis moves the simulated crane.
 Both speak CANopen (CiA 301/402); the drive's objects are defined once, in
-``hil/protocol/msic_drive.eds``.
+``hil/msic_drive.eds``.
 """
 
 __all__: list[str] = []

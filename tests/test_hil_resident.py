@@ -234,3 +234,25 @@ def test_bridge_resident_mode_under_faults_ends_exact_where_csp_does_not(planner
                        options=opts).summary
     assert csp.stop_reason is not None or csp.final_position_error_counts != 0 or \
         csp.residual_theta is None
+
+
+def test_cli_resident_stream_of_a_given_distance_reports_that_move(planner_image) -> None:
+    """``--mode resident --distance D``: the stream's figures are the move of D counts the
+    drive plans (the table's own move replaced the resident one when --drive-mode was
+    not given: 5081 ticks announced for a 3331-tick move)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from msic_hil.cli.hil import main
+
+    _, path = planner_image
+    r = CliRunner().invoke(main, ["stream", str(path), "--mode", "resident", "--distance",
+                                  "800000", "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["target_position_counts"] == s["final_position_counts"] == 800000
+    assert s["drive_mode"] == "resident"
+    ticks = plan_counts(read_header(path).stages, 800000).ticks
+    assert s["ticks_total"] == ticks, (s["ticks_total"], ticks)
+    assert f"streaming {ticks + 1} ticks" in r.stderr

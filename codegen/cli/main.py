@@ -21,14 +21,14 @@ from typing import Any
 
 import click
 
-from msic.cli.options import plant_options
-from msic.cli.tools import Group, usage_errors
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_FREQS, NOMINAL_V_MAX
 from msic.core.robust import ROBUST_VARIANTS, robust_help
 from msic.errors import InputError
 from msic.grid.stages import DEFAULT_GAIN
 from msic.grid.tick_timing import check_rate
+from msic.io.commandline import Group, usage_errors
 from msic.io.spec import load_modes_file, parse_floats, parse_ints
+from msic.studies.options import plant_options
 from msic_codegen.spec.choices import (
     DEFAULT_TYPE,
     QUANTIZE_MODES,
@@ -110,7 +110,7 @@ def _refuse_idle_options(ctx: click.Context, robust: str, own_freqs: bool,
 
 
 RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
-"""The plant as the paper's ratios (:data:`msic.cli.options.PLANT_OPTIONS`)."""
+"""The plant as the paper's ratios (:data:`msic.studies.options.PLANT_OPTIONS`)."""
 
 
 @click.group(cls=Group, invoke_without_command=True, context_settings=CONTEXT)
@@ -250,7 +250,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
         schedule=axes["schedule"], schedule_l=axes["schedule_l"],
         schedule_bound=schedule_bound)
     made = generate(spec, progress=lambda line: click.echo(line, err=True))
-    summary = dict(made.summary)
+    summary = made.summary.to_json()
     for w in summary["warnings"]:
         _warn(w)
     files = [(out, made.text)]
@@ -281,12 +281,14 @@ def format_summary(s: dict[str, Any]) -> str:
         The text.
     """
     from msic_codegen.header.render import command_name
+    from msic_codegen.spec.choices import quantize_mode
 
     lengths = s["step_lengths"]
     steps = (f"{s['m']} steps x {s['step_ticks']} ticks" if s["step_ticks"] else
              f"{s['m']} steps of " + ",".join(map(str, lengths[:12]))
              + (",..." if len(lengths) > 12 else "") + " ticks")
-    against = "continuous MSIC" if s["quantize"] == "optimal" else "continuous"
+    lp = quantize_mode(s["quantize"]).lp
+    against = "continuous MSIC" if lp else "continuous"
     alt = "residual_round" if "residual_round" in s else "residual_exact"
     lines = [
         f"wrote {s['output']} ({s['bytes']} bytes, CRC-32 {s['crc32']}"
@@ -297,7 +299,7 @@ def format_summary(s: dict[str, Any]) -> str:
         f"{s['type']} {s['units']} {s['format']}",
         f"  tau_a {s['tau_a']:.6g} s, cruise {s['ticks_cruise']} ticks, T {s['T']:.6g} s "
         f"({s['ticks_total']} ticks); {against} T {s['continuous']['T']:.9g} s: "
-        f"{'' if s['quantize'] == 'optimal' else 'grid cost '}{s['cost_ticks']:+.3f} ticks",
+        f"{'' if lp else 'grid cost '}{s['cost_ticks']:+.3f} ticks",
         f"  v_cruise {s['v_cruise']:.12g} m/s, distance {s['distance']:.12g} m",
         "  residual per mode (amplitude*w/v_cruise):",
         f"    {'w rad/s':>10}  {'this table':>11}  {alt.split('_')[1] + ' version':>14}",

@@ -20,6 +20,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from msic_codegen.design.summary import (
+    ContinuousSummary,
+    CountsSummary,
+    ScheduleSummary,
+    TableSummary,
+)
+from msic_codegen.spec.choices import quantize_mode
 from msic_codegen.spec.table_bounds import spill_of, with_bounds
 from msic_codegen.spec.table_spec import (
     DEFAULT_TIME_LIMIT,
@@ -40,7 +47,8 @@ class Generated:
     """The header's text, the summary ``--json`` prints (less output, bytes), the source."""
 
     text: str
-    summary: dict[str, Any]
+    summary: TableSummary
+    """Typed; :meth:`TableSummary.to_json` (or the summary itself, a mapping) is the dict."""
     source: str | None = None
 
 
@@ -63,18 +71,6 @@ def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
     return out
 
 
-_PREAMBLE = {
-    "round": ["QUANTIZE=round: the continuous step times rounded to ticks, for comparison",
-              "only; this table is not zero-vibration and does not end exactly at the",
-              "distance.", ""],
-    "optimal": ["QUANTIZE=optimal: the optimal digital command, not an MSIC: per-tick",
-                "accelerations from linear programs on this grid, the fewest ticks of any",
-                "command at this rate that leaves the modes at rest within a_max and v_max;",
-                "its runs of equal acceleration are the steps.", ""],
-}
-"""What the header says first about a table that is not the tick-exact MSIC."""
-
-
 def _stored_design(stored: DriveTable, dm: DesignModes, ref: Any) -> QuantizedDesign:
     """An optimal table's own steps as its design (what :func:`generate` regenerates from)."""
     import numpy as np
@@ -83,7 +79,7 @@ def _stored_design(stored: DriveTable, dm: DesignModes, ref: Any) -> QuantizedDe
 
     return QuantizedDesign(stored.rate, dm, np.asarray(stored.accel, float),
                            tuple(stored.step_lengths), stored.ticks_cruise, stored.v_cruise,
-                           stored.a_max, stored.v_max, stored.distance, "optimal", "v_max",
+                           stored.a_max, stored.v_max, stored.distance, stored.quantize, "v_max",
                            ref.tau_a, ref.T, stored.j_max)
 
 
@@ -134,18 +130,19 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
     d = target_counts(distance, c) / c if units == "counts" else distance
     ref = plan_move(dm, spec.a_max, spec.v_max, d)
     exact = quantize_exact(dm, r, spec.a_max, spec.v_max, d, reference=ref)
-    reuse = stored if spec.quantize == "optimal" else None
+    mode = quantize_mode(spec.quantize)
+    reuse = stored if mode.stores_steps else None
     if reuse is not None:
         qd = _stored_design(reuse, dm, ref)
         alt = exact
-    elif spec.quantize == "optimal":
+    elif mode.lp:
         qd = quantize_optimal(dm, r, spec.a_max, spec.v_max, d, reference=ref,
                               time_limit=spec.time_limit or DEFAULT_TIME_LIMIT, j_max=spec.j_max,
                               spill=spill_of(spec))
         alt = exact
     else:
-        rounded = quantize_round(ref, r, spec.a_max)
-        qd, alt = (exact, rounded) if spec.quantize == "exact" else (rounded, exact)
+        designs = {"exact": exact, "round": quantize_round(ref, r, spec.a_max)}
+        qd, alt = designs[spec.quantize], designs[mode.alt]
     modes_w = dm.freqs[:dm.n_modes]
     count_res = enc = None
     if units == "counts":
@@ -207,45 +204,33 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
                   f"the best stage length; {pl['plan_divisions']} 64-bit divisions per plan"]
     if notes:
         record["notes"] = notes
-    lines = [*_PREAMBLE.get(spec.quantize, []), *comment_block(tab, record)]
+    lines = [*mode.preamble, *comment_block(tab, record)]
     text, source = (render_header(tab, lines), None) if spec.split is None else \
         render_library(tab, lines, *spec.split)
-    out: dict[str, Any] = {
-        "rate": r, "freqs": list(tab.freqs), "zeta": list(tab.zetas),
-        "virtual_freqs": list(tab.virtual), "robust": spec.robust, "quantize": spec.quantize,
-        "units": units, "type": spec.dtype, "format": spec.fmt, "prefix": spec.prefix,
-        "m": tab.m, "step_ticks": tab.step_ticks, "step_lengths": list(tab.step_lengths),
-        "accel": list(tab.accel), "ticks_accel": tab.ticks_accel,
-        "ticks_cruise": tab.ticks_cruise, "ticks_total": tab.ticks_total,
-        "tau_a": tab.tau_a, "T": tab.T, "v_cruise": tab.v_cruise, "distance": tab.distance,
-        "distance_played": played,
-        "a_max": spec.a_max, "v_max": spec.v_max, "j_max": spec.j_max, "jerk_peak": jerk_peak,
-        "eta_max": spec.eta_max, "theta_max": spec.theta_max,
-        "limited_by": qd.limited_by,
-        "residual": [float(x) for x in res],
-        "residual_abs_m": [float(x) for x in amp],
-        "residual_note": "per mode: amplitude * w / v_cruise (fraction of an unshaped velocity "
-                         "step's); residual_abs_m: amplitude per unit participation, m",
-        ("residual_round" if spec.quantize == "exact" else "residual_exact"):
-            [float(x) for x in alt_res],
-        "continuous": {"tau_a": ref.tau_a, "T": ref.T, "v_cruise": ref.v_cruise},
-        "cost_ticks": tab.ticks_total - ref.T * r,
-        "cost_bound_ticks": exact.cost_bound_ticks - ref.T * r,
-        "counts_per_m": c, "crc32": f"0x{tab.crc32():08X}", "warnings": warnings,
-    }
-    if enc is not None:
-        out.update({"accel_q": list(enc.accel_q), "q_scale": enc.q_scale,
-                    "target_counts": enc.target_counts,
-                    "accel_resolution": enc.resolution()})
-    if count_res is not None:
-        out["count_resolution"] = float(count_res)
-    if stage_set is not None and tab.stages is not None:
-        out["planner"] = planner_summary(stage_set, tab.stages)
-    if tab.schedule is not None:
-        sc = tab.schedule
-        out["schedule"] = {"h_over_w": list(sc.h_axis), "l_over_h": list(sc.l_axis),
-                           "points": sc.points, "residual_bound": sc.residual,
-                           "bound_asked": spec.schedule_bound, "default_point": sc.default,
-                           "stages": [len(tab.stages.stage_range(p)) for p in range(sc.points)]}
-    return Generated(text, out, source)
+    sc = tab.schedule
+    summary = TableSummary(
+        rate=r, freqs=list(tab.freqs), zeta=list(tab.zetas), virtual_freqs=list(tab.virtual),
+        robust=spec.robust, quantize=spec.quantize, units=units, dtype=spec.dtype,
+        fmt=spec.fmt, prefix=spec.prefix, m=tab.m, step_ticks=tab.step_ticks,
+        step_lengths=list(tab.step_lengths), accel=list(tab.accel),
+        ticks_accel=tab.ticks_accel, ticks_cruise=tab.ticks_cruise,
+        ticks_total=tab.ticks_total, tau_a=tab.tau_a, T=tab.T, v_cruise=tab.v_cruise,
+        distance=tab.distance, distance_played=played, a_max=spec.a_max, v_max=spec.v_max,
+        j_max=spec.j_max, jerk_peak=jerk_peak, eta_max=spec.eta_max, theta_max=spec.theta_max,
+        limited_by=qd.limited_by, residual=[float(x) for x in res],
+        residual_abs_m=[float(x) for x in amp], alt=mode.alt,
+        residual_alt=[float(x) for x in alt_res],
+        continuous=ContinuousSummary(ref.tau_a, ref.T, ref.v_cruise),
+        cost_ticks=tab.ticks_total - ref.T * r,
+        cost_bound_ticks=exact.cost_bound_ticks - ref.T * r, counts_per_m=c,
+        crc32=f"0x{tab.crc32():08X}", warnings=warnings,
+        counts=None if enc is None else CountsSummary(
+            list(enc.accel_q), enc.q_scale, enc.target_counts, enc.resolution()),
+        count_resolution=None if count_res is None else float(count_res),
+        planner=planner_summary(stage_set, tab.stages)
+        if stage_set is not None and tab.stages is not None else None,
+        schedule=None if sc is None or tab.stages is None else ScheduleSummary(
+            list(sc.h_axis), list(sc.l_axis), sc.points, sc.residual, spec.schedule_bound,
+            sc.default, [len(tab.stages.stage_range(p)) for p in range(sc.points)]))
+    return Generated(text, summary, source)
 

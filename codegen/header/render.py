@@ -15,9 +15,8 @@ import numpy as np
 
 from msic.errors import TableError
 from msic_codegen.header.planner_render import schedule_entries, stage_entries
-from msic_codegen.spec.choices import QUANTIZE_MODES, UNITS, header_note
-from msic_codegen.spec.table import DriveTable
-from msic_codegen.spec.table_bounds import bound_items
+from msic_codegen.spec.choices import QUANTIZE_MODES, UNITS, header_note, quantize_mode
+from msic_codegen.spec.table import DriveTable, bound_items
 from msic_codegen.spec.version import __version__
 
 __all__ = ["END_MARKER", "OPTIONS_LABEL", "c_double", "c_int", "c_lines", "command_name",
@@ -255,6 +254,8 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
         "P": P, "p": p, "guard": f"{P}_DRIVE_TABLE_H", "version": tab.version,
         "comment_lines": comment_lines, "macros": macros, "arrays": arrays,
         "crc_items": crc_items, "dtype": tab.dtype, "quantize": tab.quantize,
+        "title": quantize_mode(tab.quantize).title,
+        "ends_exactly": quantize_mode(tab.quantize).ends_exactly,
         "has_steps": tab.format in ("steps", "both"),
         "has_samples": tab.samples is not None,
         "has_planner": st is not None,
@@ -326,9 +327,7 @@ def command_name(quantize: str, robust: str) -> str:
     str
         The command's name.
     """
-    if quantize == "optimal":
-        return f"optimal digital ({robust.upper()} rows)"
-    return f"MSIC-{robust.upper()}"
+    return quantize_mode(quantize).command.format(robust=robust.upper())
 
 
 def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
@@ -356,9 +355,9 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
     ]
     if tab.virtual:
         lines.append("  EI virtual (rad/s)   " + ", ".join(f"{w:.10g}" for w in tab.virtual))
+    mode = quantize_mode(tab.quantize)
     lines += [
-        f"  {'command' if tab.quantize == 'optimal' else 'robust variant':<21}"
-        f"{command_name(tab.quantize, tab.robust)} ({tab.m} steps)",
+        f"  {mode.command_label:<21}{command_name(tab.quantize, tab.robust)} ({tab.m} steps)",
         f"  a_max, v_max         {tab.a_max:.10g} m/s^2, {tab.v_max:.10g} m/s",
         f"  distance             {tab.distance:.10g} m"
         + (f" ({tab.target_counts} counts at {tab.counts_per_m:.10g} counts/m)"
@@ -388,7 +387,7 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
                      f"T = {record['T_continuous']:.10g} s")
         lines.append(
             f"  against it           {record['cost_ticks']:+.4f} ticks (the optimal digital "
-            "command is the shortest at rest on this grid)" if tab.quantize == "optimal" else
+            "command is the shortest at rest on this grid)" if mode.shortest else
             f"  grid cost            {record['cost_ticks']:.4f} ticks "
             f"(bound: {tab.m} steps -> at most ceil(T rate) + {tab.m})")
     if "residual" in record:
@@ -400,7 +399,5 @@ def comment_block(tab: DriveTable, record: dict[str, Any]) -> list[str]:
         for w, r, r2 in zip(tab.freqs, record["residual"], rr, strict=True):
             lines.append(f"  {w:<14.8g}  {r:.3e}      " + ("" if r2 is None else f"{r2:.3e}"))
     lines += record.get("notes", [])
-    source = ("the optimal digital command, msic.grid.optimal; the MSIC of Alshaya et al. for "
-              "reference" if tab.quantize == "optimal" else "Alshaya et al., MSIC, Eq. 2-8")
-    lines += ["", f"Generator: msic-codegen {__version__} ({source})"]
+    lines += ["", f"Generator: msic-codegen {__version__} ({mode.source})"]
     return lines

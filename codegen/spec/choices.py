@@ -6,7 +6,10 @@ read them from here.
   tick), ``both``;
 - :data:`UNITS`: ``si`` (m, m/s, m/s^2) or ``counts`` (drive counts);
 - :data:`TABLE_TYPES`: ``float`` (IEEE double) or ``int32`` (integer playback);
-- :data:`QUANTIZE_MODES`: how the step times meet the drive's tick grid.
+- :data:`QUANTIZE_MODES`: how the step times meet the drive's tick grid, each entry a
+  :class:`QuantizeMode` that also carries what the spec, the design, the header and the
+  validator ask of it (its options, the quantization it is compared with, its header
+  text, its checks), so none of them compares the name.
 
 The robust variants (zv, zvd, ei) are :data:`msic.core.robust.ROBUST_VARIANTS`.
 A new choice is one entry here plus what builds and plays it
@@ -17,8 +20,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DEFAULT_TYPE", "QUANTIZE_MODES", "TABLE_FORMATS", "TABLE_TYPES", "UNITS", "Choice",
-           "choice_help", "header_note"]
+__all__ = ["DEFAULT_TYPE", "QUANTIZE_MODES", "TABLE_FORMATS", "TABLE_TYPES", "UNITS",
+           "UNKNOWN_QUANTIZE", "Choice", "QuantizeMode", "choice_help", "header_note",
+           "quantize_mode"]
 
 
 @dataclass(frozen=True)
@@ -51,16 +55,90 @@ TABLE_TYPES: dict[str, Choice] = {
 DEFAULT_TYPE: dict[str, str] = {"si": "float", "counts": "int32"}
 """The table type when none is given, per unit."""
 
-QUANTIZE_MODES: dict[str, Choice] = {
-    "exact": Choice("steps re-solved on whole ticks (zero vibration on the grid)",
-                    "steps solved on whole ticks"),
-    "round": Choice("continuous step times rounded (for comparison only)",
-                    "continuous steps rounded"),
-    "optimal": Choice("not an MSIC but the optimal digital command (per-tick LP, "
-                      "msic.grid.optimal), the shortest command at rest on the grid (zv or zvd "
-                      "on every mode; seconds for zvd)", "per-tick LP"),
+@dataclass(frozen=True)
+class QuantizeMode(Choice):
+    """One ``--quantize`` value: its help and header note, and what the code asks of it.
+
+    The defaults are the tick-exact MSIC's answers where no flag is set (a name not in
+    :data:`QUANTIZE_MODES`, not yet checked, reads :data:`UNKNOWN_QUANTIZE`: these).
+    """
+
+    alt: str = "exact"
+    """The other quantization a table is compared with: its residuals (``residual_<alt>``),
+    the validator's reference design and its ``T_<alt>``."""
+    ends_exactly: bool = True
+    """The move ends exactly at the distance, at rest (as
+    :data:`msic.grid.tick_timing.ENDS_EXACTLY`; the header's int32 player says so)."""
+    lp: bool = False
+    """The optimal digital command, solved by per-tick LPs (``quantize_optimal``), not an MSIC:
+    it alone takes ``--time-limit``, ``--j-max`` and ``--eta-max`` / ``--theta-max``."""
+    stores_steps: bool = False
+    """Regenerating a header keeps its stored steps (an LP's answer is not solved again)."""
+    planner: bool = False
+    """Takes the run-time planner (``--distance-range``, with int32 counts)."""
+    equal_steps: bool = False
+    """Every step the same whole number of ticks (the validator's ``ticks`` check)."""
+    cost_bound: bool = False
+    """Held to the grid cost bound ``ceil(T rate) + m`` (the validator's ``time_cost`` verdict)."""
+    shortest: bool = False
+    """The shortest command at rest on the grid: the validator's ``optimal`` check (no longer
+    than the tick-exact MSIC), the header's cost line against the continuous MSIC."""
+    preamble: tuple[str, ...] = ()
+    """What the header's comment says first about the table."""
+    title: str = "multi-step input command (MSIC)"
+    """What the header's first line calls the table."""
+    command: str = "MSIC-{robust}"
+    """The command's name, ``{robust}`` the robust variant in capitals."""
+    command_label: str = "robust variant"
+    """The design record's label of that name."""
+    source: str = "Alshaya et al., MSIC, Eq. 2-8"
+    """Where the design comes from (the header's generator line)."""
+
+
+QUANTIZE_MODES: dict[str, QuantizeMode] = {
+    "exact": QuantizeMode("steps re-solved on whole ticks (zero vibration on the grid)",
+                          "steps solved on whole ticks", alt="round", planner=True,
+                          equal_steps=True, cost_bound=True),
+    "round": QuantizeMode(
+        "continuous step times rounded (for comparison only)", "continuous steps rounded",
+        ends_exactly=False,
+        preamble=("QUANTIZE=round: the continuous step times rounded to ticks, for comparison",
+                  "only; this table is not zero-vibration and does not end exactly at the",
+                  "distance.", "")),
+    "optimal": QuantizeMode(
+        "not an MSIC but the optimal digital command (per-tick LP, msic.grid.optimal), the "
+        "shortest command at rest on the grid (zv or zvd on every mode; seconds for zvd)",
+        "per-tick LP", lp=True, stores_steps=True, shortest=True,
+        preamble=("QUANTIZE=optimal: the optimal digital command, not an MSIC: per-tick",
+                  "accelerations from linear programs on this grid, the fewest ticks of any",
+                  "command at this rate that leaves the modes at rest within a_max and v_max;",
+                  "its runs of equal acceleration are the steps.", ""),
+        title="optimal digital command (per-tick LP on the drive's grid)",
+        command="optimal digital ({robust} rows)", command_label="command",
+        source="the optimal digital command, msic.grid.optimal; the MSIC of Alshaya et al. "
+               "for reference"),
 }
 """How the steps meet the tick grid (``--quantize``, ``<P>_QUANTIZE``), see msic.grid.quantize."""
+
+UNKNOWN_QUANTIZE = QuantizeMode("")
+"""The entry :func:`quantize_mode` gives a name not in :data:`QUANTIZE_MODES` (every flag
+off): a spec checks its options against it before it checks the name itself."""
+
+
+def quantize_mode(name: str) -> QuantizeMode:
+    """The registry's entry for a ``--quantize`` value.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`QUANTIZE_MODES`, or a name not yet checked.
+
+    Returns
+    -------
+    QuantizeMode
+        Its entry, or :data:`UNKNOWN_QUANTIZE`.
+    """
+    return QUANTIZE_MODES.get(name, UNKNOWN_QUANTIZE)
 
 
 def choice_help(registry: dict[str, Choice]) -> str:

@@ -36,11 +36,10 @@ from msic_codegen.encoding.counts import INT32_MAX, CountsEncoding
 from msic_codegen.encoding.crc import crc_of_items
 from msic_codegen.planner.schedule import ScheduleTables
 from msic_codegen.planner.stages import VLIM_SHIFT, StageTables
-from msic_codegen.spec.table_bounds import bound_items
 from msic_codegen.spec.version import __version__
 
-__all__ = ["MAX_SAMPLES", "DriveTable", "Playback", "SampleTables", "build_table",
-           "replace_table"]
+__all__ = ["MAX_SAMPLES", "DriveTable", "Playback", "SampleTables", "bound_items",
+           "build_table", "replace_table"]
 
 MAX_SAMPLES = 2_000_000
 """Per-tick tables beyond this many setpoints are refused (header of hundreds of MB)."""
@@ -279,6 +278,31 @@ class DriveTable(TickTiming):
         if "crc" not in self._cache:
             self._cache["crc"] = crc_of_items(self.crc_items())
         return self._cache["crc"]
+
+
+def bound_items(tab: DriveTable) -> list[tuple[str, float, str]]:
+    """The design's bounds as (macro suffix, value, comment), in header and CRC order.
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table.
+
+    Returns
+    -------
+    list of (str, float, str)
+        Empty for a table without bounds.
+    """
+    out = [("J_MAX", tab.j_max, "jerk limit the table keeps, m/s^3 (every tick, rest to "
+            "rest)")] if tab.j_max > 0 else []
+    if tab.eta_max > 0 or tab.theta_max > 0:
+        out += [("ETA_MAX", tab.eta_max, "|eta| (wall, m) at every tick of the move <= this; "
+                 "0: none"),
+                ("THETA_MAX", tab.theta_max, "|theta| (rad) at every tick of the move <= "
+                 "this; 0: none"),
+                ("PLANT_H_OVER_W", tab.plant_h_over_w, "the crane model they hold on: h/W"),
+                ("PLANT_L_OVER_H", tab.plant_l_over_h, "and l/H")]
+    return out
 
 
 def _fixed_div(peak: float, limit: float = 2.0**30) -> int:

@@ -26,6 +26,7 @@ from msic_codegen.spec.choices import (
     TABLE_FORMATS,
     TABLE_TYPES,
     UNITS,
+    quantize_mode,
 )
 from msic_codegen.spec.table_bounds import check_bounds
 
@@ -137,7 +138,8 @@ class TableSpec:
         def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
-        if self.time_limit is not None and self.quantize != "optimal":
+        mode = quantize_mode(self.quantize)
+        if self.time_limit is not None and not mode.lp:
             raise InputError("time_limit", self.time_limit,
                              "a time limit only with --quantize optimal")
         put("rate", check_rate(self.rate))
@@ -146,7 +148,7 @@ class TableSpec:
                              "starting with a digit; at most 31 characters)")
         if self.j_max is not None:
             put("j_max", check_positive("j_max", self.j_max, "m/s^3"))
-            if self.quantize != "optimal":
+            if not mode.lp:
                 raise InputError("j_max", self.j_max, "a jerk limit only with --quantize "
                                  "optimal (an MSIC's acceleration jumps at every step)")
         for name, value in check_bounds(self).items():
@@ -173,7 +175,7 @@ class TableSpec:
         if self.distance_range is not None:
             lo, hi = self.distance_range
             text = f"{lo:g},{hi:g}"
-            if self.dtype != "int32" or self.quantize != "exact":
+            if self.dtype != "int32" or not mode.planner:
                 raise InputError("distance_range", text, "a planner in drive counts: "
                                  "--units counts (int32) with --quantize exact")
             if not (lo > 0 and hi >= lo and hi < float("inf")):

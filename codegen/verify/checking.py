@@ -1,5 +1,5 @@
 """The validator as a pure service: a header (or a split header and its source) and a
-:class:`ValidateSpec` in, a :class:`~msic_codegen.verify.validate.ValidationReport` out.
+:class:`ValidateSpec` in, a :class:`~msic_codegen.verify.report.ValidationReport` out.
 
 Residuals are per mode: amplitude * w_i / v_cruise (0: at rest; 1: an unshaped step).
 """
@@ -14,7 +14,7 @@ from msic.errors import InputError, check_positive
 from msic_codegen.spec.table_spec import PlantModes
 
 if TYPE_CHECKING:
-    from msic_codegen.verify.validate import ValidationReport
+    from msic_codegen.verify.report import ValidationReport
 
 __all__ = ["ValidateSpec", "validate_header"]
 
@@ -74,7 +74,8 @@ def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
     """
     from msic.errors import TableError
     from msic_codegen.header.reader import header_text, parse_header
-    from msic_codegen.verify.validate import Check, ValidationReport, validate_table
+    from msic_codegen.verify.report import Check, ValidationReport
+    from msic_codegen.verify.validate import validate_table
 
     p = Path(path)
     if spec.compile:

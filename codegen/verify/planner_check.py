@@ -42,7 +42,7 @@ from msic_codegen.planner.stages import (
 from msic_codegen.spec.table import DriveTable
 
 if TYPE_CHECKING:
-    from msic_codegen.verify.validate import ValidationReport
+    from msic_codegen.verify.report import ValidationReport
 
 __all__ = ["FULL_MOVES", "PLANNER_MOVES", "PLANNER_RESIDUAL_LIMIT", "PlannerCheck",
            "check_planner", "planner_checks", "planner_distances", "reference_output",

@@ -31,7 +31,7 @@ from msic_codegen.verify.compile import C_FLAGS, CompileResult, check_output
 from msic_codegen.verify.harness import render_harness
 
 if TYPE_CHECKING:
-    from msic_codegen.verify.validate import ValidationReport
+    from msic_codegen.verify.report import ValidationReport
 
 __all__ = ["TARGETS", "TOOLS", "Target", "TargetResult", "check_target", "linker_script",
            "report_targets", "target_check"]

@@ -23,7 +23,7 @@ arithmetic as the C routine) and checks, each with its figure and verdict:
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,52 +43,11 @@ from msic.grid.tick_timing import (
 )
 from msic.types import FloatArray
 from msic_codegen.spec.bounds import jerk_limit, residual_limit, table_jerk
+from msic_codegen.spec.choices import quantize_mode
 from msic_codegen.spec.table import DriveTable, build_table
+from msic_codegen.verify.report import Check, ValidationReport
 
 __all__ = ["Check", "ValidationReport", "check_band", "validate_table"]
-
-
-@dataclass
-class Check:
-    """One check: its figure, the limit it is held to and the verdict."""
-
-    name: str
-    verdict: str  # pass | fail | warn | info
-    value: Any
-    limit: Any
-    detail: str = ""
-
-
-@dataclass
-class ValidationReport:
-    """Every check of one table, its residual rows and the design figures (``--json``)."""
-
-    file: str
-    checks: list[Check] = field(default_factory=list)
-    residuals: list[dict[str, Any]] = field(default_factory=list)
-    design: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def passed(self) -> bool:
-        """No check failed (warnings pass)."""
-        return all(c.verdict != "fail" for c in self.checks)
-
-    @property
-    def failures(self) -> list[Check]:
-        """The failed checks."""
-        return [c for c in self.checks if c.verdict == "fail"]
-
-    def add(self, name: str, ok: bool | None, value: Any, limit: Any, detail: str = "",
-            warn: bool = False) -> None:
-        """Record a check: ``ok`` None is information; a failure with ``warn`` only warns."""
-        verdict = "info" if ok is None else ("pass" if ok else ("warn" if warn else "fail"))
-        self.checks.append(Check(name, verdict, value, limit, detail))
-
-    def to_json(self) -> dict[str, Any]:
-        """The report as ``msic-codegen validate --json`` prints it."""
-        return {"file": self.file, "pass": self.passed,
-                "checks": [asdict(c) for c in self.checks], "residual": self.residuals,
-                "design": self.design}
 
 
 def _residual(profile: Profile, w: FloatArray, z: FloatArray, v: float) -> FloatArray:
@@ -111,11 +70,11 @@ def _reference(tab: DriveTable) -> tuple[Move, QuantizedDesign]:
     """The continuous design and the other quantization, from the table's design inputs."""
     dm = tab.design_modes()
     ref = plan_move(dm, tab.a_max, tab.v_max, tab.distance)
-    if tab.quantize == "exact":
-        alt = quantize_round(ref, tab.rate, tab.a_max)
-    else:
-        alt = quantize_exact(dm, tab.rate, tab.a_max, tab.v_max, tab.distance, reference=ref)
-    return ref, alt
+    designs: dict[str, Callable[[], QuantizedDesign]] = {
+        "round": lambda: quantize_round(ref, tab.rate, tab.a_max),
+        "exact": lambda: quantize_exact(dm, tab.rate, tab.a_max, tab.v_max, tab.distance,
+                                        reference=ref)}
+    return ref, designs[quantize_mode(tab.quantize).alt]()
 
 
 def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
@@ -161,8 +120,9 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     rep.add("crc", not crc_problems, f"0x{tab.crc32():08X}", f"0x{declared_crc:08X}",
             crc_problems[0] if crc_problems else "CRC-32 of the table data matches")
     tick_problems = [p for p in problems if not p.startswith("CRC")]
+    mode = quantize_mode(tab.quantize)
     whole = all(isinstance(x, int) and x >= 0 for x in tab.step_lengths) and \
-        (tab.quantize != "exact" or (tab.step_ticks > 0))
+        (not mode.equal_steps or (tab.step_ticks > 0))
     rep.add("ticks", whole and not tick_problems,
             f"{tab.m} steps x {tab.step_ticks or _short(tab.step_lengths)} ticks, cruise "
             f"{tab.ticks_cruise}, total {tab.ticks_total}", "whole ticks, consistent",
@@ -216,7 +176,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     w = np.asarray(tab.freqs, dtype=float)
     z = np.asarray(tab.zetas, dtype=float)
     r_tab = _residual(prof, w, z, tab.v_cruise)
-    alt_name = "round" if tab.quantize == "exact" else "exact"
+    alt_name = mode.alt
     try:
         ref, alt = _reference(tab)
     except MsicError as exc:
@@ -247,7 +207,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     cost = tab.ticks_total - ref.T * tab.rate
     bound = tick_cost_bound(ref.T, tab.rate, tab.m, ref.limited_by)
     # over the bound the table is still exact, only slower than the grid needs: warn
-    rep.add("time_cost", tab.ticks_total <= bound if tab.quantize == "exact" else None,
+    rep.add("time_cost", tab.ticks_total <= bound if mode.cost_bound else None,
             cost, bound - ref.T * tab.rate,
             f"ticks over the continuous move (T = {ref.T:.9g} s, tau_a = {ref.tau_a:.9g} s, "
             f"limited by {ref.limited_by}); {tab.ticks_total} ticks, bound ceil(T rate) + "
@@ -255,7 +215,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
             + ("" if tab.ticks_total <= bound else
                " (over it: the |A_k| <= a_max window at the continuous tau_a is narrower than "
                "the tick grid allows; the table is still exact, only slower)"), warn=True)
-    if tab.quantize == "optimal" and tab.j_max <= 0 and tab.eta_max + tab.theta_max <= 0:
+    if mode.shortest and tab.j_max <= 0 and tab.eta_max + tab.theta_max <= 0:
         # the LP's optimum is over every command on this grid, the tick-exact MSIC included
         rep.add("optimal", tab.ticks_total <= alt.ticks_total, tab.ticks_total, alt.ticks_total,
                 f"ticks; the tick-exact MSIC of the same inputs takes {alt.ticks_total}")

@@ -106,7 +106,7 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
                              a_max=o.a_max, v_max=o.v_max, distance=o.distance,
                              robust=choice.robust, band=choice.band,
                              counts_per_m=o.counts_per_m))
-    return ident, keep, choice, gen.text, gen.summary, refined, clock, predicted
+    return ident, keep, choice, gen.text, gen.summary.to_json(), refined, clock, predicted
 
 
 MIN_CONTRAST = 4.0

@@ -7,7 +7,6 @@ import math
 import sys
 from typing import Any, NoReturn
 
-import can
 import click
 
 from msic.core.robust import ROBUST_VARIANTS
@@ -16,21 +15,46 @@ from msic.io.atomic import check_output_path
 from msic.studies.excitation import EXCITATIONS
 from msic_hil.calibrate.csv_tail import CsvTail
 from msic_hil.calibrate.result import CalibrateOptions
-from msic_hil.calibrate.session import run_session
 from msic_hil.calibrate.signals import SIGNALS, check_signals
-from msic_hil.calibrate.sources import CsvSource
+from msic_hil.cli.exits import (
+    EXIT_STOP_FAILED,
+    EXIT_STOPPED,
+    EXIT_USAGE,
+    bus_failed,
+    error_fields,
+    exit_code,
+    fail,
+    interrupted_before_motion,
+    refuse,
+    stop_failed_line,
+)
 from msic_hil.drive.axis import DriveConfig
-from msic_hil.drive.embedded import EmbeddedDrive
 from msic_hil.drive.sensor_log import open_sensor_log, sensor_log_options
 from msic_hil.drive.sensors import noise_pair
-from msic_hil.master.bridge import BridgeOptions
-from msic_hil.master.stopping import Interrupt, describe_signal, signal_exit_code, stop_signals
+from msic_hil.master.options import BridgeOptions
+from msic_hil.master.stops import Interrupt, StopReason, describe_signal
 from msic_hil.protocol import od as O
 from msic_hil.protocol.busopen import DEFAULT_BITRATE, choose_bus
-from msic_hil.protocol.conet import library_log
+from msic_hil.run.calibrate import CalibrateSpec, run_calibration
+from msic_hil.run.session import BusFailed, signals_and_library_log
 from msic_hil.sim.plant_config import config_from_options, plant_options
 
 __all__ = ["calibrate_cmd"]
+
+
+def __getattr__(name: str) -> Any:
+    """``EmbeddedDrive`` on first use (it loads canopen): ``--help`` stays light, and a test
+    may still replace it here."""
+    if name == "EmbeddedDrive":
+        from msic_hil.drive.embedded import EmbeddedDrive
+
+        return EmbeddedDrive
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _drive(*args: Any, **kwargs: Any) -> Any:
+    """The in-process drive, by this module's ``EmbeddedDrive``."""
+    return sys.modules[__name__].EmbeddedDrive(*args, **kwargs)
 
 
 class _CalibrateCommand(click.Command):
@@ -43,7 +67,7 @@ class _CalibrateCommand(click.Command):
             return super().make_context(info_name, args, parent=parent, **extra)
         except click.ClickException as exc:
             if "--json" in argv:
-                from msic.cli.tools import usage_message
+                from msic.io.commandline import usage_message
 
                 click.echo(json.dumps({"error": usage_message(exc, argv)}))
             raise                      # the group prints the error line, exit 2
@@ -57,7 +81,7 @@ class _CalibrateCommand(click.Command):
 @click.option("--bitrate", type=int, default=None, help=f"Bus bitrate [{DEFAULT_BITRATE}].")
 @click.option("--node", type=int, default=1, show_default=True, help="Drive node ID.")
 @click.option("--eds", type=click.Path(dir_okay=False), default=None,
-              help="The drive's EDS [hil/protocol/msic_drive.eds]; its sensor objects are what is "
+              help="The drive's EDS [hil/msic_drive.eds]; its sensor objects are what is "
                    "recorded.")
 @click.option("--rate", type=float, default=1000.0, show_default=True,
               help="Drive ticks per second (the table's rate).")
@@ -161,100 +185,101 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
     interrupt = Interrupt()
     # from the first line on a stop signal only sets the flag: never a traceback, and
     # once the drive runs, the stop sequence
-    with stop_signals(interrupt), library_log() as library:
-        log = None
+    with signals_and_library_log(interrupt) as library:
         try:
-            _check_bounds(locals())
-            check_output_path(table, "output")
-            if plot_path:
-                check_output_path(plot_path, "plot")
-            choice = None
-            if sensor_log is not None:
-                choice = choose_bus(interface, channel, bitrate)
-                if not choice.embedded:
-                    raise InputError("drive-sensor-log", sensor_log, "the in-process drive's "
-                                     "(a drive on a bus: msic-drive --sensor-log)")
-                log = open_sensor_log(sensor_log, sensor_log_rate, sensor_log_clock,
-                                      sensor_log_noise, jitter=sensor_log_jitter,
-                                      drift_ppm=sensor_log_drift)
-            tail = None
-            if csv_path is not None:
-                tail = CsvTail(csv_path, csv_time, signals or None)  # before anything moves
-                signals = tail.names
-            o = CalibrateOptions(rate=rate, counts_per_m=counts_per_m, a_max=a_max,
-                                 v_max=v_max, distance=distance, excitation=excitation,
-                                 record_s=record_s, window_s=window_s,
-                                 signals=signals or tuple(SIGNALS), fmin=fmin, fmax=fmax,
-                                 robust=None if robust == "auto" else robust,
-                                 max_modes=max_modes, table=table)
-            od = O.load_od(node, eds)
-            if tail is None:
-                check_signals(o.signals, od)                     # before anything moves
-            choice = choice or choose_bus(interface, channel, bitrate)
-            if not choice.embedded:
-                _no_drive_options(locals())
-            plant = config_from_options(crane, n_slosh, zeta, freqs).build() \
-                if choice.embedded else None
-            if choice.embedded and a_max > drive_a_max:
-                raise InputError("a-max", a_max, f"at most the drive's own limit "
-                                 f"{drive_a_max:g} m/s^2 (--drive-a-max)")
-            if choice.embedded and v_max > drive_v_max:
-                raise InputError("v-max", v_max, f"at most the drive's own limit "
-                                 f"{drive_v_max:g} m/s (--drive-v-max)")
-            opts = BridgeOptions(node=node, sync="kernel" if choice.interface == "socketcan"
-                                 else "bridge",
-                                 speedup=(1.0 / rate) / sync_period if sync_period
-                                 else float("inf") if choice.embedded else 1.0,
-                                 bitrate=float(choice.bitrate or DEFAULT_BITRATE),
-                                 velocity_ff=velocity_ff,
-                                 handshake_timeout_s=response_timeout,
-                                 feedback_timeout_s=response_timeout,
-                                 # in virtual time the master's heartbeat is a thread of
-                                 # this process that a loaded host starves, not a lost master
-                                 heartbeat_timeout_s=max(1.0, response_timeout)
-                                 if choice.embedded and not sync_period else 1.0,
-                                 ramp_timeout_s=max(30.0, 6 * response_timeout))
-            drive_cfg = DriveConfig(node=node, rate=rate, counts_per_m=counts_per_m,
-                                    a_max=drive_a_max, v_max=drive_v_max,
-                                    bandwidth=drive_bandwidth,
-                                    sensor_noise=noise_pair(drive_sensor_noise))
+            spec = _spec(locals())
         except MsicError as exc:
-            if log is not None:
-                log.close()
-            _refuse(exc, as_json)
-        if interrupt.is_set():
-            if log is not None:
-                log.close()
-            _interrupted_before_motion(interrupt, as_json)
-        source = None if tail is None else (
-            lambda br: CsvSource(tail, br, rate, csv_lag, response_timeout + csv_lag))
-        click.echo(f"calibrating over {choice.description}: {excitation} excitation over "
-                   f"{distance:g} m, {record_s:g} s of {', '.join(o.signals)} recorded"
-                   + (f" (from the log {csv_path})" if csv_path else ""), err=True)
+            refuse(exc, as_json)
         try:
-            if choice.embedded:
-                emb = EmbeddedDrive(drive_cfg, plant, channel=choice.channel, eds=eds)  # type: ignore[arg-type]
-                if log is not None:
-                    emb.drive.loggers.append(log)
-                with emb as bus:
-                    result, summary, br = run_session(bus, o, opts, od, _progress, source,
-                                                      interrupt=interrupt)
-            else:
-                bus = choice.open()
-                try:
-                    result, summary, br = run_session(bus, o, opts, od, _progress, source,
-                                                      interrupt=interrupt)
-                finally:
-                    bus.shutdown()
+            if interrupt.is_set():
+                interrupted_before_motion(interrupt.signum, as_json)
+            click.echo(f"calibrating over {spec.choice.description}: {excitation} excitation "
+                       f"over {distance:g} m, {record_s:g} s of {', '.join(spec.o.signals)} "
+                       "recorded" + (f" (from the log {csv_path})" if csv_path else ""),
+                       err=True)
+            run = run_calibration(spec, interrupt, _progress, _drive)
         except KeyboardInterrupt:                 # the worker's start-up: nothing moved
-            _interrupted_before_motion(interrupt, as_json)
-        except (can.CanError, OSError) as exc:
-            click.echo(f"error: bus {choice.description}: {exc}", err=True)
-            sys.exit(1)
+            interrupted_before_motion(interrupt.signum, as_json)
+        except BusFailed as exc:
+            bus_failed(exc.description, exc.cause)
         finally:
-            if log is not None:
-                log.close()
-        _finish(result, summary, br, o, interrupt, library, node, plot_path, as_json)
+            spec.close()
+        _finish(run.result, run.summary, run.bridge, spec.o, interrupt, library, node,
+                plot_path, as_json)
+
+
+def _spec(v: dict[str, Any]) -> CalibrateSpec:
+    """The session the options ``v`` (the command's parameters by name) ask for, every
+    check made before anything moves (a sensor log opened meanwhile is closed again)."""
+    log = None
+    try:
+        _check_bounds(v)
+        check_output_path(v["table"], "output")
+        if v["plot_path"]:
+            check_output_path(v["plot_path"], "plot")
+        interface, channel, bitrate = v["interface"], v["channel"], v["bitrate"]
+        choice = None
+        signals = v["signals"]
+        if v["sensor_log"] is not None:
+            choice = choose_bus(interface, channel, bitrate)
+            if not choice.embedded:
+                raise InputError("drive-sensor-log", v["sensor_log"], "the in-process drive's "
+                                 "(a drive on a bus: msic-drive --sensor-log)")
+            log = open_sensor_log(v["sensor_log"], v["sensor_log_rate"],
+                                  v["sensor_log_clock"], v["sensor_log_noise"],
+                                  jitter=v["sensor_log_jitter"],
+                                  drift_ppm=v["sensor_log_drift"])
+        tail = None
+        if v["csv_path"] is not None:
+            tail = CsvTail(v["csv_path"], v["csv_time"], signals or None)  # before motion
+            signals = tail.names
+        rate, a_max, v_max, robust = v["rate"], v["a_max"], v["v_max"], v["robust"]
+        o = CalibrateOptions(rate=rate, counts_per_m=v["counts_per_m"], a_max=a_max,
+                             v_max=v_max, distance=v["distance"], excitation=v["excitation"],
+                             record_s=v["record_s"], window_s=v["window_s"],
+                             signals=signals or tuple(SIGNALS), fmin=v["fmin"], fmax=v["fmax"],
+                             robust=None if robust == "auto" else robust,
+                             max_modes=v["max_modes"], table=v["table"])
+        node = v["node"]
+        od = O.load_od(node, v["eds"])
+        if tail is None:
+            check_signals(o.signals, od)                     # before anything moves
+        choice = choice or choose_bus(interface, channel, bitrate)
+        if not choice.embedded:
+            _no_drive_options(v)
+        plant = config_from_options(v["crane"], v["n_slosh"], v["zeta"], v["freqs"]).build() \
+            if choice.embedded else None
+        drive_a_max, drive_v_max = v["drive_a_max"], v["drive_v_max"]
+        if choice.embedded and a_max > drive_a_max:
+            raise InputError("a-max", a_max, f"at most the drive's own limit "
+                             f"{drive_a_max:g} m/s^2 (--drive-a-max)")
+        if choice.embedded and v_max > drive_v_max:
+            raise InputError("v-max", v_max, f"at most the drive's own limit "
+                             f"{drive_v_max:g} m/s (--drive-v-max)")
+        sync_period, response_timeout = v["sync_period"], v["response_timeout"]
+        opts = BridgeOptions(node=node, sync="kernel" if choice.interface == "socketcan"
+                             else "bridge",
+                             speedup=(1.0 / rate) / sync_period if sync_period
+                             else float("inf") if choice.embedded else 1.0,
+                             bitrate=float(choice.bitrate or DEFAULT_BITRATE),
+                             velocity_ff=v["velocity_ff"],
+                             handshake_timeout_s=response_timeout,
+                             feedback_timeout_s=response_timeout,
+                             # in virtual time the master's heartbeat is a thread of
+                             # this process that a loaded host starves, not a lost master
+                             heartbeat_timeout_s=max(1.0, response_timeout)
+                             if choice.embedded and not sync_period else 1.0,
+                             ramp_timeout_s=max(30.0, 6 * response_timeout))
+        drive_cfg = DriveConfig(node=node, rate=rate, counts_per_m=v["counts_per_m"],
+                                a_max=drive_a_max, v_max=drive_v_max,
+                                bandwidth=v["drive_bandwidth"],
+                                sensor_noise=noise_pair(v["drive_sensor_noise"]))
+    except MsicError:
+        if log is not None:
+            log.close()
+        raise
+    return CalibrateSpec(o, opts, drive_cfg, plant, od, choice, v["eds"], tail, v["csv_lag"],
+                         response_timeout, log)
 
 
 def _finish(result: Any, summary: Any, br: Any, o: CalibrateOptions, interrupt: Interrupt,
@@ -264,21 +289,18 @@ def _finish(result: Any, summary: Any, br: Any, o: CalibrateOptions, interrupt: 
     err = br.planner_error
     if summary.refused and not result.table_summary:
         param, value = getattr(br, "refusal", ("node", node))
-        _refuse(MsicError(param, value, f"{summary.stop_reason} (nothing moved)"), as_json,
-                stream=summary.to_json())
+        refuse(MsicError(param, value, f"{summary.stop_reason} (nothing moved)"), as_json,
+               stream=summary.to_json())
     if isinstance(err, MsicError) and not interrupt.is_set():
-        click.echo(f"error: {err}", err=True)
-        if as_json:
-            click.echo(json.dumps({"error": str(err), **_error_fields(err),
-                                   "stream": summary.to_json()}))
-        if summary.stop_reason:
-            click.echo(f"stopped at tick {summary.stopped_at_tick} (the drive was brought to "
-                       "rest); " + (f"the table {o.table} was written" if result.table_summary
-                                    else "no table written"), err=True)
-        sys.exit(2 if not summary.stop_failed else 3)
+        # the design's refusal: its line first; the stream's stop after it
+        tail = (f"stopped at tick {summary.stopped_at_tick} (the drive was brought to rest); "
+                + (f"the table {o.table} was written" if result.table_summary
+                   else "no table written")) if summary.stop_reason else None
+        _design_refused(err, as_json, summary.to_json(), tail,
+                        EXIT_STOP_FAILED if summary.stop_failed else EXIT_USAGE)
     if err is not None and not summary.stop_reason:
         raise err
-    signalled = interrupt.is_set() or (summary.stop_reason or "").startswith("interrupted (")
+    signalled = interrupt.is_set() or summary.stop_kind is StopReason.INTERRUPTED
     if plot_path and result.record is not None and not signalled:
         from msic_hil.calibrate.plot import plot_calibration
 
@@ -289,24 +311,20 @@ def _finish(result: Any, summary: Any, br: Any, o: CalibrateOptions, interrupt: 
                      if not k.startswith(("residual", "predicted", "table_residual"))}
     out["signal"] = describe_signal(interrupt.signum) if signalled else None
     click.echo(json.dumps(out) if as_json else _text(out))
+    code = exit_code(summary, interrupt.signum, signalled)
     if summary.stop_failed:
-        v = summary.drive_velocity_counts_per_s
-        click.echo(f"error: drive={node}: its stop did not finish within the "
-                   f"{summary.stop_budget_s:.3g} s its limits give; it is {summary.drive_state}"
-                   f" at {'an unknown velocity' if v is None else f'{v:.0f} counts/s'}",
-                   err=True)
-        sys.exit(3)
+        fail(stop_failed_line(node, summary), code)
     if summary.stop_reason:
         why = f"interrupted ({describe_signal(interrupt.signum)})" if signalled \
             else summary.stop_reason
         click.echo(f"stopped: {why} (at tick {summary.stopped_at_tick}; the drive was "
                    "brought to rest)", err=True)
-        sys.exit(signal_exit_code(interrupt.signum) if signalled else 1)
+        sys.exit(code)
     if not out["verified"]:
         click.echo(f"not verified: the shaped move left more than {1 - o.min_reduction:.0%} "
                    "of the excitation's residual in the identified modes (see reduction); the "
                    f"table {o.table} is what was designed", err=True)
-        sys.exit(1)
+        sys.exit(EXIT_STOPPED)
 
 
 RECORD_MAX_S = 120.0
@@ -404,28 +422,16 @@ def _no_drive_options(v: dict[str, Any]) -> None:
                              "on a bus has its own configuration)")
 
 
-def _error_fields(exc: MsicError) -> dict[str, Any]:
-    value = exc.value if isinstance(exc.value, (int, float, str, bool, type(None))) \
-        else str(exc.value)
-    if isinstance(value, float) and not math.isfinite(value):
-        value = str(value)
-    return {"parameter": exc.parameter, "value": value, "allowed": exc.allowed}
-
-
-def _refuse(exc: MsicError, as_json: bool, **extra: Any) -> NoReturn:
-    """The one-line refusal (and with --json its object), exit 2."""
-    click.echo(f"error: {exc}", err=True)
+def _design_refused(err: MsicError, as_json: bool, stream: dict[str, Any], tail: str | None,
+                    code: int) -> NoReturn:
+    """The design's refusal line (and with --json its object), then where the stream
+    stopped, if it did; exit ``code``."""
+    click.echo(f"error: {err}", err=True)
     if as_json:
-        click.echo(json.dumps({"error": str(exc), **_error_fields(exc), **extra}))
-    sys.exit(2)
-
-
-def _interrupted_before_motion(interrupt: Interrupt, as_json: bool) -> NoReturn:
-    what = describe_signal(interrupt.signum)
-    click.echo(f"stopped: interrupted ({what}) before anything moved", err=True)
-    if as_json:
-        click.echo(json.dumps({"error": None, "signal": what, "stream": None}))
-    sys.exit(signal_exit_code(interrupt.signum))
+        click.echo(json.dumps({"error": str(err), **error_fields(err), "stream": stream}))
+    if tail is not None:
+        click.echo(tail, err=True)
+    sys.exit(code)
 
 
 def _progress(line: str) -> None:

@@ -13,11 +13,9 @@ from types import FrameType
 import can
 import click
 
-from msic.cli.tools import Command
 from msic.errors import BusError, InputError, MsicError
+from msic.io.commandline import Command
 from msic_hil.drive.axis import DriveConfig
-from msic_hil.drive.loop import run_drive
-from msic_hil.drive.node import CanopenDrive
 from msic_hil.drive.sensor_log import open_sensor_log, sensor_log_options
 from msic_hil.drive.sensors import noise_pair
 from msic_hil.protocol import od as O
@@ -53,7 +51,7 @@ ONCE_QUIET_S = 1.0
 @click.option("--watchdog", type=int, default=DriveConfig.watchdog_cycles, show_default=True,
               help="SYNCs without a target (RPDO) before the drive faults and ramps to rest.")
 @click.option("--eds", type=click.Path(dir_okay=False), default=None,
-              help="Serve another EDS [hil/protocol/msic_drive.eds].")
+              help="Serve another EDS [hil/msic_drive.eds].")
 @click.option("--bandwidth", type=float, default=None,
               help="Position-loop bandwidth, rad/s [ideal following].")
 @click.option("--sensor-noise", default=None, metavar="THETA,ETA",
@@ -81,12 +79,16 @@ def main(interface: str | None, channel: str | None, bitrate: int | None, node: 
          freqs: str | None) -> None:
     """Run a virtual CiA 402 servo drive whose axis moves the simulated crane.
 
-    A CANopen slave (CiA 301/402, hil/protocol/msic_drive.eds): boot-up, NMT, SDO
+    A CANopen slave (CiA 301/402, hil/msic_drive.eds): boot-up, NMT, SDO
     server, PDOs mapped by the master, heartbeat, EMCY.  In cyclic
     synchronous position mode it follows the RPDO target applied at each
     SYNC and advances the crane one interpolation period per SYNC (virtual
     time), answering with its TPDOs.  Stop it with Ctrl-C.
     """
+    # canopen comes with the node and its loop: here, so --help does not import it
+    from msic_hil.drive.loop import run_drive
+    from msic_hil.drive.node import CanopenDrive
+
     try:
         if not 0 < sync_timeout <= 3600:
             raise InputError("sync-timeout", sync_timeout, "seconds in (0, 3600]")

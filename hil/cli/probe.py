@@ -53,7 +53,7 @@ def scale_options(f: Callable[..., Any]) -> Callable[..., Any]:
 @click.option("--bitrate", type=int, default=None, help="Bus bitrate, bit/s.")
 @click.option("--node", type=int, default=1, show_default=True, help="Drive node ID.")
 @click.option("--eds", type=click.Path(dir_okay=False), default=None,
-              help="The drive's EDS (CiA 306) [hil/protocol/msic_drive.eds, the virtual drive's].")
+              help="The drive's EDS (CiA 306) [hil/msic_drive.eds, the virtual drive's].")
 @scale_options
 @click.option("--mode", type=click.Choice(["csp", "ip"]), default=None,
               help="Judge the table in this mode [csp where offered, else ip].")

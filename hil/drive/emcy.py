@@ -5,18 +5,27 @@ CiA 301 / 402 names: EMCY (emergency object, COB-ID 0x1014), error register
 error code (0x603F, the code of the fault the axis is in).  Each EMCY carries
 the fault's :class:`~msic_hil.drive.axis.Reason` and the SYNC cycle in its
 manufacturer-specific bytes, so a master can say at which tick the drive stopped.
+
+A service of the drive (:mod:`msic_hil.drive.node` composes it): it is given what it
+needs, canopen's EMCY producer and NMT slave of the drive's ``LocalNode``, the axis, the
+SYNC count, the list the sent EMCYs are recorded in, and never the drive itself.
 """
 
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from typing import TYPE_CHECKING
+
+from canopen.emcy import EmcyProducer
+from canopen.nmt import NmtBase
 
 from msic_hil.protocol.cia402 import State
 from msic_hil.protocol.reasons import Reason
 
 if TYPE_CHECKING:
-    from msic_hil.drive.node import CanopenDrive
+    from msic_hil.drive.axis import Axis
+    from msic_hil.protocol.conet import BusNetwork
 
 __all__ = ["EMCY_CODES", "EMCY_PDO_TOO_LONG", "EMCY_SYNC_LENGTH", "ERROR_REGISTER_BITS",
            "EmcyReporter"]
@@ -40,14 +49,44 @@ class EmcyReporter:
     """EMCYs of one drive and the objects that report its errors.
 
     ``pdo_length_code`` is the code of the last wrong RPDO length (0x8210 short, 0x8220
-    long), which the fault reaction it starts reports.
+    long), which the fault reaction it starts reports.  Nothing is sent before
+    :meth:`attach`.
+
+    Parameters
+    ----------
+    producer : canopen.emcy.EmcyProducer
+        The drive's ``LocalNode.emcy`` (its COB-ID follows 0x1014).
+    nmt : canopen.nmt.NmtBase
+        The drive's ``LocalNode.nmt``: EMCY only in pre-operational and operational.
+    axis : Axis
+        Whether a fault is present (the error code 0x603F).
+    cycle : callable
+        The drive's SYNC count now, sent in the manufacturer-specific bytes.
+    sent : list
+        Where each EMCY sent is recorded as (code, reason, cycle) (``DriveStats.emcy``).
     """
 
-    def __init__(self, drive: CanopenDrive) -> None:
-        self.drive = drive
+    def __init__(self, producer: EmcyProducer, nmt: NmtBase, axis: Axis,
+                 cycle: Callable[[], int], sent: list[tuple[int, int, int]]) -> None:
+        self.producer = producer
+        self.nmt = nmt
+        self.axis = axis
+        self.cycle = cycle
+        self.sent = sent
+        self.network: BusNetwork | None = None
         self.history: list[int] = []
         self.error_code = 0
         self.pdo_length_code = EMCY_CODES[Reason.PDO_LENGTH]
+
+    def attach(self, network: BusNetwork) -> None:
+        """The drive is on ``network``: EMCYs go out from now on (NMT allowing).
+
+        Parameters
+        ----------
+        network : BusNetwork
+            The network the drive's node is on.
+        """
+        self.network = network
 
     def error_register(self) -> int:
         """0x1001 now.
@@ -98,14 +137,13 @@ class EmcyReporter:
         reason : Reason
             Why, sent with the SYNC cycle in the manufacturer-specific bytes.
         """
-        d = self.drive
-        cycle = d.sync_count
+        cycle = self.cycle()
         if code:
-            if d.axis.state in (State.FAULT_REACTION_ACTIVE, State.FAULT):
+            if self.axis.state in (State.FAULT_REACTION_ACTIVE, State.FAULT):
                 self.error_code = code
             self.history.insert(0, code)
             del self.history[HISTORY:]
-        if d.nmt_state in ("PRE-OPERATIONAL", "OPERATIONAL") and d.network is not None:
+        if self.nmt.state in ("PRE-OPERATIONAL", "OPERATIONAL") and self.network is not None:
             reg = ERROR_REGISTER_BITS.get(code >> 8, 0x01) if code else 0
-            d.local.emcy.send(code, reg, _PAYLOAD.pack(int(reason), cycle))
-            d.stats.emcy.append((code, int(reason), cycle))
+            self.producer.send(code, reg, _PAYLOAD.pack(int(reason), cycle))
+            self.sent.append((code, int(reason), cycle))

@@ -38,6 +38,12 @@ deceleration) are its own configuration, read-only in the dictionary
 [0x2013, 0x2010] only, and 0x2014 says within what time any stop is at rest.
 Its ``clock`` (monotonic seconds) only supervises: the SYNC timeout and the
 master's heartbeat.
+
+The drive is one object composed of its services, as ``LocalNode`` composes SDO, PDO, NMT
+and EMCY: each service is given, when the drive makes it, what it needs (the axis, the
+dictionary's accessors, canopen's NMT slave and EMCY producer, the clock, callables for
+what the drive does) and is attached to the network with the drive; none of them imports
+this module.
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -112,7 +118,7 @@ class CanopenDrive:
     plant : ModalPlant
         The crane its axis moves.
     eds : str, optional
-        Another EDS to serve [hil/protocol/msic_drive.eds].
+        Another EDS to serve [hil/msic_drive.eds].
     clock : callable
         Monotonic seconds for supervision (SYNC timeout, consumer heartbeat) [time.monotonic].
 
@@ -138,10 +144,14 @@ class CanopenDrive:
         self.last_sync = clock()
         self.own_clock = False
         self.lock = threading.RLock()   # one frame at a time (the loop and a test may call)
-        self.emcy = EmcyReporter(self)
-        self.nmt = NmtSlave(self)
-        self.pdos = PdoEngine(self)
-        self.resident = ResidentMover(self)
+        self.emcy = EmcyReporter(self.local.emcy, self.local.nmt, self.axis,
+                                 lambda: self.sync_count, self.stats.emcy)
+        self.nmt = NmtSlave(self.local.nmt, self.axis, self.emcy, self.value, clock, self.lock,
+                            self.stats.reject, self.power_on, self._operational)
+        self.pdos = PdoEngine(self.od, self.value, self.reader, self.local.data_store,
+                              self._take, self.take_control, self.local.nmt, self.axis,
+                              self.emcy, self.stats)
+        self.resident = ResidentMover(self.emcy.send, self.nmt.refresh)
         self.sensors = Sensors(cfg, self.axis, lambda: self.sync_count)
         self.loggers: list[SensorLog] = []
         """External sensors' logs (:class:`~msic_hil.drive.sensor_log.SensorLog`), fed each
@@ -237,11 +247,45 @@ class CanopenDrive:
             return live()
         return O.var_of(self.od, index, sub).decode_raw(self.local.get_data(index, sub))
 
+    def reader(self, entries: Sequence[ODVariable]) -> Callable[[], list[Any]]:
+        """One function reading the present values of ``entries`` (a TPDO's mapping).
+
+        Each entry is looked up once, here: the function computes the live objects and
+        decodes the stored ones, as :meth:`value` would, entry by entry.
+
+        Parameters
+        ----------
+        entries : sequence of ODVariable
+            The objects, in order.
+
+        Returns
+        -------
+        callable
+            ``read()``: their values now.
+        """
+        gets = [self._getter(v.index, v.subindex) for v in entries]
+        return lambda: [get() for get in gets]
+
+    def _getter(self, index: int, sub: int) -> Callable[[], Any]:
+        live = self._live.get(index)
+        if live is not None:
+            return live
+        var, get_data = O.var_of(self.od, index, sub), self.local.get_data
+        return lambda: var.decode_raw(get_data(index, sub))
+
     def take_rx(self, index: int, value: float) -> None:
         """An object the axis takes at the next cycle was written (RPDO or SDO)."""
         if index in RX_OBJECTS:
             self._rx[index] = float(value)
             self._fresh.add(index)
+
+    def _take(self, pairs: Iterable[tuple[int, Any]]) -> None:
+        """What an RPDO brought: each (index, value) as :meth:`take_rx`."""
+        rx, fresh = self._rx, self._fresh
+        for index, value in pairs:
+            if index in RX_OBJECTS:
+                rx[index] = float(value)
+                fresh.add(index)
 
     def _read(self, index: int, subindex: int, od: ODVariable) -> Any:
         if index == O.ERROR_FIELD:
@@ -302,9 +346,10 @@ class CanopenDrive:
         net[self.cfg.node] = self.local
         net.unsubscribe(self.local.sdo.rx_cobid, self.local.sdo.on_request)
         net.subscribe(self.local.sdo.rx_cobid, self._on_sdo)
-        net.subscribe(0, self.nmt.on_nmt)          # after LocalNode's own NMT handler
+        self.emcy.attach(net)
+        self.nmt.attach(net)                       # after LocalNode's own NMT handler
         self._subscribe_sync(self._sync_cob)
-        self.pdos.rebuild()
+        self.pdos.attach(net)                      # the tables again, the RPDOs subscribed
         return net
 
     def _subscribe_sync(self, cob: int) -> None:
@@ -315,6 +360,11 @@ class CanopenDrive:
                 net.unsubscribe(self._sync_cob, self._on_sync)
             net.subscribe(cob, self._on_sync)
         self._sync_cob = cob
+
+    def _operational(self) -> None:
+        """NMT entered operational: the SYNC count and the PDOs start afresh."""
+        self.sync_count = 0
+        self.pdos.restart()
 
     def _count_sent(self, msg: can.Message) -> None:
         self.stats.frames_sent += 1

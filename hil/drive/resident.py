@@ -21,11 +21,15 @@ drive's own limits (its a_max guard, v_max, following error): the table is not t
 drive itself measures the residual over its own settle window, the 0x2105 ticks after
 the move's last setpoint (0x2106 swing, 0x2107 sloshing: max |.|), so the figure is
 exact whatever the bus lost; 0x2108 is the plan's length in ticks.
+
+A service of the drive (:mod:`msic_hil.drive.node` composes it): it is given where its
+EMCYs go and what to tell when a build kept the drive busy, as callables; never the drive.
 """
 
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 from enum import IntEnum
 from typing import TYPE_CHECKING
 
@@ -35,7 +39,6 @@ from msic_hil.protocol.reasons import Reason
 
 if TYPE_CHECKING:
     from msic_hil.drive.firmware import Firmware
-    from msic_hil.drive.node import CanopenDrive
 
 __all__ = ["ABORT_STATE", "ABORT_STORE", "CW_NEW_SETPOINT", "EMCY_MOVE_REFUSED", "EMCY_TABLE",
            "ResidentMover", "ResidentState"]
@@ -84,12 +87,17 @@ class ResidentMover:
 
     Parameters
     ----------
-    drive : CanopenDrive
-        For EMCY.
+    send_emcy : callable
+        ``send_emcy(code, reason)``: an EMCY (a table refused, a move refused).
+    on_built : callable
+        A table was built (the drive was busy, the master not silent: its heartbeat timed
+        afresh).
     """
 
-    def __init__(self, drive: CanopenDrive) -> None:
-        self.drive = drive
+    def __init__(self, send_emcy: Callable[[int, Reason], None],
+                 on_built: Callable[[], None]) -> None:
+        self.send_emcy = send_emcy
+        self.on_built = on_built
         self.firmware: Firmware | None = None
         self.state = ResidentState.IDLE
         self.start = 0
@@ -132,12 +140,11 @@ class ResidentMover:
                 fw = None
         if fw is None:
             self.refusals += 1
-            self.drive.emcy.send(EMCY_TABLE, Reason.TABLE)
+            self.send_emcy(EMCY_TABLE, Reason.TABLE)
             raise SdoAbortedError(ABORT_STORE)
         old, self.firmware = self.firmware, fw
         self.loads += 1
-        if self.drive.nmt.seen is not None:      # busy building, not a silent master
-            self.drive.nmt.seen = self.drive.clock()
+        self.on_built()                          # busy building, not a silent master
         self.state = ResidentState.IDLE
         if old is not None:
             old.close()
@@ -200,7 +207,7 @@ class ResidentMover:
         if fw is None or fw.plan(distance) != 0:
             self.state = ResidentState.REFUSED
             self.refusals += 1
-            self.drive.emcy.send(EMCY_MOVE_REFUSED, Reason.MOVE_REFUSED)
+            self.send_emcy(EMCY_MOVE_REFUSED, Reason.MOVE_REFUSED)
             return
         self.start, self.target = start, start + distance
         self.ticks = fw.ticks

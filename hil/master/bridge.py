@@ -40,15 +40,15 @@ import threading
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
-from dataclasses import dataclass
 
 import can
 import numpy as np
 from canopen.sdo.exceptions import SdoError
 
 from msic.errors import check_choice
-from msic_hil.master.cyclic import SYNC_SOURCES, Cyclic, Refused, StreamStopped
+from msic_hil.master.cyclic import SYNC_SOURCES, Cyclic
 from msic_hil.master.link import DriveLink, LinkError, LinkOptions, eds_mode
+from msic_hil.master.options import BridgeOptions
 from msic_hil.master.report import Summary
 from msic_hil.master.stopping import (
     Interrupt,
@@ -61,6 +61,7 @@ from msic_hil.master.stopping import (
     stop_signals,
     stop_to_rest,
 )
+from msic_hil.master.stops import Refused, StopReason, StreamStopped
 from msic_hil.master.summarize import summarize
 from msic_hil.master.table import StreamTable
 from msic_hil.protocol import cia402
@@ -70,42 +71,6 @@ from msic_hil.sim.plant_stepper import ModalPlant
 
 CW_ENABLE_IP = 1 << 4
 """Controlword bit 4 in interpolated position mode: enable ip mode (CiA 402)."""
-
-@dataclass(frozen=True)
-class BridgeOptions:
-    node: int = 1
-    settle_s: float | None = None
-    """Settle window after the move (s); default one period of the slowest mode."""
-    bitrate: float = 1e6
-    velocity_ff: bool = False
-    max_lead: int = 50
-    handshake_timeout_s: float = 5.0
-    feedback_timeout_s: float = 2.0
-    reset_fault: bool = False
-    relative: bool = False
-    missed_fraction: float = 0.5
-    """bridge SYNC: a cycle sent later than this fraction of a period after its deadline is
-    missed (kernel SYNC: an RPDO sent after the SYNC it was meant for)."""
-    speedup: float = 1.0
-    """Cycles go out every period / speedup of wall time (inf: as fast as flow control
-    allows).  The drive runs in virtual time, so this changes timing figures only."""
-    ramp_timeout_s: float = 30.0
-    """Resident moves: added to the bound on the move's wall time."""
-    max_stop_s: float = 10.0
-    """The longest stop (drive time) from the table's peak velocity at the drive's quick stop
-    deceleration the bridge streams to; a drive whose 0x6085 (or own bound 0x2014) gives
-    longer is refused before it moves."""
-    sync: str = "bridge"
-    heartbeat_timeout_s: float = 1.0
-    master_id: int = 0x7F
-    sensor_objects: tuple[int, ...] | None = None
-    """Objects recorded as the sensor signals (TPDO2, TPDO3) [the crane's, where present]."""
-    counts_per_m: float | None = None
-    feed: float | None = None
-    """The user's scale and metres per motor revolution, checked against the drive's
-    position factor group before it moves (None: not given)."""
-    drive_mode: str | None = None
-    """"csp" or "ip" forced; None: CSP where the drive's 0x6502 offers it, else IP."""
 
 
 class Bridge(Cyclic):
@@ -148,6 +113,8 @@ class Bridge(Cyclic):
             max(float(np.abs(np.diff(c, 2)).max(initial=0)) * rate * rate, 1.0),
             "the table's peak acceleration (not read from the drive yet)", rate)
         self.stop_failure: str | None = None
+        self.stop_kind: StopReason | None = None
+        """What ended the run early (None: it ran to the end, or has not run)."""
         """Why the stop did not reach rest (None: it did, or no stop was needed)."""
         self.refused = False
         self.refusal: tuple[str, object] = ("node", opt.node)
@@ -265,7 +232,7 @@ class Bridge(Cyclic):
             if time.monotonic() > end:
                 raise StreamStopped(f"drive {self.opt.node} still ignores its target "
                                     f"(statusword bit 12 clear) {self.opt.handshake_timeout_s:g}"
-                                    " s after operation enabled")
+                                    " s after operation enabled", StopReason.TIMEOUT)
             self.cycle(self.running_cw, self.hold_target())
 
     def stream(self) -> None:
@@ -294,7 +261,7 @@ class Bridge(Cyclic):
         if st is not State.OPERATION_ENABLED:
             reason = self.fb.fault_label
             raise StreamStopped(f"drive left operation enabled ({st.value if st else '?'}, "
-                                f"reason {reason})")
+                                f"reason {reason})", StopReason.LEFT_ENABLED)
 
     def stop_drive(self, faulted: bool) -> None:
         """Quick stop to rest, then disable (a faulted drive stays in fault).
@@ -340,16 +307,15 @@ class Bridge(Cyclic):
             self.disable()
         except (KeyboardInterrupt, StreamStopped, LinkError, can.CanError, OSError,
                 SdoError) as exc:
-            stop_reason = self._describe(exc)
+            stop_reason, self.stop_kind = self._describe(exc), stop_kind(exc)
             if not self._enabling and not isinstance(exc, KeyboardInterrupt):
                 self.refused = True
                 self.refusal = (getattr(exc, "parameter", "node"),
                                 getattr(exc, "value", self.opt.node))
             if self._started:
-                self._safe_stop(isinstance(exc, StreamStopped)
-                                and "left operation enabled" in exc.reason)
+                self._safe_stop(stop_kind(exc) is StopReason.LEFT_ENABLED)
         except BaseException as exc:
-            stop_reason = self._describe(exc)
+            stop_reason, self.stop_kind = self._describe(exc), stop_kind(exc)
             if self._started:
                 self._safe_stop(False)
             raise
@@ -412,6 +378,18 @@ class Bridge(Cyclic):
         self.link.close()
 
     def summary(self, stop_reason: str | None = None) -> Summary:
+        """The run's summary (:func:`~msic_hil.master.summarize.summarize`).
+
+        Parameters
+        ----------
+        stop_reason : str, optional
+            Why the stream stopped early (None: it ran to the end).
+
+        Returns
+        -------
+        Summary
+            Every field of the JSON contract, and ``stop_kind``.
+        """
         return summarize(self, stop_reason)
 
     def _describe(self, exc: BaseException) -> str:
@@ -426,5 +404,31 @@ class Bridge(Cyclic):
         return f"{type(exc).__name__}: {exc}"
 
 
-__all__ = ["CW_ENABLE_IP", "SYNC_SOURCES", "Bridge", "BridgeOptions", "StreamStopped",
-           "Summary"]
+def stop_kind(exc: BaseException) -> StopReason:
+    """What kind of stop an exception that ended a run is.
+
+    Parameters
+    ----------
+    exc : BaseException
+        What :meth:`Bridge.run` caught.
+
+    Returns
+    -------
+    StopReason
+        A :class:`StreamStopped`'s own kind; else by the exception's type.
+    """
+    if isinstance(exc, KeyboardInterrupt):
+        return StopReason.INTERRUPTED
+    if isinstance(exc, StreamStopped):
+        return exc.kind
+    if isinstance(exc, LinkError):
+        return StopReason.LINK
+    if isinstance(exc, SdoError):
+        return StopReason.SDO
+    if isinstance(exc, (can.CanError, OSError)):
+        return StopReason.BUS
+    return StopReason.ERROR
+
+
+__all__ = ["CW_ENABLE_IP", "SYNC_SOURCES", "Bridge", "BridgeOptions", "StopReason",
+           "StreamStopped", "Summary", "stop_kind"]

@@ -19,7 +19,8 @@ import numpy as np
 
 from msic_hil.master.feedback import Feedback
 from msic_hil.master.link import DriveLink
-from msic_hil.master.stopping import Interrupt
+from msic_hil.master.options import SYNC_SOURCES
+from msic_hil.master.stops import Interrupt, Refused, StopReason, StreamStopped
 from msic_hil.protocol.busload import bus_load
 from msic_hil.protocol.cia402 import State
 from msic_hil.protocol.conet import send_retrying
@@ -27,9 +28,6 @@ from msic_hil.protocol.conet import send_retrying
 __all__ = ["Cyclic", "KERNEL_LEAD", "Refused", "SPIN_S", "SYNC_SKIP", "SYNC_SOURCES",
            "StreamStopped"]
 
-SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
-                "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
-                          "manager) sends SYNC; the bridge follows it"}
 KERNEL_LEAD = 4
 """Kernel SYNC with a drive that buffers by cycle (0x2007): RPDOs go out up to this many
 SYNCs ahead, so a master held up for as long still meets every SYNC."""
@@ -39,23 +37,6 @@ SYNCs go out closer than it."""
 SPIN_S = 3e-4
 """The last part of each wait is polled, not slept: about 30 % of a core at 1 kHz buys a
 p99 jitter several times lower than a blocking wait's on a loaded host."""
-
-
-class StreamStopped(Exception):
-    """The stream ended early; ``reason`` says why."""
-
-    def __init__(self, reason: str) -> None:
-        super().__init__(reason)
-        self.reason = reason
-
-
-class Refused(StreamStopped):
-    """The stream was refused before anything moved; ``parameter`` and ``value`` name what
-    the CLI's ``error: <parameter>=<value>: <reason>`` line shows."""
-
-    def __init__(self, reason: str, parameter: str = "node", value: object = None) -> None:
-        super().__init__(reason)
-        self.parameter, self.value = parameter, value
 
 
 class Cyclic:
@@ -143,7 +124,7 @@ class Cyclic:
         if self._log_failed:
             self._log_failed = False           # once: the stop sequence runs without a log
             raise StreamStopped(f"the log failed ({self.log_error}); stopped so no frame "
-                                "goes unlogged")
+                                "goes unlogged", StopReason.LOG_FAILED)
 
     def _poll(self, timeout: float) -> None:
         frame = self.bus.recv(timeout=timeout)
@@ -175,7 +156,7 @@ class Cyclic:
             self.check_nmt()
             if time.monotonic() > end:
                 raise StreamStopped(f"no {what} from drive {self.opt.node} for {timeout:g} s "
-                                    f"(cycle {self.n - 1})")
+                                    f"(cycle {self.n - 1})", StopReason.TIMEOUT)
             self._poll(0.01)
 
     def wait_feedback(self, cycle: int, timeout: float) -> None:
@@ -261,7 +242,7 @@ class Cyclic:
         """StreamStopped if the drive has left NMT operational."""
         if self.fb.left_operational:
             raise StreamStopped(f"drive {self.opt.node} left NMT operational "
-                                f"({self.fb.nmt_name})")
+                                f"({self.fb.nmt_name})", StopReason.LEFT_OPERATIONAL)
 
     def until(self, want: tuple[State, ...], controlword: int, what: str,
                timeout: float | None = None, min_cycles: int = 0) -> None:
@@ -292,7 +273,8 @@ class Cyclic:
             self.check_nmt()
             if time.monotonic() > end:
                 got = self.fb.state.value if self.fb.state else "no feedback"
-                raise StreamStopped(f"drive {self.opt.node} did not reach {what} ({got})")
+                raise StreamStopped(f"drive {self.opt.node} did not reach {what} ({got})",
+                                    StopReason.TIMEOUT)
             self.cycle(controlword, self.hold_target())
 
     def open_window(self) -> None:

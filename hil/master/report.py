@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from msic_hil.master.stops import StopReason
+
 __all__ = ["Summary", "summary_text"]
 
 
@@ -83,10 +85,23 @@ class Summary:
     drive_mode: str | None = None
     """The mode the drive was run in: "csp" (8) or "ip" (7), from its 0x6502 (the EDS's until
     the drive's own is read) or forced by ``--drive-mode``; "resident": its own move (-1)."""
+    stop_kind: StopReason | None = field(default=None, compare=False)
+    """What ended the stream early (None: it ran to the end): the field code decides on,
+    beside ``stop_reason``'s text.  Not in the JSON."""
 
     def to_json(self) -> dict[str, Any]:
+        """The JSON object (docs/hil.md): every field but ``stop_kind``, NaN as null.
+
+        Returns
+        -------
+        dict
+            Key to value, in the fields' order.
+        """
         return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
-                for k, v in asdict(self).items()}
+                for k, v in asdict(self).items() if k not in _NOT_JSON}
+
+
+_NOT_JSON = frozenset({"stop_kind"})
 
 
 def summary_text(s: Summary) -> str:

@@ -27,23 +27,16 @@ import numpy as np
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from msic_hil.master.bridge import Bridge
-from msic_hil.master.cyclic import StreamStopped
 from msic_hil.master.link import LinkError
+from msic_hil.master.options import STREAM_MODES
 from msic_hil.master.report import Summary
+from msic_hil.master.stops import StopReason, StreamStopped
 from msic_hil.master.table import StreamTable
 from msic_hil.protocol import cia402
 from msic_hil.protocol import od as O
 from msic_hil.protocol.cia402 import State
 
 __all__ = ["STREAM_MODES", "ResidentBridge", "resident_table"]
-
-STREAM_MODES = {
-    "csp": "cyclic synchronous position: the bridge sends every setpoint, one per SYNC",
-    "resident": "the drive plays the move from its own loaded table (mode -1), on its own "
-                "tick; the bridge downloads the table, commands the distance and monitors",
-}
-"""``msic-hil stream --mode``."""
-
 
 def resident_table(image: bytes, distance: int | None = None,
                    name: str = "image") -> tuple[StreamTable, int]:
@@ -155,7 +148,7 @@ class ResidentBridge(Bridge):
             self.check_nmt()
             if self.fb.state is not State.OPERATION_ENABLED:
                 raise StreamStopped(f"drive left operation enabled ({self.fb.state}, reason "
-                                    f"{self.fb.fault_label})")
+                                    f"{self.fb.fault_label})", StopReason.LEFT_ENABLED)
             if self.on_cycle is not None:
                 self.on_cycle(k)
             self.cycle(cia402.ENABLE_OPERATION | 0x10, target)

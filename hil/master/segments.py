@@ -27,7 +27,7 @@ import can
 import numpy as np
 
 from msic_hil.master.bridge import Bridge
-from msic_hil.master.cyclic import StreamStopped
+from msic_hil.master.stops import StreamStopped
 from msic_hil.master.table import StreamTable
 
 __all__ = ["IDLE_S", "SegmentBridge", "SegmentLate"]

@@ -19,37 +19,41 @@ SDO in pre-operational while the bridge keeps the SYNC going
 (:func:`confirm_rest_by_sdo`), against the same budget.
 
 The signals that ask for a stop (SIGINT, SIGTERM, SIGHUP) only set an
-:class:`Interrupt` (:func:`stop_signals`): the bridge stops at a clean point.
+:class:`Interrupt` (:func:`stop_signals`): the bridge stops at a clean point (both live in
+:mod:`msic_hil.master.stops`, free of canopen, and are importable from here).
 """
 
 from __future__ import annotations
 
 import math
-import signal
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import can
 import numpy as np
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
+from msic_hil.master.feedback import Feedback
+from msic_hil.master.link import DriveLink
+from msic_hil.master.stops import (
+    STOP_SIGNALS,
+    Interrupt,
+    StreamStopped,
+    describe_signal,
+    signal_exit_code,
+    stop_signals,
+)
+from msic_hil.master.table import StreamTable
 from msic_hil.protocol import cia402
 from msic_hil.protocol import od as O
 from msic_hil.protocol.cia402 import State
 
-if TYPE_CHECKING:
-    from msic_hil.master.bridge import Bridge
-
 __all__ = ["STOP_MARGIN", "STOP_MARGIN_S", "STOP_SIGNALS", "Interrupt", "StopLimits",
-           "StopNotFinished", "confirm_rest_by_sdo", "describe_signal", "escalate",
+           "StopNotFinished", "Stopper", "confirm_rest_by_sdo", "describe_signal", "escalate",
            "read_stop_limits", "read_velocity",
            "signal_exit_code", "stop_signals", "stop_to_rest"]
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 STOP_MARGIN = 1.25
 """A stop may take this much longer than its ramp (rounding, a drive's own ramp shape)."""
 STOP_MARGIN_S = 1.0
@@ -58,87 +62,6 @@ loop settles a 1 m/s^2 ramp to half a count in about 1 s)."""
 
 _AT_REST = (State.FAULT, State.SWITCH_ON_DISABLED, State.QUICK_STOP_ACTIVE,
             State.READY_TO_SWITCH_ON, State.SWITCHED_ON)
-
-
-class Interrupt(threading.Event):
-    """A stop asked from outside the bridge: set by a signal, which it remembers."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.signum: int | None = None
-
-    def request(self, signum: int) -> None:
-        """Ask for the stop (a signal handler's whole work)."""
-        self.signum = signum
-        self.set()
-
-    @property
-    def label(self) -> str:
-        """How the stop reason names it: ``Ctrl-C`` for SIGINT, else the signal's name."""
-        return describe_signal(self.signum)
-
-
-def describe_signal(signum: int | None) -> str:
-    """How a stop by ``signum`` is named in the summary.
-
-    Parameters
-    ----------
-    signum : int or None
-        The signal's number, or None when none is known.
-
-    Returns
-    -------
-    str
-        ``Ctrl-C`` for SIGINT (or none known), else the signal's name (``SIGTERM``).
-    """
-    if signum is None or signum == signal.SIGINT:
-        return "Ctrl-C"
-    return signal.Signals(signum).name
-
-
-def signal_exit_code(signum: int | None) -> int:
-    """The shell's exit code for a run ended by a signal.
-
-    Parameters
-    ----------
-    signum : int or None
-        The signal's number (None: SIGINT).
-
-    Returns
-    -------
-    int
-        128 + its number (SIGINT: 130).
-    """
-    return 128 + int(signum or signal.SIGINT)
-
-
-@contextmanager
-def stop_signals(interrupt: Interrupt) -> Iterator[Interrupt]:
-    """While the block runs, SIGINT, SIGTERM and SIGHUP only set ``interrupt``.
-
-    The previous handlers come back after it.  Outside the main thread (where Python
-    cannot install handlers) nothing is changed.
-
-    Parameters
-    ----------
-    interrupt : Interrupt
-        Set, with the signal's number, by any of :data:`STOP_SIGNALS`.
-
-    Yields
-    ------
-    Interrupt
-        ``interrupt``.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield interrupt
-        return
-    previous = {s: signal.signal(s, lambda signum, _frame: interrupt.request(signum))
-                for s in STOP_SIGNALS}
-    try:
-        yield interrupt
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 class StopNotFinished(Exception):
@@ -185,6 +108,38 @@ class StopLimits:
         return math.ceil(self.seconds(velocity) * self.rate)
 
 
+class Stopper(Protocol):
+    """What the stop path needs of the master that streams (the bridge is one): its
+    drive's feedback and link, its cycle, its stop limits."""
+
+    fb: Feedback
+    link: DriveLink
+    table: StreamTable
+    opt: Any
+    """Its options: ``node``, ``sync``, ``feedback_timeout_s``."""
+    bus: can.BusABC
+    n: int
+    wall_period: float
+    stop_limits: StopLimits
+    peak_velocity: float
+    figures: dict[int, int | None]
+
+    def cycle(self, controlword: int, target: int, ff: float | None = None) -> None:
+        """Send one cycle (RPDO, and SYNC where the master makes it)."""
+
+    def hold_target(self) -> int:
+        """The target that keeps the drive where it is."""
+
+    def check_nmt(self) -> None:
+        """Raise StreamStopped if the drive has left NMT operational."""
+
+    def wait_feedback(self, cycle: int, timeout: float) -> None:
+        """Until the drive's feedback of ``cycle`` is in."""
+
+    def take_frame(self, msg: can.Message, sent: bool) -> None:
+        """Count, log and decode a frame."""
+
+
 def read_stop_limits(link: Any, counts: np.ndarray, rate: float) -> StopLimits:
     """The drive's stop deceleration: 0x6085, capped by its a_max 0x2010 (inside
     ``link.reading()``); where it states neither, the table's own peak acceleration.
@@ -216,11 +171,11 @@ def read_stop_limits(link: Any, counts: np.ndarray, rate: float) -> StopLimits:
                       "(the drive states no 0x6085)", rate, bound)
 
 
-def _velocity(bridge: Bridge) -> float | None:
+def _velocity(bridge: Stopper) -> float | None:
     return bridge.fb.velocity(bridge.table.rate)
 
 
-def read_velocity(bridge: Bridge) -> float | None:
+def read_velocity(bridge: Stopper) -> float | None:
     """The drive's velocity as the drive itself reports it.
 
     A drive that stops on its own clock moves between SYNCs, so positions by SYNC are not
@@ -228,7 +183,7 @@ def read_velocity(bridge: Bridge) -> float | None:
 
     Parameters
     ----------
-    bridge : Bridge
+    bridge : Stopper
         The master whose drive is asked.
 
     Returns
@@ -248,7 +203,7 @@ def read_velocity(bridge: Bridge) -> float | None:
     return _velocity(bridge)
 
 
-def _holding_at_rest(bridge: Bridge) -> bool:
+def _holding_at_rest(bridge: Stopper) -> bool:
     """Quick stop active and at rest (0x605A = 6): the ramp is over."""
     fb = bridge.fb
     if fb.state is not State.QUICK_STOP_ACTIVE or not (fb.statusword or 0) \
@@ -258,13 +213,13 @@ def _holding_at_rest(bridge: Bridge) -> bool:
     return None not in last and len(set(last)) == 1
 
 
-def stop_to_rest(bridge: Bridge, controlword: int, want: tuple[State, ...], what: str) -> None:
+def stop_to_rest(bridge: Stopper, controlword: int, want: tuple[State, ...], what: str) -> None:
     """Cycle with ``controlword`` until the drive reports one of ``want`` (or holds at rest
     in quick stop active), within the drive cycles its limits give from the velocity seen.
 
     Parameters
     ----------
-    bridge : Bridge
+    bridge : Stopper
         The bridge, cycling.
     controlword : int
         Sent every cycle with the hold target (quick stop).
@@ -297,19 +252,19 @@ def stop_to_rest(bridge: Bridge, controlword: int, want: tuple[State, ...], what
         bridge.cycle(controlword, bridge.hold_target())
 
 
-def _wall_budget(bridge: Bridge, v0: float) -> float:
+def _wall_budget(bridge: Stopper, v0: float) -> float:
     """Wall seconds a stop from ``v0`` may take on the drive's own clock: its drive time
     plus the feedback timeout (the host's and the bus's share; raised for slow hosts)."""
     return bridge.stop_limits.seconds(v0) + bridge.opt.feedback_timeout_s
 
 
-def escalate(bridge: Bridge, cycles: int = 10) -> str:
+def escalate(bridge: Stopper, cycles: int = 10) -> str:
     """A stop that did not finish: disable voltage (the power stage off, a real drive's
     brake in) for ``cycles``, and what the drive says after it.
 
     Parameters
     ----------
-    bridge : Bridge
+    bridge : Stopper
         The bridge, cycling.
     cycles : int
         Cycles of disable voltage sent.
@@ -319,8 +274,6 @@ def escalate(bridge: Bridge, cycles: int = 10) -> str:
     str
         "disable voltage sent: now <state> at <v> counts/s".
     """
-    from msic_hil.master.cyclic import StreamStopped
-
     try:
         for _ in range(cycles):
             bridge.cycle(cia402.DISABLE_VOLTAGE, bridge.hold_target())
@@ -333,12 +286,12 @@ def escalate(bridge: Bridge, cycles: int = 10) -> str:
                                                     else "")
 
 
-def confirm_rest_by_sdo(bridge: Bridge, polls_every: int = 20) -> None:
+def confirm_rest_by_sdo(bridge: Stopper, polls_every: int = 20) -> None:
     """Keep SYNC going and read the drive by SDO until it is stopped and at rest.
 
     Parameters
     ----------
-    bridge : Bridge
+    bridge : Stopper
         The bridge whose drive left NMT operational.
     polls_every : int
         SYNCs between two SDO reads (bridge SYNC), or periods slept (kernel SYNC).

@@ -2,32 +2,68 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 
+from msic_hil.master.feedback import Feedback
+from msic_hil.master.link import DriveLink
 from msic_hil.master.report import Summary
+from msic_hil.master.stopping import StopLimits
+from msic_hil.master.stops import StopReason
+from msic_hil.master.table import StreamTable
 from msic_hil.protocol import od as O
+from msic_hil.sim.plant_stepper import ModalPlant
 from msic_hil.sim.residual import Residual, predict_residual, profile_residual, settle_window
 
-if TYPE_CHECKING:
-    from msic_hil.master.bridge import Bridge
-
-__all__ = ["summarize"]
+__all__ = ["Run", "summarize"]
 
 
-def _delta(bridge: Bridge, index: int) -> int:
+class Run(Protocol):
+    """What the summary is made of: a master after its run (the bridge is one)."""
+
+    fb: Feedback
+    link: DriveLink
+    table: StreamTable
+    plant: ModalPlant | None
+    opt: Any
+    """Its options: ``bitrate``, ``sync``, ``missed_fraction``."""
+    settle_ticks: int
+    offset: int
+    n: int
+    frames_sent: int
+    frames_received: int
+    figures: dict[int, int | None]
+    last_tick_sent: int | None
+    stream_cycle0: int | None
+    stop_limits: StopLimits
+    peak_velocity: float
+    refused: bool
+    stop_failure: str | None
+    stop_kind: StopReason | None
+    log_error: str | None
+    wall_period: float
+    periods_skipped: int
+
+    def period_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The stream's period samples and each cycle's lateness."""
+
+    def window_load(self) -> float:
+        """Bus load of the stream's frames."""
+
+
+def _delta(bridge: Run, index: int) -> int:
     end, start = bridge.figures.get(index), bridge.figures.get(-index)
     return 0 if end is None else end - (start or 0)
 
 
-def summarize(bridge: Bridge, stop_reason: str | None) -> Summary:
+def summarize(bridge: Run, stop_reason: str | None) -> Summary:
     """The run's summary: frames, timing, end state, residual beside the prediction.
 
     Parameters
     ----------
-    bridge : Bridge
-        The bridge after its run.
+    bridge : Run
+        The bridge after its run (its ``stop_kind`` the kind of ``stop_reason``).
     stop_reason : str, optional
         Why the stream stopped early (None: it ran to the end).
 
@@ -75,6 +111,7 @@ def summarize(bridge: Bridge, stop_reason: str | None) -> Summary:
         s.stop_failed = True
         stop_reason = f"{stop_reason or 'stopped'}; {bridge.stop_failure}"
     s.stop_reason = stop_reason
+    s.stop_kind = None if stop_reason is None else bridge.stop_kind or StopReason.STOPPED
     s.log_error = bridge.log_error
     if stop_reason is not None:
         s.stopped_at_tick = bridge.last_tick_sent if bridge.last_tick_sent is not None else -1
@@ -97,7 +134,7 @@ def summarize(bridge: Bridge, stop_reason: str | None) -> Summary:
     return s
 
 
-def _timing(bridge: Bridge, s: Summary) -> None:
+def _timing(bridge: Run, s: Summary) -> None:
     t, late = bridge.period_samples()
     if t.size >= 2:
         jit = np.abs(np.diff(t) - bridge.wall_period)

@@ -1,6 +1,6 @@
 """The drive's object dictionary: the EDS, the objects the bridge needs, their codes.
 
-``hil/protocol/msic_drive.eds`` (CiA 306) is the one definition of the virtual drive's
+``hil/msic_drive.eds`` (CiA 306) is the one definition of the virtual drive's
 objects; the drive serves it (``canopen.LocalNode``) and the bridge reads it,
 or a vendor's EDS, to address a real drive.  Indices are named here once
 (CiA 301 communication objects 0x1000-0x1FFF, the drive's own 0x2000-0x2FFF,
@@ -13,17 +13,12 @@ import math
 from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
-
-import canopen
-from canopen.objectdictionary import (
-    DOMAIN,
-    OCTET_STRING,
-    VISIBLE_STRING,
-    ObjectDictionary,
-    ODVariable,
-)
+from typing import TYPE_CHECKING
 
 from msic.errors import BusError
+
+if TYPE_CHECKING:   # canopen is imported by the functions that need it (--help stays light)
+    from canopen.objectdictionary import ObjectDictionary, ODVariable
 
 __all__ = ["AHEAD_OBJECTS", "BRIDGE_OBJECTS", "LINK_OPTIONAL", "NAMES", "OPTIONAL_OBJECTS",
            "SENSOR_OBJECTS", "check_objects", "decoder", "eds_identity", "eds_path",
@@ -112,13 +107,13 @@ NAMES = {v: k.lower() for k, v in globals().items()
 
 
 def eds_path() -> Path:
-    """The virtual drive's EDS, ``hil/protocol/msic_drive.eds`` (package data beside this file).
+    """The virtual drive's EDS, ``hil/msic_drive.eds`` (package data of ``msic_hil``).
 
     Returns
     -------
     Path
     """
-    return Path(__file__).with_name("msic_drive.eds")
+    return Path(__file__).parent.parent / "msic_drive.eds"
 
 
 def load_od(node: int, eds: str | Path | None = None) -> ObjectDictionary:
@@ -141,6 +136,8 @@ def load_od(node: int, eds: str | Path | None = None) -> ObjectDictionary:
     BusError
         The file is missing or canopen cannot read it.
     """
+    import canopen
+
     path = Path(eds) if eds is not None else eds_path()
     if not path.is_file():
         raise BusError("eds", str(path), "an existing CiA 306 EDS file")
@@ -194,6 +191,8 @@ def decoder(od: ObjectDictionary, index: int) -> tuple[int, Callable[[bytes], fl
     BusError
         No such object, not PDO-mappable, or not a number.
     """
+    from canopen.objectdictionary import DOMAIN, OCTET_STRING, VISIBLE_STRING, ODVariable
+
     if index not in od:
         raise BusError("signal", f"0x{index:04X}", "an object in the drive's EDS")
     var = var_of(od, index)
@@ -283,6 +282,8 @@ def var_of(od: ObjectDictionary, index: int, sub: int = 0) -> ODVariable:
     ODVariable
         Its entry (``sub`` ignored for a plain variable).
     """
+    from canopen.objectdictionary import ODVariable
+
     obj = od[index]
     return obj if isinstance(obj, ODVariable) else obj[sub]
 
@@ -310,7 +311,7 @@ def eds_identity(od: ObjectDictionary) -> tuple[int | None, int | None]:
 
 @lru_cache(maxsize=1)
 def msic_identity() -> tuple[int | None, int | None]:
-    """The msic drive's 0x1018 vendor and product, as ``hil/protocol/msic_drive.eds`` states them.
+    """The msic drive's 0x1018 vendor and product, as ``hil/msic_drive.eds`` states them.
 
     Returns
     -------

@@ -14,12 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from msic.cli.options import crane_items
-from msic.cli.options import plant_options as _shared_plant_options
 from msic.errors import InputError
 from msic.io.spec import parse_floats
 from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
+from msic.studies.options import crane_items
+from msic.studies.options import plant_options as _shared_plant_options
 from msic_hil.sim.plant_stepper import ModalPlant
 
 __all__ = ["PlantConfig", "config_from_options", "plant_options"]
@@ -57,6 +56,8 @@ class PlantConfig:
             return ModalPlant.from_freqs(self.freqs, self.zeta)
         prm = CraneParams().with_(**dict(self.crane))
         z = None if self.zeta is None else np.asarray(self.zeta)
+        from msic.plant.slosh_model import modal_model  # scipy: only when built
+
         model = modal_model(prm, self.n_slosh, z)
         return ModalPlant(model.freqs, model.zetas, model.p, model.theta, model.eta_rel,
                           np.zeros_like(model.freqs), np.zeros_like(model.freqs), "crane")
@@ -101,4 +102,4 @@ plant_options = _shared_plant_options(
     wording={"n_slosh": "Sloshing modes of the simulated liquid.",
              "zeta": "Modal damping: one ratio or one per mode [0]."})
 """The plant's click options, identical on msic-drive and msic-hil (declared in
-:data:`msic.cli.options.PLANT_OPTIONS`)."""
+:data:`msic.studies.options.PLANT_OPTIONS`)."""

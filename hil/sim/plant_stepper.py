@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import expm
 
 from msic.core.modal import check_modes
 from msic.errors import check_positive
@@ -97,6 +96,8 @@ def zoh_matrices(plant: ModalPlant, period: float) -> tuple[FloatArray, FloatArr
     InputError
         A period that is not positive and finite.
     """
+    from scipy.linalg import expm  # here, not at import: no command's --help pulls scipy
+
     T = check_positive("period", period, "s")
     m = plant.freqs.size
     phi = np.empty((m, 2, 2))

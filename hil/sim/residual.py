@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from msic.core.profile import Profile
-from msic.plant.simulate import modal_response
 from msic.types import FloatArray, IntArray
 from msic_hil.sim.plant_stepper import ModalPlant
 
@@ -94,6 +93,8 @@ def predicted_outputs(plant: ModalPlant, counts: ArrayLike, counts_per_m: float,
     tuple of FloatArray
         theta (rad) and eta (m) at ``ticks``.
     """
+    from msic.plant.simulate import modal_response  # the crane model's scipy: not at import
+
     prof = axis_profile(counts, counts_per_m, rate)
     t = np.asarray(ticks, dtype=float) / rate
     q, qd = modal_response(prof, plant.freqs, plant.zetas, plant.p, t)
@@ -185,6 +186,8 @@ def profile_residual(plant: ModalPlant, profile: Profile, rate: float, last_move
     Residual
         max |theta| and max |eta| over the window.
     """
+    from msic.plant.simulate import modal_response  # the crane model's scipy: not at import
+
     t = settle_window(last_move_tick, settle_ticks) / rate
     q, qd = modal_response(profile, plant.freqs, plant.zetas, plant.p, t)
     return Residual.of(plant.c_theta @ q + plant.d_theta @ qd, plant.c_eta @ q + plant.d_eta @ qd)

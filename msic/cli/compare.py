@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING
 import click
 import numpy as np
 
-from msic.cli.options import float_list, move_options, plant_from_options, plant_options
-from msic.cli.tools import usage_errors
 from msic.errors import InputError
+from msic.io.commandline import usage_errors
 from msic.io.spec import parse_floats
 from msic.studies.comparators import COMPARATORS, FIGURE10_ROWS, ROW_NAMES
+from msic.studies.options import float_list, move_options, plant_from_options, plant_options
 
 if TYPE_CHECKING:
     from msic.studies.compare import CompareRow, CompareSpec, Comparison

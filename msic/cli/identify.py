@@ -15,7 +15,7 @@ import json
 import click
 import numpy as np
 
-from msic.cli.tools import usage_errors
+from msic.io.commandline import usage_errors
 from msic.plant.record import FIT_SAMPLES
 
 __all__ = ["identify_cmd"]

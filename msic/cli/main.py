@@ -14,13 +14,12 @@ import click
 
 from msic.cli.compare import compare_cmd
 from msic.cli.identify import identify_cmd
-from msic.cli.options import move_options
 from msic.cli.sim import simulate_cmd
 from msic.cli.sweep import sweep_cmd
-from msic.cli.tools import Group, usage_errors
 from msic.core.nominal import NOMINAL_FREQS
 from msic.core.robust import robust_help
 from msic.errors import InputError
+from msic.io.commandline import Group, usage_errors
 from msic.io.spec import (
     ROBUST,
     DesignSpec,
@@ -28,6 +27,7 @@ from msic.io.spec import (
     parse_floats,
     parse_ints,
 )
+from msic.studies.options import move_options
 
 __all__ = ["design_cmd", "design_options", "format_design", "main", "spec_from_options"]
 

@@ -24,10 +24,10 @@ from typing import TYPE_CHECKING, Any
 import click
 import numpy as np
 
-from msic.cli.options import move_options, plant_from_options, plant_options
-from msic.cli.tools import usage_errors
 from msic.core.nominal import NOMINAL_FREQS
 from msic.errors import InputError
+from msic.io.commandline import usage_errors
+from msic.studies.options import move_options, plant_from_options, plant_options
 
 if TYPE_CHECKING:
     from msic.plant.merit import Merit

@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, Any
 import click
 import numpy as np
 
-from msic.cli.options import float_list, move_options, plant_from_options, plant_options
-from msic.cli.tools import usage_errors
 from msic.errors import InputError
+from msic.io.commandline import usage_errors
+from msic.studies.options import float_list, move_options, plant_from_options, plant_options
 from msic.types import FloatArray
 
 if TYPE_CHECKING:

@@ -1,6 +1,6 @@
 """The bounded optimal command (--eta-max / --theta-max): the stage and the whole move.
 
-Both start from the unbounded optimum (:mod:`msic.grid.optimal`): if its peaks
+Both start from the unbounded optimum (:mod:`msic.grid.optimal_unbounded`): if its peaks
 pass the bounds it is the answer; else the fewest ticks above it are searched
 (:func:`msic.grid.optimal_spill_search.spill_smallest`).  Above ``2 COARSE_TICKS``
 ticks the same search runs at half the rate first (LPs of half the ticks, a few
@@ -19,11 +19,17 @@ from dataclasses import replace
 import numpy as np
 
 from msic.errors import DesignError, check_positive
-from msic.grid.optimal import COARSE_TICKS, DigitalCommand, DigitalMove, optimal_move, optimal_stage
 from msic.grid.optimal_options import OptimalOptions, SpillBound
 from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import spill_ok
 from msic.grid.optimal_spill_search import spill_smallest
+from msic.grid.optimal_unbounded import (
+    COARSE_TICKS,
+    DigitalCommand,
+    DigitalMove,
+    unbounded_stage,
+    unbounded_whole,
+)
 from msic.types import FloatArray
 
 __all__ = ["HINT_SHARE", "hint_budget", "spill_stage", "spill_whole"]
@@ -102,7 +108,7 @@ def spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: fl
     """
     spill = check_spill(w, opts)
     t0 = time.perf_counter()
-    base = optimal_stage(w, a_max, v_f, rate, z, replace(opts, spill=None))
+    base = unbounded_stage(w, z, a_max, v_f, rate, replace(opts, spill=None))
     if spill_ok(w, z, spill, base.a, 1.0 / rate):
         return replace(base, options=opts)
     left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)
@@ -147,7 +153,7 @@ def spill_whole(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: flo
     """
     spill = check_spill(w, opts)
     t0 = time.perf_counter()
-    base = optimal_move(w, a_max, v_max, d, rate, z, replace(opts, spill=None), whole=True)
+    base = unbounded_whole(w, z, a_max, v_max, d, rate, replace(opts, spill=None))
     if spill_ok(w, z, spill, base.a, 1.0 / rate):
         return base
     left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)

@@ -2,10 +2,10 @@
 
 Every row of :func:`msic.studies.compare.compare` is one entry of
 :data:`COMPARATORS`, and the ``--rows`` choices, the validation of
-:class:`~msic.studies.compare.CompareSpec`, the report and the Figure 10 plot read
-it.  Each builder turns a spec (modelled modes w_i in rad/s, damping zeta_i,
-``a_max`` in m/s^2, ``v_max`` = the cruise velocity v_f in m/s, distance ``d`` in
-m, the drive's ``rate`` in Hz) into a rest-to-rest command:
+:class:`CompareSpec` (what to compare, here beside the builders that read it), the
+report and the Figure 10 plot read it.  Each builder turns a spec (modelled modes w_i
+in rad/s, damping zeta_i, ``a_max`` in m/s^2, ``v_max`` = the cruise velocity v_f in
+m/s, distance ``d`` in m, the drive's ``rate`` in Hz) into a rest-to-rest command:
 
 - ``TORB``: the unshaped bang-coast-bang (section 4.1);
 - ``ZV``, ``ZVD``, ``EI`` shapers (Singer & Seering 1990; Singhose et al. 1994),
@@ -42,25 +42,86 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from msic.baselines.torb import torb
+from msic.core.modal import check_modes
 from msic.core.profile import Profile
 from msic.core.robust import insensitive_range
-from msic.errors import MsicError
+from msic.errors import MsicError, check_choice, check_positive
 from msic.types import FloatArray
 
-if TYPE_CHECKING:
-    from msic.studies.compare import CompareSpec
-
 __all__ = ["BAND_CAP", "COMPARATORS", "FIGURE10_ROWS", "FIRMWARE_ROWS", "FW_GRID", "FW_REFINE",
-           "FW_SPAN", "ROW_NAMES", "SWITCH_TOL", "Built", "Comparator", "Tuned", "design_model",
+           "FW_SPAN", "ROW_NAMES", "SWITCH_TOL", "Built", "CompareSpec", "Comparator", "Tuned",
+           "design_model",
            "firmware_frequency", "spec_band", "spill_bounds"]
 
 SWITCH_TOL = 1e-9
 """Relative size (of a_max) below which an acceleration change is not a switch."""
+
+
+@dataclass(frozen=True)
+class CompareSpec:
+    """What to compare: modelled modes, limits, the drive's rate, options."""
+
+    freqs: tuple[float, ...]
+    zetas: tuple[float, ...] | None = None
+    a_max: float = 1.0
+    v_max: float = 0.4
+    distance: float = 1.5
+    rate: float = 1000.0
+    model: Any = None
+    """A :class:`msic.plant.slosh_model.ModalModel` to simulate on (None: no theta/eta columns)."""
+    v_tol: float = 0.05
+    tol: float = 0.05
+    """Tolerance of the insensitive ranges."""
+    time_limit: float = 60.0
+    """Seconds for each optimal command's LP bisection."""
+    tozv_starts: int = 48
+    mmzv_starts: int = 64
+    whole_move: bool = False
+    optimal_zvd: bool = False
+    spill: bool = False
+    """Add the optimal-spill row (bounds on eta and theta during the move)."""
+    eta_max: float | None = None
+    """The optimal-spill row's bound on |eta|, m (both None: MSIC-ZV's peaks)."""
+    theta_max: float | None = None
+    """Its bound on |theta|, rad."""
+    record_t_end: float = 8.0
+    rows: tuple[str, ...] | None = None
+    """Which rows to build (default: all but optimal-ZVD and optimal-whole, which
+    ``optimal_zvd`` and ``whole_move`` add: they take seconds to minutes)."""
+
+    def __post_init__(self) -> None:
+        w, z = check_modes(self.freqs, self.zetas)
+        object.__setattr__(self, "freqs", tuple(float(x) for x in w))
+        object.__setattr__(self, "zetas", tuple(float(x) for x in z))
+        for name in ("a_max", "v_max", "distance", "rate", "time_limit", "record_t_end"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        for name in ("eta_max", "theta_max"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        if self.rows is not None:
+            for r in self.rows:
+                check_choice("rows", r, ROW_NAMES)
+
+    @property
+    def w(self) -> FloatArray:
+        return np.array(self.freqs)
+
+    @property
+    def z(self) -> FloatArray:
+        return np.array(self.zetas)
+
+    def wanted(self) -> tuple[str, ...]:
+        """The rows to build, in order: ``rows``, or every comparator built by default plus
+        the optional ones whose flag (``optimal_zvd``, ``whole_move``) is set."""
+        if self.rows is not None:
+            return self.rows
+        return tuple(r for r, c in COMPARATORS.items()
+                     if c.added_by is None or getattr(self, c.added_by))
 
 
 @dataclass(frozen=True)
@@ -85,7 +146,7 @@ class Comparator:
     zero_vibration: bool
     """Designed to leave every modelled mode at rest (EI, TORB and the S-curve are not)."""
     added_by: str | None = None
-    """The :class:`~msic.studies.compare.CompareSpec` flag (and ``msic compare`` option) that
+    """The :class:`CompareSpec` flag (and ``msic compare`` option) that
     adds this optional row; None: built by default.  The optional ones take seconds to
     minutes."""
     figure10: bool = False

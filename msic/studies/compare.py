@@ -62,79 +62,17 @@ import numpy as np
 from msic.baselines.shapers import merge_events
 from msic.baselines.torb import torb
 from msic.core.fastest import check_limits
-from msic.core.modal import RESIDUAL_LIMIT, check_modes, normalized_residual
+from msic.core.modal import RESIDUAL_LIMIT, normalized_residual
 from msic.core.profile import Profile
 from msic.core.robust import insensitive_range
-from msic.errors import MsicError, check_choice, check_positive
+from msic.errors import MsicError
 from msic.grid.playback import sampled_profile
-from msic.studies.comparators import COMPARATORS, FIRMWARE_ROWS, ROW_NAMES, SWITCH_TOL, Built
+from msic.studies.comparators import COMPARATORS, FIRMWARE_ROWS, SWITCH_TOL, Built, CompareSpec
 from msic.studies.comparators import spec_band as spec_band
 from msic.types import FloatArray
 
 __all__ = ["CompareRow", "CompareSpec", "Comparison", "beats_firmware", "compact", "compare",
            "measure", "spec_band", "switching"]
-
-
-@dataclass(frozen=True)
-class CompareSpec:
-    """What to compare: modelled modes, limits, the drive's rate, options."""
-
-    freqs: tuple[float, ...]
-    zetas: tuple[float, ...] | None = None
-    a_max: float = 1.0
-    v_max: float = 0.4
-    distance: float = 1.5
-    rate: float = 1000.0
-    model: Any = None
-    """A :class:`msic.plant.slosh_model.ModalModel` to simulate on (None: no theta/eta columns)."""
-    v_tol: float = 0.05
-    tol: float = 0.05
-    """Tolerance of the insensitive ranges."""
-    time_limit: float = 60.0
-    """Seconds for each optimal command's LP bisection."""
-    tozv_starts: int = 48
-    mmzv_starts: int = 64
-    whole_move: bool = False
-    optimal_zvd: bool = False
-    spill: bool = False
-    """Add the optimal-spill row (bounds on eta and theta during the move)."""
-    eta_max: float | None = None
-    """The optimal-spill row's bound on |eta|, m (both None: MSIC-ZV's peaks)."""
-    theta_max: float | None = None
-    """Its bound on |theta|, rad."""
-    record_t_end: float = 8.0
-    rows: tuple[str, ...] | None = None
-    """Which rows to build (default: all but optimal-ZVD and optimal-whole, which
-    ``optimal_zvd`` and ``whole_move`` add: they take seconds to minutes)."""
-
-    def __post_init__(self) -> None:
-        w, z = check_modes(self.freqs, self.zetas)
-        object.__setattr__(self, "freqs", tuple(float(x) for x in w))
-        object.__setattr__(self, "zetas", tuple(float(x) for x in z))
-        for name in ("a_max", "v_max", "distance", "rate", "time_limit", "record_t_end"):
-            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
-        for name in ("eta_max", "theta_max"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, check_positive(name, getattr(self, name)))
-        if self.rows is not None:
-            for r in self.rows:
-                check_choice("rows", r, ROW_NAMES)
-
-    @property
-    def w(self) -> FloatArray:
-        return np.array(self.freqs)
-
-    @property
-    def z(self) -> FloatArray:
-        return np.array(self.zetas)
-
-    def wanted(self) -> tuple[str, ...]:
-        """The rows to build, in order: ``rows``, or every comparator built by default plus
-        the optional ones whose flag (``optimal_zvd``, ``whole_move``) is set."""
-        if self.rows is not None:
-            return self.rows
-        return tuple(r for r, c in COMPARATORS.items()
-                     if c.added_by is None or getattr(self, c.added_by))
 
 
 @dataclass(frozen=True)

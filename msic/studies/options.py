@@ -1,4 +1,9 @@
-"""The option sets the ``msic`` commands share, declared once.
+"""The option sets every command line shares, declared once.
+
+``msic``, ``msic-codegen`` and the HIL commands (``msic-drive``, ``msic-hil``) each pick
+their set from here; it sits below :mod:`msic.cli` (it needs the crane, the nominal move
+and the specification parsing), so a command line uses it without importing the ``msic``
+commands.
 
 - :func:`plant_options`: the crane plant of :mod:`msic.plant.crane` and its
   modal model (:mod:`msic.plant.slosh_model`): liquid depth ``h``, link

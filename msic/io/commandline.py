@@ -1,4 +1,11 @@
-"""What every command line of the project shares: bad input is one line and exit code 2."""
+"""What every command line of the project shares: bad input is one line and exit code 2.
+
+``msic``, ``msic-codegen``, ``msic-drive`` and ``msic-hil`` build their click groups and
+commands on :class:`Group` and :class:`Command` and wrap their callbacks in
+:func:`usage_errors`: any :class:`~msic.errors.MsicError`, and click's own usage errors,
+end as ``error: <parameter>=<value>: <what is allowed>`` on stderr with exit code 2.
+Below :mod:`msic.cli`, so a command line uses it without importing the ``msic`` commands.
+"""
 
 from __future__ import annotations
 
