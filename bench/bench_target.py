@@ -66,7 +66,7 @@ static uint32_t move(int32_t d, uint32_t *plan, uint32_t *n)
     *plan = since(t0);
     *n = 0u;
     t0 = SYST_CVR;
-    while (msic_move_next(&mv, &sp)) {{ sink = sp.pos; ++*n; }}
+    while (msic_move_next(&mv, &sp) > 0) {{ sink = sp.pos; ++*n; }}
     loop = since(t0);
     return loop + (uint32_t)(sink != 0) * 0u;
 }}

@@ -30,6 +30,8 @@ from msic.io.commandline import Group, usage_errors
 from msic.io.spec import load_modes_file, parse_floats, parse_ints
 from msic.studies.options import plant_options
 from msic_codegen.spec.choices import (
+    BOUND_MODES,
+    DEFAULT_BOUND_MODES,
     DEFAULT_TYPE,
     QUANTIZE_MODES,
     TABLE_FORMATS,
@@ -168,6 +170,10 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
 @click.option("--theta-max", type=float, default=None,
               help="With --quantize optimal on the crane model: |theta| (swing, rad) at every "
                    "tick of the move at most this [none].")
+@click.option("--bound-modes", type=click.Choice(list(BOUND_MODES)),
+              default=DEFAULT_BOUND_MODES, show_default=True,
+              help="With --eta-max / --theta-max, the modes the bounds hold on: "
+                   + choice_help(BOUND_MODES))
 @click.option("--split", is_flag=True,
               help="A library instead of one header: the tables in a .c beside the .h (extern "
                    "const, defined once, however many files include the header).")
@@ -196,7 +202,8 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          a_max: float, v_max: float, distance: float, robust: str, zvd_modes: str | None,
          band: str, ei_modes: str | None, fmt: str, units: str, counts_per_m: float,
          dtype: str | None, prefix: str, quantize: str, time_limit: float,
-         j_max: float | None, eta_max: float | None, theta_max: float | None, split: bool,
+         j_max: float | None, eta_max: float | None, theta_max: float | None,
+         bound_modes: str, split: bool,
          distance_range: str | None, stage_gain: float,
          schedule: str | None, schedule_l: str | None, schedule_bound: float,
          as_json: bool) -> None:
@@ -244,13 +251,14 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
         units=units,
         dtype=dtype, counts_per_m=counts_per_m, prefix=prefix, quantize=quantize,
         time_limit=time_limit if given else None, j_max=j_max, eta_max=eta_max,
-        theta_max=theta_max,
+        theta_max=theta_max, bound_modes=bound_modes,
         split=(Path(out).name, Path(source).name) if source is not None else None,
         distance_range=(dr[0], dr[1]) if dr else None, stage_gain=stage_gain,
         schedule=axes["schedule"], schedule_l=axes["schedule_l"],
         schedule_bound=schedule_bound)
     made = generate(spec, progress=lambda line: click.echo(line, err=True))
     summary = made.summary.to_json()
+    summary.update(made.wall or {})
     for w in summary["warnings"]:
         _warn(w)
     files = [(out, made.text)]

@@ -38,8 +38,8 @@ from msic_codegen.spec.table import DriveTable
 from msic_codegen.spec.table_spec import PlantModes, TableSpec
 from msic_codegen.spec.version import __version__
 
-__all__ = ["NUMBER_RTOL", "Regenerated", "difference", "regenerate", "regenerated_problem",
-           "spec_of"]
+__all__ = ["NUMBER_RTOL", "Regenerated", "difference", "parse_options", "regenerate",
+           "regenerated_problem", "spec_of"]
 
 _OPTIONS = re.compile(rf"^ \* {{3}}{OPTIONS_LABEL} {{{21 - len(OPTIONS_LABEL)}}}(.*)$", re.M)
 _TUPLES = {"--zvd-modes": ("zvd_modes", int), "--ei-modes": ("ei_modes", int),
@@ -47,6 +47,8 @@ _TUPLES = {"--zvd-modes": ("zvd_modes", int), "--ei-modes": ("ei_modes", int),
 _SCALARS = {"--stage-gain": "stage_gain", "--schedule-bound": "schedule_bound"}
 _AXES = {"--schedule": "schedule", "--schedule-l": "schedule_l"}
 _PLANT = {"--h-over-w": "h_over_w", "--l-over-h": "l_over_h"}
+_WORDS = {"--bound-modes": "bound_modes"}
+"""Options whose value is a word (a registry's name, checked by TableSpec)."""
 _SHOWN = 100
 """Characters of a differing line a message shows."""
 
@@ -55,15 +57,33 @@ def _problem(hint: str) -> TableError:
     return TableError("header", "<text>", HEADER_ALLOWED, hint)
 
 
-def _options(text: str) -> dict[str, str]:
-    """The recorded options line, as name -> value text (every name known, none twice)."""
+def parse_options(text: str) -> dict[str, str]:
+    """The header's recorded options line (``other options``), as name -> value text.
+
+    Parameters
+    ----------
+    text : str
+        A header's text.
+
+    Returns
+    -------
+    dict
+        Option name (``--h-over-w``, ...) to its value's text, in the line's order; empty
+        without the line.
+
+    Raises
+    ------
+    TableError
+        Two lines, a line that is not ``--name value`` pairs, or a name msic-codegen does
+        not record (or twice).
+    """
     lines = _OPTIONS.findall(text)
     if len(lines) > 1:
         raise _problem(f"{len(lines)} '{OPTIONS_LABEL}' lines: msic-codegen writes one")
     tokens = lines[0].split(" ") if lines else []
     if len(tokens) % 2:
         raise _problem(f"the '{OPTIONS_LABEL}' line is not --name value pairs")
-    known = {**_TUPLES, **_SCALARS, **_AXES, **_PLANT}
+    known = {**_TUPLES, **_SCALARS, **_AXES, **_PLANT, **_WORDS}
     out: dict[str, str] = {}
     for name, value in zip(tokens[::2], tokens[1::2], strict=True):
         if name not in known or name in out:
@@ -103,7 +123,7 @@ def spec_of(tab: DriveTable, text: str, split: tuple[str, str] | None = None) ->
     MsicError
         Values the generator refuses (a hand-made table).
     """
-    opts = _options(text)
+    opts = parse_options(text)
     kw: dict[str, Any] = {}
     for name, value in opts.items():
         if name in _TUPLES:
@@ -111,6 +131,8 @@ def spec_of(tab: DriveTable, text: str, split: tuple[str, str] | None = None) ->
             kw[field] = tuple(_number(name, v, kind) for v in value.split(","))
         elif name in _SCALARS:
             kw[_SCALARS[name]] = _number(name, value, float)
+        elif name in _WORDS:
+            kw[_WORDS[name]] = value
         elif name in _AXES:
             parts = value.split(",")
             if len(parts) != 3:
@@ -129,6 +151,12 @@ def spec_of(tab: DriveTable, text: str, split: tuple[str, str] | None = None) ->
         lv = tab.plant_l_over_h if tab.schedule is None else PlantModes.l_over_h
         h = _number("--h-over-w", opts["--h-over-w"], float) if "--h-over-w" in opts else h
         lv = _number("--l-over-h", opts["--l-over-h"], float) if "--l-over-h" in opts else lv
+        kw["plant"] = PlantModes(h, lv, n)
+    elif "--h-over-w" in opts or "--l-over-h" in opts:
+        # designed from the crane model at these ratios (the header records them so that a
+        # stream simulates that crane): the same modes again from the model
+        h = _number("--h-over-w", opts.get("--h-over-w", str(PlantModes.h_over_w)), float)
+        lv = _number("--l-over-h", opts.get("--l-over-h", str(PlantModes.l_over_h)), float)
         kw["plant"] = PlantModes(h, lv, n)
     else:
         kw["freqs"], kw["zetas"] = tab.freqs, tab.zetas

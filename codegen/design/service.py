@@ -10,6 +10,13 @@ table (:mod:`msic_codegen.spec.table`) and renders the header (:mod:`msic_codege
 check.  Neither writes a file or prints; the command line
 (:mod:`msic_codegen.cli.main`) only turns options into specs and writes what comes back.
 
+With ``--eta-max`` / ``--theta-max`` the bounds hold, by default (``bound_modes`` ``all``,
+:data:`msic_codegen.spec.choices.BOUND_MODES`), on every mode of the crane model
+(:class:`msic.grid.optimal_spill.WallBound`), and :attr:`Generated.wall` carries the
+wall and swing of the table played through the model with all its modes and with one and
+two more sloshing modes (:func:`wall_summary`): whether the wall has converged in the
+mode count.
+
 Residuals everywhere are per mode, normalized as the project does:
 amplitude * w_i / v_cruise (0: at rest; 1: an unshaped velocity step).
 """
@@ -39,7 +46,11 @@ if TYPE_CHECKING:
     from msic.grid.tick_timing import QuantizedDesign
     from msic_codegen.spec.table import DriveTable
 
-__all__ = ["Generated", "generate"]
+__all__ = ["WALL_EXTRA_MODES", "Generated", "bound_spill", "crane_model", "generate",
+           "wall_summary"]
+
+WALL_EXTRA_MODES = (1, 2)
+"""Sloshing modes beyond the model's the summary also plays a bounded table through."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +61,93 @@ class Generated:
     summary: TableSummary
     """Typed; :meth:`TableSummary.to_json` (or the summary itself, a mapping) is the dict."""
     source: str | None = None
+    wall: dict[str, Any] | None = None
+    """A bounded table's wall figures (:func:`wall_summary`), the keys ``--json`` adds."""
+
+
+def crane_model(spec: TableSpec, extra: int = 0) -> Any:
+    """The spec's crane model with all its modes (swing + ``PLANT_SLOSH_MODES + extra``).
+
+    Parameters
+    ----------
+    spec : TableSpec
+        The inputs (its plant's h/W and l/H).
+    extra : int
+        Sloshing modes beyond the model's.
+
+    Returns
+    -------
+    ModalModel
+    """
+    from msic.plant.crane import CraneParams
+    from msic.plant.slosh_model import modal_model
+    from msic_codegen.spec.table_spec import PLANT_SLOSH_MODES
+
+    return modal_model(CraneParams.from_ratios(spec.plant.h_over_w, spec.plant.l_over_h),
+                       n_slosh=PLANT_SLOSH_MODES + extra)
+
+
+def bound_spill(spec: TableSpec) -> Any:
+    """The LP's bound of the spec: on every mode of the crane model, or (``bound_modes``
+    ``designed``) on the designed modes only; None without a bound.
+
+    Parameters
+    ----------
+    spec : TableSpec
+        The inputs.
+
+    Returns
+    -------
+    SpillBound, WallBound or None
+    """
+
+    if spec.eta_max is None and spec.theta_max is None:
+        return None
+    if spec.bound_modes != "all":
+        return spill_of(spec)
+    from msic.grid.optimal_spill import WallBound
+
+    return WallBound.of_model(crane_model(spec), spec.eta_max, spec.theta_max)
+
+
+def wall_summary(spec: TableSpec, tab: DriveTable) -> dict[str, Any]:
+    """The bounded table's wall and swing on the crane model's modes, and with more modes.
+
+    The table's playback (the accelerations the drive holds per tick) through
+    :func:`msic.plant.wall.wall_figures` at every tick of the move: on the model with
+    all its modes (what the bound of ``bound_modes`` ``all`` holds on), and with one and
+    two more sloshing modes (:data:`WALL_EXTRA_MODES`): where those agree, the wall has
+    converged in the mode count.
+
+    Parameters
+    ----------
+    spec : TableSpec
+        The inputs (its plant).
+    tab : DriveTable
+        The table.
+
+    Returns
+    -------
+    dict
+        ``bound_modes``, ``wall_peak_all_modes_m``, ``swing_peak_all_modes_rad``,
+        ``wall_residual_all_modes_m``, ``swing_residual_all_modes_rad``, ``n_modes_all``,
+        ``wall_peak_plus1_m``, ``wall_peak_plus2_m`` (and the swing's ``_plus`` peaks).
+    """
+    from msic.plant.wall import wall_figures
+
+    prof = tab.playback().profile()
+    full = wall_figures(crane_model(spec), prof, tab.rate)
+    out: dict[str, Any] = {
+        "bound_modes": spec.bound_modes,
+        "n_modes_all": full.n_modes, "wall_peak_all_modes_m": full.wall_peak,
+        "swing_peak_all_modes_rad": full.swing_peak,
+        "wall_residual_all_modes_m": full.wall_residual,
+        "swing_residual_all_modes_rad": full.swing_residual}
+    for k in WALL_EXTRA_MODES:
+        more = wall_figures(crane_model(spec, k), prof, tab.rate)
+        out[f"wall_peak_plus{k}_m"] = more.wall_peak
+        out[f"swing_peak_plus{k}_rad"] = more.swing_peak
+    return out
 
 
 def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
@@ -138,7 +236,7 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
     elif mode.lp:
         qd = quantize_optimal(dm, r, spec.a_max, spec.v_max, d, reference=ref,
                               time_limit=spec.time_limit or DEFAULT_TIME_LIMIT, j_max=spec.j_max,
-                              spill=spill_of(spec))
+                              spill=bound_spill(spec))
         alt = exact
     else:
         designs = {"exact": exact, "round": quantize_round(ref, r, spec.a_max)}
@@ -232,5 +330,7 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
         schedule=None if sc is None or tab.stages is None else ScheduleSummary(
             list(sc.h_axis), list(sc.l_axis), sc.points, sc.residual, spec.schedule_bound,
             sc.default, [len(tab.stages.stage_range(p)) for p in range(sc.points)]))
-    return Generated(text, summary, source)
+    wall = wall_summary(spec, tab) if spec.eta_max is not None or spec.theta_max is not None \
+        else None
+    return Generated(text, summary, source, wall)
 

@@ -6,6 +6,8 @@ read them from here.
   tick), ``both``;
 - :data:`UNITS`: ``si`` (m, m/s, m/s^2) or ``counts`` (drive counts);
 - :data:`TABLE_TYPES`: ``float`` (IEEE double) or ``int32`` (integer playback);
+- :data:`BOUND_MODES`: which modes ``--eta-max`` / ``--theta-max`` hold on (``all``: the
+  wall, every mode of the crane model; ``designed``: the designed modes only);
 - :data:`QUANTIZE_MODES`: how the step times meet the drive's tick grid, each entry a
   :class:`QuantizeMode` that also carries what the spec, the design, the header and the
   validator ask of it (its options, the quantization it is compared with, its header
@@ -20,8 +22,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DEFAULT_TYPE", "QUANTIZE_MODES", "TABLE_FORMATS", "TABLE_TYPES", "UNITS",
-           "UNKNOWN_QUANTIZE", "Choice", "QuantizeMode", "choice_help", "header_note",
+__all__ = ["BOUND_MODES", "DEFAULT_BOUND_MODES", "DEFAULT_TYPE", "QUANTIZE_MODES",
+           "TABLE_FORMATS", "TABLE_TYPES", "UNITS", "UNKNOWN_QUANTIZE", "Choice", "QuantizeMode",
+           "choice_help", "header_note",
            "quantize_mode"]
 
 
@@ -54,6 +57,19 @@ TABLE_TYPES: dict[str, Choice] = {
 
 DEFAULT_TYPE: dict[str, str] = {"si": "float", "counts": "int32"}
 """The table type when none is given, per unit."""
+
+BOUND_MODES: dict[str, Choice] = {
+    "all": Choice("the wall: every mode of the crane model (swing + all its sloshing modes), "
+                  "designed for or not, at every tick of the whole move",
+                  "every mode of the crane model (PLANT_SLOSH_MODES sloshing + swing)"),
+    "designed": Choice("the designed modes only (the modes above them may exceed the bound)",
+                       "the designed modes only"),
+}
+"""The modes ``--eta-max`` / ``--theta-max`` hold on (``--bound-modes``; the header's options
+line records a value other than :data:`DEFAULT_BOUND_MODES`)."""
+
+DEFAULT_BOUND_MODES = "all"
+"""The bound is on the wall (issue 27)."""
 
 @dataclass(frozen=True)
 class QuantizeMode(Choice):

@@ -2,7 +2,7 @@
 
 :class:`TableSpec` is the code generator's input (validated on construction: each field
 named in its error); :class:`PlantModes` the crane model a spec may take its modes from
-(h/W, l/H: the modes of :func:`msic.plant.slosh_model.modal_model`);
+(h/W, l/H: a :class:`msic.plant.spec.PlantSpec` and how many of its modes the design uses);
 :func:`recorded_options` the header's line of the few inputs no macro carries, so that
 the header can be regenerated from its own values (:mod:`msic_codegen.design.regenerate`).
 """
@@ -19,8 +19,11 @@ from msic.errors import InputError, check_choice, check_positive
 from msic.grid.stages import DEFAULT_GAIN
 from msic.grid.tick_timing import check_nyquist, check_rate
 from msic.io.spec import DesignSpec
+from msic.plant.spec import DEFAULT_H_OVER_W, DEFAULT_L_OVER_H, DEFAULT_N_SLOSH, PlantSpec
 from msic_codegen.encoding.counts import check_position_scale
 from msic_codegen.spec.choices import (
+    BOUND_MODES,
+    DEFAULT_BOUND_MODES,
     DEFAULT_TYPE,
     QUANTIZE_MODES,
     TABLE_FORMATS,
@@ -37,7 +40,7 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT_TIME_LIMIT", "MAX_SCHEDULE_POINTS", "PLANT_SLOSH_MODES", "PlantModes",
            "TableSpec", "option_number", "recorded_options"]
 
-PLANT_SLOSH_MODES = 6
+PLANT_SLOSH_MODES = DEFAULT_N_SLOSH
 """The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
 MAX_SCHEDULE_POINTS = 256
 """Operating points a schedule may have in all (h points x l points)."""
@@ -48,16 +51,23 @@ DEFAULT_TIME_LIMIT = 60.0
 
 @dataclass(frozen=True)
 class PlantModes:
-    """The crane model's ``n_modes`` lowest modes at ``h/W``, ``l/H`` (what a designer models)."""
+    """The crane model's ``n_modes`` lowest modes at ``h/W``, ``l/H`` (what a designer models):
+    a :class:`msic.plant.spec.PlantSpec` of the ratios, and how many of its modes the
+    design uses."""
 
-    h_over_w: float = 0.1
-    l_over_h: float = 3.0
+    h_over_w: float = DEFAULT_H_OVER_W
+    l_over_h: float = DEFAULT_L_OVER_H
     n_modes: int = 3
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_modes <= PLANT_SLOSH_MODES + 1:
             raise InputError("plant_modes", self.n_modes,
                              f"1 to {PLANT_SLOSH_MODES + 1} modes of the crane model")
+
+    @property
+    def plant_spec(self) -> PlantSpec:
+        """The crane at these ratios, its model kept in full (``PLANT_SLOSH_MODES``)."""
+        return PlantSpec.from_ratios(self.h_over_w, self.l_over_h, PLANT_SLOSH_MODES)
 
     def model(self) -> ModalModel:
         """The modal model (:mod:`msic.plant.slosh_model`), cut to ``n_modes``.
@@ -72,12 +82,7 @@ class PlantModes:
         DesignError
             A ratio outside the range the crane model covers.
         """
-        from msic.plant.crane import CraneParams
-        from msic.plant.slosh_model import modal_model
-
-        full = modal_model(CraneParams.from_ratios(self.h_over_w, self.l_over_h),
-                           n_slosh=PLANT_SLOSH_MODES)
-        return full.first(self.n_modes)
+        return self.plant_spec.model(self.n_modes)
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,8 @@ class TableSpec:
     """(LO, HI, POINTS) of l/H [the plant's l/H only]."""
     schedule_bound: float = 0.05
     """The largest residual between grid points the schedule may leave (1: unshaped)."""
+    bound_modes: str = DEFAULT_BOUND_MODES
+    """The modes ``eta_max`` / ``theta_max`` hold on (``all`` or ``designed``: BOUND_MODES)."""
     modes: DesignModes = field(init=False, repr=False, compare=False)
     """The designer's modes (Eq. 6 rows), resolved and checked below Nyquist on construction."""
 
@@ -156,7 +163,8 @@ class TableSpec:
         for name, value, registry in (("format", self.fmt, TABLE_FORMATS),
                                       ("units", self.units, UNITS),
                                       ("quantize", self.quantize, QUANTIZE_MODES),
-                                      ("robust", self.robust, ROBUST_VARIANTS)):
+                                      ("robust", self.robust, ROBUST_VARIANTS),
+                                      ("bound_modes", self.bound_modes, BOUND_MODES)):
             check_choice(name, value, registry)
         put("dtype", self.dtype or DEFAULT_TYPE[self.units])
         check_choice("type", self.dtype, TABLE_TYPES)
@@ -271,14 +279,19 @@ def recorded_options(spec: TableSpec) -> str:
     for name, axis in (("--schedule", spec.schedule), ("--schedule-l", spec.schedule_l)):
         if axis is not None:
             items.append((name, nums((axis[0], axis[1], int(axis[2])))))
-    if spec.schedule is not None or spec.schedule_l is not None:
-        # the plant's own ratios pick the default point and the axis not scheduled
-        if spec.schedule_bound != defaults["schedule_bound"].default:
-            items.append(("--schedule-bound", option_number(spec.schedule_bound)))
+    scheduled = spec.schedule is not None or spec.schedule_l is not None
+    if scheduled and spec.schedule_bound != defaults["schedule_bound"].default:
+        items.append(("--schedule-bound", option_number(spec.schedule_bound)))
+    # the crane the modes came from: a schedule's default point and the axis not scheduled,
+    # or the crane a stream simulates for the table (bounded tables carry PLANT_ macros)
+    on_macros = spec.eta_max is not None or spec.theta_max is not None
+    if scheduled or (spec.freqs is None and not on_macros):
         for name, value, default in (("--h-over-w", spec.plant.h_over_w, PlantModes.h_over_w),
                                      ("--l-over-h", spec.plant.l_over_h, PlantModes.l_over_h)):
             if value != default:
                 items.append((name, option_number(value)))
+    if spec.bound_modes != DEFAULT_BOUND_MODES:
+        items.append(("--bound-modes", spec.bound_modes))
     return " ".join(f"{k} {v}" for k, v in items)
 
 

@@ -96,9 +96,12 @@ def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
     # before anything is compiled: C that msic-codegen did not write is never built
     foreign = _foreign(p)
     build = foreign is None
+    from msic_codegen.verify.spill_check import recorded_bound_modes
+
     rep = validate_table(tab, declared, problems, file=str(p), freqs=spec.freqs,
                          zetas=spec.zetas, band=spec.band, tol=spec.tol,
-                         compile_header=p if spec.compile and build else None, plant=model)
+                         compile_header=p if spec.compile and build else None, plant=model,
+                         bound_modes=recorded_bound_modes(header_text(p)))
     skipped = "; not compiled (a header that is not msic-codegen's is never built)" \
         if spec.compile or spec.targets else ""
     rep.checks.insert(0, Check("regenerated", "pass" if build else "fail",

@@ -6,6 +6,9 @@ tables).  Each is compared with :meth:`msic_codegen.spec.table.DriveTable.playba
 int32 tables must agree exactly; float tables are compiled without FMA
 contraction, so they agree to the bit too (the figure reports the largest
 difference, should a toolchain differ).
+
+:func:`safety_check` builds the planner's safety harness
+(:func:`msic_codegen.verify.harness.render_safety_harness`) the same way and judges it.
 """
 
 from __future__ import annotations
@@ -16,17 +19,20 @@ import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from msic.errors import InputError
 from msic_codegen.header.reader import tables_source
 from msic_codegen.spec.table import DriveTable
-from msic_codegen.verify.harness import render_harness
+from msic_codegen.verify.harness import render_harness, render_safety_harness
+
+if TYPE_CHECKING:
+    from msic_codegen.verify.planner_check import SafetyCheck
 
 __all__ = ["C_FLAGS", "FLOAT_REL_TOL", "CompileResult", "check_output", "compile_check",
-           "find_compiler"]
+           "find_compiler", "safety_check"]
 
 C_FLAGS = ("-std=c99", "-O1", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
            "-Wconversion", "-Werror")
@@ -240,6 +246,59 @@ def check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResult
     res.ok = not reasons
     res.reason = "; ".join(reasons)
     return res
+
+
+def safety_check(header: str | Path, tab: DriveTable, random_n: int = 1000,
+                 flips_n: int = 1000, race_n: int = 96, timeout: float = 120.0) -> SafetyCheck:
+    """Build the planner safety harness against ``header`` with the host compiler, run, judge.
+
+    Parameters
+    ----------
+    header : str or Path
+        A generated header with a planner.
+    tab : DriveTable
+        Its table, read back.
+    random_n, flips_n, race_n : int
+        As :func:`msic_codegen.verify.harness.render_safety_harness`.
+    timeout : float
+        Seconds the compiler and the harness may each take (a guard only: a hang is caught
+        by the harness's loop budget).
+
+    Returns
+    -------
+    SafetyCheck
+        ``ok``, the reasons and the figures.
+
+    Raises
+    ------
+    InputError
+        No C compiler.
+    """
+    from msic_codegen.verify.planner_check import SafetyCheck, check_safety
+
+    cc = find_compiler()
+    hdr = Path(header).resolve()
+    has_axis = "_commit(" in hdr.read_text(encoding="utf-8")
+    with tempfile.TemporaryDirectory(prefix="msic-safety-") as tmp:
+        src, exe = Path(tmp) / "safety.c", Path(tmp) / "safety"
+        src.write_text(render_safety_harness(tab, str(hdr), random_n, flips_n, race_n,
+                                             has_axis), encoding="utf-8")
+        tables = tables_source(hdr)
+        cmd = [cc, *C_FLAGS, str(src), *([str(tables)] if tables is not None else []),
+               "-o", str(exe)]
+        try:
+            comp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+            if comp.returncode != 0:
+                return SafetyCheck(reasons=["the safety harness does not compile: " + " ".join(
+                    comp.stderr.strip().splitlines()[:6])])
+            run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            return SafetyCheck(reasons=[f"the safety harness did not run: {exc}"])
+    chk = check_safety(run.stdout.splitlines(), tab, has_axis)
+    if run.returncode != 0:
+        chk.ok = False
+        chk.reasons.append(f"the safety harness exited with status {run.returncode}")
+    return chk
 
 
 def _is_cross(cc: str, timeout: float) -> str:

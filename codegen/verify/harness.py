@@ -5,6 +5,10 @@ of the table's player and per-tick tables, and, with a planner
 (``--distance-range``), the moves of :func:`msic_codegen.verify.planner_check.planner_distances`
 as :mod:`msic_codegen.verify.planner_check` reads them.
 
+``templates/planner_safety.c.j2`` (:func:`render_safety_harness`): the planner on
+zeroed, random, corrupted and raced states under a loop budget per call
+(:func:`msic_codegen.verify.planner_check.check_safety` judges it; issue 28 item 1).
+
 Pure functions; nothing here does I/O.
 """
 
@@ -13,7 +17,7 @@ from __future__ import annotations
 from msic_codegen.header.render import c_int, c_lines, header_context, jinja_template
 from msic_codegen.spec.table import DriveTable
 
-__all__ = ["render_harness"]
+__all__ = ["SAFETY_SPIN_CAP", "render_harness", "render_safety_harness"]
 
 
 def render_harness(tab: DriveTable, header_path: str) -> str:
@@ -47,3 +51,43 @@ def render_harness(tab: DriveTable, header_path: str) -> str:
 
             ctx["probes"] = schedule_probes(tab.schedule)
     return jinja_template("harness.c.j2").render(ctx)
+
+
+SAFETY_SPIN_CAP = 100_000
+"""Loop iterations one call of the header may make in the safety harness (then: hung)."""
+
+
+def render_safety_harness(tab: DriveTable, header_path: str, random_n: int, flips_n: int,
+                          race_n: int, has_axis: bool = True) -> str:
+    """A C program that plays the planner on zeroed, random, corrupted and raced states.
+
+    ``templates/planner_safety.c.j2``: every loop of the header counts against
+    :data:`SAFETY_SPIN_CAP` iterations per call (a call past it is reported hung,
+    not waited for), and what it prints is judged by
+    :func:`msic_codegen.verify.planner_check.check_safety`.
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table the header holds (with a planner).
+    header_path : str
+        Where the program includes it from.
+    random_n : int
+        Moves (and axes) of random bytes, and bit flips of a playing move.
+    flips_n : int
+        Playing moves with one bit flipped.
+    race_n : int
+        Seeds of each race (a plan into the played move; plan_spare and commit).
+    has_axis : bool
+        Whether the header has the double-buffered handover (``<p>_commit``).
+
+    Returns
+    -------
+    str
+        The C source.
+    """
+    ctx = header_context(tab, [])
+    ctx.update(header_path=header_path.replace("\\", "/").replace('"', '\\"'),
+               random_n=int(random_n), flips_n=int(flips_n), race_n=int(race_n),
+               has_axis=has_axis, spin_cap=SAFETY_SPIN_CAP)
+    return jinja_template("planner_safety.c.j2").render(ctx)

@@ -3,27 +3,59 @@
 A table written with ``--eta-max`` / ``--theta-max`` records the bounds and the crane
 model they hold on (``PLANT_H_OVER_W``, ``PLANT_L_OVER_H``; :mod:`msic_codegen.spec.table_bounds`).
 The check rebuilds that model (:func:`msic.plant.slosh_model.modal_model`, swing +
-``PLANT_SLOSH_MODES`` sloshing modes), takes its lowest ``N_MODES`` modes (the table's
-own frequencies, or the check fails), plays the table's playback -- the same
+``PLANT_SLOSH_MODES`` sloshing modes), checks that its lowest ``N_MODES`` modes are the
+table's own frequencies (or the check fails), plays the table's playback -- the same
 accelerations the drive holds per tick -- through :func:`msic.plant.simulate.simulate`
 at every tick of the move, and holds the largest |eta| and |theta| to the bounds
-(1e-9 relative).  The same peaks on every mode of the model are reported beside
-them: the higher modes the table was not designed from.
+(1e-9 relative): on every mode of the model, the wall (``--bound-modes all``, the
+default), or on the designed modes only where the header's options line records
+``--bound-modes designed`` (:func:`recorded_bound_modes`).  Both figures are reported,
+and the wall with one and two more sloshing modes than the model's (whether it has
+converged in the mode count).
 """
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
 
 from msic.core.profile import Profile
+from msic_codegen.spec.choices import BOUND_MODES, DEFAULT_BOUND_MODES
 from msic_codegen.spec.table import DriveTable
 
-__all__ = ["spill_checks"]
+__all__ = ["recorded_bound_modes", "spill_checks"]
+
+_BOUND_MODES = re.compile(r"--bound-modes (\S+)")
 
 
-def spill_checks(rep: Any, tab: DriveTable, prof: Profile) -> None:
+def recorded_bound_modes(text: str) -> str:
+    """The ``--bound-modes`` a header's options line records (the default where none).
+
+    Parameters
+    ----------
+    text : str
+        The header's text.
+
+    Returns
+    -------
+    str
+        A key of :data:`msic_codegen.spec.choices.BOUND_MODES` (an unknown value is
+        returned as it stands, and fails the check).
+    """
+    from msic_codegen.header.render import OPTIONS_LABEL
+
+    for line in text.splitlines():
+        if OPTIONS_LABEL in line:
+            found = _BOUND_MODES.search(line)
+            if found:
+                return found.group(1)
+    return DEFAULT_BOUND_MODES
+
+
+def spill_checks(rep: Any, tab: DriveTable, prof: Profile,
+                 bound_modes: str = DEFAULT_BOUND_MODES) -> None:
     """Add ``eta_max`` / ``theta_max`` checks (and a failed ``spill_model`` if the model differs).
 
     Parameters
@@ -34,14 +66,22 @@ def spill_checks(rep: Any, tab: DriveTable, prof: Profile) -> None:
         A table with ``eta_max`` or ``theta_max`` set.
     prof : Profile
         Its playback's accelerations.
+    bound_modes : str
+        The modes the bounds hold on (:data:`msic_codegen.spec.choices.BOUND_MODES`):
+        ``all`` judges the peak on every mode of the model, ``designed`` on the table's.
     """
     from msic.plant.crane import CraneParams
     from msic.plant.simulate import simulate
     from msic.plant.slosh_model import modal_model
     from msic_codegen.spec.table_spec import PLANT_SLOSH_MODES
 
+    if bound_modes not in BOUND_MODES:
+        rep.add("bound_modes", False, bound_modes, list(BOUND_MODES),
+                "the modes the bounds hold on, as msic-codegen records them")
+        return
     h, ell = tab.plant_h_over_w, tab.plant_l_over_h
-    full = modal_model(CraneParams.from_ratios(h, ell), n_slosh=PLANT_SLOSH_MODES)
+    crane = CraneParams.from_ratios(h, ell)
+    full = modal_model(crane, n_slosh=PLANT_SLOSH_MODES)
     nm = len(tab.freqs)
     if nm > full.n_modes or not np.allclose(full.freqs[:nm], tab.freqs, rtol=1e-9):
         rep.add("spill_model", False, list(tab.freqs), [float(x) for x in full.freqs[:nm]],
@@ -50,13 +90,21 @@ def spill_checks(rep: Any, tab: DriveTable, prof: Profile) -> None:
     t = np.arange(tab.ticks_total + 1) / tab.rate
     designed = simulate(full.first(nm), prof, t)
     every = simulate(full, prof, t)
+    more = [simulate(modal_model(crane, n_slosh=PLANT_SLOSH_MODES + k), prof, t)
+            for k in (1, 2)]
     for name, bound, unit in (("eta", tab.eta_max, "m"), ("theta", tab.theta_max, "rad")):
         if bound <= 0:
             continue
         key = "eta_rel" if name == "eta" else "theta"
         peak = float(np.max(np.abs(designed.output(key))))
         peak_all = float(np.max(np.abs(every.output(key))))
-        rep.add(f"{name}_max", peak <= bound * (1 + 1e-9), peak, bound,
+        plus = [float(np.max(np.abs(r.output(key)))) for r in more]
+        judged = peak_all if bound_modes == "all" else peak
+        where = (f"on all {full.n_modes} modes (the wall; the {nm} designed modes "
+                 f"{peak:.6g})" if bound_modes == "all" else
+                 f"on its {nm} designed modes (--bound-modes designed; on all "
+                 f"{full.n_modes} modes {peak_all:.6g})")
+        rep.add(f"{name}_max", judged <= bound * (1 + 1e-9), judged, bound,
                 f"largest |{name}| ({unit}) at the {tab.ticks_total + 1} ticks of the move, "
-                f"the table played through the crane model (h/W={h:g}, l/H={ell:g}) on its "
-                f"{nm} designed modes; on all {full.n_modes} modes {peak_all:.6g}")
+                f"the table played through the crane model (h/W={h:g}, l/H={ell:g}) {where}; "
+                f"with 1 and 2 more sloshing modes {plus[0]:.6g}, {plus[1]:.6g}")

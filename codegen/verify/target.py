@@ -10,6 +10,8 @@ prints is compared with the Python playback exactly as the host check does
 Flash and RAM come from ``arm-none-eabi-size`` (harness included: the table's
 own share is the difference between two runs, which the bench reports).
 
+:func:`safety_target` runs the planner's safety harness on a board the same way.
+
 :data:`TARGETS` is the one registry of boards that ``--target`` offers.
 """
 
@@ -28,13 +30,14 @@ from msic_codegen.header.reader import tables_source
 from msic_codegen.header.render import template_text
 from msic_codegen.spec.table import DriveTable
 from msic_codegen.verify.compile import C_FLAGS, CompileResult, check_output
-from msic_codegen.verify.harness import render_harness
+from msic_codegen.verify.harness import render_harness, render_safety_harness
 
 if TYPE_CHECKING:
+    from msic_codegen.verify.planner_check import SafetyCheck
     from msic_codegen.verify.report import ValidationReport
 
 __all__ = ["TARGETS", "TOOLS", "Target", "TargetResult", "check_target", "linker_script",
-           "report_targets", "target_check"]
+           "report_targets", "safety_target", "target_check"]
 
 
 @dataclass(frozen=True)
@@ -146,11 +149,23 @@ def target_check(header: str | Path, tab: DriveTable, name: str,
     InputError
         As :func:`check_target`.
     """
+    res, out = _build_run(render_harness(tab, str(Path(header).resolve())), header, name,
+                          timeout)
+    if out is None:
+        return res
+    res.compare = check_output(out, tab, CompileResult(False, name, res.command))
+    res.ok, res.reason = res.compare.ok, res.compare.reason
+    return res
+
+
+def _build_run(source: str, header: str | Path, name: str,
+               timeout: float) -> tuple[TargetResult, str | None]:
+    """Cross-compile the C ``source`` (which includes ``header``) for board ``name`` and run it
+    in qemu: the result (sizes, or why not) and what it printed (None when it did not run)."""
     tgt = check_target(name)
     with tempfile.TemporaryDirectory(prefix="msic-target-") as tmp:
         d = Path(tmp)
-        (d / "harness.c").write_text(render_harness(tab, str(Path(header).resolve())),
-                                     encoding="utf-8")
+        (d / "harness.c").write_text(source, encoding="utf-8")
         (d / "startup.c").write_text(template_text("target_startup.c"), encoding="utf-8")
         (d / "target.ld").write_text(linker_script(name), encoding="utf-8")
         elf = d / "harness.elf"
@@ -164,7 +179,7 @@ def target_check(header: str | Path, tab: DriveTable, name: str,
             res.reason = (f"the build did not run: {step}" if isinstance(step, str) else
                           "the harness does not build for " + name + ": "
                           + " ".join(step.stderr.strip().splitlines()[:6]))
-            return res
+            return res, None
         size = _run(["arm-none-eabi-size", str(elf)], timeout)
         if not isinstance(size, str) and size.returncode == 0:
             res.text, res.data, res.bss = (int(x) for x in size.stdout.splitlines()[1].split()[:3])
@@ -175,10 +190,52 @@ def target_check(header: str | Path, tab: DriveTable, name: str,
             res.reason = (f"the emulator did not run: {run}" if isinstance(run, str) else
                           f"the harness exited with status {run.returncode} on {tgt.machine}: "
                           + " ".join(run.stderr.strip().splitlines()[:3]))
-            return res
-    res.compare = check_output(run.stdout, tab, CompileResult(False, name, cmd))
-    res.ok, res.reason = res.compare.ok, res.compare.reason
-    return res
+            return res, None
+    return res, run.stdout
+
+
+def safety_target(header: str | Path, tab: DriveTable, name: str, random_n: int = 1000,
+                  flips_n: int = 1000, race_n: int = 48,
+                  timeout: float = 120.0) -> tuple[TargetResult, SafetyCheck]:
+    """The planner safety harness (:func:`msic_codegen.verify.harness.render_safety_harness`)
+    cross-compiled for board ``name``, run in qemu and judged.
+
+    Parameters
+    ----------
+    header : str or Path
+        A generated header with a planner.
+    tab : DriveTable
+        Its table, read back.
+    name : str
+        The board (:data:`TARGETS`).
+    random_n, flips_n, race_n : int
+        As :func:`msic_codegen.verify.harness.render_safety_harness` (half the host's races:
+        each plays two whole moves, some 10^4 ticks, in the emulator).
+    timeout : float
+        Seconds the compiler and the emulator may each take (a guard only: a hang is caught
+        by the harness's loop budget).
+
+    Returns
+    -------
+    (TargetResult, SafetyCheck)
+        The build and run (sizes, or why not), and the judged lines.
+
+    Raises
+    ------
+    InputError
+        As :func:`check_target`.
+    """
+    from msic_codegen.verify.planner_check import SafetyCheck, check_safety
+
+    hdr = Path(header).resolve()
+    has_axis = "_commit(" in hdr.read_text(encoding="utf-8")
+    res, out = _build_run(render_safety_harness(tab, str(hdr), random_n, flips_n, race_n,
+                                                has_axis), hdr, name, timeout)
+    if out is None:
+        return res, SafetyCheck(reasons=[res.reason])
+    chk = check_safety(out.splitlines(), tab, has_axis)
+    res.ok, res.reason = chk.ok, "; ".join(chk.reasons)
+    return res, chk
 
 
 def report_targets(rep: ValidationReport, header: str | Path, tab: DriveTable,

@@ -81,7 +81,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
                    file: str = "", freqs: Any = None, zetas: Any = None,
                    band: tuple[float, float] | None = None, tol: float = 0.05,
                    compile_header: str | Path | None = None,
-                   plant: Any = None) -> ValidationReport:
+                   plant: Any = None, bound_modes: str = "all") -> ValidationReport:
     """Every check of the module docstring.
 
     Parameters
@@ -104,6 +104,10 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
         Build this header with the C compiler and compare its playback.
     plant : ModalModel, optional
         The crane model (:mod:`msic.plant.slosh_model`) to simulate.
+    bound_modes : str
+        The modes a bounded table's ``ETA_MAX`` / ``THETA_MAX`` hold on, as its header
+        records them (:func:`msic_codegen.verify.spill_check.recorded_bound_modes`):
+        ``all`` (the wall, every mode of the crane model) or ``designed``.
 
     Returns
     -------
@@ -202,7 +206,8 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
                 f"{r_alt[i]:.3e}")
     if ref is None or alt is None:
         _optional_checks(rep, tab, prof, None, None, freqs_extra=(extra, extra_z), band=None,
-                         tol=tol, plant=plant, compile_header=compile_header)
+                         tol=tol, plant=plant, compile_header=compile_header,
+                         bound_modes=bound_modes)
         return rep
     cost = tab.ticks_total - ref.T * tab.rate
     bound = tick_cost_bound(ref.T, tab.rate, tab.m, ref.limited_by)
@@ -231,14 +236,15 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
                   "T_" + alt_name: alt.T, "cost_ticks": cost}
 
     _optional_checks(rep, tab, prof, ref, alt_tab, freqs_extra=(extra, extra_z), band=band,
-                     tol=tol, plant=plant, compile_header=compile_header)
+                     tol=tol, plant=plant, compile_header=compile_header,
+                         bound_modes=bound_modes)
     return rep
 
 
 def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref: Move | None,
                      alt_tab: DriveTable | None, *, freqs_extra: tuple[Any, Any],
                      band: tuple[float, float] | None, tol: float, plant: Any,
-                     compile_header: str | Path | None) -> None:
+                     compile_header: str | Path | None, bound_modes: str = "all") -> None:
     extra, extra_z = freqs_extra
     is_int = tab.dtype == "int32"
     if extra is not None and extra_z is not None:
@@ -255,7 +261,7 @@ def _optional_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref:
         _plant_check(rep, tab, prof, plant)
     if tab.eta_max > 0 or tab.theta_max > 0:
         from msic_codegen.verify.spill_check import spill_checks
-        spill_checks(rep, tab, prof)
+        spill_checks(rep, tab, prof, bound_modes)
     if tab.samples is not None:
         _samples_check(rep, tab)
     if tab.stages is not None:

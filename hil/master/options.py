@@ -8,17 +8,48 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["BridgeOptions", "STREAM_MODES", "SYNC_SOURCES"]
+__all__ = ["BridgeOptions", "STREAM_MODES", "SYNC_SOURCES", "StreamMode"]
 
 SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
                 "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
                           "manager) sends SYNC; the bridge follows it"}
 """Who sends SYNC (``--sync``): see :mod:`msic_hil.master.bridge`."""
 
+@dataclass(frozen=True)
+class StreamMode:
+    """One ``--mode`` of ``msic-hil stream``: its help and the bridge that runs it."""
+
+    help: str
+    bridge: str
+    """``module:Class``, imported when a stream starts (``--help`` imports no canopen)."""
+    image: bool = False
+    """The bridge takes the table's image and a distance (the drive plays its own move),
+    not the table's setpoints."""
+
+    def __str__(self) -> str:
+        return self.help
+
+    def load(self) -> type:
+        """The bridge class.
+
+        Returns
+        -------
+        type
+            The class ``bridge`` names.
+        """
+        import importlib
+
+        module, name = self.bridge.split(":")
+        return getattr(importlib.import_module(module), name)
+
+
 STREAM_MODES = {
-    "csp": "cyclic synchronous position: the bridge sends every setpoint, one per SYNC",
-    "resident": "the drive plays the move from its own loaded table (mode -1), on its own "
-                "tick; the bridge downloads the table, commands the distance and monitors",
+    "csp": StreamMode("cyclic synchronous position: the bridge sends every setpoint, one per "
+                      "SYNC", "msic_hil.master.bridge:Bridge"),
+    "resident": StreamMode("the drive plays the move from its own loaded table (mode -1), on "
+                           "its own tick; the bridge downloads the table, commands the "
+                           "distance and monitors", "msic_hil.master.resident:ResidentBridge",
+                           image=True),
 }
 """``msic-hil stream --mode``."""
 

@@ -85,6 +85,12 @@ class Summary:
     drive_mode: str | None = None
     """The mode the drive was run in: "csp" (8) or "ip" (7), from its 0x6502 (the EDS's until
     the drive's own is read) or forced by ``--drive-mode``; "resident": its own move (-1)."""
+    plant: dict[str, Any] | None = None
+    """The crane the in-process drive simulated and the prediction is for: ``h_over_w``,
+    ``l_over_h`` (null for bare ``--freqs``) and ``source``: ``table`` (the header's
+    PLANT_H_OVER_W / PLANT_L_OVER_H), ``options`` (its recorded ``--h-over-w`` /
+    ``--l-over-h``), ``default`` (Table 1: none recorded, or a drive not in this process),
+    ``given`` (``--crane`` / ``--freqs``).  None: not a stream of ``msic-hil stream``."""
     stop_kind: StopReason | None = field(default=None, compare=False)
     """What ended the stream early (None: it ran to the end): the field code decides on,
     beside ``stop_reason``'s text.  Not in the JSON."""
@@ -115,7 +121,8 @@ def summary_text(s: Summary) -> str:
     Returns
     -------
     str
-        One line per aspect (frames, timing, bus load, final, residual, drive, stop, log).
+        One line per aspect (frames, timing, bus load, final, residual, drive, the table's
+        crane where it is not the default, stop, log).
     """
     lines = [
         f"frames       sent {s.frames_sent}, received {s.frames_received}, lost "
@@ -138,6 +145,11 @@ def summary_text(s: Summary) -> str:
            + (f" at tick {s.drive_fault_tick}" if s.drive_fault_tick is not None else "")
            if s.drive_fault_reason or s.drive_fault_tick is not None and s.emcy else ""),
     ]
+    if s.plant and s.plant.get("source") in ("table", "options"):
+        lines.append(f"plant        the table's crane, h/W {_g(s.plant['h_over_w'])}, l/H "
+                     f"{_g(s.plant['l_over_h'])} (from its "
+                     + ("PLANT_ macros)" if s.plant["source"] == "table" else
+                        "recorded options)"))
     if s.stop_reason is not None:
         lines.append(f"STOPPED      at tick {s.stopped_at_tick}: {s.stop_reason}")
     if s.stop_failed:

@@ -2,24 +2,98 @@
 
 Read from a generated ``drive_table.h`` with the code generator's validating
 reader (``msic_codegen.header.reader.read_header``), or built from a profile (tests,
-benchmarks).  Target k is the playback's ``position_counts[k]``.
+benchmarks).  Target k is the playback's ``position_counts[k]``.  A header also says
+which crane it was designed for (:func:`table_plant`): the stream simulates that one.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from msic.core.profile import Profile
 from msic.errors import InputError, TableError, check_positive
+from msic.plant.spec import DEFAULT_H_OVER_W, DEFAULT_L_OVER_H
 from msic.types import IntArray
 
-__all__ = ["INT32", "StreamTable", "load_table", "table_from_profile", "table_from_ticks"]
+if TYPE_CHECKING:
+    from msic_codegen.spec.table import DriveTable
+
+__all__ = ["INT32", "PLANT_SOURCES", "StreamTable", "TablePlant", "load_table",
+           "table_from_profile", "table_from_ticks", "table_plant"]
 
 INT32 = (-(2**31), 2**31 - 1)
+PLANT_SOURCES = {
+    "table": "the header's PLANT_H_OVER_W / PLANT_L_OVER_H (the crane its bounds hold on)",
+    "options": "the header's recorded options (--h-over-w / --l-over-h)",
+    "default": "the default crane (the paper's Table 1: h/W 0.1, l/H 3)",
+}
+"""Where a table's crane comes from, in the order looked for (``default``: the header
+records none, as a table of bare ``--freqs`` or of the default crane)."""
+
+
+@dataclass(frozen=True)
+class TablePlant:
+    """The crane a table was designed for: the paper's ratios h/W, l/H and where they were
+    read (a key of :data:`PLANT_SOURCES`)."""
+
+    h_over_w: float = DEFAULT_H_OVER_W
+    l_over_h: float = DEFAULT_L_OVER_H
+    source: str = "default"
+
+    def to_json(self) -> dict[str, Any]:
+        """The crane as the stream's JSON names it.
+
+        Returns
+        -------
+        dict
+            ``h_over_w``, ``l_over_h``, ``source``.
+        """
+        return {"h_over_w": self.h_over_w, "l_over_h": self.l_over_h, "source": self.source}
+
+
+def table_plant(tab: DriveTable, text: str) -> TablePlant:
+    """The crane a parsed header was designed for.
+
+    Its ``PLANT_H_OVER_W`` / ``PLANT_L_OVER_H`` macros when present (a table with bounds),
+    else the ``--h-over-w`` / ``--l-over-h`` of its recorded options line (a schedule;
+    the other ratio the default), else the default crane.
+
+    Parameters
+    ----------
+    tab : DriveTable
+        The table (``msic_codegen.header.reader.parse_header`` of ``text``).
+    text : str
+        The header's text (for the recorded options line).
+
+    Returns
+    -------
+    TablePlant
+
+    Raises
+    ------
+    TableError
+        An options line msic-codegen does not write, or a ratio that is not a number.
+    """
+    if tab.plant_h_over_w > 0 and tab.plant_l_over_h > 0:
+        return TablePlant(float(tab.plant_h_over_w), float(tab.plant_l_over_h), "table")
+    from msic_codegen.design.regenerate import parse_options
+
+    opts = parse_options(text)
+    ratios = {name: opts[name] for name in ("--h-over-w", "--l-over-h") if name in opts}
+    if not ratios:
+        return TablePlant()
+    try:
+        got = {name: float(value) for name, value in ratios.items()}
+    except ValueError:
+        raise TableError("header", "<text>", "a ratio h/W, l/H as msic-codegen records it",
+                         " ".join(f"{k} {v[:40]}" for k, v in ratios.items())) from None
+    return TablePlant(got.get("--h-over-w", DEFAULT_H_OVER_W),
+                      got.get("--l-over-h", DEFAULT_L_OVER_H), "options")
 
 
 @dataclass(frozen=True)
@@ -43,6 +117,8 @@ class StreamTable:
     source: str = ""
     profile: Profile | None = None
     """The table's own tick-held acceleration (before rounding to counts), if known."""
+    plant: TablePlant | None = None
+    """The crane the table was designed for (None: not read from a header)."""
 
     def __post_init__(self) -> None:
         check_positive("rate", self.rate, "Hz")
@@ -136,7 +212,7 @@ def load_table(path: str | Path) -> StreamTable:
     Returns
     -------
     StreamTable
-        Its targets, rate, scale, limits and modes.
+        Its targets, rate, scale, limits, modes and crane (:func:`table_plant`).
 
     Raises
     ------
@@ -148,10 +224,11 @@ def load_table(path: str | Path) -> StreamTable:
     p = Path(path)
     if not p.is_file():
         raise InputError("table", str(p), "an existing drive_table.h written by msic-codegen")
-    from msic_codegen.header.reader import read_header
+    from msic_codegen.header.reader import header_text, read_header
 
     try:
         dt = read_header(p)
+        plant = table_plant(dt, header_text(p))
     except TableError as exc:      # the reader's own: its hint says what is wrong
         raise TableError("table", str(p), "a complete, unmodified msic-codegen header",
                           f"{exc.value}: {exc.hint}") from None
@@ -164,7 +241,7 @@ def load_table(path: str | Path) -> StreamTable:
                        _opt_float(getattr(dt, "a_max", None)),
                        _opt_float(getattr(dt, "v_max", None)),
                        None if freqs is None else tuple(float(f) for f in freqs), str(p),
-                       pb.profile())
+                       pb.profile(), plant)
 
 
 def _opt_float(v: object) -> float | None:

@@ -10,25 +10,25 @@ and by the EDS checks in :func:`stream_spec`), so the CLI's ``--help`` stays lig
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from msic.errors import BusError, InputError
+from msic.errors import BusError, InputError, check_choice
 from msic.io.atomic import check_output_path
 from msic_hil.drive.axis import DriveConfig
-from msic_hil.master.options import BridgeOptions
+from msic_hil.master.options import STREAM_MODES, BridgeOptions
 from msic_hil.master.report import Summary
 from msic_hil.master.stops import Interrupt
-from msic_hil.master.table import StreamTable, load_table
+from msic_hil.master.table import StreamTable, TablePlant, load_table
 from msic_hil.protocol import od as O
 from msic_hil.protocol.busload import cycle_load
 from msic_hil.protocol.busopen import DEFAULT_BITRATE, BusChoice
 from msic_hil.run.session import FrameLog, on_bus
-from msic_hil.sim.plant_config import config_from_options
+from msic_hil.sim.plant_config import PlantConfig, config_from_options
 
 __all__ = ["LOAD_WARN", "LOG_SUFFIXES", "MAX_HEARTBEAT_S", "MAX_SYNC_PERIOD_S", "StreamResult",
-           "StreamSpec", "run_stream", "stream_load", "stream_spec"]
+           "StreamSpec", "run_stream", "stream_load", "stream_plant", "stream_spec"]
 
 LOG_SUFFIXES = (".blf", ".asc", ".log", ".csv", ".trc")
 """python-can's writers that need no extra package (its .mf4 needs asammdf: not offered)."""
@@ -60,6 +60,10 @@ class StreamSpec:
     """The stream's bus load estimated before it starts."""
     warnings: tuple[str, ...] = ()
     """Said before the stream starts, and kept in the summary."""
+    plant_info: dict[str, Any] | None = None
+    """Which crane ``plant`` is (:func:`stream_plant`): the summary's ``plant``."""
+    mode: str = "csp"
+    """``--mode``: a key of :data:`~msic_hil.master.options.STREAM_MODES`."""
 
 
 @dataclass(frozen=True)
@@ -111,15 +115,20 @@ def stream_spec(p: dict[str, Any],
     if settle is not None and not 0 < settle <= 600:
         raise InputError("settle", settle, "seconds in (0, 600]")
     image = None
-    if mode == "resident" and p["drive_mode"] is not None:
+    check_choice("mode", mode, STREAM_MODES)
+    plays_image = STREAM_MODES[mode].image
+    if plays_image and p["drive_mode"] is not None:
         raise InputError("drive-mode", p["drive_mode"], "a drive mode only with --mode csp "
                          "(the resident move runs in the msic drive's own mode)")
-    if mode == "resident":
-        from msic_codegen.header.reader import header_text
+    if plays_image:
+        from msic_codegen.header.reader import header_text, parse_header
         from msic_hil.master.resident import resident_table
+        from msic_hil.master.table import table_plant
 
-        image = header_text(table).encode("utf-8")
+        text = header_text(table)
+        image = text.encode("utf-8")
         tab = resident_table(image, p["distance_counts"], name=table)[0]
+        tab = replace(tab, plant=table_plant(parse_header(text)[0], text))
     elif p["distance_counts"] is not None:
         raise InputError("distance", p["distance_counts"], "a distance only with --mode "
                          "resident (a CSP stream plays the table's own move)")
@@ -130,8 +139,12 @@ def stream_spec(p: dict[str, Any],
 
     eds_mode(od, p["drive_mode"])            # a drive of neither mode: 0x6502 named first
     O.check_objects(od)
-    plant = config_from_options(p["crane"], p["n_slosh"], p["zeta"], p["freqs"]).build()
+    given = config_from_options(p["crane"], p["n_slosh"], p["zeta"], p["freqs"])
+    plant = given.build()                 # the options' own errors first, as ever
     choice = choose()
+    config, plant_info = stream_plant(given, tab, choice.embedded)
+    if config != given:
+        plant = config.build()
     sync = p["sync"] or ("kernel" if choice.interface == "socketcan" else "bridge")
     sync_period, heartbeat_timeout = p["sync_period"], p["heartbeat_timeout"]
     if sync_period is not None and not 0 < sync_period <= MAX_SYNC_PERIOD_S:
@@ -161,7 +174,48 @@ def stream_spec(p: dict[str, Any],
                         a_max=p["drive_a_max"], v_max=p["drive_v_max"],
                         bandwidth=p["bandwidth"])
     return StreamSpec(tab, opts, drive, plant, od, image, p["distance_counts"], log_path, load,
-                      warnings), choice
+                      warnings, plant_info, mode), choice
+
+
+def stream_plant(given: PlantConfig, tab: StreamTable,
+                 embedded: bool) -> tuple[PlantConfig, dict[str, Any]]:
+    """The crane the stream simulates and predicts for, and what the summary says of it.
+
+    The drive in this process moves the crane the table was designed for
+    (:attr:`StreamTable.plant`) unless ``--crane`` or ``--freqs`` name another;
+    ``--n-slosh`` and ``--zeta`` set its model either way.  A drive on a bus (another
+    process, a real drive) moves its own crane, which the stream cannot know: the
+    prediction is then for the one the options name [the default crane], as before.
+
+    Parameters
+    ----------
+    given : PlantConfig
+        The plant options' configuration (:func:`~msic_hil.sim.plant_config.config_from_options`).
+    tab : StreamTable
+        The table.
+    embedded : bool
+        The drive runs in this process.
+
+    Returns
+    -------
+    (PlantConfig, dict)
+        The plant's configuration and the summary's ``plant``: ``h_over_w``, ``l_over_h``
+        (null for bare ``--freqs``) and ``source`` (``table``, ``options``, ``default``:
+        :data:`msic_hil.master.table.PLANT_SOURCES`; ``given``: ``--crane`` / ``--freqs``).
+
+    Raises
+    ------
+    DesignError
+        ``--crane`` values the crane model refuses.
+    """
+    if given.crane or given.freqs is not None:
+        bare = given.freqs is not None
+        return given, {"h_over_w": None if bare else given.h_over_w,
+                       "l_over_h": None if bare else given.l_over_h, "source": "given"}
+    design = tab.plant if embedded and tab.plant is not None else TablePlant()
+    if design.source == "default":        # Table 1 itself, as the options give it
+        return given, design.to_json()
+    return replace(given, ratios=(design.h_over_w, design.l_over_h)), design.to_json()
 
 
 def run_stream(spec: StreamSpec, choice: BusChoice, interrupt: Interrupt) -> StreamResult:
@@ -207,19 +261,15 @@ def run_stream(spec: StreamSpec, choice: BusChoice, interrupt: Interrupt) -> Str
     summary.log_error = log.finish(summary.log_error)
     summary.warnings.extend(spec.warnings)
     summary.bus_load_estimate = spec.load
+    summary.plant = spec.plant_info
     return StreamResult(summary, bridge)
 
 
 def _bridge(bus: Any, spec: StreamSpec, logger: Any, **kwargs: Any) -> Any:
-    """The CSP bridge, or with a table image the resident one."""
-    if spec.image is None:
-        from msic_hil.master.bridge import Bridge
-
-        return Bridge(bus, spec.table, spec.plant, spec.options, logger, **kwargs)
-    from msic_hil.master.resident import ResidentBridge
-
-    return ResidentBridge(bus, spec.image, spec.distance, spec.plant, spec.options, logger,
-                          **kwargs)
+    """The bridge of the stream's mode (:data:`~msic_hil.master.options.STREAM_MODES`)."""
+    mode = STREAM_MODES[spec.mode]
+    what = (spec.image, spec.distance) if mode.image else (spec.table,)
+    return mode.load()(bus, *what, spec.plant, spec.options, logger, **kwargs)
 
 
 def stream_load(tab: StreamTable, od: object, node: int, velocity_ff: bool, bitrate: float,

@@ -1,9 +1,10 @@
 """Which crane the drive simulates: one definition shared by msic-drive and the bridge.
 
 The drive and the bridge's offline prediction must use the same plant, so both
-build it here from the same options: the crane simulator's modal model of
-``CraneParams`` (the paper's Table 1 by default, ``n_slosh`` sloshing modes,
-modal damping ``zeta``), or a stand-in from bare frequencies.
+build it here from the same options: the crane simulator's modal model of a
+:class:`msic.plant.spec.PlantSpec` (the paper's Table 1 by default, ``n_slosh``
+sloshing modes, modal damping ``zeta``; ``msic-hil stream`` gives it the ratios of the
+crane its table was designed for), or a stand-in from bare frequencies.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 
 from msic.errors import InputError
 from msic.io.spec import parse_floats
-from msic.plant.crane import CraneParams
+from msic.plant.spec import PlantSpec
 from msic.studies.options import crane_items
 from msic.studies.options import plant_options as _shared_plant_options
 from msic_hil.sim.plant_stepper import ModalPlant
@@ -25,13 +26,10 @@ __all__ = ["PlantConfig", "config_from_options", "plant_options"]
 
 
 @dataclass(frozen=True)
-class PlantConfig:
-    """The simulated crane: CraneParams overrides, sloshing modes, damping, or bare modes."""
+class PlantConfig(PlantSpec):
+    """The simulated crane (a :class:`~msic.plant.spec.PlantSpec`: CraneParams overrides or
+    ratios, sloshing modes, damping), or bare modes."""
 
-    crane: tuple[tuple[str, float], ...] = ()
-    """Overrides of CraneParams fields, e.g. (("h", 0.03),)."""
-    n_slosh: int = 6
-    zeta: tuple[float, ...] | None = None
     freqs: tuple[float, ...] | None = None
     """Bare modes instead of the crane (stand-in plant: p = 1)."""
 
@@ -46,26 +44,28 @@ class PlantConfig:
         Raises
         ------
         InputError
-            ``crane`` overrides together with ``freqs``.
+            ``crane`` overrides (or ratios) together with ``freqs``.
         MsicError
             What the crane model refuses (e.g. a parameter out of range).
         """
         if self.freqs is not None:
-            if self.crane:
-                raise InputError("crane", dict(self.crane), "not together with freqs")
+            if self.crane or self.ratios is not None:
+                raise InputError("crane", dict(self.crane) if self.ratios is None else self.ratios,
+                                 "not together with freqs")
             return ModalPlant.from_freqs(self.freqs, self.zeta)
-        prm = CraneParams().with_(**dict(self.crane))
-        z = None if self.zeta is None else np.asarray(self.zeta)
-        from msic.plant.slosh_model import modal_model  # scipy: only when built
-
-        model = modal_model(prm, self.n_slosh, z)
+        model = self.model()
         return ModalPlant(model.freqs, model.zetas, model.p, model.theta, model.eta_rel,
                           np.zeros_like(model.freqs), np.zeros_like(model.freqs), "crane")
 
     def to_dict(self) -> dict[str, Any]:
-        """The configuration as JSON-ready values."""
-        return {"crane": dict(self.crane), "n_slosh": self.n_slosh,
-                "zeta": None if self.zeta is None else list(self.zeta),
+        """The configuration as JSON-ready values.
+
+        Returns
+        -------
+        dict
+            ``crane``, ``n_slosh``, ``zeta`` (:meth:`PlantSpec.to_dict`), ``freqs``.
+        """
+        return {**super().to_dict(),
                 "freqs": None if self.freqs is None else list(self.freqs)}
 
 
@@ -94,7 +94,7 @@ def config_from_options(crane: Sequence[str], n_slosh: int, zeta: str | None,
     """
     return PlantConfig(crane_items(crane), n_slosh,
                        None if zeta is None else parse_floats("zeta", zeta),
-                       None if freqs is None else parse_floats("freqs", freqs))
+                       freqs=None if freqs is None else parse_floats("freqs", freqs))
 
 
 plant_options = _shared_plant_options(

@@ -16,6 +16,18 @@ per tick and output, bounded by ``+-bound (1 - SPILL_MARGIN)``.  The check
 (:func:`spill_peaks`) is independent of those rows: the per-tick outputs as a
 direct convolution of the accelerations with each output's pulse response.
 
+The bound is on the wall: a :class:`WallBound` carries every mode of the crane model
+(swing and all its sloshing modes), the designed ones first.  The rows then hold the
+outputs of all of them; only the designed modes are brought to rest.  For a stage
+(``through_cruise``) the move is the stage, a cruise of any length and the stage negated
+(both scaled by ``s <= 1``): a mode not at rest after the stage swings freely through the
+cruise with the envelope ``|kappa_i G_in|`` and that free swing adds, at a phase the
+cruise length sets, to the deceleration's own response.  Over every phase the wall is at
+most ``A + |output_k|``, ``A = sum_i |kappa_i G_in|`` over the undesigned modes, so the
+stage's rows bound ``|output_k| + A`` (``A`` by a polygon of :data:`POLYGON_SIDES`
+sides inside the circle, conservative): the bound then holds at every tick of the whole
+move whatever its cruise.
+
 :func:`tightest_lp` turns a bounded LP into the smallest common fraction of the
 bounds any command of that many ticks meets (minimize lambda with
 ``|output_k| <= lambda bound``): the figure a bound that is too tight is refused
@@ -24,14 +36,102 @@ with, and the points of the time-versus-bound curve.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 from scipy import sparse
 
 from msic.core.modal import mode_poles
+from msic.errors import DesignError
 from msic.grid.optimal_options import SPILL_MARGIN, SpillBound
 from msic.types import FloatArray
 
-__all__ = ["output_kernels", "spill_ok", "spill_peaks", "spill_rows", "tightest_program"]
+__all__ = ["POLYGON_SIDES", "WallBound", "bound_modes_of", "free_swing", "output_kernels",
+           "spill_ok", "spill_peaks", "spill_rows", "tightest_program"]
+
+POLYGON_SIDES = 32
+"""Sides of the polygon bounding an undesigned mode's free swing after a stage (inside the
+circle: ``|c| <= u`` holds exactly; ``1 - cos(pi / 32)``, 0.5 %, is what it gives away)."""
+
+
+@dataclass(frozen=True)
+class WallBound(SpillBound):
+    """A :class:`SpillBound` on every mode of the crane model, designed for or not.
+
+    ``p``, ``eta``, ``theta`` hold one entry per mode of the model (the designed modes
+    first, in the command's order); ``freqs`` and ``zetas`` are all the modes'.  The
+    designed modes (the command's frequencies, the first ``len(w)``) are brought to
+    rest; the others are only bounded.
+    """
+
+    freqs: tuple[float, ...] = ()
+    """rad/s, every mode of the model."""
+    zetas: tuple[float, ...] = ()
+    through_cruise: bool = False
+    """A stage: bound ``|output| + A`` (module docstring) so that the bound holds through
+    any cruise and the deceleration; False: the rows cover the whole move (or the stage
+    alone)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if len(self.freqs) != len(self.p) or len(self.zetas) != len(self.p):
+            raise DesignError("freqs", list(self.freqs), "a frequency and damping for each "
+                              f"of the {len(self.p)} modes of the bound")
+
+    @classmethod
+    def of_model(cls, model: Any, eta_max: float | None = None,
+                 theta_max: float | None = None) -> WallBound:
+        """The bounds on every mode of a modal model (its freqs, zetas, p, eta_rel, theta).
+
+        Parameters
+        ----------
+        model : ModalModel
+            :mod:`msic.plant.slosh_model`'s model with all its modes.
+        eta_max, theta_max : float or None
+            Bounds, m and rad.
+
+        Returns
+        -------
+        WallBound
+        """
+        def tup(x: Any) -> tuple[float, ...]:
+            return tuple(float(v) for v in np.asarray(x, float))
+
+        return cls(tup(model.p), tup(model.eta_rel), tup(model.theta), eta_max, theta_max,
+                   freqs=tup(model.freqs), zetas=tup(model.zetas))
+
+
+def bound_modes_of(w: FloatArray, z: FloatArray, spill: SpillBound
+                   ) -> tuple[FloatArray, FloatArray]:
+    """The modes a bound is on: all of a :class:`WallBound`'s, else the designed ones.
+
+    Parameters
+    ----------
+    w, z : FloatArray
+        The designed modes (rad/s) and damping ratios.
+    spill : SpillBound
+        The bound.
+
+    Returns
+    -------
+    (FloatArray, FloatArray)
+        Frequencies (rad/s) and damping ratios, the designed modes first.
+
+    Raises
+    ------
+    DesignError
+        A :class:`WallBound` whose lowest modes are not the designed ones.
+    """
+    if not isinstance(spill, WallBound):
+        return w, z
+    W, Z = np.asarray(spill.freqs, float), np.asarray(spill.zetas, float)
+    nd = np.asarray(w).size
+    if nd > W.size or not np.allclose(W[:nd], w, rtol=1e-9) or \
+            not np.allclose(Z[:nd], z, rtol=1e-9, atol=1e-12):
+        raise DesignError("spill", list(W), f"a bound on a model whose first {nd} modes are "
+                          f"the designed ones {list(np.asarray(w, float))}")
+    return W, Z
 
 
 def _coefficients(w: FloatArray, z: FloatArray, spill: SpillBound, coef: FloatArray
@@ -40,6 +140,14 @@ def _coefficients(w: FloatArray, z: FloatArray, spill: SpillBound, coef: FloatAr
     beta = np.sqrt(1.0 - z**2)
     g = 1.0 - 1j * z / beta
     return -coef * np.asarray(spill.p, float) * g / w**2
+
+
+def _cruise_modes(spill: SpillBound, nd: int) -> range:
+    """The modes whose free swing after a stage the stage's rows add (none but a cruising
+    :class:`WallBound`'s undesigned ones)."""
+    if isinstance(spill, WallBound) and spill.through_cruise:
+        return range(nd, len(spill.p))
+    return range(0)
 
 
 def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: float,
@@ -78,12 +186,19 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
     outputs : slice
         The columns of the output variables.
     """
+    nd = np.asarray(w).size
+    w, z = bound_modes_of(w, z, spill)
     F = w.size
     E = np.exp(mode_poles(w, z) * ts)
     d = E - 1.0
     n_s = 2 * F * n
     outs = spill.outputs()
-    n_new = n_s + len(outs) * n
+    n_e = len(outs) * n
+    cruise = [i for i in _cruise_modes(spill, nd)
+              if any(coef[i] != 0.0 for _, coef, _ in outs)]
+    nu, P = len(cruise), POLYGON_SIDES
+    n_new = n_s + n_e + (nu * (1 + P) + 2 * n_e if nu else 0)
+    n_rows = n_s + n_e + (nu * P + 2 * n_e if nu else 0)
     k = np.arange(n)
     blocks_r, blocks_c, blocks_v = [], [], []
 
@@ -105,21 +220,56 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
         add(re_row[1:], im_col[p - 1], E[i].imag)
         add(im_row[1:], re_col[p - 1], -E[i].imag)
         add(im_row[1:], im_col[p - 1], -E[i].real)
+    kaps = []
     for o, (_, coef, bound) in enumerate(outs):
         kap = _coefficients(w, z, spill, coef) * a_max / (bound * (1.0 - SPILL_MARGIN))
+        kaps.append(kap)
         row = n_s + o * n + k
         for i in range(F):
             add(row, width + 2 * i * n + k, kap[i].real)
             add(row, width + (2 * i + 1) * n + k, -kap[i].imag)
         add(row, width + row, -1.0)
+    bounds = np.vstack((np.tile([-np.inf, np.inf], (n_s, 1)),
+                        np.tile([-1.0, 1.0], (n_e, 1))))
+    outputs = slice(width + n_s, width + n_s + n_e)
+    if nu:
+        # u_j >= rho_j |c_j|, c_j the undesigned mode's free swing after the stage in the
+        # first output with it (rho_j: O(1) units): the polygon's rows
+        # Re(rho c e^(-i th_p)) - u cos(pi / P) + s_p = 0, s_p >= 0
+        u0, s0 = width + n_s + n_e, width + n_s + n_e + nu
+        r0 = n_s + n_e
+        th = 2 * np.pi * np.arange(P) / P
+        rho = np.array([max(abs(kap[i]) for kap in kaps) for i in cruise])
+        for j, i in enumerate(cruise):
+            m = max((kap[i] for kap in kaps), key=abs) / rho[j]     # |m| = 1
+            rows = r0 + j * P + np.arange(P)
+            gr, gi = width + 2 * i * n + n - 1, width + (2 * i + 1) * n + n - 1
+            # Re(m G e^(-i th)) = Gr Re(m e^(-i th)) - Gi Im(m e^(-i th))
+            me = m * np.exp(-1j * th)
+            add(rows, np.full(P, gr), me.real)
+            add(rows, np.full(P, gi), -me.imag)
+            add(rows, np.full(P, u0 + j), -np.cos(np.pi / P))
+            add(rows, s0 + j * P + np.arange(P), 1.0)
+        # f = e + A, g = e - A with A = sum_j |kap_j| / rho_j u_j: the outputs bounded
+        f0, fr0 = width + n_s + n_e + nu * (1 + P), r0 + nu * P
+        for o, kap in enumerate(kaps):
+            alpha = np.array([abs(kap[i]) for i in cruise]) / rho
+            for sign, blk in ((1.0, 2 * o), (-1.0, 2 * o + 1)):
+                rows = fr0 + blk * n + k
+                add(rows, f0 + blk * n + k, 1.0)
+                add(rows, width + n_s + o * n + k, -1.0)
+                for j in range(nu):
+                    add(rows, np.full(n, u0 + j), -sign * alpha[j])
+        bounds[n_s:] = [-np.inf, np.inf]         # e free: f and g carry the bound
+        bounds = np.vstack((bounds, np.tile([0.0, np.inf], (nu * (1 + P), 1)),
+                            np.tile([-1.0, 1.0], (2 * n_e, 1))))
+        outputs = slice(f0, f0 + 2 * n_e)
     rows = sparse.csr_array((np.concatenate(blocks_v),
                              (np.concatenate(blocks_r), np.concatenate(blocks_c))),
-                            shape=(n_new, width + n_new))
-    bounds = np.vstack((np.tile([-np.inf, np.inf], (n_s, 1)),
-                        np.tile([-1.0, 1.0], (len(outs) * n, 1))))
+                            shape=(n_rows, width + n_new))
     if rest:
-        bounds[n - 1: n_s: n] = 0.0
-    return rows, bounds, slice(width + n_s, width + n_new)
+        bounds[n - 1: 2 * nd * n: n] = 0.0        # the designed modes at rest
+    return rows, bounds, outputs
 
 
 def output_kernels(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: float
@@ -129,7 +279,8 @@ def output_kernels(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: 
     Parameters
     ----------
     w, z : FloatArray
-        Natural frequencies (rad/s) and damping ratios of the designed modes.
+        Natural frequencies (rad/s) and damping ratios of the designed modes (a
+        :class:`WallBound`: of every mode it carries).
     spill : SpillBound
         Bounds and coefficients.
     n : int
@@ -142,6 +293,7 @@ def output_kernels(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: 
     list of (str, FloatArray, float)
         Name, the ``n`` kernel values (output per m/s^2), the bound.
     """
+    w, z = bound_modes_of(w, z, spill)
     lam = mode_poles(w, z)
     m = np.arange(n + 1, dtype=float)
     Em = np.exp(lam[:, None] * (ts * m[None, :]))
@@ -153,12 +305,49 @@ def output_kernels(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: 
     return out
 
 
+def free_swing(w: FloatArray, z: FloatArray, spill: SpillBound, a: FloatArray, ts: float
+               ) -> dict[str, float]:
+    """Per bounded output, ``A``: the undesigned modes' free swing after a stage (module
+    docstring), what a cruise of any length adds to the deceleration's outputs.
+
+    Parameters
+    ----------
+    w, z : FloatArray
+        The designed modes (rad/s) and damping ratios.
+    spill : SpillBound
+        Bounds and coefficients (0 for every output unless a cruising :class:`WallBound`).
+    a : FloatArray
+        Acceleration per tick of the stage, m/s^2.
+    ts : float
+        Tick length, s.
+
+    Returns
+    -------
+    dict of str to float
+        ``sum_i |kappa_i G_in|`` over the undesigned modes, m or rad.
+    """
+    nd = np.asarray(w).size
+    modes = list(_cruise_modes(spill, nd))
+    if not modes:
+        return {name: 0.0 for name, _, _ in spill.outputs()}
+    W, Z = bound_modes_of(w, z, spill)
+    n = a.size
+    lam = mode_poles(W, Z)
+    m = (n - np.arange(n + 1)).astype(float)                  # E^(n - j), j = 0..n
+    Em = np.exp(lam[:, None] * (ts * m[None, :]))
+    G = (Em[:, :-1] - Em[:, 1:]) @ np.asarray(a, float)        # sum_j a_j (E^(n-j) - E^(n-j-1))
+    return {name: float(np.sum(np.abs(_coefficients(W, Z, spill, coef) * G)[modes]))
+            for name, coef, _ in spill.outputs()}
+
+
 def spill_peaks(w: FloatArray, z: FloatArray, spill: SpillBound, a: FloatArray, ts: float
                 ) -> dict[str, float]:
     """Largest |output| over the tick edges t_1..t_n of per-tick accelerations ``a``.
 
     A direct convolution with each output's pulse response (:func:`output_kernels`),
-    independent of the LP's state rows.
+    independent of the LP's state rows; on every mode of a :class:`WallBound`, and for a
+    stage through a cruise (``through_cruise``) plus :func:`free_swing`: the largest
+    |output| the move of this stage can reach, whatever its cruise.
 
     Parameters
     ----------
@@ -177,7 +366,8 @@ def spill_peaks(w: FloatArray, z: FloatArray, spill: SpillBound, a: FloatArray, 
         Peak per bounded output ('eta' in m, 'theta' in rad).
     """
     n = a.size
-    return {name: float(np.max(np.abs(np.convolve(a, kern)[:n])))
+    extra = free_swing(w, z, spill, a, ts)
+    return {name: float(np.max(np.abs(np.convolve(a, kern)[:n]))) + extra[name]
             for name, kern, _ in output_kernels(w, z, spill, n, ts)}
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from msic.errors import DesignError, check_positive
 from msic.grid.optimal_options import OptimalOptions, SpillBound
 from msic.grid.optimal_search import TickSearch
-from msic.grid.optimal_spill import spill_ok
+from msic.grid.optimal_spill import WallBound, bound_modes_of, spill_ok
 from msic.grid.optimal_spill_search import spill_smallest
 from msic.grid.optimal_unbounded import (
     COARSE_TICKS,
@@ -39,13 +39,20 @@ def check_spill(w: FloatArray, opts: OptimalOptions) -> SpillBound:
     """The options' bound, refused where it cannot serve the modes or a band goes with it."""
     spill = opts.spill
     assert spill is not None
-    if len(spill.p) != w.size:
+    if isinstance(spill, WallBound):
+        bound_modes_of(w, _zetas(w, spill), spill)     # its first modes are w
+    elif len(spill.p) != w.size:
         raise DesignError("spill", len(spill.p), f"participation and output coefficients for "
                           f"each of the {w.size} designed modes")
     if opts.band is not None:
         raise DesignError("band", list(opts.bands(w.size)), "no band with --eta-max / "
                           "--theta-max (ZVD rows and a jerk limit go with them)")
     return spill
+
+
+def _zetas(w: FloatArray, spill: WallBound) -> FloatArray:
+    """The bound's own damping of the designed modes (the check is on the frequencies)."""
+    return np.asarray(spill.zetas, float)[:w.size]
 
 
 HINT_SHARE = 0.5
@@ -107,6 +114,11 @@ def spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: fl
     DigitalCommand
     """
     spill = check_spill(w, opts)
+    if isinstance(spill, WallBound) and not spill.through_cruise:
+        # the stage's rows hold |output| + the undesigned modes' free swing: the bound then
+        # holds through any cruise and the deceleration (msic.grid.optimal_spill)
+        spill = replace(spill, through_cruise=True)
+        opts = replace(opts, spill=spill)
     t0 = time.perf_counter()
     base = unbounded_stage(w, z, a_max, v_f, rate, replace(opts, spill=None))
     if spill_ok(w, z, spill, base.a, 1.0 / rate):
@@ -152,6 +164,9 @@ def spill_whole(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: flo
     DigitalMove
     """
     spill = check_spill(w, opts)
+    if isinstance(spill, WallBound) and spill.through_cruise:
+        spill = replace(spill, through_cruise=False)      # the rows cover the whole move
+        opts = replace(opts, spill=spill)
     t0 = time.perf_counter()
     base = unbounded_whole(w, z, a_max, v_max, d, rate, replace(opts, spill=None))
     if spill_ok(w, z, spill, base.a, 1.0 / rate):

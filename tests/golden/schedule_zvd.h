@@ -539,23 +539,68 @@ static inline int msic_next(msic_player_t *pl, msic_setpoint_t *sp)
  *
  * msic_move_next() plays x2 += 2 v + a; v += a in mixed radix (whole counts and a
  * remainder below Q, velocity vi + vf / Q), so a tick is 64-bit adds and compares only.
- * A refused plan (MSIC_ERR_RANGE) leaves a move that plays nothing.
+ * A refused plan (MSIC_ERR_RANGE, MSIC_ERR_POINT) leaves a valid move that plays nothing.
+ *
+ * Safety (issue 28): every call returns in a bounded number of instructions on any state of
+ * its structs (zeroed, random bytes, half written): no loop's trip count depends on state
+ * that is not checked first.  A move carries MSIC_MOVE_MAGIC and a check word (the 32-bit
+ * sum of every other field's 32-bit words, plan and player) that msic_plan() seals and
+ * msic_move_next() verifies and reseals each tick; a move that fails either, or whose player
+ * state leaves its bounds, is invalid: msic_move_next() returns -MSIC_ERR_INVALID and writes
+ * nothing (the caller holds its last setpoint).  msic_plan() clears the magic word first and
+ * writes it last, so a tick that interrupts a plan into the move it plays sees an invalid move,
+ * never a half-written one.
+ *
+ * Handover (msic_axis_t): two moves, one played by the tick, one spare.  The background
+ * plans into the spare (msic_plan_spare) and commits it (msic_commit: one aligned 32-bit
+ * store, written last); the tick (msic_tick) reads that word once per tick and takes the
+ * committed move up at the first tick boundary at which the move it plays has ended (a move
+ * is never cut: it is played whole, then the next whole), so no interrupt is ever disabled.
+ * Positions from msic_tick() are absolute (each move starts where the last ended, from 0
+ * at msic_axis_init() or a zeroed axis); msic_move_next()'s are relative to its move's start.
+ *
+ * Interrupt rules (single-core Cortex-M; a zeroed static axis is ready to use):
+ *   in the tick interrupt:  msic_tick() only, one interrupt level, for one axis;
+ *   in the background (one context, or one interrupt level below the tick's):
+ *                           msic_axis_init() (before the tick is enabled), msic_plan_spare(),
+ *                           msic_plan_spare_at(), msic_commit(), and msic_plan()/msic_move_next() on
+ *                           moves of its own (never on the axis's buffers).
+ * msic_tick() writes the setpoint and returns 1 while a move plays, returns 0 and writes
+ * nothing when at rest (hold the last setpoint), -MSIC_ERR_INVALID and writes nothing on a
+ * move that is invalid.  MSIC_BARRIER() is a compiler barrier (GCC, clang: an empty asm with a
+ * memory clobber; define it before including this header for another compiler): a
+ * single-core Cortex-M needs no DMB between the background and its own interrupts.
  */
-#define MSIC_PLAN_OK 0                       /* planned */
+#define MSIC_PLAN_OK 0                       /* planned (or committed) */
 #define MSIC_ERR_RANGE 1                     /* |D| outside DIST_MIN..DIST_MAX: no motion */
 #define MSIC_ERR_POINT 2                     /* no such operating point: no motion */
+#define MSIC_ERR_INVALID 3                   /* a move that is not a sealed plan: nothing played */
+#define MSIC_ERR_BUSY 4                      /* a commit is not yet taken up by the tick: spare untouched */
+#define MSIC_ERR_NO_PLAN 5                   /* commit without a plan in the spare: nothing committed */
+#define MSIC_MOVE_MAGIC 0x4D4F5645u          /* "MOVE": a sealed move */
+#define MSIC_CHECK_SEED 0x6D736963u          /* the check word's start */
+
+#ifndef MSIC_BARRIER
+#if defined(__GNUC__) || defined(__clang__)
+#define MSIC_BARRIER() __asm__ __volatile__("" ::: "memory")
+#else
+#define MSIC_BARRIER() ((void)0)             /* define MSIC_BARRIER for your compiler */
+#endif
+#endif
 
 typedef struct {
+    uint32_t magic;     /* MSIC_MOVE_MAGIC once planned, else the move is invalid */
     int32_t distance;   /* D, counts */
     uint32_t stage;     /* stored stage j */
     uint32_t n;         /* ticks per step */
     uint32_t cruise;    /* ticks at D / N count/tick */
     uint32_t ticks;     /* whole move; setpoints k = 0..ticks */
     int64_t q;          /* Q = N B_j, the move's unit */
-    int64_t acc[MSIC_M];  /* step accelerations b_jk D, 1/Q count/tick^2 */
-    int64_t acc_i[MSIC_M], acc_f[MSIC_M];  /* the same as floor(acc / Q), remainder */
+    int64_t acc_i[MSIC_M], acc_f[MSIC_M];  /* step accelerations b_jk D in 1/Q count/tick^2,
+                                               as acc_i Q + acc_f, 0 <= acc_f < Q */
     /* player */
     uint32_t k, seg, left;
+    uint32_t check;     /* CHECK_SEED + the sum of every other field's 32-bit words */
     int64_t p;          /* position setpoint, counts */
     int64_t r;          /* position remainder, 1/(2 Q) count: -Q <= r < Q */
     int64_t vi, vf;     /* velocity vi + vf / Q count/tick, 0 <= vf < Q */
@@ -578,12 +623,12 @@ static inline void msic_move_seg_(msic_move_t *mv)
                  : mv->seg <= 2u * M ? mv->n : 0u;
     }
     if (mv->seg < M) {
-        mv->a = mv->acc[mv->seg];
+        mv->a = mv->acc_i[mv->seg] * mv->q + mv->acc_f[mv->seg];
         mv->ai = mv->acc_i[mv->seg];
         mv->af = mv->acc_f[mv->seg];
     } else if (mv->seg > M && mv->seg <= 2u * M) {
         const uint32_t s = mv->seg - M - 1u;
-        mv->a = -mv->acc[s];
+        mv->a = -(mv->acc_i[s] * mv->q + mv->acc_f[s]);
         msic_negate_(mv->acc_i[s], mv->acc_f[s], mv->q, &mv->ai, &mv->af);
     } else {
         mv->a = 0;
@@ -592,15 +637,87 @@ static inline void msic_move_seg_(msic_move_t *mv)
     }
 }
 
+/* The check word's sum: the 32-bit halves of the fields added (any one word changed, any
+ * bit flipped, changes it; a tick adds some 2 instructions per word of the move). */
+static inline uint32_t msic_sum64_(uint32_t s, int64_t x)
+{
+    return s + (uint32_t)(uint64_t)x + (uint32_t)((uint64_t)x >> 32);
+}
+
+/* The plan's fields (fixed while the move plays) */
+static inline uint32_t msic_plan_sum_(const msic_move_t *mv)
+{
+    uint32_t s = MSIC_CHECK_SEED + (uint32_t)mv->distance + mv->stage + mv->n + mv->cruise
+                 + mv->ticks, k;
+    s = msic_sum64_(s, mv->q);
+    for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
+        s = msic_sum64_(s, mv->acc_i[k]);
+        s = msic_sum64_(s, mv->acc_f[k]);
+    }
+    return s;
+}
+
+/* The player's fields (changed each tick) */
+static inline uint32_t msic_play_sum_(const msic_move_t *mv)
+{
+    uint32_t s = mv->k + mv->seg + mv->left;
+    s = msic_sum64_(s, mv->p);
+    s = msic_sum64_(s, mv->r);
+    s = msic_sum64_(s, mv->vi);
+    s = msic_sum64_(s, mv->vf);
+    s = msic_sum64_(s, mv->a);
+    s = msic_sum64_(s, mv->ai);
+    return msic_sum64_(s, mv->af);
+}
+
+/* Seal a filled-in move: check word, then (last) the magic word. */
+static inline void msic_seal_(msic_move_t *mv)
+{
+    mv->check = msic_plan_sum_(mv) + msic_play_sum_(mv);
+    MSIC_BARRIER();
+    *(volatile uint32_t *)&mv->magic = MSIC_MOVE_MAGIC;
+}
+
+/* Invalidate *mv (the magic word first), then clear it to a move that plays nothing. */
+static inline void msic_clear_(msic_move_t *mv)
+{
+    *(volatile uint32_t *)&mv->magic = 0u;
+    MSIC_BARRIER();
+    memset(mv, 0, sizeof *mv);
+    mv->k = 1u;                          /* nothing to play unless planned */
+}
+
+/* -MSIC_ERR_INVALID, 0 (sealed, ended) or 1 (sealed, a setpoint to play); *sum: the plan's sum.
+ * Bounds the player state as well, so that a tick is bounded even on a colliding check. */
+static inline int msic_move_state_(const msic_move_t *mv, uint32_t *sum)
+{
+    const int64_t big = (int64_t)1 << 40;
+    const uint32_t s = msic_plan_sum_(mv);
+    *sum = s;
+    if (mv->magic != MSIC_MOVE_MAGIC || mv->check != s + msic_play_sum_(mv)) {
+        return -MSIC_ERR_INVALID;
+    }
+    if (mv->k > mv->ticks) {
+        return 0;
+    }
+    if (mv->q <= 0 || mv->q > ((int64_t)1 << 60) || mv->r < -mv->q || mv->r >= mv->q
+            || mv->vf < 0 || mv->vf >= mv->q || mv->af < 0 || mv->af >= mv->q
+            || mv->vi < -big || mv->vi > big || mv->ai < -big || mv->ai > big
+            || mv->seg > 2u * (uint32_t)MSIC_M + 1u) {
+        return -MSIC_ERR_INVALID;
+    }
+    return 1;
+}
+
 /* Plan the move of d counts on stages j0..j1-1 into *mv. */
 static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uint32_t j1)
 {
     const int64_t ad = d < 0 ? -(int64_t)d : (int64_t)d;
-    int64_t best_t = -1, best_n = 0, bsum = 0;
+    int64_t best_t = -1, best_n = 0, bsum = 0, acc[MSIC_M];
     uint32_t j, k, best = 0u;
-    memset(mv, 0, sizeof *mv);
-    mv->k = 1u;                          /* nothing to play unless planned */
+    msic_clear_(mv);
     if (ad < (int64_t)MSIC_DIST_MIN || ad > (int64_t)MSIC_DIST_MAX) {
+        msic_seal_(mv);
         return MSIC_ERR_RANGE;
     }
     for (j = j0; j < j1; ++j) {
@@ -619,7 +736,7 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
         const int64_t b = MSIC_STAGE_B[best * (uint32_t)MSIC_M + k];
         bsum += b;
-        mv->acc[k] = b * (int64_t)d;
+        acc[k] = b * (int64_t)d;
     }
     mv->distance = d;
     mv->stage = best;
@@ -628,12 +745,13 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
     mv->ticks = (uint32_t)best_t;
     mv->q = best_n * (int64_t)mv->n * bsum;
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
-        msic_divmod_(mv->acc[k], mv->q, &mv->acc_i[k], &mv->acc_f[k]);
+        msic_divmod_(acc[k], mv->q, &mv->acc_i[k], &mv->acc_f[k]);
     }
     mv->k = 0u;
     mv->seg = 0u;
     mv->left = mv->n;
     msic_move_seg_(mv);
+    msic_seal_(mv);
     return MSIC_PLAN_OK;
 }
 
@@ -671,8 +789,8 @@ static inline uint32_t msic_schedule_point(int32_t h_q16, int32_t l_q16)
 static inline int msic_plan_at(msic_move_t *mv, int32_t d, uint32_t point)
 {
     if (point >= (uint32_t)MSIC_SCHED_POINTS) {
-        memset(mv, 0, sizeof *mv);
-        mv->k = 1u;
+        msic_clear_(mv);
+        msic_seal_(mv);
         return MSIC_ERR_POINT;
     }
     return msic_plan_stages_(mv, d, (uint32_t)MSIC_SCHED_FIRST[point],
@@ -685,12 +803,15 @@ static inline int msic_plan(msic_move_t *mv, int32_t d)
     return msic_plan_at(mv, d, (uint32_t)MSIC_SCHED_DEFAULT);
 }
 
-/* Write setpoint k of the planned move to *sp and advance; 1, or 0 (nothing written) after
- * the last (k = ticks, at rest on D). */
+/* Write setpoint k of the planned move to *sp and advance: 1; 0 (nothing written) after the
+ * last (k = ticks, at rest on D); -MSIC_ERR_INVALID (nothing written, *mv untouched) on a move
+ * that is not sealed by msic_plan() or fails its check.  Loop on `> 0`. */
 static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
 {
-    if (mv->k > mv->ticks) {
-        return 0;
+    uint32_t sum;
+    const int st = msic_move_state_(mv, &sum);
+    if (st <= 0) {
+        return st;
     }
     sp->pos = (int32_t)mv->p;
     sp->vel_i = (int32_t)mv->vi;
@@ -704,9 +825,89 @@ static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
             msic_move_seg_(mv);
         }
     }
+    mv->check = sum + msic_play_sum_(mv);
     return 1;
 }
 
+/* ---- double-buffered handover to the tick interrupt (the rules: top of this section). */
+typedef struct {
+    msic_move_t buf[2];             /* buf[taken_seq & 1] plays, the other is the spare */
+    volatile uint32_t commit_seq;     /* written by the background (msic_commit) only */
+    volatile uint32_t taken_seq;      /* written by the tick only: the move it plays */
+    uint32_t ready;                   /* background only: taken_seq + 1 when the spare is planned */
+    int32_t origin;                   /* tick only: where the move played started, counts */
+} msic_axis_t;
+
+/* An axis at rest at position 0 with nothing to play (a zeroed axis is the same). */
+static inline void msic_axis_init(msic_axis_t *ax)
+{
+    memset(ax, 0, sizeof *ax);
+}
+
+/* Plan into the spare after msic_plan() (with a schedule: msic_plan_spare_at()); the plan's code,
+ * or MSIC_ERR_BUSY (a commit not taken up yet: nothing changed). */
+static inline int msic_plan_spare_(msic_axis_t *ax, int32_t d, uint32_t point)
+{
+    const uint32_t t = ax->taken_seq;
+    int rc;
+    if (ax->commit_seq != t) {
+        return MSIC_ERR_BUSY;
+    }
+    rc = msic_plan_at(&ax->buf[(t + 1u) & 1u], d, point);
+    ax->ready = rc == MSIC_PLAN_OK ? t + 1u : t;
+    return rc;
+}
+
+static inline int msic_plan_spare(msic_axis_t *ax, int32_t d)
+{
+    return msic_plan_spare_(ax, d, (uint32_t)MSIC_SCHED_DEFAULT);
+}
+
+static inline int msic_plan_spare_at(msic_axis_t *ax, int32_t d, uint32_t point)
+{
+    return msic_plan_spare_(ax, d, point);
+}
+
+/* Hand the planned spare to the tick: MSIC_PLAN_OK (it plays once the current move has ended),
+ * MSIC_ERR_BUSY (the last commit not taken up yet) or MSIC_ERR_NO_PLAN. */
+static inline int msic_commit(msic_axis_t *ax)
+{
+    const uint32_t t = ax->taken_seq;
+    if (ax->commit_seq != t) {
+        return MSIC_ERR_BUSY;
+    }
+    if (ax->ready != t + 1u) {
+        return MSIC_ERR_NO_PLAN;
+    }
+    MSIC_BARRIER();                   /* the spare's stores before the word that hands it over */
+    ax->commit_seq = t + 1u;
+    return MSIC_PLAN_OK;
+}
+
+/* The tick: take a committed move up if the one playing has ended (or is invalid), then write
+ * its next setpoint, absolute: 1; 0 at rest (nothing written); -MSIC_ERR_INVALID (nothing written). */
+static inline int msic_tick(msic_axis_t *ax, msic_move_sp_t *sp)
+{
+    const uint32_t c = ax->commit_seq;  /* read once */
+    uint32_t t = ax->taken_seq, sum;
+    int rc;
+    if (c != t) {
+        const msic_move_t *mv = &ax->buf[t & 1u];
+        const int st = msic_move_state_(mv, &sum);
+        if (st <= 0) {
+            if (st == 0) {
+                ax->origin = (int32_t)((uint32_t)ax->origin + (uint32_t)mv->distance);
+            }
+            t = c;
+            ax->taken_seq = t;
+        }
+    }
+    rc = msic_move_next(&ax->buf[t & 1u], sp);
+    if (rc > 0) {
+        sp->pos = (int32_t)((uint32_t)sp->pos + (uint32_t)ax->origin);
+    }
+    return rc;
+}
 #ifdef __cplusplus
 }
 #endif
