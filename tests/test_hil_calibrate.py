@@ -340,3 +340,39 @@ def test_a_lagging_drive_is_fitted_on_its_position_actual(history, ff, tmp_path,
     assert j["reduction"]["eta_fit_rms"] >= 0.85 and j["reduction"]["theta_fit_rms"] >= 0.85
     if ff:
         assert j["reduction"]["theta_fit_rms"] >= 0.985
+
+
+def test_a_session_in_virtual_time_is_the_same_on_a_slow_host(tmp_path, monkeypatch):
+    """The planner's work between the record and the cancelling move (the modal state
+    observed, the move planned ahead of the stream) took host time while the stream ran
+    on in virtual time: the state was observed at tick 13172 on an idle host and 13943 on
+    a loaded one, and every figure after moved with it.  Here the sensors' gains and the
+    observer are made 0.4 s slower each (hundreds of virtual ticks): the session must not
+    notice."""
+    import time
+
+    import msic.plant.modal_observer as mo
+
+    def run(name: str) -> dict:
+        res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "-o",
+                                        str(tmp_path / f"{name}.h"), "--json"])
+        assert res.exit_code == 0, res.output
+        return json.loads(res.stdout)
+
+    fast = run("fast")
+
+    def slowed(real):
+        def slow(*args, **kwargs):
+            time.sleep(0.4)
+            return real(*args, **kwargs)
+        return slow
+
+    for name in ("observe_state", "sensor_gains"):
+        monkeypatch.setattr(mo, name, slowed(getattr(mo, name)))
+    slow_run = run("slow")
+    for key in ("reduction", "residual_after", "rest_before_shaped"):
+        assert slow_run[key] == fast[key], key
+    assert slow_run["design"]["state_observed_at_tick"] == \
+        fast["design"]["state_observed_at_tick"]
+    assert slow_run["stream"]["ticks_total"] == fast["stream"]["ticks_total"]
+    assert (tmp_path / "slow.h").read_text() == (tmp_path / "fast.h").read_text()

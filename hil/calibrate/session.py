@@ -264,6 +264,10 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
         br.add(start_s, here + shaped.position_counts - shaped.position_counts[0])
         K_s = shaped.ticks_total
         result.windows["after"] = (start_s + K_s + 1, start_s + K_s + win)
+        hold = getattr(br, "hold_after", None)
+        if hold is not None:            # both moves planned: on to the last window's end
+            # (and a log's latency past it: its samples there come after)
+            hold(start_s + K_s + win + int(np.ceil(getattr(src, "lag_s", 0.0) * rate)) + 1)
         for name, (a, b) in result.windows.items():
             ts, y = src.window(a, b)
             result.traces[name] = (ts - a / rate, y)
@@ -309,15 +313,43 @@ class _SessionBridge(SegmentBridge):
     of the design (``--fmin`` above the swing) left 35 % or 60 % of the swing by the host's
     load; and the worker has the CPU (a 5 s design took 200 s beside a stream cycling)."""
 
+    gate: int | None = None
+    """In virtual time the stream sends no tick past this one while the planner works (then
+    :meth:`hold_after` moves it on, or the planner ends): the planner's work between the
+    record and the cancelling move (the design, the state observed, the move planned ahead
+    of the stream) then starts from the same stream tick whatever the host's speed (before
+    it, a loaded host saw the state at tick 13943 where an idle one saw 13172, and the
+    figures moved with it), and the session ends on the same tick."""
+
+    def hold_after(self, tick: int) -> None:
+        """Move :attr:`gate` on to ``tick`` (the planner's next point of work)."""
+        self.gate = tick
+
+    def _gated(self) -> bool:
+        assert self.stream_cycle0 is not None
+        return self.gate is not None and self.n - self.stream_cycle0 > self.gate
+
+    def _held(self) -> bool:
+        return not self.interrupt.is_set() and self.planner_error is None
+
+    def _idle(self) -> bool:
+        # in virtual time the stream runs on to the gate once the planner is done
+        return super()._idle() and not (self.wall_period == 0 and self.gate is not None
+                                        and self.n - (self.stream_cycle0 or 0) <= self.gate)
+
     def cycle(self, controlword: int, target: int, ff: float | None = None) -> None:
+        virtual = self.wall_period == 0
+        if virtual and self.stream_cycle0 is not None and self._gated():
+            self.wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
+            while self._gated() and self._held() and not self.stopped:
+                time.sleep(DESIGN_POLL_S)
         super().cycle(controlword, target, ff)
-        if self.wall_period == 0:
+        if virtual:
             if self.stream_cycle0 is None:
                 self.wait_feedback(self.n - 1, self.opt.feedback_timeout_s)
-            else:
-                while self.designing and not self.interrupt.is_set() \
-                        and self.planner_error is None:
-                    time.sleep(DESIGN_POLL_S)
+                return
+            while self.designing and self._held():
+                time.sleep(DESIGN_POLL_S)
 
 
 def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = None,
@@ -373,6 +405,7 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
         br = _SessionBridge(bus, first,
                             calibrate_planner(o, result, first, pool, progress, source), opts,
                             od=od, **kwargs)
+        br.gate = first.ticks_total + int(round(o.record_s * o.rate)) + 1
         # the stream thread takes the interpreter back within 1 ms of the planner's work
         interval = sys.getswitchinterval()
         sys.setswitchinterval(min(interval, 0.001))

@@ -65,9 +65,10 @@ class BusSource:
         return ticks / self.rate, y
 
     def latest_tick(self) -> int:
-        """The last stream tick whose samples are in."""
+        """The last stream tick whose samples are in (those of tick t are in once the
+        feedback of tick t + 1 is: its TPDO1 follows t's sensor TPDOs on the bus)."""
         br = self.br
-        return int(min(br.fb.last_cycle - (br.stream_cycle0 or 0), br.tick))
+        return int(min(br.fb.last_cycle - (br.stream_cycle0 or 0) - 1, br.tick))
 
     def free_record(self, K: int, n_rec: int) -> FreeRecord:
         """Ticks K+1..K+n_rec (the free response) and 1..K+n_rec (the span, lost ones left
