@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from msic_hil.master.bridge import BridgeOptions
+from msic_hil.master.commission.options import BridgeOptions
 from msic_hil.run.testing import move_table, run_embedded
 
 TARGET_P99_S = 0.5e-3

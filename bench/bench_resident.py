@@ -19,8 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from msic_hil.master.bridge import BridgeOptions
-from msic_hil.master.table import load_table
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.commission.table import load_table
 from msic_hil.protocol.faultbus import Fault
 from msic_hil.run.testing import run_embedded
 

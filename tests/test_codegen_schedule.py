@@ -25,7 +25,7 @@ from msic_codegen.planner.stages import plan_counts, play_counts
 from msic_codegen.spec.table import replace_table
 from msic_codegen.spec.table_spec import PlantModes
 from msic_codegen.verify.planner_check import planner_checks
-from msic_codegen.verify.validate import ValidationReport
+from msic_codegen.verify.report import ValidationReport
 
 ARGS = ("--rate", "1000", "--units", "counts", "--distance-range", "0.005,1.5",
         "--robust", "zvd", "--schedule", "0.1,0.4,10")

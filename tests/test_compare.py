@@ -17,7 +17,8 @@ from msic.errors import MsicError
 from msic.grid.playback import sampled_profile
 from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import modal_model
-from msic.studies.compare import CompareSpec, compare
+from msic.studies.comparators import CompareSpec
+from msic.studies.compare import compare
 
 W3 = NOMINAL_FREQS
 RATE = 1000.0

@@ -16,8 +16,8 @@ from msic.grid.playback import sampled_profile
 from msic.plant.crane import CraneParams
 from msic.plant.slosh_model import modal_model
 from msic.plant.wall import wall_residual
-from msic.studies.comparators import FIRMWARE_ROWS, firmware_frequency
-from msic.studies.compare import CompareSpec, beats_firmware, compare
+from msic.studies.comparators import FIRMWARE_ROWS, CompareSpec, firmware_frequency
+from msic.studies.compare import beats_firmware, compare
 
 NAMES = tuple(FIRMWARE_SHAPERS)
 HUMPS = {"ei": 1, "2hump_ei": 2, "3hump_ei": 3}

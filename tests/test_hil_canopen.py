@@ -21,7 +21,7 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from msic_hil.drive.axis import DriveConfig
 from msic_hil.drive.node import CanopenDrive
-from msic_hil.master.table import load_table
+from msic_hil.master.commission.table import load_table
 from msic_hil.protocol import od as O
 from msic_hil.run.testing import canopen_master, default_plant
 from msic_hil.sim.residual import predict_residual

@@ -82,7 +82,7 @@ def test_every_object_a_bridge_run_touches_is_in_the_eds() -> None:
     """Read off the bus: the index of every SDO request and every mapped entry written."""
     import can
 
-    from msic_hil.master.bridge import BridgeOptions
+    from msic_hil.master.commission.options import BridgeOptions
     from msic_hil.run.testing import fast, move_table, run_embedded
 
     class Frames(can.Listener):

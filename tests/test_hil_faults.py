@@ -14,7 +14,8 @@ import can
 import numpy as np
 import pytest
 
-from msic_hil.master.bridge import Bridge, BridgeOptions
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.stream.bridge import Bridge
 from msic_hil.protocol import od as O
 from msic_hil.protocol.cia402 import State
 from msic_hil.run.testing import fast, move_table, plain_eds, run_embedded
@@ -132,7 +133,7 @@ def test_a_drive_that_never_boots_is_named_after_a_bounded_time(short: object) -
 def test_a_table_beyond_the_drives_own_limits_is_refused_before_it_moves() -> None:
     fast_move = move_table(0.3)
     counts = fast_move.position_counts * 2                 # twice the acceleration
-    from msic_hil.master.table import StreamTable
+    from msic_hil.master.commission.table import StreamTable
 
     tab = StreamTable(fast_move.rate, fast_move.counts_per_m, counts)
     s = run_embedded(tab, options=fast()).summary

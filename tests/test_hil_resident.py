@@ -204,8 +204,8 @@ def test_bridge_resident_mode_under_faults_ends_exact_where_csp_does_not(planner
     stream: RPDO1 and SYNC delayed, 10 % of the monitoring TPDOs dropped, host stalls."""
     import time
 
-    from msic_hil.master.bridge import BridgeOptions
-    from msic_hil.master.table import load_table
+    from msic_hil.master.commission.options import BridgeOptions
+    from msic_hil.master.commission.table import load_table
     from msic_hil.protocol.faultbus import Fault
     from msic_hil.run.testing import run_embedded
 

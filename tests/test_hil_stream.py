@@ -17,8 +17,9 @@ import pytest
 
 from msic_hil.drive.axis import DriveConfig
 from msic_hil.drive.embedded import EmbeddedDrive
-from msic_hil.master.bridge import Bridge, BridgeOptions
-from msic_hil.master.table import load_table
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.commission.table import load_table
+from msic_hil.master.stream.bridge import Bridge
 from msic_hil.protocol import cia402
 from msic_hil.protocol.cia402 import State
 from msic_hil.protocol.faultbus import Fault
@@ -317,7 +318,7 @@ def test_kernel_sync_in_process_and_a_stalled_master(monkeypatch: pytest.MonkeyP
     are skipped, never applied a cycle late, and the drive keeps the velocity for them
     (exact in the cruise, where the stall is put; elsewhere the return to the table would
     be a step beyond a_max, and the drive faults)."""
-    from msic_hil.master import cyclic
+    from msic_hil.master.stream import cyclic
 
     tab = move_table(0.8, rate=50.0)
     acc = np.abs(np.diff(tab.position_counts, 2))

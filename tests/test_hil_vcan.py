@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from msic_hil.master.table import load_table
+from msic_hil.master.commission.table import load_table
 from msic_hil.run.testing import write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")

@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from msic_hil.drive.axis import Axis, DriveConfig
-from msic_hil.master.bridge import Bridge, BridgeOptions
-from msic_hil.master.report import Summary, summary_text
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.stream.bridge import Bridge
+from msic_hil.master.summary.report import Summary, summary_text
 from msic_hil.protocol.cia402 import State
 from msic_hil.run.testing import fast, move_table, run_embedded
 
@@ -39,7 +40,7 @@ and 0x2014 still reading what a sound drive's do."""
 
 SIGNAL_AT_TICK = """
 import os, signal
-import msic_hil.master.bridge as _bridge
+import msic_hil.master.stream.bridge as _bridge
 _stream = _bridge.Bridge.stream
 def _stream_and_signal(self):
     user = self.on_cycle
@@ -293,7 +294,7 @@ def test_ctrl_c_during_a_resident_move_reports_the_tick_the_drive_reached(
         tmp_path: Path) -> None:
     """Ctrl-C after 1.19 m of a resident move reported `stopped_at_tick: -1`."""
     from msic_codegen.cli.main import main as codegen
-    from msic_hil.master.table import load_table
+    from msic_hil.master.commission.table import load_table
 
     path = tmp_path / "p.h"
     with pytest.raises(SystemExit) as done:

@@ -24,7 +24,8 @@ from msic.grid.optimal import (
 from msic.grid.optimal_lp import build_lp, solve_lp
 from msic.grid.optimal_search import TickSearch
 from msic.grid.playback import sampled_profile
-from msic.studies.compare import CompareSpec, spec_band
+from msic.studies.comparators import CompareSpec
+from msic.studies.compare import spec_band
 
 W3 = np.asarray(NOMINAL_FREQS)
 

@@ -18,7 +18,7 @@ from msic.plant.slosh_model import modal_model
 from msic.plant.spec import PlantSpec
 from msic_codegen.header.reader import header_text, read_header
 from msic_codegen.spec.table_spec import PLANT_SLOSH_MODES, PlantModes
-from msic_hil.master.table import TablePlant, load_table, table_plant
+from msic_hil.master.commission.table import TablePlant, load_table, table_plant
 from msic_hil.run.stream import stream_plant
 from msic_hil.sim.plant_config import PlantConfig, config_from_options
 from msic_hil.sim.residual import predict_residual

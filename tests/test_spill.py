@@ -16,7 +16,8 @@ from msic.grid.optimal_spill import spill_ok
 from msic.grid.playback import sampled_profile
 from msic.plant.crane import CraneParams
 from msic.plant.simulate import simulate
-from msic.studies.compare import CompareSpec, compare
+from msic.studies.comparators import CompareSpec
+from msic.studies.compare import compare
 
 N_MODES = 3
 

@@ -23,8 +23,8 @@ import pytest
 from click.testing import CliRunner
 
 from msic_hil.cli import hil as cli
-from msic_hil.master.stopping import Interrupt
-from msic_hil.master.table import StreamTable
+from msic_hil.master.commission.table import StreamTable
+from msic_hil.master.stream.stops import Interrupt
 from msic_hil.protocol.busopen import BusChoice
 from msic_hil.run.testing import move_table
 

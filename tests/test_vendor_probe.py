@@ -25,9 +25,9 @@ from click.testing import CliRunner
 from msic.errors import BusError, InputError, TableError
 from msic_hil.cli.hil import main as hil_main
 from msic_hil.cli.probe import probe_cmd
-from msic_hil.master.facts import Units
-from msic_hil.master.table import load_table, table_from_ticks
-from msic_hil.master.verdict import check_table_against_drive, judge_table, table_peaks
+from msic_hil.master.commission.facts import Units
+from msic_hil.master.commission.table import load_table, table_from_ticks
+from msic_hil.master.commission.verdict import check_table_against_drive, judge_table, table_peaks
 from msic_hil.protocol import busopen
 from msic_hil.protocol.busopen import BusChoice
 from msic_hil.protocol.od import load_od

@@ -28,11 +28,12 @@ from canopen.objectdictionary import UNSIGNED32, ODVariable
 from click.testing import CliRunner
 
 from msic_hil.cli import hil as cli
-from msic_hil.master.bridge import Bridge, BridgeOptions
-from msic_hil.master.report import Summary, summary_text
-from msic_hil.master.stopping import Interrupt
-from msic_hil.master.table import StreamTable, load_table
-from msic_hil.master.verdict import table_peaks
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.commission.table import StreamTable, load_table
+from msic_hil.master.commission.verdict import table_peaks
+from msic_hil.master.stream.bridge import Bridge
+from msic_hil.master.stream.stops import Interrupt
+from msic_hil.master.summary.report import Summary, summary_text
 from msic_hil.protocol import od as O
 from msic_hil.protocol.busopen import BusChoice
 from msic_hil.run.testing import fast, move_table

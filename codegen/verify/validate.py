@@ -45,9 +45,9 @@ from msic.types import FloatArray
 from msic_codegen.spec.bounds import jerk_limit, residual_limit, table_jerk
 from msic_codegen.spec.choices import quantize_mode
 from msic_codegen.spec.table import DriveTable, build_table
-from msic_codegen.verify.report import Check, ValidationReport
+from msic_codegen.verify.report import ValidationReport
 
-__all__ = ["Check", "ValidationReport", "check_band", "validate_table"]
+__all__ = ["check_band", "validate_table"]
 
 
 def _residual(profile: Profile, w: FloatArray, z: FloatArray, v: float) -> FloatArray:

@@ -1,6 +1,6 @@
 """``msic-hil calibrate``: from an unknown load to a still one, through the drive, in one stream.
 
-One CSP stream (:class:`~msic_hil.master.segments.SegmentBridge`, the load's clock never
+One CSP stream (:class:`~msic_hil.master.stream.segments.SegmentBridge`, the load's clock never
 stops), planned while it runs:
 
 1. **excite**: the excitation move (:data:`msic.studies.excitation.EXCITATIONS`,
@@ -45,9 +45,14 @@ from msic_hil.calibrate.result import CalibrateOptions, Calibration
 from msic_hil.calibrate.signals import signal_objects
 from msic_hil.calibrate.sources import BusSource
 from msic_hil.calibrate.worker import DesignWorker, WorkerAborted
-from msic_hil.master.cyclic import StreamStopped
-from msic_hil.master.segments import SegmentBridge, SegmentLate
-from msic_hil.master.table import StreamTable, load_table, table_from_profile, table_from_ticks
+from msic_hil.master.commission.table import (
+    StreamTable,
+    load_table,
+    table_from_profile,
+    table_from_ticks,
+)
+from msic_hil.master.stream.segments import SegmentBridge, SegmentLate
+from msic_hil.master.stream.stops import StreamStopped
 from msic_hil.sim.residual import axis_profile
 
 if TYPE_CHECKING:
@@ -171,7 +176,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
     Returns
     -------
     callable
-        ``planner(bridge)`` for :class:`~msic_hil.master.segments.SegmentBridge`.
+        ``planner(bridge)`` for :class:`~msic_hil.master.stream.segments.SegmentBridge`.
     """
     say = progress or (lambda _: None)
     if source is None:
@@ -372,7 +377,8 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
     source : callable, optional
         As :func:`calibrate_planner` (an external log: ``CsvSource``).
     **kwargs
-        Passed to :class:`~msic_hil.master.segments.SegmentBridge` (logger, interrupt, sync_bus).
+        Passed to :class:`~msic_hil.master.stream.segments.SegmentBridge` (logger,
+        interrupt, sync_bus).
 
     Returns
     -------

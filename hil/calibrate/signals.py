@@ -1,7 +1,8 @@
 """What ``msic-hil calibrate`` records: the crane's sensor objects, or any object named by index.
 
-TPDO2 carries the first signal, TPDO3 the second (:class:`msic_hil.master.link.LinkOptions`
-``sensor_objects``); each is decoded by its EDS data type.
+TPDO2 carries the first signal, TPDO3 the second
+(:class:`msic_hil.master.commission.link.LinkOptions` ``sensor_objects``); each is decoded
+by its EDS data type.
 """
 
 from __future__ import annotations

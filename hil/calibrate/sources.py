@@ -21,7 +21,7 @@ import numpy as np
 
 from msic.errors import InputError
 from msic_hil.calibrate.csv_tail import CsvTail
-from msic_hil.master.cyclic import StreamStopped
+from msic_hil.master.stream.stops import StreamStopped
 
 __all__ = ["BusSource", "CsvSource", "FreeRecord"]
 

@@ -31,8 +31,8 @@ from msic_hil.cli.exits import (
 from msic_hil.drive.axis import DriveConfig
 from msic_hil.drive.sensor_log import open_sensor_log, sensor_log_options
 from msic_hil.drive.sensors import noise_pair
-from msic_hil.master.options import BridgeOptions
-from msic_hil.master.stops import Interrupt, StopReason, describe_signal
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.stream.stops import Interrupt, StopReason, describe_signal
 from msic_hil.protocol import od as O
 from msic_hil.protocol.busopen import DEFAULT_BITRATE, choose_bus
 from msic_hil.run.calibrate import CalibrateSpec, run_calibration

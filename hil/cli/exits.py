@@ -18,8 +18,8 @@ from typing import Any, NoReturn
 import click
 
 from msic.errors import MsicError
-from msic_hil.master.report import Summary
-from msic_hil.master.stops import StopReason, describe_signal, signal_exit_code
+from msic_hil.master.stream.stops import StopReason, describe_signal, signal_exit_code
+from msic_hil.master.summary.report import Summary
 
 __all__ = ["EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STOPPED", "EXIT_STOP_FAILED", "EXIT_USAGE",
            "bus_failed", "error_fields", "exit_code", "fail", "interrupted_before_motion",

@@ -2,7 +2,7 @@
 
 Signals: from the first line of this module on, SIGINT, SIGTERM and SIGHUP before the
 bus is open end the process at once and quietly (nothing moves yet: exit 128 + the
-signal); while streaming they run the stop sequence (:mod:`msic_hil.master.stopping`).
+signal); while streaming they run the stop sequence (:mod:`msic_hil.master.stream.stopping`).
 """
 
 from __future__ import annotations
@@ -54,9 +54,9 @@ from msic_hil.cli.exits import (  # noqa: E402
 )
 from msic_hil.cli.probe import probe_cmd, scale_options  # noqa: E402
 from msic_hil.drive.axis import DriveConfig  # noqa: E402
-from msic_hil.master.options import STREAM_MODES, SYNC_SOURCES  # noqa: E402
-from msic_hil.master.report import Summary, summary_text  # noqa: E402
-from msic_hil.master.stops import Interrupt  # noqa: E402
+from msic_hil.master.commission.options import STREAM_MODES, SYNC_SOURCES  # noqa: E402
+from msic_hil.master.stream.stops import Interrupt  # noqa: E402
+from msic_hil.master.summary.report import Summary, summary_text  # noqa: E402
 from msic_hil.protocol import od as O  # noqa: E402
 from msic_hil.protocol.busopen import DEFAULT_BITRATE, choose_bus  # noqa: E402
 from msic_hil.run.session import (  # noqa: E402
@@ -199,7 +199,7 @@ def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: 
         if summary.refused:
             fail(_refusal(result, table, eds), EXIT_USAGE, summary.to_json() if as_json else None)
         if plot_path:
-            from msic_hil.master.plot import plot_run
+            from msic_hil.master.summary.plot import plot_run
 
             plot_run(result.bridge, plot_path)
         _report(summary, as_json)

@@ -75,9 +75,9 @@ def probe_cmd(table: str | None, interface: str | None, channel: str | None,
     """
     import can
 
-    from msic_hil.master.facts import facts_json
-    from msic_hil.master.table import load_table
-    from msic_hil.master.verdict import check_table_against_drive, judge_table
+    from msic_hil.master.commission.facts import facts_json
+    from msic_hil.master.commission.table import load_table
+    from msic_hil.master.commission.verdict import check_table_against_drive, judge_table
     from msic_hil.protocol.busopen import choose_bus
     from msic_hil.protocol.conet import library_log
     from msic_hil.protocol.od import load_od

@@ -14,9 +14,9 @@ from typing import Any
 
 from msic_hil.calibrate.result import CalibrateOptions
 from msic_hil.drive.axis import DriveConfig
-from msic_hil.master.options import BridgeOptions
-from msic_hil.master.report import Summary
-from msic_hil.master.stops import Interrupt
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.stream.stops import Interrupt
+from msic_hil.master.summary.report import Summary
 from msic_hil.protocol.busopen import BusChoice
 from msic_hil.run.session import on_bus
 

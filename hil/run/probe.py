@@ -2,8 +2,8 @@
 
 :func:`probe_drive` resets the drive's communication (NMT addressed to its node, never to
 the bus), waits for its boot-up (or an SDO answer from a drive that ignores the reset) and
-reads :class:`~msic_hil.master.facts.DriveFacts`; a table is judged on them by
-:mod:`msic_hil.master.verdict`.
+reads :class:`~msic_hil.master.commission.facts.DriveFacts`; a table is judged on them by
+:mod:`msic_hil.master.commission.verdict`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from msic.errors import BusError
-from msic_hil.master.facts import DriveFacts, read_facts
+from msic_hil.master.commission.facts import DriveFacts, read_facts
 
 __all__ = ["probe_bus", "probe_drive", "probe_network"]
 
@@ -76,7 +76,7 @@ def probe_drive(node: Any, boot_timeout_s: float = 5.0) -> tuple[DriveFacts, str
     BusError
         No boot-up, heartbeat or SDO answer.
     SdoFailure
-        A mandatory object aborted (:func:`~msic_hil.master.facts.read_facts`).
+        A mandatory object aborted (:func:`~msic_hil.master.commission.facts.read_facts`).
     """
     from canopen.sdo import SdoAbortedError, SdoCommunicationError
 

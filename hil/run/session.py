@@ -1,7 +1,7 @@
 """One session runner for ``msic-hil stream`` and ``msic-hil calibrate``.
 
 What both commands do around their run: take the stop signals (SIGINT, SIGTERM, SIGHUP
-only set an :class:`~msic_hil.master.stops.Interrupt`, the master stops at a clean point)
+only set an :class:`~msic_hil.master.stream.stops.Interrupt`, the master stops at a clean point)
 and collect the CAN libraries' log lines (:func:`signals_and_library_log`); open the bus
 the choice names, or the virtual drive in this process, and shut it down on every path
 (:func:`on_bus`); keep a frame log, close it on every path and, when it failed, cut a text
@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 
 import can
 
-from msic_hil.master.stops import Interrupt, stop_signals
+from msic_hil.master.stream.stops import Interrupt, stop_signals
 from msic_hil.protocol.conet import library_log
 
 __all__ = ["TEXT_LOGS", "BusFailed", "FrameLog", "LogNotOpened", "close_log", "on_bus",

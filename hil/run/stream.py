@@ -17,10 +17,10 @@ from typing import Any
 from msic.errors import BusError, InputError, check_choice
 from msic.io.atomic import check_output_path
 from msic_hil.drive.axis import DriveConfig
-from msic_hil.master.options import STREAM_MODES, BridgeOptions
-from msic_hil.master.report import Summary
-from msic_hil.master.stops import Interrupt
-from msic_hil.master.table import StreamTable, TablePlant, load_table
+from msic_hil.master.commission.options import STREAM_MODES, BridgeOptions
+from msic_hil.master.commission.table import StreamTable, TablePlant, load_table
+from msic_hil.master.stream.stops import Interrupt
+from msic_hil.master.summary.report import Summary
 from msic_hil.protocol import od as O
 from msic_hil.protocol.busload import cycle_load
 from msic_hil.protocol.busopen import DEFAULT_BITRATE, BusChoice
@@ -63,7 +63,7 @@ class StreamSpec:
     plant_info: dict[str, Any] | None = None
     """Which crane ``plant`` is (:func:`stream_plant`): the summary's ``plant``."""
     mode: str = "csp"
-    """``--mode``: a key of :data:`~msic_hil.master.options.STREAM_MODES`."""
+    """``--mode``: a key of :data:`~msic_hil.master.commission.options.STREAM_MODES`."""
 
 
 @dataclass(frozen=True)
@@ -122,8 +122,8 @@ def stream_spec(p: dict[str, Any],
                          "(the resident move runs in the msic drive's own mode)")
     if plays_image:
         from msic_codegen.header.reader import header_text, parse_header
-        from msic_hil.master.resident import resident_table
-        from msic_hil.master.table import table_plant
+        from msic_hil.master.commission.table import table_plant
+        from msic_hil.master.stream.resident import resident_table
 
         text = header_text(table)
         image = text.encode("utf-8")
@@ -135,7 +135,7 @@ def stream_spec(p: dict[str, Any],
     else:
         tab = load_table(table)
     od = O.load_od(node, p["eds"])
-    from msic_hil.master.link import eds_mode
+    from msic_hil.master.commission.link import eds_mode
 
     eds_mode(od, p["drive_mode"])            # a drive of neither mode: 0x6502 named first
     O.check_objects(od)
@@ -201,7 +201,8 @@ def stream_plant(given: PlantConfig, tab: StreamTable,
     (PlantConfig, dict)
         The plant's configuration and the summary's ``plant``: ``h_over_w``, ``l_over_h``
         (null for bare ``--freqs``) and ``source`` (``table``, ``options``, ``default``:
-        :data:`msic_hil.master.table.PLANT_SOURCES`; ``given``: ``--crane`` / ``--freqs``).
+        :data:`msic_hil.master.commission.table.PLANT_SOURCES`; ``given``: ``--crane`` /
+        ``--freqs``).
 
     Raises
     ------
@@ -266,7 +267,8 @@ def run_stream(spec: StreamSpec, choice: BusChoice, interrupt: Interrupt) -> Str
 
 
 def _bridge(bus: Any, spec: StreamSpec, logger: Any, **kwargs: Any) -> Any:
-    """The bridge of the stream's mode (:data:`~msic_hil.master.options.STREAM_MODES`)."""
+    """The bridge of the stream's mode
+    (:data:`~msic_hil.master.commission.options.STREAM_MODES`)."""
     mode = STREAM_MODES[spec.mode]
     what = (spec.image, spec.distance) if mode.image else (spec.table,)
     return mode.load()(bus, *what, spec.plant, spec.options, logger, **kwargs)

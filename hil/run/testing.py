@@ -18,8 +18,10 @@ from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_FREQS, NOMINAL_V_MAX
 from msic_hil.drive.axis import DriveConfig
 from msic_hil.drive.embedded import EmbeddedDrive
 from msic_hil.drive.node import CanopenDrive
-from msic_hil.master.bridge import Bridge, BridgeOptions, Summary
-from msic_hil.master.table import StreamTable, table_from_profile
+from msic_hil.master.commission.options import BridgeOptions
+from msic_hil.master.commission.table import StreamTable, table_from_profile
+from msic_hil.master.stream.bridge import Bridge
+from msic_hil.master.summary.report import Summary
 from msic_hil.protocol.faultbus import Fault, FaultBus
 from msic_hil.protocol.od import load_od
 from msic_hil.sim.plant_config import PlantConfig
@@ -165,7 +167,7 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
         [time.monotonic; a resident move needs a clock that advances].
     image, distance : bytes, int, optional
         A header with a planner: a resident move of ``distance`` counts instead of the
-        CSP stream of ``table`` (:class:`msic_hil.master.resident.ResidentBridge`).
+        CSP stream of ``table`` (:class:`msic_hil.master.stream.resident.ResidentBridge`).
 
     Returns
     -------
@@ -198,7 +200,7 @@ def run_embedded(table: StreamTable, *, downlink: Sequence[Fault] = (),
         if image is None:
             bridge = Bridge(down, table, pl, opts, logger, tick, sync_bus=sync_bus, od=od)
         else:
-            from msic_hil.master.resident import ResidentBridge
+            from msic_hil.master.stream.resident import ResidentBridge
 
             bridge = ResidentBridge(down, image, distance, pl, opts, logger, tick,
                                     sync_bus=sync_bus, od=od)

@@ -26,7 +26,8 @@ from msic.studies.comparators import COMPARATORS, FIGURE10_ROWS, ROW_NAMES
 from msic.studies.options import float_list, move_options, plant_from_options, plant_options
 
 if TYPE_CHECKING:
-    from msic.studies.compare import CompareRow, CompareSpec, Comparison
+    from msic.studies.comparators import CompareSpec
+    from msic.studies.compare import CompareRow, Comparison
 
 __all__ = ["build_spec", "compare_cmd", "format_table", "plot_comparison", "shortest_at_rate",
            "wall_lines"]
@@ -79,7 +80,7 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
     MsicError
         An option that does not parse or is out of range.
     """
-    from msic.studies.compare import CompareSpec
+    from msic.studies.comparators import CompareSpec
 
     model = None
     if simulate or freqs is None:

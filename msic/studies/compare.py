@@ -71,8 +71,8 @@ from msic.studies.comparators import COMPARATORS, FIRMWARE_ROWS, SWITCH_TOL, Bui
 from msic.studies.comparators import spec_band as spec_band
 from msic.types import FloatArray
 
-__all__ = ["CompareRow", "CompareSpec", "Comparison", "beats_firmware", "compact", "compare",
-           "measure", "spec_band", "switching"]
+__all__ = ["CompareRow", "Comparison", "beats_firmware", "compact", "compare", "measure",
+           "spec_band", "switching"]
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ The calibration (:mod:`msic_hil.calibrate.session`) must move the drive, measure
 and move again without the load's clock stopping: a real crane keeps swinging
 while the master identifies it, and the virtual drive's crane advances one
 period per SYNC.  So the whole session is one CSP stream, cycle by cycle as the
-:class:`~msic_hil.master.bridge.Bridge` does it, whose targets come from segments that a
+:class:`~msic_hil.master.stream.bridge.Bridge` does it, whose targets come from segments that a
 planner thread adds while it runs: a segment starts at a cycle the planner
 names (relative to the stream's first cycle) and, between segments, the last
 target is held.  Every target sent is kept by cycle, so the axis' history (what
@@ -26,9 +26,9 @@ from typing import Any
 import can
 import numpy as np
 
-from msic_hil.master.bridge import Bridge
-from msic_hil.master.stops import StreamStopped
-from msic_hil.master.table import StreamTable
+from msic_hil.master.commission.table import StreamTable
+from msic_hil.master.stream.bridge import Bridge
+from msic_hil.master.stream.stops import StreamStopped
 
 __all__ = ["IDLE_S", "SegmentBridge", "SegmentLate"]
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from msic_hil.master.stops import StopReason
+from msic_hil.master.stream.stops import StopReason
 
 __all__ = ["Summary", "summary_text"]
 

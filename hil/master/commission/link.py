@@ -2,7 +2,7 @@
 
 Everything here is canopen's own client code (``RemoteNode``: SDO client,
 NMT master, PDO maps saved by SDO, EMCY consumer, heartbeat consumer) run on a
-:class:`~msic_hil.protocol.conet.BusNetwork`; the bridge (:mod:`msic_hil.master.bridge`) only
+:class:`~msic_hil.protocol.conet.BusNetwork`; the bridge (:mod:`msic_hil.master.stream.bridge`) only
 adds the
 cyclic part: one RPDO per SYNC, and the TPDOs read back.
 
@@ -41,10 +41,10 @@ from canopen.objectdictionary import ObjectDictionary
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from msic.errors import BusError, InputError, MsicError, TableError
-from msic_hil.master.facts import mode_names, read_facts
-from msic_hil.master.pdo_setup import MANUFACTURER, Plan, check_mappings, configure_pdo
-from msic_hil.master.table import StreamTable
-from msic_hil.master.verdict import PROBE_MODES, check_table_against_drive, judge_table
+from msic_hil.master.commission.facts import mode_names, read_facts
+from msic_hil.master.commission.pdo_setup import MANUFACTURER, Plan, check_mappings, configure_pdo
+from msic_hil.master.commission.table import StreamTable
+from msic_hil.master.commission.verdict import PROBE_MODES, check_table_against_drive, judge_table
 from msic_hil.protocol import od as O
 from msic_hil.protocol.conet import BusNetwork
 from msic_hil.protocol.sdo_abort import ABORT_TIMEOUT, LinkError, SdoFailure, abort_code
@@ -54,7 +54,7 @@ __all__ = ["DRIVE_MODES", "IP_DATA", "IP_SUBMODE", "Cobs", "DriveLink", "LinkErr
 
 DRIVE_MODES = {"csp": 8, "ip": 7}
 """CiA 402 modes of operation (0x6060) the bridge streams in; 0x6502 bits in
-:data:`msic_hil.master.verdict.PROBE_MODES`."""
+:data:`msic_hil.master.commission.verdict.PROBE_MODES`."""
 IP_DATA = (0x60C1, 1)
 """IP's target: the interpolation data record's first entry (INTEGER32 position)."""
 IP_SUBMODE = 0x60C0
@@ -226,10 +226,10 @@ class DriveLink:
                     feed: float | None = None) -> None:
         """Read the drive's units and limits (0x608F-0x6093, 0x607D, 0x607F, 0x60C5,
         0x60C6, 0x6065, 0x607E; 0x2010 / 0x2011 on the msic drive) and refuse, before it
-        moves, a table it cannot run (:mod:`msic_hil.master.verdict`), and choose the mode
-        from the drive's 0x6502 (CSP, else IP; or the one forced), kept in ``mode``.  Run once
-        at start-up: the PDO scan and communication settings of ``msic-hil probe`` are
-        left out.
+        moves, a table it cannot run (:mod:`msic_hil.master.commission.verdict`), and choose
+        the mode from the drive's 0x6502 (CSP, else IP; or the one forced), kept in
+        ``mode``.  Run once at start-up: the PDO scan and communication settings of
+        ``msic-hil probe`` are left out.
 
         Parameters
         ----------
@@ -282,7 +282,7 @@ class DriveLink:
 
     def check_mappings(self) -> None:
         """Every mapping the bridge will write, against the EDS, before a frame is sent
-        (:func:`msic_hil.master.pdo_setup.check_mappings`)."""
+        (:func:`msic_hil.master.commission.pdo_setup.check_mappings`)."""
         check_mappings(self.od, self.opt.node, self._plan())
 
     def configure(self, rate: float, sync_period_s: float) -> None:

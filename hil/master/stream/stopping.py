@@ -20,7 +20,7 @@ SDO in pre-operational while the bridge keeps the SYNC going
 
 The signals that ask for a stop (SIGINT, SIGTERM, SIGHUP) only set an
 :class:`Interrupt` (:func:`stop_signals`): the bridge stops at a clean point (both live in
-:mod:`msic_hil.master.stops`, free of canopen, and are importable from here).
+:mod:`msic_hil.master.stream.stops`, free of canopen, and are importable from here).
 """
 
 from __future__ import annotations
@@ -34,25 +34,18 @@ import can
 import numpy as np
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from msic_hil.master.feedback import Feedback
-from msic_hil.master.link import DriveLink
-from msic_hil.master.stops import (
-    STOP_SIGNALS,
-    Interrupt,
+from msic_hil.master.commission.link import DriveLink
+from msic_hil.master.commission.table import StreamTable
+from msic_hil.master.stream.feedback import Feedback
+from msic_hil.master.stream.stops import (
     StreamStopped,
-    describe_signal,
-    signal_exit_code,
-    stop_signals,
 )
-from msic_hil.master.table import StreamTable
 from msic_hil.protocol import cia402
 from msic_hil.protocol import od as O
 from msic_hil.protocol.cia402 import State
 
-__all__ = ["STOP_MARGIN", "STOP_MARGIN_S", "STOP_SIGNALS", "Interrupt", "StopLimits",
-           "StopNotFinished", "Stopper", "confirm_rest_by_sdo", "describe_signal", "escalate",
-           "read_stop_limits", "read_velocity",
-           "signal_exit_code", "stop_signals", "stop_to_rest"]
+__all__ = ["STOP_MARGIN", "STOP_MARGIN_S", "StopLimits", "StopNotFinished", "Stopper",
+           "confirm_rest_by_sdo", "escalate", "read_stop_limits", "read_velocity", "stop_to_rest"]
 
 STOP_MARGIN = 1.25
 """A stop may take this much longer than its ramp (rounding, a drive's own ramp shape)."""

@@ -1,6 +1,6 @@
 """``msic-hil stream --mode resident``: the drive plays the move from its own loaded table.
 
-Set-up as the CSP bridge (:class:`msic_hil.master.bridge.Bridge`: boot, identity, PDOs, NMT
+Set-up as the CSP bridge (:class:`msic_hil.master.stream.bridge.Bridge`: boot, identity, PDOs, NMT
 start), then the table image by SDO (0x2101 its CRC-32, 0x2100 the header,
 segmented; :mod:`msic_hil.drive.resident`), the settle window (0x2105) and mode
 of operation -1.  The CiA 402 walk by RPDO as in CSP; then the target position
@@ -26,17 +26,16 @@ import can
 import numpy as np
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from msic_hil.master.bridge import Bridge
-from msic_hil.master.link import LinkError
-from msic_hil.master.options import STREAM_MODES
-from msic_hil.master.report import Summary
-from msic_hil.master.stops import StopReason, StreamStopped
-from msic_hil.master.table import StreamTable
+from msic_hil.master.commission.link import LinkError
+from msic_hil.master.commission.table import StreamTable
+from msic_hil.master.stream.bridge import Bridge
+from msic_hil.master.stream.stops import StopReason, StreamStopped
+from msic_hil.master.summary.report import Summary
 from msic_hil.protocol import cia402
 from msic_hil.protocol import od as O
 from msic_hil.protocol.cia402 import State
 
-__all__ = ["STREAM_MODES", "ResidentBridge", "resident_table"]
+__all__ = ["ResidentBridge", "resident_table"]
 
 def resident_table(image: bytes, distance: int | None = None,
                    name: str = "image") -> tuple[StreamTable, int]:

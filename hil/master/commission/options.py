@@ -1,7 +1,7 @@
 """The bridge's options and the choices the CLIs offer (SYNC source, stream mode).
 
 Plain data, free of canopen: a CLI builds its ``--help`` and its options from these
-without loading the CANopen stack (:mod:`msic_hil.master.bridge` uses them).
+without loading the CANopen stack (:mod:`msic_hil.master.stream.bridge` uses them).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ __all__ = ["BridgeOptions", "STREAM_MODES", "SYNC_SOURCES", "StreamMode"]
 SYNC_SOURCES = {"bridge": "the bridge sends SYNC after each RPDO at absolute deadlines",
                 "kernel": "a periodic task of the bus (SocketCAN: the kernel's broadcast "
                           "manager) sends SYNC; the bridge follows it"}
-"""Who sends SYNC (``--sync``): see :mod:`msic_hil.master.bridge`."""
+"""Who sends SYNC (``--sync``): see :mod:`msic_hil.master.stream.bridge`."""
 
 @dataclass(frozen=True)
 class StreamMode:
@@ -45,11 +45,11 @@ class StreamMode:
 
 STREAM_MODES = {
     "csp": StreamMode("cyclic synchronous position: the bridge sends every setpoint, one per "
-                      "SYNC", "msic_hil.master.bridge:Bridge"),
+                      "SYNC", "msic_hil.master.stream.bridge:Bridge"),
     "resident": StreamMode("the drive plays the move from its own loaded table (mode -1), on "
                            "its own tick; the bridge downloads the table, commands the "
-                           "distance and monitors", "msic_hil.master.resident:ResidentBridge",
-                           image=True),
+                           "distance and monitors",
+                           "msic_hil.master.stream.resident:ResidentBridge", image=True),
 }
 """``msic-hil stream --mode``."""
 

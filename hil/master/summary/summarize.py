@@ -6,12 +6,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from msic_hil.master.feedback import Feedback
-from msic_hil.master.link import DriveLink
-from msic_hil.master.report import Summary
-from msic_hil.master.stopping import StopLimits
-from msic_hil.master.stops import StopReason
-from msic_hil.master.table import StreamTable
+from msic_hil.master.commission.link import DriveLink
+from msic_hil.master.commission.table import StreamTable
+from msic_hil.master.stream.feedback import Feedback
+from msic_hil.master.stream.stopping import StopLimits
+from msic_hil.master.stream.stops import StopReason
+from msic_hil.master.summary.report import Summary
 from msic_hil.protocol import od as O
 from msic_hil.sim.plant_stepper import ModalPlant
 from msic_hil.sim.residual import Residual, predict_residual, profile_residual, settle_window

@@ -3,7 +3,7 @@
 PDOs are mapped from the drive's own EDS: checked against it before any frame is sent
 (:func:`check_mappings`), their COB-IDs read before they are written, bits 29 and 30 kept
 (:func:`configure_pdo`).  Every SDO transfer goes through
-:meth:`msic_hil.master.link.DriveLink.read` / ``write``: an abort or a timeout is
+:meth:`msic_hil.master.commission.link.DriveLink.read` / ``write``: an abort or a timeout is
 :class:`~msic_hil.protocol.sdo_abort.SdoFailure`.  Whether 0x2000-0x2FFF are the project's objects
 is the drive's identity's question (:func:`msic_hil.protocol.od.is_msic`).
 """

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import can
 
-from msic_hil.master.link import Cobs
+from msic_hil.master.commission.link import Cobs
 from msic_hil.protocol import cia402
 from msic_hil.protocol.cia402 import State
 from msic_hil.protocol.reasons import Reason

@@ -1,8 +1,8 @@
 """The bridge's cycle: one RPDO per SYNC, on the bridge's schedule or the bus's SYNC.
 
 Every frame the bridge sends or sees goes through :meth:`Cyclic.take_frame`
-(counted, logged, decoded into :class:`~msic_hil.master.feedback.Feedback`).  Cycle n
-is RPDO n, applied by the drive at SYNC n (see :mod:`msic_hil.master.bridge` for the two
+(counted, logged, decoded into :class:`~msic_hil.master.stream.feedback.Feedback`).  Cycle n
+is RPDO n, applied by the drive at SYNC n (see :mod:`msic_hil.master.stream.bridge` for the two
 SYNC sources).
 """
 
@@ -17,16 +17,14 @@ from typing import Any
 import can
 import numpy as np
 
-from msic_hil.master.feedback import Feedback
-from msic_hil.master.link import DriveLink
-from msic_hil.master.options import SYNC_SOURCES
-from msic_hil.master.stops import Interrupt, Refused, StopReason, StreamStopped
+from msic_hil.master.commission.link import DriveLink
+from msic_hil.master.stream.feedback import Feedback
+from msic_hil.master.stream.stops import Interrupt, StopReason, StreamStopped
 from msic_hil.protocol.busload import bus_load
 from msic_hil.protocol.cia402 import State
 from msic_hil.protocol.conet import send_retrying
 
-__all__ = ["Cyclic", "KERNEL_LEAD", "Refused", "SPIN_S", "SYNC_SKIP", "SYNC_SOURCES",
-           "StreamStopped"]
+__all__ = ["Cyclic", "KERNEL_LEAD", "SPIN_S", "SYNC_SKIP"]
 
 KERNEL_LEAD = 4
 """Kernel SYNC with a drive that buffers by cycle (0x2007): RPDOs go out up to this many

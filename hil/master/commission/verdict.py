@@ -4,8 +4,9 @@
 0x6502), its counts per metre against the position factor group, and a row per limit
 (the drive's value, the table's, the margin); :func:`check_table_against_drive` refuses
 a verdict that fails, naming the object and both values, before anything moves.  Both
-``msic-hil probe`` and the bridge's start-up (:meth:`msic_hil.master.link.DriveLink.check_table`)
-use them.  Velocities and accelerations are compared in the table's counts per second
+``msic-hil probe`` and the bridge's start-up
+(:meth:`msic_hil.master.commission.link.DriveLink.check_table`) use them.  Velocities and
+accelerations are compared in the table's counts per second
 (and per second squared): CiA 402's velocity and acceleration units with their factors at
 1, as the position unit per second.
 """
@@ -19,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from msic.errors import BusError, InputError, TableError
-from msic_hil.master.facts import DriveFacts, mode_names
-from msic_hil.master.table import StreamTable
+from msic_hil.master.commission.facts import DriveFacts, mode_names
+from msic_hil.master.commission.table import StreamTable
 from msic_hil.protocol.accel_guard import H_MAX, ROUNDING
 
 __all__ = ["PROBE_MODES", "LimitRow", "TablePeaks", "TableVerdict",

@@ -1,10 +1,10 @@
 """The bridge: a CANopen master that streams a table's targets to a CiA 402 drive in CSP
 (or interpolated position mode, IP, on a drive that lacks CSP or when asked).
 
-Set-up (:mod:`msic_hil.master.link`, canopen's client): boot, identity, PDOs, CSP, NMT
+Set-up (:mod:`msic_hil.master.commission.link`, canopen's client): boot, identity, PDOs, CSP, NMT
 start.  Then every cycle n one RPDO (controlword, target) goes out before
 SYNC n, which the drive applies (CiA 301 synchronous RPDO), and the drive's
-TPDOs of that SYNC come back (:mod:`msic_hil.master.feedback`).  Where SYNC comes from is
+TPDOs of that SYNC come back (:mod:`msic_hil.master.stream.feedback`).  Where SYNC comes from is
 a choice (``SYNC_SOURCES``):
 
 - ``bridge``: the bridge sends SYNC n right after RPDO n at the absolute
@@ -25,7 +25,7 @@ waited for within the handshake timeout; in IP controlword bit 4, enable ip mode
 first and bit 12 is ip mode active), ticks 0..K of the table, the final
 target held for the settle window (S ticks) in which the residual is measured,
 (IP: bit 4 cleared) disable.  On a drive fault, a heartbeat or NMT change, a signal (SIGINT,
-SIGTERM, SIGHUP: :mod:`msic_hil.master.stopping`) or an exception it quick-stops the
+SIGTERM, SIGHUP: :mod:`msic_hil.master.stream.stopping`) or an exception it quick-stops the
 drive until it is at rest, disables it and reports the last tick streamed; a
 stop that does not reach rest within the time the drive's own limits give
 (0x6085, 0x2010, 0x2014, read before it moves) is escalated (disable voltage)
@@ -46,24 +46,28 @@ import numpy as np
 from canopen.sdo.exceptions import SdoError
 
 from msic.errors import check_choice
-from msic_hil.master.cyclic import SYNC_SOURCES, Cyclic
-from msic_hil.master.link import DriveLink, LinkError, LinkOptions, eds_mode
-from msic_hil.master.options import BridgeOptions
-from msic_hil.master.report import Summary
-from msic_hil.master.stopping import (
-    Interrupt,
+from msic_hil.master.commission.link import DriveLink, LinkError, LinkOptions, eds_mode
+from msic_hil.master.commission.options import SYNC_SOURCES, BridgeOptions
+from msic_hil.master.commission.table import StreamTable
+from msic_hil.master.stream.cyclic import Cyclic
+from msic_hil.master.stream.stopping import (
     StopLimits,
     StopNotFinished,
     confirm_rest_by_sdo,
-    describe_signal,
     escalate,
     read_stop_limits,
-    stop_signals,
     stop_to_rest,
 )
-from msic_hil.master.stops import Refused, StopReason, StreamStopped
-from msic_hil.master.summarize import summarize
-from msic_hil.master.table import StreamTable
+from msic_hil.master.stream.stops import (
+    Interrupt,
+    Refused,
+    StopReason,
+    StreamStopped,
+    describe_signal,
+    stop_signals,
+)
+from msic_hil.master.summary.report import Summary
+from msic_hil.master.summary.summarize import summarize
 from msic_hil.protocol import cia402
 from msic_hil.protocol import od as O
 from msic_hil.protocol.cia402 import State
@@ -378,7 +382,7 @@ class Bridge(Cyclic):
         self.link.close()
 
     def summary(self, stop_reason: str | None = None) -> Summary:
-        """The run's summary (:func:`~msic_hil.master.summarize.summarize`).
+        """The run's summary (:func:`~msic_hil.master.summary.summarize.summarize`).
 
         Parameters
         ----------
@@ -430,5 +434,4 @@ def stop_kind(exc: BaseException) -> StopReason:
     return StopReason.ERROR
 
 
-__all__ = ["CW_ENABLE_IP", "SYNC_SOURCES", "Bridge", "BridgeOptions", "StopReason",
-           "StreamStopped", "Summary", "stop_kind"]
+__all__ = ["CW_ENABLE_IP", "Bridge", "stop_kind"]

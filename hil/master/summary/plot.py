@@ -9,7 +9,7 @@ import numpy as np
 
 from msic.io.atomic import atomic_write
 from msic.io.plots import pyplot
-from msic_hil.master.bridge import Bridge
+from msic_hil.master.stream.bridge import Bridge
 from msic_hil.sim.residual import predicted_outputs
 
 __all__ = ["plot_run"]
@@ -21,7 +21,7 @@ def plot_run(bridge: Bridge, path: str | Path) -> None:
     Parameters
     ----------
     bridge : Bridge
-        A bridge after :meth:`~msic_hil.master.bridge.Bridge.run`.
+        A bridge after :meth:`~msic_hil.master.stream.bridge.Bridge.run`.
     path : str or Path
         The PNG written.
     """
