@@ -79,7 +79,7 @@ def probe_cmd(table: str | None, interface: str | None, channel: str | None,
     from msic_hil.master.commission.table import load_table
     from msic_hil.master.commission.verdict import check_table_against_drive, judge_table
     from msic_hil.protocol.busopen import choose_bus
-    from msic_hil.protocol.conet import library_log
+    from msic_hil.protocol.library_log import library_log
     from msic_hil.protocol.od import load_od
     from msic_hil.run.probe import probe_bus
 

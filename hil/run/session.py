@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 import can
 
 from msic_hil.master.stream.stops import Interrupt, stop_signals
-from msic_hil.protocol.conet import library_log
+from msic_hil.protocol.library_log import library_log
 
 __all__ = ["TEXT_LOGS", "BusFailed", "FrameLog", "LogNotOpened", "close_log", "on_bus",
            "salvage_log", "signals_and_library_log"]
