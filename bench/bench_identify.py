@@ -11,12 +11,12 @@ exact model, computed here), and the ratios to the targets of issue 15:
 8 s record at 1 kHz in under 5 s and 200 MB; memory bounded whatever the
 length (issue 11: a 100 000-sample record once needed a 37 GiB Hankel matrix).
 
-Then the crane's own record (the paper's crane, msic.plant.slosh_model, pushed and
+Then the crane's own record (the paper's crane, msic.plant.model.slosh_model, pushed and
 pulled 0.15 s each way, 8 s of theta and eta at 1 kHz, 5 % noise): every mode the
 fit finds (n_modes None), and the output-error refinement with the push known
-(msic.plant.modal_input_fit), its time and the 1-sigma errors before and after.
+(msic.plant.identification.modal_input_fit), its time and the 1-sigma errors before and after.
 
-Last, an external log's clock (msic.plant.clock_align, then the output-error fit with
+Last, an external log's clock (msic.plant.identification.clock_align, then the output-error fit with
 the delay as a parameter): the crane's theta and eta logged on a clock of its own for
 14 s around a trapezoid move (0.4 s ramps at 1 m/s^2), 5 % noise, at 173 Hz and 1 kHz,
 the delay searched over 2.2 s (a 2 s logger latency): time (best of 3) and the delay's
@@ -31,7 +31,7 @@ import tracemalloc
 import numpy as np
 
 from msic.errors import DesignError
-from msic.plant.identify import free_response_record, identify
+from msic.plant.identification.identify import free_response_record, identify
 
 W = np.array([4.7, 5.17])
 Z = np.array([0.01, 0.02])
@@ -105,10 +105,10 @@ def main() -> None:
 
 def crane_record() -> None:
     from msic.core.profile import Profile
-    from msic.plant.crane import CraneParams
-    from msic.plant.modal_input_fit import refine_identification
-    from msic.plant.simulate import modal_response
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.identification.modal_input_fit import refine_identification
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.simulate import modal_response
+    from msic.plant.model.slosh_model import modal_model
 
     m = modal_model(CraneParams(), 4)
     kick = Profile(np.array([0.0, 0.15, 0.3]), np.array([1.0, -1.0]))
@@ -140,11 +140,11 @@ def crane_record() -> None:
 
 def clock_alignment() -> None:
     from msic.core.profile import Profile
-    from msic.plant.clock_align import align_clock
-    from msic.plant.crane import CraneParams
-    from msic.plant.modal_input_fit import fit_with_input
-    from msic.plant.simulate import modal_response
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.identification.clock_align import align_clock
+    from msic.plant.identification.modal_input_fit import fit_with_input
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.simulate import modal_response
+    from msic.plant.model.slosh_model import modal_model
 
     m = modal_model(CraneParams(), 4)
     move = Profile(np.array([0.0, 0.4, 3.75, 4.15]), np.array([1.0, 0.0, -1.0]))

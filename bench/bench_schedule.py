@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 
 from msic.io.spec import DesignSpec
-from msic.plant.crane import RATIOS
+from msic.plant.model.crane import RATIOS
 from msic.studies.schedule import build_schedule, grid_axis
 from msic_codegen.spec.table_spec import PlantModes
 

@@ -16,11 +16,11 @@ from collections.abc import Callable
 import numpy as np
 
 from msic.core.profile import Profile
-from msic.plant.crane import CraneParams
-from msic.plant.merit import sweep_vib_amp
-from msic.plant.ode_reference import simulate_linear_ode, simulate_nonlinear
-from msic.plant.simulate import record_times, simulate
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.merit import sweep_vib_amp
+from msic.plant.model.ode_reference import simulate_linear_ode, simulate_nonlinear
+from msic.plant.model.simulate import record_times, simulate
+from msic.plant.model.slosh_model import modal_model
 from msic.studies.inputs import msic_command
 
 

@@ -1,10 +1,10 @@
 """The bounded LP's time at 1 kHz: the optimal digital command with --eta-max / --theta-max.
 
-The default crane (the paper's Table 1; msic.plant.slosh_model), its three lowest
+The default crane (the paper's Table 1; msic.plant.model.slosh_model), its three lowest
 modes designed (4.651, 6.468, 16.65 rad/s), a_max = 1 m/s^2, at 1 kHz, on the
 paper's nominal move (v_f = 0.4 m/s, d = 1.5 m) and on v_max = 1.4 m/s, d = 4 m.
 The bounds are fractions of the unbounded optimum's own peaks during the move
-(on the designed modes, by msic.plant.simulate), so every case needs more ticks.
+(on the designed modes, by msic.plant.model.simulate), so every case needs more ticks.
 Target (issue 16): the stage variant under 5 s.
 
 Prints per case: the tick counts, T, the peaks against the bounds, the LPs, the
@@ -21,8 +21,8 @@ import time
 import numpy as np
 
 from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
 from msic.studies.spill import move_peaks, spill_curve
 
 RATE, TARGET = 1000.0, 5.0

@@ -3,7 +3,7 @@
 For bounds 0.3, 0.4, ..., 1.1 mm at 1 kHz: the bounded optimal command (the stage,
 through any cruise, and the whole move), its LP time, and its table played through the
 crane model with all its modes (swing + 6 sloshing) and with two more sloshing modes by
-:func:`msic.plant.wall.wall_figures` (the closed-form simulator, not the LP's rows); the
+:func:`msic.plant.model.wall.wall_figures` (the closed-form simulator, not the LP's rows); the
 designed modes' residual after the move.  Run: ``.venv/bin/python bench/bench_wall_bound.py
 [--whole] [--rate HZ]``.
 """
@@ -17,9 +17,9 @@ import numpy as np
 
 from msic.grid.optimal import OptimalOptions, optimal_move
 from msic.grid.optimal_spill import WallBound
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
-from msic.plant.wall import wall_figures
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
+from msic.plant.model.wall import wall_figures
 
 __all__ = ["main"]
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from msic.core.move import plan_move
 from msic.core.nominal import NOMINAL_FREQS
-from msic.plant.crane import CraneParams
-from msic.plant.merit import figures_of_merit
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.merit import figures_of_merit
+from msic.plant.model.slosh_model import modal_model
 from msic.studies.inputs import torb_command
 from msic.studies.table2 import format_table2, table2_rows
 

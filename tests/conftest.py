@@ -33,7 +33,7 @@ def nominal_move() -> dict[str, float]:
 @pytest.fixture(scope="session")
 def crane():
     """The built-in crane at the paper's geometry (h/W = 0.1, l/H = 3)."""
-    from msic.plant.crane import CraneParams
+    from msic.plant.model.crane import CraneParams
 
     return CraneParams()
 
@@ -41,7 +41,7 @@ def crane():
 @pytest.fixture(scope="session")
 def crane_model(crane):
     """Its modal model with six sloshing modes (the simulator's default)."""
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.slosh_model import modal_model
 
     return modal_model(crane, 6)
 

@@ -1,4 +1,5 @@
-"""An external log's clock found from the data (msic.plant.clock_align, modal_input_fit's delay).
+"""An external log's clock found from the data (msic.plant.identification.clock_align,
+modal_input_fit's delay).
 
 The log is made here without the project's simulator: each mode's response by
 scipy.signal.lsim (zero-order hold on the drive's 1 kHz ticks: a trapezoid move of
@@ -16,9 +17,9 @@ from scipy import signal
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant.clock_align import align_clock
-from msic.plant.identify import identify, make_record
-from msic.plant.modal_input_fit import fit_with_input
+from msic.plant.identification.clock_align import align_clock
+from msic.plant.identification.identify import identify, make_record
+from msic.plant.identification.modal_input_fit import fit_with_input
 
 RATE, LOG_RATE, D = 1000.0, 173.0, 7.654321
 ACC = np.concatenate([np.ones(400), np.zeros(3350), -np.ones(400), np.zeros(10000)])

@@ -52,8 +52,8 @@ def test_generate_json_has_the_design(tmp_path):
         assert key in s, key
     assert s["rate"] == 1000
     # default source: the crane model's three lowest modes at the paper's nominal geometry
-    from msic.plant.crane import CraneParams
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.slosh_model import modal_model
 
     plant = modal_model(CraneParams()).first(3).freqs
     assert s["freqs"] == pytest.approx(list(plant), rel=1e-12)

@@ -15,8 +15,8 @@ from msic.core.nominal import NOMINAL_FREQS
 from msic.core.profile import Profile
 from msic.errors import MsicError
 from msic.grid.playback import sampled_profile
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
 from msic.studies.comparators import CompareSpec
 from msic.studies.compare import compare
 
@@ -311,7 +311,7 @@ def test_cli_time_limit_is_said():
 def test_every_row_is_judged_on_the_wall_and_swing_of_every_mode(nominal, plant):
     """Designed from 3 modes, judged on all 7: the residual is each mode's envelope summed
     (checked here from the simulator's own modal state), the bound on any later record."""
-    from msic.plant.simulate import simulate
+    from msic.plant.model.simulate import simulate
 
     for r in nominal.rows:
         assert r.all_modes == 7, r.name

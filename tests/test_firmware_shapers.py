@@ -13,9 +13,9 @@ from msic.baselines.firmware_shapers import FIRMWARE_SHAPERS, FIRMWARE_V_TOL, fi
 from msic.baselines.shapers import ei, shaped_torb, zv, zvd
 from msic.errors import DesignError, InputError
 from msic.grid.playback import sampled_profile
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
-from msic.plant.wall import wall_residual
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
+from msic.plant.model.wall import wall_residual
 from msic.studies.comparators import FIRMWARE_ROWS, CompareSpec, firmware_frequency
 from msic.studies.compare import beats_firmware, compare
 

@@ -13,8 +13,8 @@ from msic.baselines.torb import torb
 from msic.core.cancel import cancel_move
 from msic.core.robust import insensitive_range
 from msic.errors import DesignError
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
 from msic.studies.calibration import choose_design, select_modes
 from msic.studies.excitation import chirp
 from msic_hil.cli.hil import main
@@ -351,7 +351,7 @@ def test_a_session_in_virtual_time_is_the_same_on_a_slow_host(tmp_path, monkeypa
     notice."""
     import time
 
-    import msic.plant.modal_observer as mo
+    import msic.plant.identification.modal_observer as mo
 
     def run(name: str) -> dict:
         res = CliRunner().invoke(main, ["calibrate", "--rate", "100", "-o",

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
 from msic_hil.calibrate.csv_tail import CsvTail
 from msic_hil.cli.hil import main
 from msic_hil.drive.sensor_log import SensorLog

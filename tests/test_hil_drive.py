@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from msic.errors import BusError, InputError
-from msic.plant.simulate import modal_response
+from msic.plant.model.simulate import modal_response
 from msic_hil.drive.axis import Axis, DriveConfig
 from msic_hil.protocol import cia402
 from msic_hil.protocol.cia402 import State

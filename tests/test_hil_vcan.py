@@ -148,8 +148,8 @@ def test_calibrate_from_the_drive_process_sensor_log(tmp_path: Path) -> None:
     here.  One calibration here, not both: each costs ~2 minutes of the guest.)"""
     import numpy as np
 
-    from msic.plant.crane import CraneParams
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.slosh_model import modal_model
 
     rng = np.random.default_rng(15)
     prm = CraneParams()

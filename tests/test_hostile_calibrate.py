@@ -249,8 +249,8 @@ def test_the_readme_recipe_simulate_csv_then_identify_recovers_the_model_modes(t
     which there is nothing to identify)."""
     from msic.cli.identify import identify_cmd
     from msic.cli.sim import simulate_cmd
-    from msic.plant.crane import CraneParams
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.slosh_model import modal_model
 
     csv = tmp_path / "rec.csv"
     r = CliRunner().invoke(simulate_cmd, ["--command", "torb", "--csv", str(csv)])

@@ -437,9 +437,9 @@ def test_a_half_rate_hint_out_of_its_time_is_dropped_not_the_search(
     import msic.grid.optimal_spill_move as sm
     from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
     from msic.grid.optimal_lp import SolverTimeLimitError
-    from msic.plant.crane import CraneParams
-    from msic.plant.simulate import simulate
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.simulate import simulate
+    from msic.plant.model.slosh_model import modal_model
 
     sub = modal_model(CraneParams()).first(3)
     w, z = sub.freqs, sub.zetas

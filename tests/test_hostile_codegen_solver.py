@@ -80,9 +80,9 @@ def test_without_retries_one_numerical_failure_is_reported_at_once(
 def _bounded_stage() -> tuple[Any, ...]:
     """A stage whose unbounded optimum breaks an eta bound, at a rate with a half-rate hint."""
     from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
-    from msic.plant.crane import CraneParams
-    from msic.plant.simulate import simulate
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.simulate import simulate
+    from msic.plant.model.slosh_model import modal_model
 
     sub = modal_model(CraneParams()).first(3)
     free = optimal_move(sub.freqs, 1.0, 1.4, 4.0, 500.0, sub.zetas)

@@ -8,10 +8,15 @@ import pytest
 from msic.core.profile import Profile
 from msic.errors import MsicError
 from msic.io.spec import load_modes_file
-from msic.plant.crane import CraneParams
-from msic.plant.identify import free_response_record, identify, make_record, read_record
-from msic.plant.simulate import simulate
-from msic.plant.slosh_model import modal_model
+from msic.plant.identification.identify import (
+    free_response_record,
+    identify,
+    make_record,
+    read_record,
+)
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.simulate import simulate
+from msic.plant.model.slosh_model import modal_model
 
 KICK = Profile(np.array([0.0, 0.15, 0.3]), np.array([1.0, -1.0]))
 """The disturbance: a short push and pull of the jib; the record starts after it."""

@@ -4,9 +4,9 @@ Records: the crane's modal model (``modal_model(CraneParams.from_ratios(h/W, l/H
 excited by a short push-pull of the jib (0.15 s each way), recorded for 4 s
 from the end of the push (a free response), outputs theta and/or eta_rel, with
 Gaussian noise of std ``NOISE`` x each signal's rms (as
-:func:`msic.plant.record.free_response_record`), noise seed = trial seed.
+:func:`msic.plant.identification.record.free_response_record`), noise seed = trial seed.
 
-The Cramer-Rao bound is computed here, independently of ``msic.plant.modal_fit``:
+The Cramer-Rao bound is computed here, independently of ``msic.plant.identification.modal_fit``:
 the Fisher information J^T diag(1/s^2) J of the exact model
 y_s(t) = c_s + sum_k exp(-sigma_k t) (a_sk cos w_dk t + b_sk sin w_dk t) with its
 analytic derivatives, at the true parameters, for the modes that carry at least
@@ -28,12 +28,12 @@ import pytest
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant import modal_fit
-from msic.plant.crane import CraneParams
-from msic.plant.identify import free_response_record, identify
-from msic.plant.record import scaled_std
-from msic.plant.simulate import modal_response
-from msic.plant.slosh_model import modal_model
+from msic.plant.identification import modal_fit
+from msic.plant.identification.identify import free_response_record, identify
+from msic.plant.identification.record import scaled_std
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.simulate import modal_response
+from msic.plant.model.slosh_model import modal_model
 
 NOISE = 0.05
 SHARE = 0.05

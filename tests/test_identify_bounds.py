@@ -11,9 +11,9 @@ from click.testing import CliRunner
 from msic.cli.identify import identify_cmd
 from msic.cli.sim import simulate_cmd
 from msic.errors import DesignError, MsicError
-from msic.plant.identify import U90, free_response_record, identify, make_record
-from msic.plant.modal_fit import PENCIL_SAMPLES
-from msic.plant.record import FIT_SAMPLES, band_limit, decimate, filter_gain
+from msic.plant.identification.identify import U90, free_response_record, identify, make_record
+from msic.plant.identification.modal_fit import PENCIL_SAMPLES
+from msic.plant.identification.record import FIT_SAMPLES, band_limit, decimate, filter_gain
 
 W = np.array([4.7, 5.17])            # two modes 10 % apart, as swing and sloshing can be
 Z = np.array([0.01, 0.02])

@@ -1,4 +1,5 @@
-"""The output-error fit (msic.plant.modal_input_fit): modes refined with the input known.
+"""The output-error fit (msic.plant.identification.modal_input_fit): modes refined with the input
+known.
 
 Records as tests/test_identify_battery.py makes them (the crane's modal model, a push-pull
 of the jib of 0.15 s each way, 4 s of free response from its end, noise 5 % of each
@@ -20,8 +21,8 @@ from scipy import signal
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant.identify import identify
-from msic.plant.modal_input_fit import fit_with_input, refine_identification
+from msic.plant.identification.identify import identify
+from msic.plant.identification.modal_input_fit import fit_with_input, refine_identification
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_identify_battery import BOTH, KICK, NOISE, SHARE, crb, plant_case  # noqa: E402

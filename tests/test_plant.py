@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from msic.errors import MsicError
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import (
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import (
     effective_pitch_inertia,
     liquid_model,
     modal_model,

@@ -1,4 +1,4 @@
-"""One crane specification (msic.plant.spec.PlantSpec) for codegen, the drive and the stream;
+"""One crane specification (msic.plant.model.spec.PlantSpec) for codegen, the drive and the stream;
 ``msic-hil stream`` simulates the crane its table was designed for."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from msic.errors import DesignError, InputError
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
-from msic.plant.spec import PlantSpec
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
+from msic.plant.model.spec import PlantSpec
 from msic_codegen.header.reader import header_text, read_header
 from msic_codegen.spec.table_spec import PLANT_SLOSH_MODES, PlantModes
 from msic_hil.master.commission.table import TablePlant, load_table, table_plant

@@ -6,8 +6,8 @@ import pytest
 from msic.core.modal import modal_state, step_terms
 from msic.core.profile import Profile, steps_profile
 from msic.errors import MsicError
-from msic.plant.crane import CraneParams
-from msic.plant.merit import (
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.merit import (
     figures_of_merit,
     merit_of,
     residual_envelopes,
@@ -15,9 +15,9 @@ from msic.plant.merit import (
     sweep_vib_amp,
     vib_amp,
 )
-from msic.plant.ode_reference import simulate_linear_ode, simulate_nonlinear
-from msic.plant.simulate import modal_response, record_times, simulate
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.ode_reference import simulate_linear_ode, simulate_nonlinear
+from msic.plant.model.simulate import modal_response, record_times, simulate
+from msic.plant.model.slosh_model import modal_model
 from msic.studies.inputs import msic_command, torb_command
 from msic.studies.table2 import table2_rows
 

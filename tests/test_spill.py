@@ -1,7 +1,7 @@
 """Bounds on sloshing and swing during the move: the optimal digital command with --eta-max.
 
 Every check plays the command through the crane model's own simulator
-(msic.plant.simulate, the closed-form modal response), not the LP's rows.
+(msic.plant.model.simulate, the closed-form modal response), not the LP's rows.
 """
 
 import numpy as np
@@ -14,8 +14,8 @@ from msic.errors import DesignError, InputError, MsicError
 from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
 from msic.grid.optimal_spill import spill_ok
 from msic.grid.playback import sampled_profile
-from msic.plant.crane import CraneParams
-from msic.plant.simulate import simulate
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.simulate import simulate
 from msic.studies.comparators import CompareSpec
 from msic.studies.compare import compare
 
@@ -25,7 +25,7 @@ N_MODES = 3
 @pytest.fixture(scope="module")
 def crane():
     """The default crane (the paper's Table 1) and its modal model, 3 lowest modes designed."""
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.slosh_model import modal_model
 
     return modal_model(CraneParams())
 
@@ -71,7 +71,7 @@ def test_damped_modes_and_json_keys():
     peaks still meet the bounds; compare's JSON rows carry the peaks during the move."""
     import json
 
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.slosh_model import modal_model
 
     sub = modal_model(CraneParams(), zetas=0.03).first(N_MODES)
     free = optimal_move(sub.freqs, 1.0, 0.4, 1.5, 100.0, sub.zetas)

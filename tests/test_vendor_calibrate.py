@@ -27,8 +27,8 @@ import pytest
 from click.testing import CliRunner
 from scipy.signal import cont2discrete
 
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
 from msic_hil.cli import calibrate as calibrate_cli
 from msic_hil.cli import hil as cli
 from msic_hil.drive.sensor_log import SensorLog

@@ -1,7 +1,7 @@
 """The bound is on the wall (issue 27): --eta-max holds on every mode of the crane model.
 
 The command's table is played through the crane model with all its modes (swing + the 6
-sloshing modes of ``PLANT_SLOSH_MODES``) by :func:`msic.plant.wall.wall_figures` -- the
+sloshing modes of ``PLANT_SLOSH_MODES``) by :func:`msic.plant.model.wall.wall_figures` -- the
 closed-form simulator, not the LP's rows -- at every tick of the whole move.
 """
 
@@ -13,9 +13,9 @@ from click.testing import CliRunner
 
 from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
 from msic.grid.optimal_spill import WallBound, spill_ok
-from msic.plant.crane import CraneParams
-from msic.plant.slosh_model import modal_model
-from msic.plant.wall import wall_figures
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.slosh_model import modal_model
+from msic.plant.model.wall import wall_figures
 
 N_DESIGNED = 3
 

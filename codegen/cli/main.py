@@ -127,7 +127,7 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
               help="JSON with 'freqs' (rad/s) and 'zeta', as `msic identify` writes.")
 @click.option("--zeta", default=None, help="Damping ratio(s): one, or one per frequency [0].")
 @click.option("--plant", is_flag=True,
-              help="Take the frequencies from the crane model (msic.plant.slosh_model): the "
+              help="Take the frequencies from the crane model (msic.plant.model.slosh_model): the "
                    "default when neither --freqs nor --from is given, so the table fits the "
                    "crane the built-in virtual drive moves.")
 @plant_options(names=RATIO_PLANT, wording={
@@ -337,7 +337,8 @@ def format_summary(s: dict[str, Any]) -> str:
                    "mode, e.g. -0.2,0.3 (checked against --tol).")
 @click.option("--tol", type=float, default=0.05, show_default=True,
               help="Residual tolerance for --freqs, --band.")
-@click.option("--plant", is_flag=True, help="Also run the crane simulator (msic.plant.simulate).")
+@click.option("--plant", is_flag=True, help="Also run the crane simulator "
+              "(msic.plant.model.simulate).")
 @plant_options(names=RATIO_PLANT, defaults={"plant_modes": 7}, wording={
     "h_over_w": "With --plant: h/W.", "l_over_h": "With --plant: l/H.",
     "plant_modes": "With --plant: modes of the crane model to simulate."})

@@ -114,7 +114,7 @@ def design_schedule(spec: TableSpec, progress: Callable[[str], None] | None = No
     """
     from msic.errors import InputError
     from msic.io.spec import DesignSpec
-    from msic.plant.crane import RATIOS
+    from msic.plant.model.crane import RATIOS
     from msic.studies.schedule import build_schedule, grid_axis, nearest
     from msic_codegen.planner.stages import encode_stages, join_stages
 

@@ -79,8 +79,8 @@ def crane_model(spec: TableSpec, extra: int = 0) -> Any:
     -------
     ModalModel
     """
-    from msic.plant.crane import CraneParams
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.slosh_model import modal_model
     from msic_codegen.spec.table_spec import PLANT_SLOSH_MODES
 
     return modal_model(CraneParams.from_ratios(spec.plant.h_over_w, spec.plant.l_over_h),
@@ -114,7 +114,7 @@ def wall_summary(spec: TableSpec, tab: DriveTable) -> dict[str, Any]:
     """The bounded table's wall and swing on the crane model's modes, and with more modes.
 
     The table's playback (the accelerations the drive holds per tick) through
-    :func:`msic.plant.wall.wall_figures` at every tick of the move: on the model with
+    :func:`msic.plant.model.wall.wall_figures` at every tick of the move: on the model with
     all its modes (what the bound of ``bound_modes`` ``all`` holds on), and with one and
     two more sloshing modes (:data:`WALL_EXTRA_MODES`): where those agree, the wall has
     converged in the mode count.
@@ -133,7 +133,7 @@ def wall_summary(spec: TableSpec, tab: DriveTable) -> dict[str, Any]:
         ``wall_residual_all_modes_m``, ``swing_residual_all_modes_rad``, ``n_modes_all``,
         ``wall_peak_plus1_m``, ``wall_peak_plus2_m`` (and the swing's ``_plus`` peaks).
     """
-    from msic.plant.wall import wall_figures
+    from msic.plant.model.wall import wall_figures
 
     prof = tab.playback().profile()
     full = wall_figures(crane_model(spec), prof, tab.rate)

@@ -134,7 +134,7 @@ class DriveTable(TickTiming):
     """Bounds on |eta| (m) and |theta| (rad) at every tick of the move (0: none)."""
     plant_h_over_w: float = 0.0
     plant_l_over_h: float = 0.0
-    """The crane model (h/W, l/H of msic.plant.slosh_model) the bounds hold on."""
+    """The crane model (h/W, l/H of msic.plant.model.slosh_model) the bounds hold on."""
     samples: SampleTables | None = None
     stages: StageTables | None = None
     """The run-time planner's stages (``--distance-range``), or None."""

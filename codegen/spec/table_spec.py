@@ -2,7 +2,7 @@
 
 :class:`TableSpec` is the code generator's input (validated on construction: each field
 named in its error); :class:`PlantModes` the crane model a spec may take its modes from
-(h/W, l/H: a :class:`msic.plant.spec.PlantSpec` and how many of its modes the design uses);
+(h/W, l/H: a :class:`msic.plant.model.spec.PlantSpec` and how many of its modes the design uses);
 :func:`recorded_options` the header's line of the few inputs no macro carries, so that
 the header can be regenerated from its own values (:mod:`msic_codegen.design.regenerate`).
 """
@@ -19,7 +19,7 @@ from msic.errors import InputError, check_choice, check_positive
 from msic.grid.stages import DEFAULT_GAIN
 from msic.grid.tick_timing import check_nyquist, check_rate
 from msic.io.spec import DesignSpec
-from msic.plant.spec import DEFAULT_H_OVER_W, DEFAULT_L_OVER_H, DEFAULT_N_SLOSH, PlantSpec
+from msic.plant.model.spec import DEFAULT_H_OVER_W, DEFAULT_L_OVER_H, DEFAULT_N_SLOSH, PlantSpec
 from msic_codegen.encoding.counts import check_position_scale
 from msic_codegen.spec.choices import (
     BOUND_MODES,
@@ -35,13 +35,13 @@ from msic_codegen.spec.table_bounds import check_bounds
 
 if TYPE_CHECKING:
     from msic.core.design import DesignModes
-    from msic.plant.slosh_model import ModalModel
+    from msic.plant.model.slosh_model import ModalModel
 
 __all__ = ["DEFAULT_TIME_LIMIT", "MAX_SCHEDULE_POINTS", "PLANT_SLOSH_MODES", "PlantModes",
            "TableSpec", "option_number", "recorded_options"]
 
 PLANT_SLOSH_MODES = DEFAULT_N_SLOSH
-"""The crane model kept in full (swing + 6 sloshing modes), as msic.plant.simulate uses it."""
+"""The crane model kept in full (swing + 6 sloshing modes), as msic.plant.model.simulate uses it."""
 MAX_SCHEDULE_POINTS = 256
 """Operating points a schedule may have in all (h points x l points)."""
 DEFAULT_TIME_LIMIT = 60.0
@@ -52,7 +52,7 @@ DEFAULT_TIME_LIMIT = 60.0
 @dataclass(frozen=True)
 class PlantModes:
     """The crane model's ``n_modes`` lowest modes at ``h/W``, ``l/H`` (what a designer models):
-    a :class:`msic.plant.spec.PlantSpec` of the ratios, and how many of its modes the
+    a :class:`msic.plant.model.spec.PlantSpec` of the ratios, and how many of its modes the
     design uses."""
 
     h_over_w: float = DEFAULT_H_OVER_W
@@ -70,7 +70,7 @@ class PlantModes:
         return PlantSpec.from_ratios(self.h_over_w, self.l_over_h, PLANT_SLOSH_MODES)
 
     def model(self) -> ModalModel:
-        """The modal model (:mod:`msic.plant.slosh_model`), cut to ``n_modes``.
+        """The modal model (:mod:`msic.plant.model.slosh_model`), cut to ``n_modes``.
 
         Returns
         -------

@@ -2,10 +2,10 @@
 
 A table written with ``--eta-max`` / ``--theta-max`` records the bounds and the crane
 model they hold on (``PLANT_H_OVER_W``, ``PLANT_L_OVER_H``; :mod:`msic_codegen.spec.table_bounds`).
-The check rebuilds that model (:func:`msic.plant.slosh_model.modal_model`, swing +
+The check rebuilds that model (:func:`msic.plant.model.slosh_model.modal_model`, swing +
 ``PLANT_SLOSH_MODES`` sloshing modes), checks that its lowest ``N_MODES`` modes are the
 table's own frequencies (or the check fails), plays the table's playback -- the same
-accelerations the drive holds per tick -- through :func:`msic.plant.simulate.simulate`
+accelerations the drive holds per tick -- through :func:`msic.plant.model.simulate.simulate`
 at every tick of the move, and holds the largest |eta| and |theta| to the bounds
 (1e-9 relative): on every mode of the model, the wall (``--bound-modes all``, the
 default), or on the designed modes only where the header's options line records
@@ -70,9 +70,9 @@ def spill_checks(rep: Any, tab: DriveTable, prof: Profile,
         The modes the bounds hold on (:data:`msic_codegen.spec.choices.BOUND_MODES`):
         ``all`` judges the peak on every mode of the model, ``designed`` on the table's.
     """
-    from msic.plant.crane import CraneParams
-    from msic.plant.simulate import simulate
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.crane import CraneParams
+    from msic.plant.model.simulate import simulate
+    from msic.plant.model.slosh_model import modal_model
     from msic_codegen.spec.table_spec import PLANT_SLOSH_MODES
 
     if bound_modes not in BOUND_MODES:

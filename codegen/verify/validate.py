@@ -103,7 +103,7 @@ def validate_table(tab: DriveTable, declared_crc: int, problems: list[str], *,
     compile_header : str or Path, optional
         Build this header with the C compiler and compare its playback.
     plant : ModalModel, optional
-        The crane model (:mod:`msic.plant.slosh_model`) to simulate.
+        The crane model (:mod:`msic.plant.model.slosh_model`) to simulate.
     bound_modes : str
         The modes a bounded table's ``ETA_MAX`` / ``THETA_MAX`` hold on, as its header
         records them (:func:`msic_codegen.verify.spill_check.recorded_bound_modes`):
@@ -302,7 +302,7 @@ def _band_checks(rep: ValidationReport, tab: DriveTable, prof: Profile, ref: Mov
 
 def _plant_check(rep: ValidationReport, tab: DriveTable, prof: Profile, model: Any) -> None:
     """The crane simulator's modes (with their participation), after the move."""
-    from msic.plant.simulate import modal_response
+    from msic.plant.model.simulate import modal_response
 
     w, z, p = model.freqs, model.zetas, model.p
     t_end = float(prof.t[-1])

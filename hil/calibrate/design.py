@@ -2,9 +2,9 @@
 
 Run in the design worker (:mod:`msic_hil.calibrate.worker`) so that the stream's
 process never holds the interpreter for it: identify the free response
-(:func:`msic.plant.identify.identify`), find an external log's clock
-(:func:`msic.plant.clock_align.align_clock`), refine the modes with the axis'
-history known (:func:`msic.plant.modal_input_fit.refine_identification`), keep
+(:func:`msic.plant.identification.identify.identify`), find an external log's clock
+(:func:`msic.plant.identification.clock_align.align_clock`), refine the modes with the axis'
+history known (:func:`msic.plant.identification.modal_input_fit.refine_identification`), keep
 those worth designing for, choose the robust variant that covers their
 uncertainty (:func:`msic.studies.calibration.choose_design`) and generate the
 table (``msic_codegen.design.service``).
@@ -21,7 +21,7 @@ from msic.studies.excitation import excitation
 from msic_hil.calibrate.result import CalibrateOptions
 
 if TYPE_CHECKING:
-    from msic.plant.identify import Identification
+    from msic.plant.identification.identify import Identification
 
 __all__ = ["LOG_FIT_MAX", "MIN_CONTRAST", "design_from_record", "warm_up"]
 
@@ -42,10 +42,10 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
     span : (ndarray, ndarray, Profile) or None
         The whole record from rest (times on the axis' clock, signals) and the axis'
         history: the free-response modes are refined on it with the input known
-        (:func:`msic.plant.modal_input_fit.refine_identification`).
+        (:func:`msic.plant.identification.modal_input_fit.refine_identification`).
     delay_range : (float, float), optional
         The span's times are a log's own clock: its time of the history's t = 0 lies in
-        these bounds, found first (:func:`msic.plant.clock_align.align_clock`), then
+        these bounds, found first (:func:`msic.plant.identification.clock_align.align_clock`), then
         refined with the modes.
     noise_gain : float
         What putting the free response on a uniform grid did to white noise: the free fit's
@@ -68,7 +68,7 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
         A record the identification refuses, modes no design serves, or a log whose
         clock the data do not pin down.
     """
-    from msic.plant.identify import U90, identify, make_record
+    from msic.plant.identification.identify import U90, identify, make_record
     from msic_codegen.design.service import generate
     from msic_codegen.spec.table_spec import TableSpec
 
@@ -82,7 +82,7 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
         ident = replace(ident, residual_rms=ident.residual_rms / noise_gain)
     refined, clock = False, None
     if span is not None:
-        from msic.plant.modal_input_fit import refine_identification
+        from msic.plant.identification.modal_input_fit import refine_identification
 
         delay = None
         if delay_range is not None:
@@ -138,7 +138,7 @@ def _align(ident: Identification, span: tuple[np.ndarray, np.ndarray, Any],
            delay_range: tuple[float, float]) -> tuple[float, float]:
     """The log's delay and the alignment's contrast; a log that does not pin it is refused."""
     from msic.errors import DesignError
-    from msic.plant.clock_align import align_clock
+    from msic.plant.identification.clock_align import align_clock
 
     al = align_clock(*span, ident.freqs, ident.zetas, *delay_range, ident.residual_rms)
     if al.contrast < MIN_CONTRAST:
@@ -154,7 +154,7 @@ def warm_up() -> None:
     """One design from a synthetic record: every lazy import and first-call cost of the
     design step paid before a stream runs."""
     from msic.core.profile import Profile
-    from msic.plant.simulate import modal_response
+    from msic.plant.model.simulate import modal_response
 
     kick = Profile(np.array([0.0, 0.15, 0.3]), np.array([1.0, -1.0]))
     ts = np.arange(1, 431) / 100.0

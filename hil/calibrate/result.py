@@ -10,7 +10,7 @@ import numpy as np
 from msic.studies.calibration import DesignChoice
 
 if TYPE_CHECKING:
-    from msic.plant.identify import Identification
+    from msic.plant.identification.identify import Identification
 
 __all__ = ["MIN_REDUCTION", "REST_WARN", "CalibrateOptions", "Calibration"]
 
@@ -104,7 +104,7 @@ class Calibration:
         b, r, a = (self.measured.get(k) for k in ("before", "rest", "after"))
         ident = self.identification
         if ident is not None and self.ignored is not None:
-            from msic.plant.identify import U90
+            from msic.plant.identification.identify import U90
 
             for i in self.ignored:
                 out.append(f"mode {ident.freqs[i]:.4g} rad/s (zeta {ident.zetas[i]:.2g}, +-"
@@ -149,7 +149,7 @@ class Calibration:
                 out["modes"]["method"] += ("; refined by an output-error fit on the excitation "
                                            "and the record, the axis' motion known")
             out["noise_rms"] = dict(zip(o.signals, ident.residual_rms.tolist(), strict=True))
-            from msic.plant.identify import U90
+            from msic.plant.identification.identify import U90
 
             u = U90 * ident.freqs_std
             out["uncertainty"] = {"freqs_90_rad_s": _finite(u),

@@ -10,8 +10,8 @@ stops), planned while it runs:
    (:mod:`msic_hil.calibrate.sources`), record the free response;
 2. **identify** (in the design worker, :mod:`msic_hil.calibrate.design`; a log's
    clock found from the data first) the modes and their uncertainty on that record
-   (:func:`msic.plant.identify.identify`), refined with the excitation known
-   (:func:`msic.plant.modal_input_fit.refine_identification`: one gain a mode
+   (:func:`msic.plant.identification.identify.identify`), refined with the excitation known
+   (:func:`msic.plant.identification.modal_input_fit.refine_identification`: one gain a mode
    instead of an amplitude and a phase, 2-5x tighter where the noise leaves room;
    kept only if it fits to the noise), keep those worth designing for and
    **choose** the robust variant whose insensitive range covers their
@@ -56,7 +56,7 @@ from msic_hil.master.stream.stops import StreamStopped
 from msic_hil.sim.residual import axis_profile
 
 if TYPE_CHECKING:
-    from msic.plant.identify import Identification
+    from msic.plant.identification.identify import Identification
 
 __all__ = ["calibrate_planner", "excitation_table", "run_session"]
 
@@ -96,7 +96,7 @@ def _figures(t: np.ndarray, y: np.ndarray, names: tuple[str, ...], what: str,
     (a least-squares fit at their frequencies: what is left of the noise is ~sigma sqrt(2F/n),
     so it measures a residual below the noise floor).  A window with a lost sample is refused.
     """
-    from msic.plant.modal_fit import basis
+    from msic.plant.identification.modal_fit import basis
 
     out: dict[str, float] = {}
     for n, row in zip(names, y, strict=True):
@@ -184,7 +184,7 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
             return BusSource(br, o.signals, o.rate, _wait_feedback)
 
     def planner(br: SegmentBridge) -> None:
-        from msic.plant.modal_observer import observe_state, sensor_gains
+        from msic.plant.identification.modal_observer import observe_state, sensor_gains
 
         rate = o.rate
         K = first.ticks_total
@@ -230,12 +230,13 @@ def calibrate_planner(o: CalibrateOptions, result: Calibration, first: StreamTab
 
         # the way back cancels every mode found (not only those the table is designed for:
         # its length is no concern, the load's rest before the shaped move is), from their
-        # state measured just before it (msic.plant.modal_observer): a state predicted from
+        # state measured just before it (msic.plant.identification.modal_observer): a state
+        # predicted from
         # the excitation alone would carry the frequency error as a phase error growing with
         # the time spent computing
         # (the credible ones: an artefact's state, +-256 % and zeta 0.99, made a move that
         # left the load swinging: seen)
-        from msic.plant.identify import U90
+        from msic.plant.identification.identify import U90
         from msic.studies.calibration import credible_modes
 
         real = credible_modes(ident.zetas, U90 * ident.freqs_std / ident.freqs)
@@ -392,8 +393,8 @@ def run_session(bus: Any, o: CalibrateOptions, bridge_options: Any, od: Any = No
     # what the planner thread needs is imported now: an import under the stream holds the
     # interpreter long enough (scipy: seconds on a slow host) for the drive's watchdog to
     # see the targets stop
-    import msic.plant.identify  # noqa: F401
-    import msic.plant.modal_observer  # noqa: F401
+    import msic.plant.identification.identify  # noqa: F401
+    import msic.plant.identification.modal_observer  # noqa: F401
     import msic_codegen.header.reader  # noqa: F401
 
     first = excitation_table(o)

@@ -8,7 +8,7 @@ Both answer the planner in stream time (tick ``k`` at ``k / rate`` s):
   on its own clock and rate.  Its delay (the log's time of stream tick 0) is not
   known; :meth:`CsvSource.free_record` bounds it from when the log was read (the log
   cannot be ahead of the drive, and trails it by at most ``lag_s``) and the design
-  worker finds it in those bounds (:func:`msic.plant.clock_align.align_clock`).
+  worker finds it in those bounds (:func:`msic.plant.identification.clock_align.align_clock`).
   Until then no window can be read.
 """
 
@@ -225,7 +225,7 @@ def _uniform(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, floa
     system's logger samples late by varying amounts); and the interpolation's gain on white
     noise, rms of sqrt(f^2 + (1 - f)^2) over the weights (1 where none): a fit's residual on
     the grid is the log's noise times it."""
-    from msic.plant.record import UNIFORM_TOL
+    from msic.plant.identification.record import UNIFORM_TOL
 
     d = np.diff(t)
     dt = (t[-1] - t[0]) / max(t.size - 1, 1)

@@ -2,7 +2,7 @@
 
 The drive and the bridge's offline prediction must use the same plant, so both
 build it here from the same options: the crane simulator's modal model of a
-:class:`msic.plant.spec.PlantSpec` (the paper's Table 1 by default, ``n_slosh``
+:class:`msic.plant.model.spec.PlantSpec` (the paper's Table 1 by default, ``n_slosh``
 sloshing modes, modal damping ``zeta``; ``msic-hil stream`` gives it the ratios of the
 crane its table was designed for), or a stand-in from bare frequencies.
 """
@@ -17,7 +17,7 @@ import numpy as np
 
 from msic.errors import InputError
 from msic.io.spec import parse_floats
-from msic.plant.spec import PlantSpec
+from msic.plant.model.spec import PlantSpec
 from msic.studies.options import crane_items
 from msic.studies.options import plant_options as _shared_plant_options
 from msic_hil.sim.plant_stepper import ModalPlant
@@ -27,7 +27,7 @@ __all__ = ["PlantConfig", "config_from_options", "plant_options"]
 
 @dataclass(frozen=True)
 class PlantConfig(PlantSpec):
-    """The simulated crane (a :class:`~msic.plant.spec.PlantSpec`: CraneParams overrides or
+    """The simulated crane (a :class:`~msic.plant.model.spec.PlantSpec`: CraneParams overrides or
     ratios, sloshing modes, damping), or bare modes."""
 
     freqs: tuple[float, ...] | None = None

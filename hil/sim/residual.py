@@ -93,7 +93,7 @@ def predicted_outputs(plant: ModalPlant, counts: ArrayLike, counts_per_m: float,
     tuple of FloatArray
         theta (rad) and eta (m) at ``ticks``.
     """
-    from msic.plant.simulate import modal_response  # the crane model's scipy: not at import
+    from msic.plant.model.simulate import modal_response  # the crane model's scipy: not at import
 
     prof = axis_profile(counts, counts_per_m, rate)
     t = np.asarray(ticks, dtype=float) / rate
@@ -186,7 +186,7 @@ def profile_residual(plant: ModalPlant, profile: Profile, rate: float, last_move
     Residual
         max |theta| and max |eta| over the window.
     """
-    from msic.plant.simulate import modal_response  # the crane model's scipy: not at import
+    from msic.plant.model.simulate import modal_response  # the crane model's scipy: not at import
 
     t = settle_window(last_move_tick, settle_ticks) / rate
     q, qd = modal_response(profile, plant.freqs, plant.zetas, plant.p, t)

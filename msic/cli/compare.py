@@ -1,7 +1,7 @@
 """``msic compare``: every command side by side on one move (the paper's section 4.3, and more).
 
 The commands are designed from the plant's lowest ``--design-modes`` modes
-(:mod:`msic.plant.slosh_model`, plant options as for ``msic simulate``) or from
+(:mod:`msic.plant.model.slosh_model`, plant options as for ``msic simulate``) or from
 ``--freqs``, and simulated on the plant as played back at ``--rate``.  See
 :mod:`msic.studies.compare` for what each column means.  Bad input prints
 ``error: <message>`` on stderr and exits 2; a comparator that cannot be built
@@ -277,7 +277,7 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = FIGURE1
     """
     from msic.io.atomic import check_output_path
     from msic.io.plots import pyplot, save_png
-    from msic.plant.simulate import record_times, simulate
+    from msic.plant.model.simulate import record_times, simulate
 
     check_output_path(path, "plot")
     rows = [r for r in cmp.rows if r.ok and r.name in names]

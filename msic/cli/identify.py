@@ -1,7 +1,7 @@
 """``msic identify``: modal frequencies and damping from a CSV record (section 4.2).
 
 The record is a time column, then signals (e.g. the swing angle ``theta`` and
-the wall elevation ``eta``); :func:`msic.plant.identify.identify` fits the
+the wall elevation ``eta``); :func:`msic.plant.identification.identify.identify` fits the
 natural frequencies ``w`` (rad/s) and damping ratios ``zeta`` of the free
 response, as JSON that ``msic design --from`` reads.  The fit's numerics
 (scipy) are imported when the command runs.  Bad input prints
@@ -16,7 +16,7 @@ import click
 import numpy as np
 
 from msic.io.commandline import usage_errors
-from msic.plant.record import FIT_SAMPLES
+from msic.plant.identification.record import FIT_SAMPLES
 
 __all__ = ["identify_cmd"]
 
@@ -42,7 +42,7 @@ def identify_cmd(record: str, signals: tuple[str, ...], t_start: float | None,
                  n_modes: int | None, fmin: float | None, fmax: float | None,
                  out_path: str | None, as_json: bool) -> None:
     """Modal frequencies (rad/s) and damping ratios from a CSV record: time, then signals."""
-    from msic.plant.identify import identify, make_record, read_record
+    from msic.plant.identification.identify import identify, make_record, read_record
 
     rec = read_record(record)
     if signals:

@@ -2,7 +2,7 @@
 
 The command is the fastest MSIC designed from the plant's first modes (rad/s),
 TORB, or a JSON file; the plant is the modal model of
-:mod:`msic.plant.slosh_model` (crane of :mod:`msic.plant.crane`: liquid depth
+:mod:`msic.plant.model.slosh_model` (crane of :mod:`msic.plant.model.crane`: liquid depth
 ``h``, link length ``l``).  It prints the frequencies, the swing angle
 ``theta`` and the wall elevation ``eta`` (rms, peak, after the move) and
 Eq. 14's ``vib_amp`` (section 4.2.1); ``--table2`` recomputes the paper's
@@ -30,9 +30,9 @@ from msic.io.commandline import usage_errors
 from msic.studies.options import move_options, plant_from_options, plant_options
 
 if TYPE_CHECKING:
-    from msic.plant.merit import Merit
-    from msic.plant.simulate import Response
-    from msic.plant.slosh_model import ModalModel
+    from msic.plant.model.merit import Merit
+    from msic.plant.model.simulate import Response
+    from msic.plant.model.slosh_model import ModalModel
     from msic.studies.inputs import Command
 
 __all__ = ["format_simulate", "load_command_file", "plot_response", "simulate_cmd",
@@ -131,7 +131,7 @@ def simulate_summary(model: ModalModel, cmd: Command, merit: Merit, resp: Respon
         The plant simulated.
     cmd : Command
     merit : Merit
-        The figures of merit of ``resp`` (:func:`msic.plant.merit.merit_of`).
+        The figures of merit of ``resp`` (:func:`msic.plant.model.merit.merit_of`).
     resp : Response
         The linear response.
     nl : Response or None
@@ -260,9 +260,9 @@ def simulate_cmd(command: str, h: float, l_link: float, n_slosh: int, zeta: str 
         _table2(n_slosh, design_modes, as_json)
         return
     from msic.io.atomic import atomic_write_csv
-    from msic.plant.merit import merit_of
-    from msic.plant.ode_reference import simulate_nonlinear
-    from msic.plant.simulate import record_times, simulate
+    from msic.plant.model.merit import merit_of
+    from msic.plant.model.ode_reference import simulate_nonlinear
+    from msic.plant.model.simulate import record_times, simulate
 
     model = plant_from_options(h, l_link, zeta, n_slosh)
     cmd = _build_command(command, model, design_modes, a_max, v_max, distance, tau_a)

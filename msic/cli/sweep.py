@@ -60,7 +60,7 @@ def sweep_cmd(param: str, spread: float, n_points: int, h: float, l_link: float,
     if not 2 <= n_points <= 10_000:
         raise InputError("n", n_points, "between 2 and 10000 parameter values")
     from msic.io.atomic import atomic_write_csv
-    from msic.plant.merit import sweep_vib_amp
+    from msic.plant.model.merit import sweep_vib_amp
     from msic.studies.sweep import sweep_commands
 
     nominal = plant_from_options(h, l_link, zeta, n_slosh)

@@ -84,7 +84,7 @@ class SpillBound:
         Parameters
         ----------
         model : ModalModel
-            :mod:`msic.plant.slosh_model`'s model (any object with ``p``,
+            :mod:`msic.plant.model.slosh_model`'s model (any object with ``p``,
             ``eta_rel`` and ``theta`` per mode).
         eta_max, theta_max : float or None
             Bounds, m and rad.

@@ -3,7 +3,7 @@
 With the per-tick accelerations ``a_j`` held on ``[t_j, t_{j+1})`` each mode of
 the crane model's Eq. 1, ``q_i'' + 2 zeta_i w_i q_i' + w_i^2 q_i = p_i u''``, is at
 the tick edges ``t_k`` (the paper's Eq. 3-4 summed over the ticks so far, damped;
-:mod:`msic.plant.simulate` in closed form)::
+:mod:`msic.plant.model.simulate` in closed form)::
 
     q_i(t_k) = -(p_i / w_i^2) Re(g_i G_ik),   g_i = 1 - i zeta_i / beta_i,
     G_ik = sum_{j < k} a_j (E_i^(k - j) - E_i^(k - j - 1)),   E_i = exp(lambda_i T_s)
@@ -87,7 +87,7 @@ class WallBound(SpillBound):
         Parameters
         ----------
         model : ModalModel
-            :mod:`msic.plant.slosh_model`'s model with all its modes.
+            :mod:`msic.plant.model.slosh_model`'s model with all its modes.
         eta_max, theta_max : float or None
             Bounds, m and rad.
 

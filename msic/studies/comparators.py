@@ -73,7 +73,8 @@ class CompareSpec:
     distance: float = 1.5
     rate: float = 1000.0
     model: Any = None
-    """A :class:`msic.plant.slosh_model.ModalModel` to simulate on (None: no theta/eta columns)."""
+    """A :class:`msic.plant.model.slosh_model.ModalModel` to simulate on (None: no theta/eta
+    columns)."""
     v_tol: float = 0.05
     tol: float = 0.05
     """Tolerance of the insensitive ranges."""
@@ -200,7 +201,8 @@ def firmware_frequency(spec: CompareSpec, name: str) -> Tuned:
     """The frequency at which the firmware shaper ``name`` on TORB leaves the load stillest.
 
     The figure minimized is the one its row is judged on: the wall elevation left after the
-    move on every mode of the crane model (``spec.model``; :func:`msic.plant.wall.wall_residual`),
+    move on every mode of the crane model (``spec.model``;
+    :func:`msic.plant.model.wall.wall_residual`),
     the command played at ``spec.rate``; without a model, the largest normalized residual of
     the designed modes.  It is evaluated on :data:`FW_GRID` frequencies log-spaced over
     ``[FW_SPAN[0] w_min, FW_SPAN[1] w_max]`` of the model's (else the designed) modes, and the
@@ -229,7 +231,7 @@ def firmware_frequency(spec: CompareSpec, name: str) -> Tuned:
     from msic.baselines.shapers import shaped_torb
     from msic.core.modal import normalized_residual
     from msic.grid.playback import sampled_profile
-    from msic.plant.wall import wall_residual
+    from msic.plant.model.wall import wall_residual
 
     fs = FIRMWARE_SHAPERS[name]
     zeta = float(np.min(spec.z))
@@ -404,7 +406,7 @@ def spill_bounds(spec: CompareSpec) -> tuple[float | None, float | None]:
         return spec.eta_max, spec.theta_max
     from msic.core.move import plan_move
     from msic.grid.playback import sampled_profile
-    from msic.plant.simulate import simulate
+    from msic.plant.model.simulate import simulate
 
     mv = plan_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.z)
     played = sampled_profile(mv.profile, spec.rate)

@@ -25,14 +25,14 @@ Vocabulary of a row:
   ``residual_sampled``: the same after playback at ``rate``
   (:func:`msic.grid.playback.sampled_profile`);
 - ``theta_rms``, ``eta_rms``, ``eta_peak``, ``residual_eta``: on the simulator
-  (:mod:`msic.plant.merit`, the played-back command, every plant mode including
+  (:mod:`msic.plant.model.merit`, the played-back command, every plant mode including
   those not designed for), when a plant is given; ``eta_peak_move``,
   ``theta_peak_move``: the largest |eta| and |theta| at the drive's ticks during the
   move (what spills and what swings into things; the optimal-spill row bounds them);
 - ``wall_residual_all_modes_m``, ``swing_residual_all_modes_rad``: the largest |eta| and
   |theta| the free response after the move reaches on *every* mode of the crane model
   (``all_modes`` of them: swing and all its sloshing modes, designed for or not;
-  :mod:`msic.plant.wall`), the command as played at ``rate``: the figures every row is
+  :mod:`msic.plant.model.wall`), the command as played at ``rate``: the figures every row is
   judged on, against the firmware shapers' rows (:func:`beats_firmware`);
   ``wall_peak_all_modes_m``, ``swing_peak_all_modes_rad``: the peaks during the move on
   the same modes (the same ticks as ``eta_peak_move``, ``theta_peak_move``);
@@ -219,9 +219,9 @@ def measure(name: str, b: Built, spec: CompareSpec, T_torb: float, design_time: 
                                       for wi, zi in zip(w, z, strict=True))]
     kw: dict[str, Any] = {}
     if spec.model is not None:
-        from msic.plant.merit import merit_of
-        from msic.plant.simulate import record_times, simulate
-        from msic.plant.wall import wall_figures
+        from msic.plant.model.merit import merit_of
+        from msic.plant.model.simulate import record_times, simulate
+        from msic.plant.model.wall import wall_figures
 
         resp = simulate(spec.model, played, record_times(record_t_end))
         m = merit_of(spec.model, played, resp)

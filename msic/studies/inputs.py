@@ -18,7 +18,7 @@ import numpy as np
 
 from msic.core.profile import Profile, cruise_profile
 from msic.errors import DesignError
-from msic.plant.slosh_model import ModalModel
+from msic.plant.model.slosh_model import ModalModel
 
 __all__ = ["A_LIMIT", "Command", "T_LIMIT", "command_from_json", "msic_command", "torb_command"]
 

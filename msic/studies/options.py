@@ -5,8 +5,8 @@ their set from here; it sits below :mod:`msic.cli` (it needs the crane, the nomi
 and the specification parsing), so a command line uses it without importing the ``msic``
 commands.
 
-- :func:`plant_options`: the crane plant of :mod:`msic.plant.crane` and its
-  modal model (:mod:`msic.plant.slosh_model`): liquid depth ``h``, link
+- :func:`plant_options`: the crane plant of :mod:`msic.plant.model.crane` and its
+  modal model (:mod:`msic.plant.model.slosh_model`): liquid depth ``h``, link
   length ``l``, ``n_slosh`` sloshing modes, modal damping ``zeta``, and
   ``design_modes``, how many of its lowest modes (rad/s) a command is designed
   from.  Defaults: the paper's Table 1 (h/W = 0.1, l/H = 3).
@@ -31,10 +31,10 @@ import click
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
 from msic.errors import InputError
 from msic.io.spec import parse_floats
-from msic.plant.crane import CraneParams
+from msic.plant.model.crane import CraneParams
 
 if TYPE_CHECKING:
-    from msic.plant.slosh_model import ModalModel
+    from msic.plant.model.slosh_model import ModalModel
 
 __all__ = ["MOVE_OPTIONS", "MSIC_PLANT", "PLANT_OPTIONS", "crane_items", "float_list",
            "move_options", "plant_from_options", "plant_options"]
@@ -53,7 +53,7 @@ PLANT_OPTIONS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
                                               "help": "Link length ratio l/H."}),
     "crane": (("--crane", "crane"), {"multiple": True, "metavar": "KEY=VALUE",
                                      "help": "Override a crane parameter "
-                                             "(msic.plant.crane.CraneParams, SI units), e.g. "
+                                             "(msic.plant.model.crane.CraneParams, SI units), e.g. "
                                              "--crane h=0.03; repeatable. Default: the "
                                              "paper's Table 1."}),
     "n_slosh": (("--n-slosh", "n_slosh"), {"type": int, "default": 6, "show_default": True,
@@ -193,15 +193,15 @@ def plant_from_options(h: float, l_link: float, zeta: str | None, n_slosh: int) 
     Returns
     -------
     ModalModel
-        :func:`msic.plant.slosh_model.modal_model` of the crane.
+        :func:`msic.plant.model.slosh_model.modal_model` of the crane.
 
     Raises
     ------
     MsicError
-        A parameter out of range (:class:`~msic.plant.crane.CraneParams`,
-        :func:`~msic.plant.slosh_model.modal_model`) or ``zeta`` not numbers.
+        A parameter out of range (:class:`~msic.plant.model.crane.CraneParams`,
+        :func:`~msic.plant.model.slosh_model.modal_model`) or ``zeta`` not numbers.
     """
-    from msic.plant.slosh_model import modal_model
+    from msic.plant.model.slosh_model import modal_model
 
     prm = CraneParams(h=h, l=l_link)
     z = float_list("zeta", zeta)

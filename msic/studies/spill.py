@@ -9,7 +9,7 @@ negated: :func:`msic.grid.optimal.optimal_move`) takes ``T(n)``.  The points
 looked at are the corners of the staircase T(bound): the fewest ticks for each
 bound.  Beside it: TORB, MSIC-ZV and MSIC-ZVD, each at its own peak |eta| during
 the move and its T, all played at the drive's rate through the same modes of the
-crane model (:func:`msic.plant.simulate.simulate`).  Pure: no I/O.
+crane model (:func:`msic.plant.model.simulate.simulate`).  Pure: no I/O.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def move_peaks(model: object, profile: Profile, rate: float) -> tuple[float, flo
     -------
     (float, float)
     """
-    from msic.plant.simulate import simulate
+    from msic.plant.model.simulate import simulate
 
     r = simulate(model, profile, np.arange(round(profile.duration * rate) + 1) / rate)
     return float(np.max(np.abs(r.eta_rel))), float(np.max(np.abs(r.theta)))

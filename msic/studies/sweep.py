@@ -2,7 +2,7 @@
 
 The fastest MSIC-ZV and longer ones, optionally MSIC-ZVD (derivative rows on
 modes 1 and 2) and MSIC-EI (virtual frequencies, section 4.4.2, at the ends of
-the parameter's range); :func:`msic.plant.merit.sweep_vib_amp` then evaluates each on
+the parameter's range); :func:`msic.plant.model.merit.sweep_vib_amp` then evaluates each on
 the off-nominal plants (Eq. 14).
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from msic.plant.slosh_model import ModalModel, modal_model
+from msic.plant.model.slosh_model import ModalModel, modal_model
 from msic.studies.inputs import Command, msic_command
 
 __all__ = ["sweep_commands"]

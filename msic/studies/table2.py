@@ -2,7 +2,7 @@
 
 The paper's values (FEM, l/H = 3, h/W = 0.1 .. 0.4) and its FFT-identified
 frequencies, beside :func:`table2_rows`, the same table recomputed on the modal
-plant of :mod:`msic.plant.slosh_model` (eta_rms over the 801-sample record, the
+plant of :mod:`msic.plant.model.slosh_model` (eta_rms over the 801-sample record, the
 increase of T and the reduction of eta_rms relative to TORB), and
 :func:`format_table2`, the two side by side as text.
 """
@@ -12,10 +12,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from msic.plant.crane import CraneParams
-from msic.plant.merit import merit_of
-from msic.plant.simulate import record_times, simulate
-from msic.plant.slosh_model import modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.merit import merit_of
+from msic.plant.model.simulate import record_times, simulate
+from msic.plant.model.slosh_model import modal_model
 from msic.studies.inputs import msic_command, torb_command
 
 __all__ = [

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from msic.core.profile import Profile
 from msic.errors import InputError, TableError, check_positive
-from msic.plant.spec import DEFAULT_H_OVER_W, DEFAULT_L_OVER_H
+from msic.plant.model.spec import DEFAULT_H_OVER_W, DEFAULT_L_OVER_H
 from msic.types import IntArray
 
 if TYPE_CHECKING:

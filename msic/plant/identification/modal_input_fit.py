@@ -1,11 +1,11 @@
 """Modes from a record of the response to a known input: the output-error fit.
 
-A free-response fit (:mod:`msic.plant.modal_fit`) gives every mode of every
+A free-response fit (:mod:`msic.plant.identification.modal_fit`) gives every mode of every
 signal its own amplitude and phase.  Where the axis' whole history from rest is
 known (a calibration's excitation: the drive played it tick by tick), each
 mode's part of signal ``s`` is ``g_si r_i(t; w_i, zeta_i)``, with ``r_i`` the
 mode's p = 1 response to that history (the paper's Eq. 1, solved exactly as
-Eq. 3-4: :func:`msic.plant.simulate.modal_response`).  So a mode costs one
+Eq. 3-4: :func:`msic.plant.model.simulate.modal_response`).  So a mode costs one
 gain per signal instead of two, its phase is the physics', and the move itself
 (where the response is largest) is data as well as the free response after it.
 
@@ -37,11 +37,11 @@ from scipy.optimize import least_squares
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant.simulate import modal_response
+from msic.plant.model.simulate import modal_response
 from msic.types import FloatArray
 
 if TYPE_CHECKING:
-    from msic.plant.identify import Identification
+    from msic.plant.identification.identify import Identification
 
 __all__ = ["ACCEPT", "InputFit", "fit_with_input", "project", "refine_identification",
            "response_basis"]
@@ -130,7 +130,8 @@ def fit_with_input(t: ArrayLike, y: ArrayLike, history: Profile, freqs: ArrayLik
         Starting modes (rad/s) and damping ratios (a free-response fit's).
     delay : float, optional
         Estimate the record's time of the history's t = 0 too, starting here (an
-        alignment's, :func:`msic.plant.clock_align.align_clock`) [the clocks are one].
+        alignment's, :func:`msic.plant.identification.clock_align.align_clock`) [the clocks are
+        one].
     delay_span : float
         How far, s, the delay may move from its start.
     clock_rate : bool

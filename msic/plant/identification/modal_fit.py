@@ -10,7 +10,7 @@ The model of every signal s of a record (times t, the poles shared):
 1. :func:`pencil`: the stacked-Hankel matrix pencil (Hua & Sarkar 1990) on at
    most ``PENCIL_SAMPLES`` samples (the SVD is cubic in them; the caller hands
    it a copy decimated to span the whole record, see
-   :func:`msic.plant.modal_order.pencil_poles`): the starting poles and the model
+   :func:`msic.plant.identification.modal_order.pencil_poles`): the starting poles and the model
    order from the singular values above the noise floor (at least the order
    asked), capped at ``MAX_ORDER``;
 2. :func:`screen`: noise poles dropped by a linear fit (amplitude < 3 standard

@@ -1,7 +1,7 @@
 """Uniformly sampled records for identification: reading, validating, decimating.
 
 A record is a time column (s) and one or more signals sampled on it.  The
-fit in :mod:`msic.plant.identify` costs memory in proportion to the samples it
+fit in :mod:`msic.plant.identification.identify` costs memory in proportion to the samples it
 uses, so a record longer than ``FIT_SAMPLES`` is decimated first by an
 integer factor ``q`` through a linear-phase FIR anti-alias filter
 (``scipy.signal.firwin`` / ``upfirdn``).  Only the samples where the filter

@@ -31,7 +31,7 @@ from msic.core.cancel import free_state
 from msic.core.modal import ModalState
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant.simulate import modal_response
+from msic.plant.model.simulate import modal_response
 from msic.types import FloatArray
 
 __all__ = ["observe_state", "sensor_gains"]

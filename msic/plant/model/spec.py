@@ -1,9 +1,9 @@
 """Which crane: one specification of the plant that codegen, the HIL stream and calibrate share.
 
-A :class:`PlantSpec` names the crane (:class:`msic.plant.crane.CraneParams`: overrides of
+A :class:`PlantSpec` names the crane (:class:`msic.plant.model.crane.CraneParams`: overrides of
 the paper's Table 1, or the paper's ratios h/W and l/H), how many sloshing modes its model
 keeps and their modal damping.  :meth:`PlantSpec.params` is the crane,
-:meth:`PlantSpec.model` its modal model (:func:`msic.plant.slosh_model.modal_model`, cut
+:meth:`PlantSpec.model` its modal model (:func:`msic.plant.model.slosh_model.modal_model`, cut
 to the lowest modes a designer models); the code generator's crane model
 (``msic_codegen.spec.table_spec.PlantModes``) and the crane the virtual drive simulates
 (``msic_hil.sim.plant_config.PlantConfig``) are both built from it.
@@ -19,10 +19,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from msic.errors import InputError
-from msic.plant.crane import CraneParams
+from msic.plant.model.crane import CraneParams
 
 if TYPE_CHECKING:
-    from msic.plant.slosh_model import ModalModel
+    from msic.plant.model.slosh_model import ModalModel
 
 __all__ = ["DEFAULT_H_OVER_W", "DEFAULT_L_OVER_H", "DEFAULT_N_SLOSH", "PlantSpec"]
 
@@ -31,14 +31,14 @@ DEFAULT_H_OVER_W = 0.1
 DEFAULT_L_OVER_H = 3.0
 """The paper's nominal link length ratio l/H (Table 1: l = 0.375 m, H = 0.125 m)."""
 DEFAULT_N_SLOSH = 6
-"""Sloshing modes the crane model keeps (swing + 6: what :mod:`msic.plant.simulate` uses)."""
+"""Sloshing modes the crane model keeps (swing + 6: what :mod:`msic.plant.model.simulate` uses)."""
 
 
 @dataclass(frozen=True)
 class PlantSpec:
     """The crane (CraneParams overrides, or the ratios h/W, l/H), its sloshing modes, damping.
 
-    ``crane``: overrides of :class:`~msic.plant.crane.CraneParams` fields, e.g.
+    ``crane``: overrides of :class:`~msic.plant.model.crane.CraneParams` fields, e.g.
     ``(("h", 0.03),)`` (none: the paper's Table 1).  ``ratios`` (keyword only): (h/W,
     l/H), the liquid depth and link length as :meth:`CraneParams.from_ratios` sets them
     (then ``crane`` may override the other fields only).  ``n_slosh``: sloshing modes of
@@ -95,7 +95,7 @@ class PlantSpec:
         ------
         DesignError
             An unknown field, a value the crane refuses, or a ratio out of
-            :data:`msic.plant.crane.RATIOS`.
+            :data:`msic.plant.model.crane.RATIOS`.
         """
         overrides = dict(self.crane)
         if self.ratios is None:
@@ -120,7 +120,7 @@ class PlantSpec:
         return p.l / p.H
 
     def model(self, n_modes: int | None = None) -> ModalModel:
-        """The crane's modal model (:func:`msic.plant.slosh_model.modal_model`).
+        """The crane's modal model (:func:`msic.plant.model.slosh_model.modal_model`).
 
         Parameters
         ----------
@@ -139,7 +139,7 @@ class PlantSpec:
             What the crane model refuses (a parameter or ratio out of range, ``n_modes``
             not 1 .. ``n_slosh + 1``).
         """
-        from msic.plant.slosh_model import modal_model  # scipy: only when built
+        from msic.plant.model.slosh_model import modal_model  # scipy: only when built
 
         z = None if self.zeta is None else np.asarray(self.zeta)
         full = modal_model(self.params(), self.n_slosh, z)

@@ -58,7 +58,7 @@ from scipy.special import zeta as hurwitz_zeta
 
 from msic.core.modal import check_modes
 from msic.errors import DesignError
-from msic.plant.crane import CraneParams
+from msic.plant.model.crane import CraneParams
 from msic.types import FloatArray
 
 __all__ = [

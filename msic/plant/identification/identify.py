@@ -38,12 +38,13 @@ noise allows:
 
 With ``n_modes`` asked and fewer found, the error says how close a pair the
 record resolves at its noise and names the record length closer ones need
-(:func:`msic.plant.modal_resolution.resolution`).
+(:func:`msic.plant.identification.modal_resolution.resolution`).
 
-The steps live in :mod:`msic.plant.modal_fit`, :mod:`msic.plant.modal_order` and
-:mod:`msic.plant.modal_resolution`;
+The steps live in :mod:`msic.plant.identification.modal_fit`,
+:mod:`msic.plant.identification.modal_order` and
+:mod:`msic.plant.identification.modal_resolution`;
 records, and the decimation that keeps a long record's cost bounded, in
-:mod:`msic.plant.record`.
+:mod:`msic.plant.identification.record`.
 
 A Hann-windowed, zero-padded FFT with parabolic peak interpolation is reported
 beside it as a cross-check, with its bin spacing, so the resolution claimed is
@@ -63,8 +64,8 @@ from typing import Any
 import numpy as np
 
 from msic.errors import DesignError
-from msic.plant import modal_fit, modal_order, modal_resolution
-from msic.plant.record import (
+from msic.plant.identification import modal_fit, modal_order, modal_resolution
+from msic.plant.identification.record import (
     FIT_SAMPLES,
     Record,
     band_limit,
@@ -241,7 +242,7 @@ def identify(record: Record, n_modes: int | None = None, fmin: float | None = No
     ``n_modes``: report exactly this many (the strongest significant ones),
     else every significant mode in [fmin, fmax] (default: one period in the
     record .. 0.8 x Nyquist of the record as the fit uses it: one longer than
-    ``FIT_SAMPLES`` samples is decimated, see :mod:`msic.plant.record`).  Memory
+    ``FIT_SAMPLES`` samples is decimated, see :mod:`msic.plant.identification.record`).  Memory
     and time are bounded by ``FIT_SAMPLES``, ``modal_fit.PENCIL_SAMPLES`` and
     ``modal_fit.MAX_ORDER`` whatever the record's length.
 

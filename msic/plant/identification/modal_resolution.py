@@ -5,7 +5,7 @@ unresolved pair.  :func:`resolution` models it as one: two modes around it,
 its decay rate, its amplitude shared equally, at the noise the fit's residual
 shows and the record's sampling; the pair counts as resolved when its
 separation is ``RESOLUTION`` x sqrt(s_a^2 + s_b^2), s the Cramer-Rao bounds of
-its two frequencies (``msic.plant.modal_fit.information``).  Bisection gives
+its two frequencies (``msic.plant.identification.modal_fit.information``).  Bisection gives
 the closest pair resolved at the record's length and the lengths that would
 resolve the ``PAIR_SEPARATIONS`` closer than that.
 """
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from msic.plant import modal_fit, modal_order
+from msic.plant.identification import modal_fit, modal_order
 from msic.types import FloatArray
 
 __all__ = ["MAX_LENGTH", "PAIR_SEPARATIONS", "RESOLUTION", "Resolution", "resolution"]

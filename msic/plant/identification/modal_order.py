@@ -1,6 +1,6 @@
 """The model order of a modal fit: which modes a record holds, close pairs included.
 
-The matrix pencil (:func:`msic.plant.modal_fit.pencil`) gives the starting
+The matrix pencil (:func:`msic.plant.identification.modal_fit.pencil`) gives the starting
 poles, but two modes closer than about one FFT bin (2 pi / T) on a noisy
 record often come out of it as one pole, and a fit started there stays with
 one mode between them.  So:
@@ -15,7 +15,7 @@ one mode between them.  So:
    prefers it, S N ln(RSS_K / RSS_K+1) > (2 + 2 S) ln(S N) (S signals of N
    samples, 2 + 2 S parameters a mode); repeated while it does.
 
-When fewer modes are found than asked, :mod:`msic.plant.modal_resolution`
+When fewer modes are found than asked, :mod:`msic.plant.identification.modal_resolution`
 says how close a pair the record resolves and sizes one for closer pairs.
 """
 
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from msic.plant import modal_fit
-from msic.plant.record import BAND_FRACTION, Record, decimate, scaled_std
+from msic.plant.identification import modal_fit
+from msic.plant.identification.record import BAND_FRACTION, Record, decimate, scaled_std
 from msic.types import FloatArray
 
 __all__ = ["Coarse", "SPLITS", "State", "coarse_copy", "grow", "pencil_poles", "significant_fit"]

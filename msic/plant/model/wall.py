@@ -2,14 +2,14 @@
 
 A command is designed from some modes; the load has them all.  For a command as the drive
 plays it (one acceleration per tick, :func:`msic.grid.playback.sampled_profile`), on every
-mode of a :class:`~msic.plant.slosh_model.ModalModel` (swing and all its sloshing modes,
+mode of a :class:`~msic.plant.model.slosh_model.ModalModel` (swing and all its sloshing modes,
 designed for or not):
 
 - the *peak* during the move: the largest |eta| (the wall elevation relative to the
   container, the paper's eta) and |theta| at the drive's ticks 0..K, K the move's last;
 - the *residual*: the largest |eta| and |theta| the free response after the move reaches,
   ``sum_i |eta_i| A_i`` and ``sum_i |theta_i| A_i`` with ``A_i`` each mode's envelope at
-  the end (:func:`msic.plant.merit.residual_envelopes`).  For undamped modes whose
+  the end (:func:`msic.plant.model.merit.residual_envelopes`).  For undamped modes whose
   frequencies are not commensurate (the crane's) the modes' phases line up again and again,
   so this is the supremum of |eta| over the time after the move; with damping it bounds it.
   A finite record sees less: for the commands of ``msic compare`` on the default crane's
@@ -18,7 +18,7 @@ designed for or not):
   record-based figure depends on the record's length (and rewards a command whose modes
   happen to be out of phase in that record).
 
-Pure: the closed-form simulator (:func:`msic.plant.simulate.simulate`) at the ticks and
+Pure: the closed-form simulator (:func:`msic.plant.model.simulate.simulate`) at the ticks and
 the modal state at the end.
 """
 
@@ -31,8 +31,8 @@ import numpy as np
 from msic.core.modal import jump_state, residual_amplitude
 from msic.core.profile import Profile
 from msic.errors import check_positive
-from msic.plant.simulate import simulate
-from msic.plant.slosh_model import ModalModel
+from msic.plant.model.simulate import simulate
+from msic.plant.model.slosh_model import ModalModel
 
 __all__ = ["WallFigures", "wall_figures", "wall_residual"]
 

@@ -18,7 +18,7 @@ bottom, O at the inner bottom's centre):
   ``l + H`` below A along the link axis.
 
 :meth:`CraneParams.rigid_parts` gives the steel's mass properties about A, which
-:mod:`msic.plant.slosh_model` couples to the liquid.
+:mod:`msic.plant.model.slosh_model` couples to the liquid.
 """
 
 from __future__ import annotations

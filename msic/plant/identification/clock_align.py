@@ -2,7 +2,7 @@
 
 A sensor that logs on its own clock (a CSV from an inclinometer's logger) says
 nothing of when the axis moved.  But the load's response to the axis' history
-is known up to one gain a mode and signal (:mod:`msic.plant.modal_input_fit`):
+is known up to one gain a mode and signal (:mod:`msic.plant.identification.modal_input_fit`):
 at the right delay ``d`` (the log's time of the history's ``t = 0``) the
 record is that response plus noise; at any other the rest before the move and
 the phase of every mode disagree.  So ``d`` minimises the weighted residual of
@@ -14,7 +14,7 @@ against the stream's tick when it was read, and the logger's latency), spaced
 1/16 period of the fastest mode so that the residual's valley around the truth
 (about a quarter period wide) holds grid points; then a bounded scalar
 minimisation around the best one.  The joint refinement of ``d`` with the modes
-and its standard error are :func:`msic.plant.modal_input_fit.fit_with_input`'s.
+and its standard error are :func:`msic.plant.identification.modal_input_fit.fit_with_input`'s.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from scipy.optimize import minimize_scalar
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant.modal_input_fit import project, response_basis
+from msic.plant.identification.modal_input_fit import project, response_basis
 from msic.types import FloatArray
 
 __all__ = ["ClockAlignment", "align_clock"]

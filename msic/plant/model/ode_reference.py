@@ -3,9 +3,9 @@
 Integrated interval by interval, so no step straddles a discontinuity of the
 jib acceleration u'':
 
-- the linear equations of :mod:`msic.plant.slosh_model` in physical
+- the linear equations of :mod:`msic.plant.model.slosh_model` in physical
   coordinates, ``M x'' + C x' + K x = -b u''`` (:func:`simulate_linear_ode`),
-  to check the closed form of :func:`msic.plant.simulate.simulate`;
+  to check the closed form of :func:`msic.plant.model.simulate.simulate`;
 - the full large-angle equations of its mechanical model (sin/cos of the swing
   angle theta, the centripetal and Coriolis terms of the sliding masses,
   Lagrange's equations; the sloshing itself stays the linear mechanical model
@@ -21,8 +21,8 @@ from scipy.integrate import solve_ivp
 
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant.simulate import Response, default_times
-from msic.plant.slosh_model import ModalModel
+from msic.plant.model.simulate import Response, default_times
+from msic.plant.model.slosh_model import ModalModel
 from msic.types import FloatArray
 
 __all__ = ["simulate_linear_ode", "simulate_nonlinear"]
@@ -82,7 +82,7 @@ def _atol(model: ModalModel, profile: Profile, rtol: float, atol: float | None) 
 def _check_full(model: ModalModel) -> None:
     if model.locked or model.pendulum is None or model.shapes.shape[0] != model.n_modes:
         raise DesignError("model", "truncated or locked",
-                          "the full swinging model (msic.plant.slosh_model.modal_model)")
+                          "the full swinging model (msic.plant.model.slosh_model.modal_model)")
 
 
 def simulate_linear_ode(model: ModalModel, profile: Profile, times: ArrayLike | None = None,

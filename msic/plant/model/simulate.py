@@ -20,7 +20,7 @@ not their product: a drive's 1 kHz tick grid is as cheap as the seven steps
 of an MSIC.
 
 References by scipy.integrate.solve_ivp (the linear equations in physical
-coordinates, and the large-angle equations) live in :mod:`msic.plant.ode_reference`.
+coordinates, and the large-angle equations) live in :mod:`msic.plant.model.ode_reference`.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 from msic.core.modal import check_modes
 from msic.core.profile import Profile
 from msic.errors import DesignError, InputError
-from msic.plant.slosh_model import ModalModel
+from msic.plant.model.slosh_model import ModalModel
 from msic.types import FloatArray
 
 __all__ = ["ComplexArray", "MAX_SAMPLES", "RECORD_DT", "RECORD_T_END", "Response",

@@ -23,9 +23,9 @@ from numpy.typing import ArrayLike
 from msic.core.modal import modal_state
 from msic.core.profile import Profile
 from msic.errors import DesignError
-from msic.plant.crane import CraneParams
-from msic.plant.simulate import RECORD_DT, RECORD_T_END, Response, record_times, simulate
-from msic.plant.slosh_model import ModalModel, modal_model
+from msic.plant.model.crane import CraneParams
+from msic.plant.model.simulate import RECORD_DT, RECORD_T_END, Response, record_times, simulate
+from msic.plant.model.slosh_model import ModalModel, modal_model
 from msic.types import FloatArray
 
 __all__ = [
@@ -124,7 +124,7 @@ def merit_of(model: ModalModel, profile: Profile, response: Response) -> Merit:
     profile : Profile
         The command simulated.
     response : Response
-        Its simulation on ``model`` (:func:`msic.plant.simulate.simulate`).
+        Its simulation on ``model`` (:func:`msic.plant.model.simulate.simulate`).
 
     Returns
     -------
@@ -166,7 +166,7 @@ def figures_of_merit(model: ModalModel, profile: Profile, t_end: float = RECORD_
     Raises
     ------
     InputError
-        A record that cannot be sampled (:func:`msic.plant.simulate.record_times`).
+        A record that cannot be sampled (:func:`msic.plant.model.simulate.record_times`).
     """
     return merit_of(model, profile, simulate(model, profile, record_times(t_end, dt)))
 
