@@ -12,7 +12,7 @@ if [ ! -x "$VM" ]; then
 fi
 report=".vcan-junit-$$.xml"   # in the repo: the guest writes to this machine's disk
 trap 'rm -f "$report"' EXIT
-"$VM" --timeout 900 -- .venv/bin/pytest -p no:xdist -m vcan -q -rs tests/test_hil_vcan.py \
+"$VM" --timeout 900 -- .venv/bin/pytest -p no:xdist -m vcan -q -rs --durations=0 tests/test_hil_vcan.py \
     --junitxml="$report"
 status=$?
 if [ "$status" -ne 0 ]; then

@@ -28,9 +28,10 @@ from hypothesis import strategies as st
 sys.path.insert(0, str(Path(__file__).parent))
 from fuzz_strategies import EXAMPLES, PHASES, mostly, num, tally  # noqa: E402
 
-import msic_hil.cli.calibrate as calibrate_cli
+import msic_hil
 from msic.grid.tick_timing import MAX_RATE
 from msic_hil.cli.hil import main as hil_main
+from msic_hil.drive import embedded
 
 BOUND_S = 60.0
 """A hang detector, not a speed check: validating the options takes well under a second."""
@@ -160,7 +161,8 @@ def _run(work: Path, args: list[str]) -> tuple[Result, float, list[str]]:
     (work / "dir").mkdir(parents=True, exist_ok=True)
     for name, text in FILES.items():
         (work / name).write_text(text, encoding="latin-1")
-    eds = Path(calibrate_cli.__file__).with_name("msic_drive.eds")
+    eds = Path(msic_hil.__file__).with_name("msic_drive.eds")
+    assert eds.is_file(), eds
     real = []
     for i, a in enumerate(args):
         if i and args[i - 1] in PATH_OPTIONS and a:
@@ -168,9 +170,8 @@ def _run(work: Path, args: list[str]) -> tuple[Result, float, list[str]]:
         real.append(a)
     if "-o" not in args:
         real = ["-o", str(work / "t.h"), *real]
-    assert hasattr(calibrate_cli, "EmbeddedDrive"), "the stub needs calibrate_cli.EmbeddedDrive"
     t = time.monotonic()
-    with mock.patch.object(calibrate_cli, "EmbeddedDrive", _NoDrive):
+    with mock.patch.object(embedded, "EmbeddedDrive", _NoDrive):
         r = CliRunner().invoke(hil_main, ["calibrate", *real])
     return r, time.monotonic() - t, real
 

@@ -146,15 +146,15 @@ def test_a_latency_that_leaves_too_little_record_names_csv_lag(tmp_path):
      "sensor-log-rate=-5"),
 ])
 def test_bad_log_options_are_refused_before_any_motion(args, message, tmp_path, monkeypatch):
-    import msic_hil.cli.calibrate as cli
+    from msic_hil.drive import embedded
 
     (tmp_path / "log.csv").write_text("t,theta,eta\n0.0,0,0\n")
-    real = cli.EmbeddedDrive
+    real = embedded.EmbeddedDrive
 
     def no_drive(*a, **k):                  # starting the drive would mean moving
         raise AssertionError("the drive was started")
 
-    monkeypatch.setattr(cli, "EmbeddedDrive", no_drive)
+    monkeypatch.setattr(embedded, "EmbeddedDrive", no_drive)
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     res = CliRunner().invoke(main, ["calibrate", *args, "-o", str(tmp_path / "t.h")])
     assert res.exit_code == 2, res.output

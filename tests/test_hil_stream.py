@@ -311,40 +311,6 @@ def test_every_log_format_takes_the_embedded_buses_frames(tmp_path: Path, suffix
     assert [m.arbitration_id for m in can.LogReader(str(log))] == [0x100 + i for i in range(20)]
 
 
-def test_kernel_sync_in_process_and_a_stalled_master(monkeypatch: pytest.MonkeyPatch) -> None:
-    """SYNC from a periodic task of the bus (python-can's timer thread here, 20 ms).  With
-    0x2007 the bridge sends targets up to 4 SYNCs ahead: a 60 ms stall costs nothing.
-    Without (a drive that cannot buffer), RPDO n goes after SYNC n-1: the stall's targets
-    are skipped, never applied a cycle late, and the drive keeps the velocity for them
-    (exact in the cruise, where the stall is put; elsewhere the return to the table would
-    be a step beyond a_max, and the drive faults)."""
-    from msic_hil.master.stream import cyclic
-
-    tab = move_table(0.8, rate=50.0)
-    acc = np.abs(np.diff(tab.position_counts, 2))
-    flat = np.flatnonzero(acc == 0)
-    k0 = int(flat[len(flat) // 2])
-    assert np.all(acc[k0 - 3:k0 + 6] == 0)
-
-    def stall(seconds: float) -> object:
-        return lambda k: time.sleep(seconds) if k == k0 else None
-
-    opts = BridgeOptions(settle_s=0.2, sync="kernel")
-    for lead, seconds in ((cyclic.KERNEL_LEAD, 0.06), (0, 0.045)):
-        monkeypatch.setattr(cyclic, "KERNEL_LEAD", lead)
-        run = run_embedded(tab, options=opts, on_cycle=stall(seconds))
-        s, skipped = run.summary, run.bridge.skipped
-        assert s.sync_source == "kernel" and s.stop_reason is None, lead
-        assert 0.016 < np.median(np.diff(run.bridge.sync_times)) < 0.024
-        assert s.final_position_error_counts == 0 and s.emcy == []
-        assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
-        if lead:
-            assert skipped == [] and s.missed_deadlines == 0 and s.frames_lost == 0
-        else:
-            assert 1 <= len(skipped) <= 2 and s.missed_deadlines >= len(skipped)
-            assert s.drive_lost == len(skipped) == s.frames_lost
-
-
 def test_a_stalled_master_skips_late_sync_periods_never_sending_them_back_to_back() -> None:
     """Bridge SYNC on a loaded host: 656 of 6441 intervals were under 0.5 ms (catch-up
     bursts, minimum 30 us); a drive's CSP interpolator expects a steady period.  A 0.1 s

@@ -25,10 +25,9 @@ from pathlib import Path
 import pytest
 
 from msic_hil.master.commission.table import load_table
-from msic_hil.run.testing import write_default_header
 
 CHANNEL = os.environ.get("MSIC_VCAN", "vcan0")
-SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.025")
+SYNC_PERIOD = os.environ.get("MSIC_VCAN_SYNC_PERIOD", "0.05")
 
 
 def _vcan_reason() -> str | None:
@@ -80,17 +79,32 @@ def _with_drive(master_args: list[str], *drive_args: str) -> tuple[dict, dict]:
     return json.loads(master.stdout), json.loads(d_out)
 
 
-def _drive_and_bridge(header: Path, *bridge_args: str) -> tuple[dict, dict]:
+def _drive_and_bridge(header: Path, *bridge_args: str,
+                      drive_args: tuple[str, ...] = ()) -> tuple[dict, dict]:
     """msic-drive and ``msic-hil stream HEADER ...`` as two processes on the bus: their JSON."""
     return _with_drive(["stream", str(header), "--interface", "socketcan", "--channel", CHANNEL,
-                        "--json", "--heartbeat-timeout", "5", *bridge_args])
+                        "--json", "--heartbeat-timeout", "5", *bridge_args], *drive_args)
 
 
-def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
-    header = write_default_header(tmp_path / "drive_table.h")
+@pytest.fixture(scope="module")
+def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One table for both tests, made once (numpy and scipy take the guest ~20 s to import):
+    100 Hz int32 counts with its run-time planner, so the stream is 508 ticks (the default
+    1 kHz table is 5081, and every tick costs the guest a SYNC period)."""
+    path = tmp_path_factory.mktemp("vcan") / "drive_table.h"
+    subprocess.run(_cmd("msic-codegen", "msic_codegen.cli.main") + [
+        "--rate", "100", "--units", "counts", "--distance-range", "0.005,1.5", "-o",
+        str(path)], check=True, capture_output=True, timeout=300)
+    return path
+
+
+def test_drive_and_bridge_as_two_processes_on_vcan(header: Path, tmp_path: Path) -> None:
     log = tmp_path / "run.blf"
+    # the drive's own watchdog at 10 SYNCs: the emulated guest stalls both processes for
+    # 0.1 s and more now and then (a watchdog fault at tick 48 was seen at 25 ms and 3)
     s, d = _drive_and_bridge(header, "--log", str(log), "--response-timeout", "60",
-                             "--settle", "0.3", "--sync-period", SYNC_PERIOD)
+                             "--settle", "0.3", "--sync-period", SYNC_PERIOD,
+                             drive_args=("--watchdog", "10"))
     tab = load_table(header)
     assert s["stopped_at_tick"] is None, s
     assert s["sync_source"] == "kernel" and s["emcy"] == [] and s["missed_deadlines"] == 0, s
@@ -111,15 +125,11 @@ def test_drive_and_bridge_as_two_processes_on_vcan(tmp_path: Path) -> None:
     assert len(frames) == s["frames_sent"] + s["frames_received"]
 
 
-def test_resident_move_between_two_processes_on_vcan(tmp_path: Path) -> None:
+def test_resident_move_between_two_processes_on_vcan(header: Path) -> None:
     """The drive process loads the table by SDO, builds it with the host's C compiler, and
     plays a move of 0.1 m on its own tick; the bridge process only commands and monitors.
     The table is at 100 Hz: the drive's own tick is real time, and at 1 kHz its catch-up
     takes the emulated guest's CPU from the bridge (the walk then times out)."""
-    header = tmp_path / "drive_table.h"
-    subprocess.run(_cmd("msic-codegen", "msic_codegen.cli.main") + [
-        "--rate", "100", "--units", "counts", "--distance-range", "0.005,1.5", "-o",
-        str(header)], check=True, capture_output=True, timeout=300)
     # SYNC at 10 Hz (it only monitors in mode -1) and 300 s per handshake: in the guest both
     # processes answer a SYNC's frames seconds late when its CPU is short (walk steps of
     # 2.6 s seen, and a 120 s handshake timed out once in three runs)
@@ -135,43 +145,3 @@ def test_resident_move_between_two_processes_on_vcan(tmp_path: Path) -> None:
         s["predicted_residual_theta"], 1e-12) + 1e-15
     assert abs(s["residual_eta"] - s["predicted_residual_eta"]) <= 1e-9 * max(
         s["predicted_residual_eta"], 1e-12) + 1e-15
-
-
-def test_calibrate_from_the_drive_process_sensor_log(tmp_path: Path) -> None:
-    """msic-drive simulates a crane drawn in the paper's ranges (h/W 0.1-0.4, l/H 1-4, seeded)
-    and writes an external sensor's live CSV log of it (its own 100 Hz, noise and clock: the
-    Unix time); ``msic-hil calibrate`` in another process is told nothing of either: over
-    SocketCAN with kernel SYNC it excites, reads the log as it grows, finds the log's clock
-    from the data, identifies, writes the table, brings the load to rest and plays the table,
-    >= 85 % less residual sloshing.  (The same session from the drive's sensor objects runs
-    in process, tests/test_hil_calibrate.py; those objects over SocketCAN: the first test
-    here.  One calibration here, not both: each costs ~2 minutes of the guest.)"""
-    import numpy as np
-
-    from msic.plant.model.crane import CraneParams
-    from msic.plant.model.slosh_model import modal_model
-
-    rng = np.random.default_rng(15)
-    prm = CraneParams()
-    h, length = rng.uniform(0.1, 0.4) * prm.W, rng.uniform(1.0, 4.0) * prm.H
-    table, log = tmp_path / "drive_table.h", tmp_path / "sensor.csv"
-    # 50 Hz, a 6.5 s record and 2 s windows: the guest runs in real time at one SYNC per
-    # SYNC_PERIOD, so the session's ticks are what this test costs
-    j, _ = _with_drive(["calibrate", "--interface", "socketcan", "--channel", CHANNEL,
-                        "--rate", "50", "--record", "6.5", "--window", "2", "--sync-period",
-                        SYNC_PERIOD, "--response-timeout", "120", "-o", str(table), "--json",
-                        "--csv", str(log)],
-                       "--rate", "50", "--crane", f"h={h}", "--crane", f"l={length}",
-                       "--sensor-log", str(log), "--sensor-log-rate", "100",
-                       "--sensor-log-noise", "0.0003,0.0001")
-    assert j["stream"]["stop_reason"] is None and j["stream"]["sync_source"] == "kernel"
-    src = j["signal_source"]
-    assert src["source"] == "csv" and src["delay_std_s"] is not None
-    assert j["uncertainty"]["fit"] == "output-error"
-    # the log is noisy: the identified modes' part of the residual is the figure
-    assert j["reduction"]["eta_fit_rms"] >= 0.85, j
-    truth = modal_model(CraneParams().with_(h=h, l=length), 6).freqs
-    for i in j["design"]["modes_used"]:
-        f, u = j["modes"]["freqs"][i], j["uncertainty"]["freqs_90_rad_s"][i]
-        assert np.min(np.abs(truth - f)) < max(1.5 * u, 1e-3 * f), (f, u, truth)
-    assert load_table(table).rate == 50

@@ -155,12 +155,12 @@ def test_sighup_before_anything_moves_is_a_clean_stop(tmp_path):
 ])
 def test_an_option_out_of_its_bounds_is_refused_before_anything_moves(args, message, tmp_path,
                                                                       monkeypatch):
-    import msic_hil.cli.calibrate as cli
+    from msic_hil.drive import embedded
 
     def no_drive(*a, **k):
         raise AssertionError("the drive was started")
 
-    monkeypatch.setattr(cli, "EmbeddedDrive", no_drive)
+    monkeypatch.setattr(embedded, "EmbeddedDrive", no_drive)
     res = CliRunner().invoke(main, ["calibrate", *args, "-o", str(tmp_path / "t.h")])
     assert res.exit_code == 2, res.output
     assert res.stderr.startswith(message) and res.stderr.count("\n") == 1, res.stderr

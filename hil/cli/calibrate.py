@@ -42,19 +42,12 @@ from msic_hil.sim.plant_config import config_from_options, plant_options
 __all__ = ["calibrate_cmd"]
 
 
-def __getattr__(name: str) -> Any:
-    """``EmbeddedDrive`` on first use (it loads canopen): ``--help`` stays light, and a test
-    may still replace it here."""
-    if name == "EmbeddedDrive":
-        from msic_hil.drive.embedded import EmbeddedDrive
-
-        return EmbeddedDrive
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def _drive(*args: Any, **kwargs: Any) -> Any:
-    """The in-process drive, by this module's ``EmbeddedDrive``."""
-    return sys.modules[__name__].EmbeddedDrive(*args, **kwargs)
+    """The in-process drive, imported on first use (it loads canopen: ``--help`` stays
+    light); looked up in its own module each time, where a test may replace it."""
+    from msic_hil.drive import embedded
+
+    return embedded.EmbeddedDrive(*args, **kwargs)
 
 
 class _CalibrateCommand(click.Command):

@@ -74,7 +74,7 @@ from msic_hil.run.stream import (  # noqa: E402
     run_stream,
     stream_spec,
 )
-from msic_hil.sim.plant_config import plant_options  # noqa: E402
+from msic_hil.sim.plant_config import stream_plant_options  # noqa: E402
 
 __all__ = ["EXIT_INTERRUPTED", "EXIT_STOPPED", "EXIT_STOP_FAILED", "EXIT_USAGE", "LOAD_WARN",
            "LOG_SUFFIXES", "MAX_HEARTBEAT_S", "MAX_SYNC_PERIOD_S", "TEXT_LOGS", "main",
@@ -149,7 +149,7 @@ def main() -> None:
                    "ip (interpolated position, 7) [csp where the drive's 0x6502 offers it, "
                    "else ip].")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
-@plant_options
+@stream_plant_options
 def stream_cmd(table: str, interface: str | None, channel: str | None, bitrate: int | None,
                node: int, eds: str | None, counts_per_m: float | None, feed: float | None,
                sync: str | None, sync_period: float | None,

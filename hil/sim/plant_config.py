@@ -22,7 +22,7 @@ from msic.studies.options import crane_items
 from msic.studies.options import plant_options as _shared_plant_options
 from msic_hil.sim.plant_stepper import ModalPlant
 
-__all__ = ["PlantConfig", "config_from_options", "plant_options"]
+__all__ = ["PlantConfig", "config_from_options", "plant_options", "stream_plant_options"]
 
 
 @dataclass(frozen=True)
@@ -97,9 +97,17 @@ def config_from_options(crane: Sequence[str], n_slosh: int, zeta: str | None,
                        freqs=None if freqs is None else parse_floats("freqs", freqs))
 
 
-plant_options = _shared_plant_options(
-    names=("crane", "n_slosh", "zeta", "freqs"),
-    wording={"n_slosh": "Sloshing modes of the simulated liquid.",
-             "zeta": "Modal damping: one ratio or one per mode [0]."})
-"""The plant's click options, identical on msic-drive and msic-hil (declared in
+_WORDING = {"n_slosh": "Sloshing modes of the simulated liquid.",
+            "zeta": "Modal damping: one ratio or one per mode [0]."}
+plant_options = _shared_plant_options(names=("crane", "n_slosh", "zeta", "freqs"),
+                                      wording=_WORDING)
+"""The plant's click options of msic-drive and msic-hil calibrate (declared in
 :data:`msic.studies.options.PLANT_OPTIONS`)."""
+
+stream_plant_options = _shared_plant_options(
+    names=("crane", "n_slosh", "zeta", "freqs"),
+    wording={**_WORDING, "crane": "Override a crane parameter (msic.plant.model.crane."
+             "CraneParams, SI units), e.g. --crane h=0.03; repeatable. Default: the crane "
+             "the table was designed for (its PLANT_ macros, else the ratios on its options "
+             "line), else the paper's Table 1."})
+"""The same options on ``msic-hil stream``, whose crane defaults to the table's own."""
