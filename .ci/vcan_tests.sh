@@ -3,6 +3,7 @@
 # real vcan0 (this machine's kernel has no SocketCAN).  From the repo root, after the venv at
 # .venv has the project installed.  Fails unless the vcan tests actually ran and passed:
 # a run where they were all skipped (no vcan0 in the guest) is a failure too.
+# MSIC_VCAN_RESIDENT=1 adds the resident-move test (slow and variable in the emulator).
 set -u
 cd "$(dirname "$0")/.." || exit 2
 VM="${VCAN_VM:-../shared/vcan-vm/run}"
@@ -12,7 +13,7 @@ if [ ! -x "$VM" ]; then
 fi
 report=".vcan-junit-$$.xml"   # in the repo: the guest writes to this machine's disk
 trap 'rm -f "$report"' EXIT
-"$VM" --timeout 900 -- .venv/bin/pytest -p no:xdist -m vcan -q -rs --durations=0 tests/test_hil_vcan.py \
+"$VM" --timeout 900 -- env MSIC_VCAN_RESIDENT="${MSIC_VCAN_RESIDENT:-}" .venv/bin/pytest -p no:xdist -m vcan -q -rs --durations=0 tests/test_hil_vcan.py \
     --junitxml="$report"
 status=$?
 if [ "$status" -ne 0 ]; then

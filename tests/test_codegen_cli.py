@@ -51,16 +51,19 @@ def test_generate_json_has_the_design(tmp_path):
                 "ticks_total", "v_cruise", "distance", "residual"):
         assert key in s, key
     assert s["rate"] == 1000
-    # default source: the crane model's three lowest modes at the paper's nominal geometry
+    # default source: the crane model's lowest modes at the paper's nominal geometry, as
+    # many as --plant-modes auto chose
     from msic.plant.model.crane import CraneParams
     from msic.plant.model.slosh_model import modal_model
 
-    plant = modal_model(CraneParams()).first(3).freqs
+    n = s["mode_choice"]["n_modes"]
+    plant = modal_model(CraneParams()).first(n).freqs
     assert s["freqs"] == pytest.approx(list(plant), rel=1e-12)
     _, s2 = gen(tmp_path, "--rate", "1000", "--freqs", "4.707,6.275,10.98", name="paper.h")
-    assert s2["freqs"] == [4.707, 6.275, 10.98]
-    assert len(s["accel"]) == s["m"] == 7 and len(s["residual"]) == 3
-    assert s["ticks_accel"] == 7 * s["step_ticks"]
+    assert s2["freqs"] == [4.707, 6.275, 10.98] and "mode_choice" not in s2
+    assert len(s2["accel"]) == s2["m"] == 7 and len(s2["residual"]) == 3
+    assert len(s["accel"]) == s["m"] == 2 * n + 1 and len(s["residual"]) == n
+    assert s["ticks_accel"] == s["m"] * s["step_ticks"]
     assert s["ticks_total"] == 2 * s["ticks_accel"] + s["ticks_cruise"]
     assert s["bytes"] == out.stat().st_size
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]

@@ -45,8 +45,10 @@ on_boards = pytest.mark.skipif(
 KINDS = {"plain": ("--distance-range", "0.005,1.5"),
          "schedule": ("--distance-range", "0.005,1.5", "--robust", "zvd",
                       "--schedule", "0.1,0.4,10")}
-LOOP_BOUND = 64
-"""Most loop iterations any call may make (the header's loops run over M or the stages)."""
+def loop_bound(m: int) -> int:
+    """Most loop iterations any call may make: the header's loops run over its M steps (a
+    plan's three passes over them, 3 M + 1 seen) or the stages, never over state."""
+    return 4 * m
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +63,7 @@ def headers(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return out
 
 
-def assert_safe(fig: dict[str, dict[str, int]], random_n: int, race_n: int) -> None:
+def assert_safe(fig: dict[str, dict[str, int]], random_n: int, race_n: int, m: int) -> None:
     assert fig["sz"]["calls"] == 3 and fig["sa"]["calls"] == 3
     assert fig["sr"]["calls"] == fig["sf"]["calls"] == 3 * random_n
     assert fig["sx"]["calls"] == 6 * random_n
@@ -70,15 +72,16 @@ def assert_safe(fig: dict[str, dict[str, int]], random_n: int, race_n: int) -> N
     assert fig["rd"]["new_whole"] == race_n and fig["rd"]["bad"] == 0
     assert fig["ra"]["whole"] == race_n and fig["ra"]["bad"] == 0
     assert 0 < fig["ra"]["max_dpos"] <= 401 and fig["ra"]["max_d2pos"] <= 3
-    assert max(f["most_loop_iterations"] for f in fig.values()) <= LOOP_BOUND < SAFETY_SPIN_CAP
+    assert max(f["most_loop_iterations"] for f in fig.values()) <= loop_bound(m) < SAFETY_SPIN_CAP
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_host_zeroed_random_flipped_and_raced_states(headers: dict[str, Path],
                                                      kind: str) -> None:
-    chk = safety_check(headers[kind], read_header(headers[kind]))
+    tab = read_header(headers[kind])
+    chk = safety_check(headers[kind], tab)
     assert chk.ok, chk.reasons
-    assert_safe(chk.figures, 1000, 96)
+    assert_safe(chk.figures, 1000, 96, tab.m)
 
 
 @on_boards
@@ -86,9 +89,10 @@ def test_host_zeroed_random_flipped_and_raced_states(headers: dict[str, Path],
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_both_boards_zeroed_random_flipped_and_raced_states(headers: dict[str, Path],
                                                             kind: str, target: str) -> None:
-    res, chk = safety_target(headers[kind], read_header(headers[kind]), target)
+    tab = read_header(headers[kind])
+    res, chk = safety_target(headers[kind], tab, target)
     assert res.ok and chk.ok, chk.reasons
-    assert_safe(chk.figures, 1000, 48)
+    assert_safe(chk.figures, 1000, 48, tab.m)
 
 
 def cut(text: str, old: str, new: str) -> str:

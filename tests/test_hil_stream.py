@@ -61,7 +61,9 @@ def test_default_table_end_to_end_matches_the_offline_prediction(header: Path) -
     assert s.residual_samples == s.settle_ticks > 0
     assert abs(s.residual_theta - s.predicted_residual_theta) <= 1e-9
     assert abs(s.residual_eta - s.predicted_residual_eta) <= 1e-9
-    assert s.residual_theta > 1e-6          # a real swing is measured, not zeros
+    # a real swing is measured, not zeros: what the modes the table leaves out keep (issue
+    # 27: 20x below the three-mode table's 7.5e-6 rad and 0.168 mm on the same crane)
+    assert 0 < s.residual_theta <= 7.5e-6 / 20 and 0 < s.residual_eta <= 0.168e-3 / 20
     assert s.emcy == [] and s.drive_nmt_state == "operational" and s.sync_source == "bridge"
     assert s.drive_mode == "csp"
     # every target went out once, in order, and the drive followed each exactly

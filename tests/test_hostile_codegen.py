@@ -66,7 +66,8 @@ def test_validate_refuses_a_header_with_a_constructor_added_and_compiles_nothing
     evil.write_text(with_constructor(planner_header.read_text(), marker), encoding="utf-8")
     r = run("validate", str(evil), "--compile")
     assert r.exit_code == 1, r.output
-    assert "FAIL regenerated" in r.output and "line 46" in r.output, r.output
+    line = planner_header.read_text().splitlines().index("#include <string.h>") + 2
+    assert "FAIL regenerated" in r.output and f"line {line}" in r.output, r.output
     assert "not compiled" in r.output
     assert not marker.exists()
     assert run("validate", str(planner_header)).exit_code == 0
@@ -476,8 +477,9 @@ def test_a_header_whose_doubles_differ_by_a_cpus_last_bits_is_what_msic_codegen_
     from msic_codegen.design.regenerate import NUMBER_RTOL, difference
 
     want = (GOLDEN / "default.h").read_text(encoding="utf-8")
-    a = "0.5413129753279236"
-    assert want.count(a) == 1 and "#define MSIC_M 7 " in want and "MSIC_CRC32 0x" in want
+    a = next(x for x in re.findall(r"\b0\.\d{14,}\b", want) if want.count(x) == 1)
+    m = int(re.search(r"#define MSIC_M (\d+) ", want).group(1))
+    assert "MSIC_CRC32 0x" in want
     noisy = want.replace(a, repr(float(a) * (1 + 4e-16)))
     crc = re.search(r"MSIC_CRC32 (0x[0-9A-F]+)u", want).group(1)
     noisy = noisy.replace(crc, "0x12345678")
@@ -488,9 +490,9 @@ def test_a_header_whose_doubles_differ_by_a_cpus_last_bits_is_what_msic_codegen_
     moved = want.replace(a, repr(float(a) * (1 + 100 * NUMBER_RTOL)))
     assert "line" in difference("t.h", moved, want) and "floating-point noise" in difference(
         "t.h", moved, want)
-    assert "has 8 where msic-codegen writes 7" in difference(
-        "t.h", want.replace("#define MSIC_M 7 ", "#define MSIC_M 8 "), want)
-    injected = want.replace("#define MSIC_M 7 ", "#define MSIC_M (7+0) ")
+    assert f"has {m + 1} where msic-codegen writes {m}" in difference(
+        "t.h", want.replace(f"#define MSIC_M {m} ", f"#define MSIC_M {m + 1} "), want)
+    injected = want.replace(f"#define MSIC_M {m} ", f"#define MSIC_M ({m}+0) ")
     assert difference("t.h", injected, want) is not None
     assert difference("t.h", want.replace("/* number of steps */", "/* number of steps */ ;"),
                       want) is not None

@@ -109,7 +109,9 @@ def test_a_header_names_its_design_crane(tmp_path: Path, bounded: Path,
     from msic_codegen.design.regenerate import regenerate, regenerated_problem
 
     assert regenerated_problem(plain.read_text()) is None       # validate accepts it
-    assert regenerate(header_text(plain)).spec.plant == PlantModes(0.2, 2.0, 3)
+    again = regenerate(header_text(plain)).spec
+    assert again.plant == PlantModes(0.2, 2.0, len(read_header(plain).freqs))
+    assert again.mode_choice is not None       # chosen again by the rule, as recorded
 
 
 def test_the_stream_takes_the_tables_crane_unless_told_otherwise(bounded: Path) -> None:

@@ -217,7 +217,9 @@ def test_drive_table_records_and_keeps_the_bounds(tmp_path, units):
 
     extra = ("--units", "counts") if units == "counts" else ()
     out = tmp_path / "spill.h"
-    base = ("--rate", "200", "--quantize", "optimal", *extra)
+    # the paper's three modes: a bound their free table's wall exceeds (designed from more
+    # modes, as --plant-modes auto does, the free table is within it already)
+    base = ("--rate", "200", "--quantize", "optimal", "--plant-modes", "3", *extra)
     res = codegen("-o", str(out), *base, "--eta-max", "0.0009", "--theta-max", "0.06",
                   "--json")
     assert res.exit_code == 0, res.output

@@ -29,6 +29,7 @@ from msic.grid.tick_timing import check_rate
 from msic.io.commandline import Group, usage_errors
 from msic.io.spec import load_modes_file, parse_floats, parse_ints
 from msic.studies.options import plant_options
+from msic.studies.still import STILL_FRACTION, STILL_RULE
 from msic_codegen.spec.choices import (
     BOUND_MODES,
     DEFAULT_BOUND_MODES,
@@ -133,7 +134,10 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
 @plant_options(names=RATIO_PLANT, wording={
     "h_over_w": "Plant: liquid depth ratio h/W (the paper's nominal 0.1).",
     "l_over_h": "Plant: link length ratio l/H (the paper's nominal 3).",
-    "plant_modes": "Plant: how many of its lowest modes to design for."})
+    "plant_modes": "Plant: how many of its lowest modes to design for; auto: "
+                   + STILL_RULE.format(pct=100 * STILL_FRACTION) + " (the rigid-body move: "
+                   "bang-coast-bang at --a-max, --v-max), judged on the model's swing and "
+                   "all its sloshing modes as the drive plays the table."})
 @click.option("--a-max", type=float, default=NOMINAL_A_MAX, show_default=True,
               help="Acceleration limit, m/s^2.")
 @click.option("--v-max", type=float, default=NOMINAL_V_MAX, show_default=True,
@@ -314,6 +318,16 @@ def format_summary(s: dict[str, Any]) -> str:
     ]
     for w, r, r2 in zip(s["freqs"], s["residual"], s[alt], strict=True):
         lines.append(f"    {w:10.6g}  {r:11.3e}  {r2:14.3e}")
+    if "mode_choice" in s:
+        mc = s["mode_choice"]
+        lines.append(f"  modes: the lowest {mc['n_modes']} of the crane model's {mc['n_model']} "
+                     f"(--plant-modes auto{'' if mc['met'] else ', rule not met'}); left on all "
+                     f"of them: wall {mc['wall_residual_m']:.3g} m, swing "
+                     f"{mc['swing_residual_rad']:.3g} rad (rigid-body move "
+                     f"{mc['reference_wall_m']:.3g} m, {mc['reference_swing_rad']:.3g} rad)")
+        for m in mc["left_out"]:
+            lines.append(f"    not designed from: {m['freq']:.6g} rad/s, wall {m['wall_m']:.3g} m,"
+                         f" swing {m['swing_rad']:.3g} rad")
     if "planner" in s:
         pl = s["planner"]
         lines.append(f"  planner: any |distance| {pl['dist_min_counts']}..{pl['dist_max_counts']} "
@@ -380,6 +394,9 @@ def validate_cmd(header: str, freqs: str | None, zeta: str | None, band: str | N
     if z is not None and f is None:
         raise InputError("zeta", zeta, "only with --freqs (the table carries its own damping)")
     b = check_band(band) if band is not None else None
+    if plant_modes is None:
+        raise InputError("plant_modes", "auto", "a number of the crane model's modes to "
+                         "simulate (1..7; all 7 by default)")
     spec = ValidateSpec(f, z, b, tol, PlantModes(h_over_w, l_over_h, plant_modes) if plant
                         else None, do_compile, tuple(targets))
     rep = validate_header(header, spec)

@@ -48,6 +48,8 @@ _SCALARS = {"--stage-gain": "stage_gain", "--schedule-bound": "schedule_bound"}
 _AXES = {"--schedule": "schedule", "--schedule-l": "schedule_l"}
 _PLANT = {"--h-over-w": "h_over_w", "--l-over-h": "l_over_h"}
 _WORDS = {"--bound-modes": "bound_modes"}
+_CHOSEN = {"--plant-modes": "auto"}
+"""Options recorded with one value only: the crane model's modes chosen by the rule."""
 """Options whose value is a word (a registry's name, checked by TableSpec)."""
 _SHOWN = 100
 """Characters of a differing line a message shows."""
@@ -83,12 +85,15 @@ def parse_options(text: str) -> dict[str, str]:
     tokens = lines[0].split(" ") if lines else []
     if len(tokens) % 2:
         raise _problem(f"the '{OPTIONS_LABEL}' line is not --name value pairs")
-    known = {**_TUPLES, **_SCALARS, **_AXES, **_PLANT, **_WORDS}
+    known = {**_TUPLES, **_SCALARS, **_AXES, **_PLANT, **_WORDS, **_CHOSEN}
     out: dict[str, str] = {}
     for name, value in zip(tokens[::2], tokens[1::2], strict=True):
         if name not in known or name in out:
             raise _problem(f"the '{OPTIONS_LABEL}' line has {name[:40]!r}, not an option "
                            "msic-codegen records (or twice)")
+        if name in _CHOSEN and value != _CHOSEN[name]:
+            raise _problem(f"the '{OPTIONS_LABEL}' line has {name} {value[:40]!r}: msic-codegen "
+                           f"records only {name} {_CHOSEN[name]}")
         out[name] = value
     return out
 
@@ -144,7 +149,8 @@ def spec_of(tab: DriveTable, text: str, split: tuple[str, str] | None = None) ->
     if "band" in kw and len(kw["band"]) != 2:
         raise _problem("--band is not LO,HI")
     on_plant = tab.eta_max > 0 or tab.theta_max > 0 or tab.schedule is not None
-    n = len(tab.freqs)
+    # chosen by the rule: chosen again (another choice shows as a byte difference)
+    n = None if "--plant-modes" in opts else len(tab.freqs)
     if on_plant:
         # the crane model's modes: the bounds and the schedule need the model, not its freqs
         h = tab.plant_h_over_w if tab.schedule is None else PlantModes.h_over_w
@@ -158,6 +164,8 @@ def spec_of(tab: DriveTable, text: str, split: tuple[str, str] | None = None) ->
         h = _number("--h-over-w", opts.get("--h-over-w", str(PlantModes.h_over_w)), float)
         lv = _number("--l-over-h", opts.get("--l-over-h", str(PlantModes.l_over_h)), float)
         kw["plant"] = PlantModes(h, lv, n)
+    elif n is None:
+        kw["plant"] = PlantModes(n_modes=None)
     else:
         kw["freqs"], kw["zetas"] = tab.freqs, tab.zetas
     return TableSpec(

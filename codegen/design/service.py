@@ -44,10 +44,11 @@ from msic_codegen.spec.table_spec import (
 if TYPE_CHECKING:
     from msic.core.design import DesignModes
     from msic.grid.tick_timing import QuantizedDesign
+    from msic.studies.still import ModeChoice
     from msic_codegen.spec.table import DriveTable
 
 __all__ = ["WALL_EXTRA_MODES", "Generated", "bound_spill", "crane_model", "generate",
-           "wall_summary"]
+           "as_played", "mode_choice_notes", "wall_summary"]
 
 WALL_EXTRA_MODES = (1, 2)
 """Sloshing modes beyond the model's the summary also plays a bounded table through."""
@@ -166,6 +167,76 @@ def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
     if spec.j_max is not None:
         out += ["", "Jerk", f"  j_max {spec.j_max:.10g} m/s^3; largest |a_(j+1) - a_j| * rate "
                 f"{jerk_peak:.10g} m/s^3"]
+    return out
+
+
+def mode_choice_notes(mc: ModeChoice) -> list[str]:
+    """The header's note on the modes chosen by ``--plant-modes auto``.
+
+    Parameters
+    ----------
+    mc : ModeChoice
+        The choice (:func:`msic.studies.still.choose_modes`).
+
+    Returns
+    -------
+    list of str
+        Comment lines.
+    """
+    out = ["", "Modes (--plant-modes auto)",
+           f"  designed from the lowest {mc.n_modes} of the crane model's {mc.n_model} modes: "
+           f"{mc.rule()}" + ("" if mc.met else " (not met by this table)"),
+           f"  left after the move, all {mc.n_model} modes: wall {mc.wall_residual_m:.3g} m, "
+           f"swing {mc.swing_residual_rad:.3g} rad (the rigid-body move: "
+           f"{mc.reference_wall_m:.3g} m, {mc.reference_swing_rad:.3g} rad)"]
+    out += [f"  not designed from: {m.freq:.6g} rad/s, leaves wall {m.wall_m:.3g} m, swing "
+            f"{m.swing_rad:.3g} rad" for m in mc.left_out]
+    return out
+
+
+def as_played(spec: TableSpec, mc: ModeChoice, tab: DriveTable) -> ModeChoice:
+    """The choice with the residuals of the table itself (the choice was made on the exact
+    MSIC: an optimal table, or count rounding, leaves its own), ``met`` judged on them.
+
+    Parameters
+    ----------
+    spec : TableSpec
+        The inputs (their crane model).
+    mc : ModeChoice
+        ``spec.mode_choice``.
+    tab : DriveTable
+        The table written.
+
+    Returns
+    -------
+    ModeChoice
+    """
+    from dataclasses import replace
+
+    from msic.plant.model.wall import mode_residuals
+    from msic.studies.still import LeftOut
+
+    model = crane_model(spec)
+    eta, theta = mode_residuals(model, tab.playback().profile())
+    wall, swing = float(eta.sum()), float(theta.sum())
+    met = wall <= mc.fraction * mc.reference_wall_m and swing <= mc.fraction * \
+        mc.reference_swing_rad
+    left = tuple(LeftOut(i, float(model.freqs[i]), float(eta[i]), float(theta[i]))
+                 for i in range(mc.n_modes, model.n_modes))
+    return replace(mc, met=met, wall_residual_m=wall, swing_residual_rad=swing, left_out=left)
+
+
+def _choice_json(spec: TableSpec, mc: ModeChoice, tab: DriveTable) -> dict[str, Any]:
+    """The ``mode_choice`` summary: the choice, and the table's residual on the crane model
+    with one and two more sloshing modes (``wall_residual_plus1_m``, ...), so a user sees
+    how far the figure has converged in the mode count."""
+    from msic.plant.model.wall import wall_residual
+
+    out = mc.to_json()
+    prof = tab.playback().profile()
+    for k in WALL_EXTRA_MODES:
+        wall, swing = wall_residual(crane_model(spec, k), prof)
+        out[f"wall_residual_plus{k}_m"], out[f"swing_residual_plus{k}_rad"] = wall, swing
     return out
 
 
@@ -290,6 +361,18 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
     if options:
         record["options"] = options
     notes = _notes(spec, tab, enc, count_res, jerk_peak)
+    mc = None if spec.mode_choice is None else as_played(spec, spec.mode_choice, tab)
+    if mc is not None:
+        notes = [*mode_choice_notes(mc), *notes]
+        if not mc.met:
+            why = (f"all that could be at {r} Hz" if not spec.mode_choice.met else
+                   "chosen on the exact MSIC, which meets the rule; --plant-modes "
+                   f"{mc.n_model} designs from all")
+            warnings.append(f"--plant-modes auto: the table, designed from {mc.n_modes} of the "
+                            f"crane model's {mc.n_model} modes ({why}), leaves "
+                            f"{mc.wall_residual_m:.3g} m of wall and "
+                            f"{mc.swing_residual_rad:.3g} rad of swing, over "
+                            f"{100 * mc.fraction:g} % of the rigid-body move's")
     from msic_codegen.planner.stages import planner_summary
 
     if stage_set is not None and tab.stages is not None:
@@ -329,7 +412,8 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
         if stage_set is not None and tab.stages is not None else None,
         schedule=None if sc is None or tab.stages is None else ScheduleSummary(
             list(sc.h_axis), list(sc.l_axis), sc.points, sc.residual, spec.schedule_bound,
-            sc.default, [len(tab.stages.stage_range(p)) for p in range(sc.points)]))
+            sc.default, [len(tab.stages.stage_range(p)) for p in range(sc.points)]),
+        mode_choice=None if mc is None else _choice_json(spec, mc, tab))
     wall = wall_summary(spec, tab) if spec.eta_max is not None or spec.theta_max is not None \
         else None
     return Generated(text, summary, source, wall)

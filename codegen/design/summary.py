@@ -98,7 +98,8 @@ class TableSummary(Mapping[str, Any]):
     Field names follow the keys but for ``dtype`` (``type``), ``fmt`` (``format``) and
     ``alt`` / ``residual_alt`` (``residual_<alt>``: the residuals of the other
     quantization, ``round`` for an exact table, else ``exact``).  ``counts``,
-    ``count_resolution``, ``planner`` and ``schedule`` are printed only when set.
+    ``count_resolution``, ``planner``, ``schedule`` and ``mode_choice`` are printed only when
+    set.
     """
 
     rate: int
@@ -147,6 +148,8 @@ class TableSummary(Mapping[str, Any]):
     planner: dict[str, Any] | None = None
     """:func:`msic_codegen.planner.stages.planner_summary` (``--distance-range``)."""
     schedule: ScheduleSummary | None = None
+    mode_choice: dict[str, Any] | None = None
+    """:meth:`msic.studies.still.ModeChoice.to_json` (``--plant-modes auto``)."""
 
     def to_json(self) -> dict[str, Any]:
         """The summary as ``--json`` prints it (less ``output``, ``bytes``), keys in order.
@@ -183,6 +186,8 @@ class TableSummary(Mapping[str, Any]):
             out["planner"] = self.planner
         if self.schedule is not None:
             out["schedule"] = self.schedule.to_json()
+        if self.mode_choice is not None:
+            out["mode_choice"] = self.mode_choice
         return out
 
     @cached_property

@@ -23,11 +23,16 @@ from msic.errors import DesignError
 from msic.grid.tick_timing import QuantizedDesign
 from msic.types import FloatArray, IntArray
 
-__all__ = ["MAX_COMBINATIONS", "design_state", "least_residual_rounding", "round_to_sum",
-           "round_to_weighted_sum", "stage_responses", "unit_responses"]
+__all__ = ["MAX_COMBINATIONS", "MAX_SWAP_ROUNDS", "SWAP_BLOCK", "design_state",
+           "least_residual_rounding", "round_to_sum", "round_to_weighted_sum",
+           "stage_responses", "unit_responses"]
 
 MAX_COMBINATIONS = 100_000
 """Above this many floor/ceil combinations the rounding search is a local one (pair swaps)."""
+MAX_SWAP_ROUNDS = 64
+"""Pair-swap rounds of the rounding search beyond MAX_COMBINATIONS (each strictly better)."""
+SWAP_BLOCK = 128
+"""Steps rounded down per block of the vectorized pair search (memory: modes x block x m)."""
 
 
 def round_to_sum(real: FloatArray, total: int | None, limit: int) -> list[int]:
@@ -204,6 +209,37 @@ def stage_responses(n: int, m: int, rate: int, w: FloatArray, z: FloatArray) -> 
     return np.stack(cols, axis=1)
 
 
+def _best_swaps(state: NDArray[Any], ups: NDArray[Any], G: NDArray[Any],
+                forced: NDArray[Any], free: NDArray[Any]) -> NDArray[Any]:
+    """Pair swaps (one step rounded down instead of up, another up instead of down), the
+    best of all pairs each round, while one lowers the worst mode's residual: at most
+    :data:`MAX_SWAP_ROUNDS` rounds, each vectorized over the pairs in blocks (a move of
+    1400 steps has 490 000 pairs: one at a time, in Python, was minutes)."""
+    ups = ups.copy()
+    current = float(np.max(np.abs(state)))
+    for _ in range(MAX_SWAP_ROUNDS):
+        down = np.flatnonzero((ups == 1) & ~forced)       # may round down instead
+        up = np.flatnonzero((ups == 0) & free)            # may round up instead
+        if not down.size or not up.size:
+            break
+        gain_up = G[:, up]                                 # (modes, |up|)
+        found: tuple[float, int, int] | None = None
+        for b in range(0, down.size, SWAP_BLOCK):
+            blk = down[b:b + SWAP_BLOCK]
+            trial = (state[:, None, None] - G[:, blk][:, :, None] + gain_up[:, None, :])
+            worst = np.max(np.abs(trial), axis=0)          # (|blk|, |up|)
+            k = int(np.argmin(worst))
+            sc = float(worst.flat[k])
+            if sc < current and (found is None or sc < found[0]):
+                found = (sc, int(blk[k // up.size]), int(up[k % up.size]))
+        if found is None:
+            break
+        current, i, j = found
+        ups[i], ups[j] = 0.0, 1.0
+        state = state - G[:, i] + G[:, j]
+    return ups
+
+
 def least_residual_rounding(real: FloatArray, start: list[int], limit: int,
                             G: NDArray[Any], base: NDArray[Any]) -> list[int]:
     """Floor-or-ceil per step, same sum as ``start``, minimizing the worst mode's residual.
@@ -254,21 +290,7 @@ def least_residual_rounding(real: FloatArray, start: list[int], limit: int,
             ups[rows, free[combos.ravel()]] = 1
         best = ups[int(np.argmin(score(ups)))]
     else:
-        best = (np.asarray(start) - lo).astype(float)
-        current = float(score(best))
-        improved = True
-        while improved:
-            improved = False
-            for i in np.flatnonzero(best == 1):
-                if i in forced_up:
-                    continue
-                for j in free[best[free] == 0]:
-                    trial = best.copy()
-                    trial[i], trial[j] = 0, 1
-                    sc = float(score(trial))
-                    if sc < current:
-                        best, current, improved = trial, sc, True
-                        break
-                if improved:
-                    break
+        best = _best_swaps(base + (err_lo + (np.asarray(start) - lo)) @ G.T,
+                           (np.asarray(start) - lo).astype(float), G,
+                           np.isin(np.arange(real.size), forced_up), lo_ok & hi_ok)
     return [int(x) for x in lo + best.astype(np.int64)]

@@ -10,7 +10,7 @@ the header can be regenerated from its own values (:mod:`msic_codegen.design.reg
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from msic.core.nominal import NOMINAL_A_MAX, NOMINAL_DISTANCE, NOMINAL_V_MAX
@@ -35,7 +35,9 @@ from msic_codegen.spec.table_bounds import check_bounds
 
 if TYPE_CHECKING:
     from msic.core.design import DesignModes
+    from msic.core.profile import Profile
     from msic.plant.model.slosh_model import ModalModel
+    from msic.studies.still import ModeChoice
 
 __all__ = ["DEFAULT_TIME_LIMIT", "MAX_SCHEDULE_POINTS", "PLANT_SLOSH_MODES", "PlantModes",
            "TableSpec", "option_number", "recorded_options"]
@@ -57,10 +59,12 @@ class PlantModes:
 
     h_over_w: float = DEFAULT_H_OVER_W
     l_over_h: float = DEFAULT_L_OVER_H
-    n_modes: int = 3
+    n_modes: int | None = None
+    """None (the default, ``--plant-modes auto``): chosen by :mod:`msic.studies.still`'s rule
+    when a :class:`TableSpec` is made from the crane model."""
 
     def __post_init__(self) -> None:
-        if not 1 <= self.n_modes <= PLANT_SLOSH_MODES + 1:
+        if self.n_modes is not None and not 1 <= self.n_modes <= PLANT_SLOSH_MODES + 1:
             raise InputError("plant_modes", self.n_modes,
                              f"1 to {PLANT_SLOSH_MODES + 1} modes of the crane model")
 
@@ -70,7 +74,8 @@ class PlantModes:
         return PlantSpec.from_ratios(self.h_over_w, self.l_over_h, PLANT_SLOSH_MODES)
 
     def model(self) -> ModalModel:
-        """The modal model (:mod:`msic.plant.model.slosh_model`), cut to ``n_modes``.
+        """The modal model (:mod:`msic.plant.model.slosh_model`), cut to ``n_modes`` (all of
+        its modes while ``n_modes`` is None: not chosen yet).
 
         Returns
         -------
@@ -82,7 +87,7 @@ class PlantModes:
         DesignError
             A ratio outside the range the crane model covers.
         """
-        return self.plant_spec.model(self.n_modes)
+        return self.plant_spec.model(self.n_modes or PLANT_SLOSH_MODES + 1)
 
 
 @dataclass(frozen=True)
@@ -140,6 +145,8 @@ class TableSpec:
     """The modes ``eta_max`` / ``theta_max`` hold on (``all`` or ``designed``: BOUND_MODES)."""
     modes: DesignModes = field(init=False, repr=False, compare=False)
     """The designer's modes (Eq. 6 rows), resolved and checked below Nyquist on construction."""
+    mode_choice: ModeChoice | None = field(init=False, repr=False, compare=False)
+    """How many of the crane model's modes were chosen (``plant.n_modes`` None), else None."""
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -171,12 +178,17 @@ class TableSpec:
         if self.dtype == "int32" and self.units != "counts":
             raise InputError("type", self.dtype, "float with --units si (int32 tables are "
                              "drive counts: add --units counts --counts-per-m N)")
-        dm = self.design_spec().modes()
-        check_nyquist(self.rate, dm.freqs)
-        put("modes", dm)
         put("a_max", check_positive("a_max", self.a_max, "m/s^2"))
         put("v_max", check_positive("v_max", self.v_max, "m/s"))
         put("distance", check_positive("distance", self.distance, "m"))
+        put("mode_choice", None)
+        if self.plant.n_modes is None and self.freqs is None:
+            choice = _choose(self)
+            put("plant", replace(self.plant, n_modes=choice.n_modes))
+            put("mode_choice", choice)
+        dm = self.design_spec().modes()
+        check_nyquist(self.rate, dm.freqs)
+        put("modes", dm)
         put("counts_per_m", check_position_scale(self.counts_per_m, self.distance))
         if self.time_limit is not None:
             put("time_limit", check_positive("time_limit", self.time_limit, "s"))
@@ -225,6 +237,40 @@ class TableSpec:
             if z is None:
                 z = tuple(float(x) for x in model.zetas)
         return DesignSpec(f, z, self.robust, self.zvd_modes, self.band, self.ei_modes)
+
+
+def _choose(spec: TableSpec) -> ModeChoice:
+    """The crane model's modes a table of ``spec`` is designed from (:mod:`msic.studies.still`).
+
+    Each candidate is the tick-exact MSIC of the spec's robust variant at its rate (an
+    optimal table is chosen for as its exact twin: the LP then runs once, on the modes
+    chosen); what cannot be designed is skipped or ends the search as
+    :func:`msic.studies.still.choose_modes` says.
+    """
+    from msic.baselines.torb import torb
+    from msic.core.move import plan_move
+    from msic.grid.playback import sampled_profile
+    from msic.grid.quantize import quantize_exact
+    from msic.studies.still import choose_modes
+
+    model = spec.plant.plant_spec.model(PLANT_SLOSH_MODES + 1)
+    f = tuple(float(w) for w in model.freqs)
+    z = tuple(float(x) for x in model.zetas) if spec.zetas is None else None
+
+    def played_of(n: int) -> Profile:
+        zn = z[:n] if z is not None else spec.zetas
+        dm = DesignSpec(f[:n], zn, spec.robust, spec.zvd_modes, spec.band,
+                        spec.ei_modes).modes()
+        check_nyquist(spec.rate, dm.freqs)
+        # as generate does it, so a move it refuses is refused with the same error
+        ref = plan_move(dm, spec.a_max, spec.v_max, spec.distance)
+        return quantize_exact(dm, spec.rate, spec.a_max, spec.v_max, spec.distance,
+                              reference=ref).profile
+
+    def reference() -> Profile:
+        return sampled_profile(torb(spec.a_max, spec.v_max, spec.distance).profile, spec.rate)
+
+    return choose_modes(model, played_of, reference)
 
 
 def option_number(x: float) -> str:
@@ -292,6 +338,10 @@ def recorded_options(spec: TableSpec) -> str:
                 items.append((name, option_number(value)))
     if spec.bound_modes != DEFAULT_BOUND_MODES:
         items.append(("--bound-modes", spec.bound_modes))
+    if spec.mode_choice is not None:
+        # the modes were chosen by the rule: choosing again gives the same ones (and the
+        # header's note on them)
+        items.append(("--plant-modes", "auto"))
     return " ".join(f"{k} {v}" for k, v in items)
 
 

@@ -36,11 +36,29 @@ from msic.plant.model.crane import CraneParams
 if TYPE_CHECKING:
     from msic.plant.model.slosh_model import ModalModel
 
-__all__ = ["MOVE_OPTIONS", "MSIC_PLANT", "PLANT_OPTIONS", "crane_items", "float_list",
+__all__ = ["MOVE_OPTIONS", "MSIC_PLANT", "PLANT_OPTIONS", "ModeCount", "crane_items", "float_list",
            "move_options", "plant_from_options", "plant_options"]
 
 Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]
 _CRANE = CraneParams()
+
+
+class ModeCount(click.ParamType):
+    """A number of modes (a whole number >= 1), or ``auto``: chosen by the command (None)."""
+
+    name = "N|auto"
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> int | None:
+        if value is None or isinstance(value, int) and not isinstance(value, bool):
+            return value
+        text = str(value).strip().lower()
+        if text == "auto":
+            return None
+        try:
+            return int(text)
+        except ValueError:
+            self.fail(f"{value!r} is neither a whole number of modes nor 'auto'", param, ctx)
 
 PLANT_OPTIONS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "h": (("--h", "h"), {"type": float, "default": _CRANE.h, "show_default": True,
@@ -67,7 +85,7 @@ PLANT_OPTIONS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
                      {"type": int, "default": 3, "show_default": True,
                       "help": "Lowest plant modes the MSIC is designed from."}),
     "plant_modes": (("--plant-modes", "plant_modes"),
-                    {"type": int, "default": 3, "show_default": True,
+                    {"type": ModeCount(), "default": "auto", "show_default": True,
                      "help": "How many of the crane model's lowest modes to use."}),
 }
 """Every plant option of every command, declared once: (declarations, click keywords) by

@@ -8,30 +8,42 @@
  * its runs of equal acceleration are the steps.
  *
  * Design inputs
- *   modes (rad/s)        4.6509223, 6.468270502, 16.65482929
- *   damping ratios       0, 0, 0
- *   command              optimal digital (ZV rows) (15 steps)
+ *   modes (rad/s)        4.6509223, 6.468270502, 16.65482929, 23.83797674, 29.04586958, 33.20848327
+ *   damping ratios       0, 0, 0, 0, 0, 0
+ *   command              optimal digital (ZV rows) (28 steps)
  *   a_max, v_max         1 m/s^2, 0.4 m/s
  *   distance             1.5 m
  *   drive rate           1000 Hz; units si, type float, format steps, quantize optimal
+ *   other options        --plant-modes auto
  *
  * Design results
- *   steps                79, 1, 1, 122, 1, 187, 1, 371, 1, 185, 1, 27, 1, 2, 174 ticks
- *   tau_a                1.154 s (1154 ticks)
- *   cruise               2.596 s (2596 ticks) at v_cruise = 0.4 m/s
- *   T                    4.904 s (4904 ticks)
- *   A_k (m/s^2)          1.000000000, -0.838869336, 0.772811220, 1.000000000, -0.260222891,
- *                        -1.000000000, 0.973448064, 1.000000000, 0.399223287, -1.000000000,
- *                        -0.494806517, 1.000000000, 0.448416173, -1.000000000, 1.000000000
- *   continuous MSIC      tau_a = 1.326217507 s, T = 5.076217507 s
- *   against it           -172.2175 ticks (the optimal digital command is the shortest at rest on this grid)
+ *   steps                99, 1, 21, 1, 56, 1, 6, 47, 1, 100, 1, 38, 1, 70, 1, 315, 1, 70, 1, 39, 1, 103, 1, 93, 1, 23, 1, 109 ticks
+ *   tau_a                1.202 s (1202 ticks)
+ *   cruise               2.548 s (2548 ticks) at v_cruise = 0.4 m/s
+ *   T                    4.952 s (4952 ticks)
+ *   A_k (m/s^2)          1.000000000, 0.522712382, -1.000000000, 0.640799551, 1.000000000,
+ *                        -0.793213906, -1.000000000, 1.000000000, -0.602889836, -1.000000000,
+ *                        -0.771665976, 1.000000000, 0.782065116, -1.000000000, -0.615324143,
+ *                        1.000000000, 0.416183029, -1.000000000, -0.243649596, 1.000000000,
+ *                        0.203000544, -1.000000000, -0.805282709, 1.000000000, -0.896350600,
+ *                        -1.000000000, -0.836383855, 1.000000000
+ *   continuous MSIC      tau_a = 1.409021979 s, T = 5.159021979 s
+ *   against it           -207.0220 ticks (the optimal digital command is the shortest at rest on this grid)
  *
  * Predicted residual per mode after the move (amplitude * w / v_cruise: the
  * fraction of an unshaped velocity step's; modal model at the table's rate)
  *   w (rad/s)        this table     exact version
- *   4.6509223       5.753e-15      1.943e-15
- *   6.4682705       3.835e-15      7.736e-16
- *   16.654829       1.226e-15      2.246e-16
+ *   4.6509223       3.712e-15      6.080e-16
+ *   6.4682705       5.977e-15      1.046e-15
+ *   16.654829       6.746e-15      1.292e-15
+ *   23.837977       1.192e-14      1.036e-15
+ *   29.04587        1.128e-14      3.992e-16
+ *   33.208483       7.082e-15      7.540e-16
+ *
+ * Modes (--plant-modes auto)
+ *   designed from the lowest 6 of the crane model's 7 modes: the fewest lowest modes whose move leaves at most 0.01 % of the rigid-body time-optimal move's wall and swing residual on every mode of the model (not met by this table)
+ *   left after the move, all 7 modes: wall 2.68e-05 m, swing 2.51e-07 rad (the rigid-body move: 0.00953 m, 0.211 rad)
+ *   not designed from: 36.7974 rad/s, leaves wall 2.68e-05 m, swing 2.51e-07 rad
  *
  * Generator: msic-codegen 0.1.0 (the optimal digital command, msic.grid.optimal; the MSIC of Alshaya et al. for reference)
  */
@@ -53,44 +65,51 @@ extern "C" {
 #define MSIC_ROBUST "zv"
 #define MSIC_RATE_HZ 1000                    /* drive sample rate, Hz */
 #define MSIC_TICK_S 0.001                    /* 1 / RATE_HZ, s */
-#define MSIC_M 15                            /* number of steps */
-#define MSIC_N_MODES 3                       /* modes of the system (the first N_MODES of FREQS) */
-#define MSIC_N_FREQS 3                       /* design frequencies (modes, then EI's virtual ones) */
+#define MSIC_M 28                            /* number of steps */
+#define MSIC_N_MODES 6                       /* modes of the system (the first N_MODES of FREQS) */
+#define MSIC_N_FREQS 6                       /* design frequencies (modes, then EI's virtual ones) */
 #define MSIC_STEP_TICKS 0                    /* ticks per step (0: unequal steps, see STEP_LEN) */
-#define MSIC_TICKS_ACCEL 1154                /* acceleration stage (and deceleration stage), ticks */
-#define MSIC_TICKS_CRUISE 2596               /* cruise, ticks */
-#define MSIC_TICKS_TOTAL 4904                /* whole move, ticks; setpoints k = 0..TICKS_TOTAL */
-#define MSIC_TAU_A_S 1.154                   /* TICKS_ACCEL / RATE_HZ, s */
-#define MSIC_T_S 4.904                       /* TICKS_TOTAL / RATE_HZ, s */
+#define MSIC_TICKS_ACCEL 1202                /* acceleration stage (and deceleration stage), ticks */
+#define MSIC_TICKS_CRUISE 2548               /* cruise, ticks */
+#define MSIC_TICKS_TOTAL 4952                /* whole move, ticks; setpoints k = 0..TICKS_TOTAL */
+#define MSIC_TAU_A_S 1.202                   /* TICKS_ACCEL / RATE_HZ, s */
+#define MSIC_T_S 4.952                       /* TICKS_TOTAL / RATE_HZ, s */
 #define MSIC_A_MAX 1.0                       /* acceleration limit, m/s^2 */
 #define MSIC_V_MAX 0.4                       /* velocity limit, m/s */
 #define MSIC_DISTANCE 1.5                    /* move distance, m */
 #define MSIC_V_CRUISE 0.4                    /* cruise velocity, m/s */
 #define MSIC_COUNTS_PER_M 1000000.0          /* drive counts per metre */
-#define MSIC_CRC32 0x81FE1871u               /* CRC-32 of the table data; check with msic_table_crc32() at boot */
+#define MSIC_CRC32 0xC6B336CEu               /* CRC-32 of the table data; check with msic_table_crc32() at boot */
 
 /* design frequencies, rad/s */
 static const double MSIC_FREQS[MSIC_N_FREQS] = {
-    4.6509222996519055, 6.468270501689375, 16.654829286772134,
+    4.6509222996519055, 6.468270501689375, 16.654829286772134, 23.837976737502537,
+    29.045869575291444, 33.208483271786555,
 };
 
 /* their damping ratios */
 static const double MSIC_ZETAS[MSIC_N_FREQS] = {
-    0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0,
 };
 
 /* ticks per step */
 static const int32_t MSIC_STEP_LEN[MSIC_M] = {
-    79, 1, 1, 122, 1, 187, 1, 371,
-    1, 185, 1, 27, 1, 2, 174,
+    99, 1, 21, 1, 56, 1, 6, 47,
+    1, 100, 1, 38, 1, 70, 1, 315,
+    1, 70, 1, 39, 1, 103, 1, 93,
+    1, 23, 1, 109,
 };
 
 /* step accelerations, m/s^2 (Eq. 2's A_k) */
 static const double MSIC_ACCEL[MSIC_M] = {
-    1.0, -0.8388693360553607, 0.7728112204079876, 1.0,
-    -0.2602228910174714, -1.0, 0.9734480635798549, 1.0,
-    0.39922328678370234, -1.0, -0.4948065165439738, 1.0,
-    0.44841617284525914, -1.0, 1.0,
+    1.0, 0.5227123822459563, -1.0, 0.6407995506271382,
+    1.0, -0.7932139062036898, -1.0, 1.0,
+    -0.6028898363017533, -1.0, -0.771665976484492, 1.0,
+    0.7820651163183286, -1.0, -0.615324142637951, 1.0,
+    0.4161830287746287, -1.0, -0.24364959585017512, 1.0,
+    0.2030005438233728, -1.0, -0.8052827088424905, 1.0,
+    -0.8963506004388891, -1.0, -0.8363838550299856, 1.0,
 };
 
 /* ---- boot check: CRC-32 (IEEE 802.3, as zlib) of the data above; compare with MSIC_CRC32 */

@@ -33,8 +33,9 @@ from msic.core.profile import Profile
 from msic.errors import check_positive
 from msic.plant.model.simulate import simulate
 from msic.plant.model.slosh_model import ModalModel
+from msic.types import FloatArray
 
-__all__ = ["WallFigures", "wall_figures", "wall_residual"]
+__all__ = ["WallFigures", "mode_residuals", "wall_figures", "wall_residual"]
 
 
 @dataclass(frozen=True)
@@ -65,11 +66,31 @@ def wall_residual(model: ModalModel, played: Profile) -> tuple[float, float]:
     (float, float)
         ``sum_i |eta_i| A_i`` and ``sum_i |theta_i| A_i`` (module docstring).
     """
+    eta, theta = mode_residuals(model, played)
+    return float(eta.sum()), float(theta.sum())
+
+
+def mode_residuals(model: ModalModel, played: Profile) -> tuple[FloatArray, FloatArray]:
+    """Each mode's share of :func:`wall_residual`: ``|eta_i| A_i`` (m) and ``|theta_i| A_i``
+    (rad), one per mode of ``model``.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The crane model with all its modes.
+    played : Profile
+        The command (as the drive plays it).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Wall elevation and swing amplitude per mode after the move.
+    """
     times, sizes = played.jumps()
     nz = sizes != 0.0         # a tick grid repeats values: skip the jumps that add nothing
     q, qd = jump_state(times[nz], sizes[nz], model.freqs, model.zetas, float(played.t[-1]))
     env = np.abs(model.p) * residual_amplitude(q, qd, model.freqs, model.zetas)
-    return float(np.abs(model.eta_rel) @ env), float(np.abs(model.theta) @ env)
+    return np.abs(model.eta_rel) * env, np.abs(model.theta) * env
 
 
 def wall_figures(model: ModalModel, played: Profile, rate: float | None) -> WallFigures:
