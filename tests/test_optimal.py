@@ -159,8 +159,15 @@ def test_whole_move_variant():
 def test_time_limit_is_reported(monkeypatch):
     # a feasible 30 000-tick LP (3 s at 10 kHz) that HiGHS cannot finish in 0.1 ms
     lp = build_lp(W3, np.zeros(3), 30000, 1e-4, 1.0, 0.4, 0.4, OptimalOptions(zvd=True))
-    with pytest.raises(SolverTimeLimitError, match="HiGHS stopped at 30000 ticks"):
-        solve_lp(lp, time.perf_counter() + 1e-4)
+    # the solver's clock held still, so the 0.1 ms are HiGHS's own limit however long this
+    # host takes to get there (with the real clock a loaded host spent them before the LP
+    # started, and the other message came)
+    import types
+
+    with monkeypatch.context() as m:
+        m.setattr(optimal_lp, "time", types.SimpleNamespace(perf_counter=lambda: 100.0))
+        with pytest.raises(SolverTimeLimitError, match="HiGHS stopped at 30000 ticks"):
+            solve_lp(lp, 100.0 + 1e-4)
     # the bisection's budget spent before the next LP
     with pytest.raises(SolverTimeLimitError, match="ran out before the LP at 30000 ticks"):
         solve_lp(lp, time.perf_counter() - 1.0)
