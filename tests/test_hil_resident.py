@@ -195,8 +195,11 @@ def test_resident_move_over_canopen_is_exact_under_sync_and_tpdo_faults(planner_
     th, et = predicted_outputs(default_plant(), trace[k0:], 1e6, 1000.0,
                                np.array([trace.size - k0 - 1]))
     theta, eta = drive.axis.outputs()
-    assert theta == pytest.approx(float(th[-1]), rel=1e-9, abs=1e-15)
-    assert eta == pytest.approx(float(et[-1]), rel=1e-9, abs=1e-15)
+    # to rounding on the scale of the move (peaks ~1e-2 rad, ~1e-3 m): the residual a table
+    # from six modes leaves is ~5e-8 rad, so a bound relative to it alone would be 1e-9 of a
+    # figure that is itself rounding-sized next to the move (1.35e-15 rad seen)
+    assert theta == pytest.approx(float(th[-1]), rel=1e-9, abs=1e-12)
+    assert eta == pytest.approx(float(et[-1]), rel=1e-9, abs=1e-12)
 
 
 def test_bridge_resident_mode_under_faults_ends_exact_where_csp_does_not(planner_image) -> None:
