@@ -43,6 +43,7 @@ from msic_codegen.spec.table_spec import (
 
 if TYPE_CHECKING:
     from msic.core.design import DesignModes
+    from msic.core.profile import Profile
     from msic.grid.tick_timing import QuantizedDesign
     from msic.studies.still import ModeChoice
     from msic_codegen.spec.table import DriveTable
@@ -194,7 +195,7 @@ def mode_choice_notes(mc: ModeChoice) -> list[str]:
     return out
 
 
-def as_played(spec: TableSpec, mc: ModeChoice, tab: DriveTable) -> ModeChoice:
+def as_played(spec: TableSpec, mc: ModeChoice, played: Profile) -> ModeChoice:
     """The choice with the residuals of the table itself (the choice was made on the exact
     MSIC: an optimal table, or count rounding, leaves its own), ``met`` judged on them.
 
@@ -204,8 +205,8 @@ def as_played(spec: TableSpec, mc: ModeChoice, tab: DriveTable) -> ModeChoice:
         The inputs (their crane model).
     mc : ModeChoice
         ``spec.mode_choice``.
-    tab : DriveTable
-        The table written.
+    played : Profile
+        The table written, as the drive plays it (``tab.playback().profile()``).
 
     Returns
     -------
@@ -217,7 +218,7 @@ def as_played(spec: TableSpec, mc: ModeChoice, tab: DriveTable) -> ModeChoice:
     from msic.studies.still import LeftOut
 
     model = crane_model(spec)
-    eta, theta = mode_residuals(model, tab.playback().profile())
+    eta, theta = mode_residuals(model, played)
     wall, swing = float(eta.sum()), float(theta.sum())
     met = wall <= mc.fraction * mc.reference_wall_m and swing <= mc.fraction * \
         mc.reference_swing_rad
@@ -226,16 +227,15 @@ def as_played(spec: TableSpec, mc: ModeChoice, tab: DriveTable) -> ModeChoice:
     return replace(mc, met=met, wall_residual_m=wall, swing_residual_rad=swing, left_out=left)
 
 
-def _choice_json(spec: TableSpec, mc: ModeChoice, tab: DriveTable) -> dict[str, Any]:
+def _choice_json(spec: TableSpec, mc: ModeChoice, played: Profile) -> dict[str, Any]:
     """The ``mode_choice`` summary: the choice, and the table's residual on the crane model
     with one and two more sloshing modes (``wall_residual_plus1_m``, ...), so a user sees
     how far the figure has converged in the mode count."""
     from msic.plant.model.wall import wall_residual
 
     out = mc.to_json()
-    prof = tab.playback().profile()
     for k in WALL_EXTRA_MODES:
-        wall, swing = wall_residual(crane_model(spec, k), prof)
+        wall, swing = wall_residual(crane_model(spec, k), played)
         out[f"wall_residual_plus{k}_m"], out[f"swing_residual_plus{k}_rad"] = wall, swing
     return out
 
@@ -361,7 +361,9 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
     if options:
         record["options"] = options
     notes = _notes(spec, tab, enc, count_res, jerk_peak)
-    mc = None if spec.mode_choice is None else as_played(spec, spec.mode_choice, tab)
+    # the table as played, once, for the choice's figures (as_played, _choice_json)
+    prof = None if spec.mode_choice is None else tab.playback().profile()
+    mc = None if prof is None else as_played(spec, spec.mode_choice, prof)
     if mc is not None:
         notes = [*mode_choice_notes(mc), *notes]
         if not mc.met:
@@ -413,7 +415,7 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
         schedule=None if sc is None or tab.stages is None else ScheduleSummary(
             list(sc.h_axis), list(sc.l_axis), sc.points, sc.residual, spec.schedule_bound,
             sc.default, [len(tab.stages.stage_range(p)) for p in range(sc.points)]),
-        mode_choice=None if mc is None else _choice_json(spec, mc, tab))
+        mode_choice=None if mc is None or prof is None else _choice_json(spec, mc, prof))
     wall = wall_summary(spec, tab) if spec.eta_max is not None or spec.theta_max is not None \
         else None
     return Generated(text, summary, source, wall)
