@@ -7,9 +7,9 @@ default crane (3 designed modes) and the nominal move, at the default time limit
 - ``--rate 2000 --eta-max 0.0009 --theta-max 0.06`` (the issue: HiGHS Status 4);
 - ``--rate 2000 --eta-max 0.0009`` (the issue: Status 15).
 
-One tick below the half-rate answer the bound is all but tight and HiGHS leaves the
-yes-or-no LP undecided (its interior point: status 4 / 15 after 15-30 s); the search then
-solves the bound's tightest fraction at that count (``optimal_spill_search.within``).
+One tick below the half-rate answer the bound is all but tight and HiGHS left the
+yes-or-no LP undecided (its interior point: status 4 / 15 after 15-30 s); the search now
+asks every count for the bound's tightest fraction (``optimal_spill_search.tightest``).
 Before: the 2 kHz cases ran out of the 60 s, the 1 kHz one took 59 s and its ``validate``
 solved the LPs again (64 s, then failed on the time limit); after (2 cores shared, load
 4-6): 22-25, 43-45 and 25-34 s of wall, 10-13, 19-26 and 17-24 s of CPU, the same table

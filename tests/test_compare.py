@@ -121,6 +121,30 @@ def test_optimal_jerk_keeps_the_s_curves_jerk_and_is_at_rest(nominal):
     assert oj.n_switches < 100                       # jerk changes, like the S-curve's count
 
 
+def test_the_optimal_rows_serve_a_distance_no_stage_fits(plant):
+    """Issue 27 item 8, the paper's section 4.3 move (v_max 1.4, d 4): the jerk-limited
+    optimal stage covers 4.2 m alone, so the row is built as one LP over the whole move: it
+    ends at d at rest, within the S-curve's jerk, every designed mode at rest (the closed
+    form of Eq. 3-4 on the played ticks, not the row's own figure), and says how it was
+    built; a row that is built claims zero vibration only because it has it."""
+    from msic.core.modal import modal_state
+
+    rate = 200.0
+    c = compare(CompareSpec(W3, a_max=1.0, v_max=1.4, distance=4.0, rate=rate,
+                            rows=("optimal-jerk", "optimal")))
+    oj = c.row("optimal-jerk")
+    assert oj.ok, oj.error
+    assert "whole-move variant" in oj.note and "whole-move" not in c.row("optimal").note
+    p = oj.played
+    assert p.x_end == pytest.approx(4.0, rel=1e-9) and abs(p.v_end) <= 1e-9
+    a = np.concatenate(([0.0], p.accel(p.t[:-1] + 0.5 / rate), [0.0]))
+    assert np.max(np.abs(np.diff(a))) * rate <= jerk_from_first_mode(1.0, min(W3)) * (1 + 1e-9)
+    st = modal_state(p, np.asarray(W3), np.zeros(3))
+    assert np.max(st.amplitude * np.asarray(W3) / 1.4) <= 1e-9
+    assert oj.zero_vibration and oj.zero_vibration_sampled
+    assert oj.T > c.row("optimal").T
+
+
 def test_insensitive_ranges_are_reported(nominal):
     zvd, zv = nominal.row("MSIC-ZVD"), nominal.row("MSIC-ZV")
     for (lo_d, hi_d), (lo, hi) in zip(zvd.insensitive, zv.insensitive, strict=True):

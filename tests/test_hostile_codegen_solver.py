@@ -92,36 +92,32 @@ def _bounded_stage() -> tuple[Any, ...]:
     return sub.freqs, sub.zetas, opts
 
 
-def test_a_count_highs_cannot_decide_below_a_known_one_is_decided_by_the_tightest_bound(
+def test_the_search_asks_every_count_for_the_tightest_bound(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    """Issue 24 (2000 Hz, 2403 ticks): one tick below the half-rate answer the feasibility LP
-    failed with every method (status 4, 15, then out of time); the command is found."""
-    import msic.grid.optimal_lp as lp_mod
+    """Issue 24 (2000 Hz, 2403 ticks) and 27 (500 Hz, 717 ticks): one tick below a known
+    count the yes-or-no LP was left undecided by HiGHS with every method (status 4, 15, then
+    out of time; 8.4 s where the lambda LP takes 0.9 s); every LP of the search is now the
+    lambda LP (one more column than the plain one), and the count is still the fewest."""
     import msic.grid.optimal_spill_search as ss
     from msic.grid.optimal import optimal_move
-    from msic.grid.optimal_lp import SolverFailedError
 
     w, z, opts = _bounded_stage()
-    want = optimal_move(w, 1.0, 1.4, 4.0, 500.0, z, opts)
-    built: list[Any] = []                # held, so no id is reused
-    failed: list[int] = []
-    real_build, real_solve = ss.build_lp, ss.solve_lp
-
-    def build_lp(*args: Any, **kw: Any) -> Any:
-        built.append(real_build(*args, **kw))
-        return built[-1]
+    widths: list[tuple[int, int]] = []
+    real_solve = ss.solve_lp
 
     def solve_lp(lp: Any, *args: Any, **kw: Any) -> Any:
-        if any(lp is b for b in built):      # within()'s own LP: HiGHS undecided
-            failed.append(lp.n_a)
-            raise SolverFailedError("ticks", lp.n_a, "an LP HiGHS can solve", "no proof")
+        widths.append((lp.n_a, lp.bounds.shape[0]))
         return real_solve(lp, *args, **kw)
 
-    monkeypatch.setattr(ss, "build_lp", build_lp)
     monkeypatch.setattr(ss, "solve_lp", solve_lp)
-    monkeypatch.setattr(lp_mod, "solve_lp", solve_lp)
     got = optimal_move(w, 1.0, 1.4, 4.0, 500.0, z, opts)
-    assert failed and got.n == want.n
+    plain = {n: ss.build_lp(w, z, n, 1 / 500.0, 1.0, 1.4, 1.4, opts, None, True).bounds.shape[0]
+             for n, _ in widths}
+    assert widths and all(width == plain[n] + 1 for n, width in widths)
+    assert got.stage is not None
+    search = ss.TickSearch(w, z, 1.0, 1.4, 1.4, 500.0, opts)
+    lam, a = ss.tightest(search, got.stage.n - 1)
+    assert a is None and lam > 1.0
 
 
 def test_validate_judges_an_optimal_table_without_solving_its_lps_again(

@@ -108,33 +108,33 @@ def test_fewest_ticks(crane):
 def test_fewest_ticks_through_the_half_rate_answer(crane):
     """At 500 Hz the search starts from the 250 Hz answer (its ticks played twice taken as
     feasible with no LP, the count below it asked yes-or-no): still the fewest ticks, as
-    the lambda LP and the yes-or-no LP both say one tick fewer is out of bounds."""
+    the lambda LP says one tick fewer is out of bounds."""
     from msic.grid.optimal_search import TickSearch
-    from msic.grid.optimal_spill_search import tightest, within
+    from msic.grid.optimal_spill_search import tightest
 
     sub, _, sb, mv = bounded(crane, 1.4, 4.0, 500.0, 0.8)
     st = mv.stage
     s = TickSearch(sub.freqs, sub.zetas, 1.0, 1.4, 1.4, 500.0, OptimalOptions(spill=sb))
     lam, a = tightest(s, st.n - 1)
     assert a is None and lam > 1.0
-    assert within(s, st.n - 1) is None
-    a = within(s, st.n)
-    assert a is not None and spill_ok(sub.freqs, sub.zetas, sb, a, 1 / 500.0)
+    lam, a = tightest(s, st.n)
+    assert a is not None and lam <= 1.0 and spill_ok(sub.freqs, sub.zetas, sb, a, 1 / 500.0)
 
 
 def test_fewest_ticks_of_the_whole_move_through_the_half_rate_answer(crane):
     """The whole-move variant at 250 Hz starts from its 125 Hz answer the same way: within
     the bounds at every tick (simulated), and one tick fewer is out of bounds."""
     from msic.grid.optimal_search import TickSearch
-    from msic.grid.optimal_spill_search import within
+    from msic.grid.optimal_spill_search import tightest
 
     sub, free, sb, mv = bounded(crane, 0.4, 1.5, 250.0, 0.8, whole=True)
     assert free.n >= 500                           # the half-rate start is taken
     eta, th = peaks(sub, mv.profile, 250.0)
     assert eta <= sb.eta_max * (1 + 1e-9) and th <= sb.theta_max * (1 + 1e-9)
     s = TickSearch(sub.freqs, sub.zetas, 1.0, 0.4, 0.4, 250.0, OptimalOptions(spill=sb), 1.5)
-    assert within(s, mv.n - 1) is None
-    assert within(s, mv.n) is not None
+    lam, a = tightest(s, mv.n - 1)
+    assert a is None and lam > 1.0
+    assert tightest(s, mv.n)[1] is not None
 
 
 @pytest.mark.parametrize("v_max,d,rate", [(0.4, 1.5, 500.0), (1.4, 4.0, 250.0)])
@@ -243,7 +243,9 @@ def test_drive_table_records_and_keeps_the_bounds(tmp_path, units):
     tab, declared, problems = parse_header(text)
     tight = replace_table(tab, eta_max=0.5 * checks["eta_max"].value)
     rep2 = validate_table(tight, tight.crc32(), problems)
-    assert [c.name for c in rep2.failures] == ["eta_max"]
+    # on the model and on its guard (two more sloshing modes), the swing's bound still held
+    assert [c.name for c in rep2.failures] == ["eta_max", "eta_max_guard"]
+    assert checks["theta_max_guard"].verdict == "pass"
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -16,6 +16,7 @@ from msic.grid.optimal_spill import WallBound, spill_ok
 from msic.plant.model.crane import CraneParams
 from msic.plant.model.slosh_model import modal_model
 from msic.plant.model.wall import wall_figures
+from msic_codegen.spec.choices import GUARD_TOL
 
 N_DESIGNED = 3
 
@@ -41,6 +42,34 @@ def test_stage_bounds_every_mode_through_the_cruise(full, bound):
     old = optimal_move(w, 1.0, 0.4, 1.5, rate, z, OptimalOptions(
         time_limit=60, spill=SpillBound.of(full, bound, None, N_DESIGNED)))
     assert wall_figures(full.first(N_DESIGNED), old.profile, rate).wall_peak <= bound * 1.000001
+
+
+@pytest.mark.parametrize("whole", [False, True])
+def test_the_guard_holds_the_bound_with_two_more_sloshing_modes(full, whole):
+    """On the model alone the time-optimal command meets the bound exactly and two more
+    sloshing modes exceed it by 10-30 %; with the guard (the model with two more modes
+    bounded too) both hold: the model to 1e-9, the two more modes to GUARD_TOL, played by
+    the closed-form simulator on the bigger model itself (its own frequencies)."""
+    crane = CraneParams.from_ratios(0.1, 3.0)
+    more = modal_model(crane, n_slosh=8)
+    w, z = full.freqs[:N_DESIGNED], full.zetas[:N_DESIGNED]
+    rate, bound = 250, 0.5e-3
+    bare = optimal_move(w, 1.0, 0.4, 1.5, rate, z, OptimalOptions(
+        time_limit=120, spill=WallBound.of_model(full, bound)), whole=whole)
+    assert wall_figures(more, bare.profile, rate).wall_peak > 1.05 * bound
+    mv = optimal_move(w, 1.0, 0.4, 1.5, rate, z, OptimalOptions(
+        time_limit=120, spill=WallBound.of_model(full, bound, guard=more)), whole=whole)
+    assert wall_figures(full, mv.profile, rate).wall_peak <= bound * (1 + 1e-9)
+    assert wall_figures(more, mv.profile, rate).wall_peak <= bound * (1 + GUARD_TOL)
+    assert wall_figures(full.first(N_DESIGNED), mv.profile, rate).wall_residual < 1e-9 * bound
+    assert mv.n >= bare.n
+
+
+def test_a_guard_without_more_modes_is_refused(full):
+    from msic.errors import DesignError
+
+    with pytest.raises(DesignError, match="guard"):
+        WallBound.of_model(full, 1e-3, guard=full)
 
 
 def test_whole_move_bounds_every_mode(full):
@@ -76,14 +105,19 @@ def test_codegen_default_bounds_the_wall_and_reports_convergence(tmp_path):
     s = json.loads(res.stdout)
     assert s["bound_modes"] == "all" and s["n_modes_all"] == 7
     assert s["wall_peak_all_modes_m"] <= 0.0008 * (1 + 1e-9)
-    for key in ("wall_peak_plus1_m", "wall_peak_plus2_m"):
+    for key in ("wall_peak_plus1_m", "wall_peak_plus2_m", "wall_peak_plus3_m",
+                "wall_peak_plus4_m"):
         assert s[key] > 0
+    # the default bounds the crane with two more sloshing modes too (the guard)
+    assert s["wall_peak_plus2_m"] <= 0.0008 * (1 + GUARD_TOL)
     assert "--bound-modes" not in out.read_text()
     rep = validate_header(out, ValidateSpec())
     assert rep.passed, rep.failures
-    check = {c.name: c for c in rep.checks}["eta_max"]
+    checks = {c.name: c for c in rep.checks}
+    check = checks["eta_max"]
     assert check.value == pytest.approx(s["wall_peak_all_modes_m"], rel=1e-9)
     assert "on all 7 modes (the wall" in check.detail
+    assert checks["eta_max_guard"].value == pytest.approx(s["wall_peak_plus2_m"], rel=1e-9)
 
     old = tmp_path / "d.h"
     res = CliRunner().invoke(cg, ["-o", str(old), "--rate", "200", "--quantize", "optimal",

@@ -51,7 +51,7 @@ if TYPE_CHECKING:
 __all__ = ["WALL_EXTRA_MODES", "Generated", "bound_spill", "crane_model", "generate",
            "as_played", "mode_choice_notes", "wall_summary"]
 
-WALL_EXTRA_MODES = (1, 2)
+WALL_EXTRA_MODES = (1, 2, 3, 4)
 """Sloshing modes beyond the model's the summary also plays a bounded table through."""
 
 
@@ -105,11 +105,13 @@ def bound_spill(spec: TableSpec) -> Any:
 
     if spec.eta_max is None and spec.theta_max is None:
         return None
-    if spec.bound_modes != "all":
+    if spec.bound_modes == "designed":
         return spill_of(spec)
     from msic.grid.optimal_spill import WallBound
+    from msic_codegen.spec.choices import WALL_GUARD_MODES
 
-    return WallBound.of_model(crane_model(spec), spec.eta_max, spec.theta_max)
+    guard = crane_model(spec, WALL_GUARD_MODES) if spec.bound_modes == "all" else None
+    return WallBound.of_model(crane_model(spec), spec.eta_max, spec.theta_max, guard)
 
 
 def wall_summary(spec: TableSpec, tab: DriveTable) -> dict[str, Any]:
@@ -117,9 +119,10 @@ def wall_summary(spec: TableSpec, tab: DriveTable) -> dict[str, Any]:
 
     The table's playback (the accelerations the drive holds per tick) through
     :func:`msic.plant.model.wall.wall_figures` at every tick of the move: on the model with
-    all its modes (what the bound of ``bound_modes`` ``all`` holds on), and with one and
-    two more sloshing modes (:data:`WALL_EXTRA_MODES`): where those agree, the wall has
-    converged in the mode count.
+    all its modes (what the bound holds on), and with one to four more sloshing modes
+    (:data:`WALL_EXTRA_MODES`; ``bound_modes`` ``all`` bounds the first two of them too,
+    :data:`~msic_codegen.spec.choices.WALL_GUARD_MODES`): where the figures beyond the
+    bound's modes agree, the wall has converged in the mode count.
 
     Parameters
     ----------
@@ -133,7 +136,7 @@ def wall_summary(spec: TableSpec, tab: DriveTable) -> dict[str, Any]:
     dict
         ``bound_modes``, ``wall_peak_all_modes_m``, ``swing_peak_all_modes_rad``,
         ``wall_residual_all_modes_m``, ``swing_residual_all_modes_rad``, ``n_modes_all``,
-        ``wall_peak_plus1_m``, ``wall_peak_plus2_m`` (and the swing's ``_plus`` peaks).
+        ``wall_peak_plus1_m`` ... ``wall_peak_plus4_m`` (and the swing's ``_plus`` peaks).
     """
     from msic.plant.model.wall import wall_figures
 

@@ -7,7 +7,8 @@ read them from here.
 - :data:`UNITS`: ``si`` (m, m/s, m/s^2) or ``counts`` (drive counts);
 - :data:`TABLE_TYPES`: ``float`` (IEEE double) or ``int32`` (integer playback);
 - :data:`BOUND_MODES`: which modes ``--eta-max`` / ``--theta-max`` hold on (``all``: the
-  wall, every mode of the crane model; ``designed``: the designed modes only);
+  wall, every mode of the crane model and of the crane with :data:`WALL_GUARD_MODES` more
+  sloshing modes; ``model``: the model's modes alone; ``designed``: the designed modes only);
 - :data:`QUANTIZE_MODES`: how the step times meet the drive's tick grid, each entry a
   :class:`QuantizeMode` that also carries what the spec, the design, the header and the
   validator ask of it (its options, the quantization it is compared with, its header
@@ -22,10 +23,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["BOUND_MODES", "DEFAULT_BOUND_MODES", "DEFAULT_TYPE", "QUANTIZE_MODES",
+__all__ = ["BOUND_MODES", "DEFAULT_BOUND_MODES", "DEFAULT_TYPE", "GUARD_TOL", "QUANTIZE_MODES",
            "TABLE_FORMATS", "TABLE_TYPES", "UNITS", "UNKNOWN_QUANTIZE", "Choice", "QuantizeMode",
-           "choice_help", "header_note",
-           "quantize_mode"]
+           "WALL_GUARD_MODES", "choice_help", "header_note", "quantize_mode"]
 
 
 @dataclass(frozen=True)
@@ -60,13 +60,27 @@ DEFAULT_TYPE: dict[str, str] = {"si": "float", "counts": "int32"}
 
 BOUND_MODES: dict[str, Choice] = {
     "all": Choice("the wall: every mode of the crane model (swing + all its sloshing modes), "
-                  "designed for or not, at every tick of the whole move",
-                  "every mode of the crane model (PLANT_SLOSH_MODES sloshing + swing)"),
+                  "designed for or not, and of the same crane with 2 more "
+                  "sloshing modes (a guard against the model's truncation), at every tick of "
+                  "the whole move",
+                  "every mode of the crane model (PLANT_SLOSH_MODES sloshing + swing) and of "
+                  "the crane with 2 more sloshing modes"),
+    "model": Choice("every mode of the crane model, no guard (two more sloshing modes may "
+                    "exceed the bound: 10-30 % at tight bounds)",
+                    "every mode of the crane model (PLANT_SLOSH_MODES sloshing + swing)"),
     "designed": Choice("the designed modes only (the modes above them may exceed the bound)",
                        "the designed modes only"),
 }
 """The modes ``--eta-max`` / ``--theta-max`` hold on (``--bound-modes``; the header's options
 line records a value other than :data:`DEFAULT_BOUND_MODES`)."""
+
+WALL_GUARD_MODES = 2
+"""Sloshing modes beyond the crane model that ``--bound-modes all`` bounds too: the bound on a
+truncated model alone is met exactly there and exceeded with two more modes (the
+time-optimal command's switching pours into them: 10-30 % over at 0.3-0.7 mm)."""
+GUARD_TOL = 1e-3
+"""Relative tolerance of the guard check: the LP holds the guard model's coefficients on the
+model's frequencies, which the truncation moves by ~1e-6 (1e-5 of the peak seen)."""
 
 DEFAULT_BOUND_MODES = "all"
 """The bound is on the wall (issue 27)."""

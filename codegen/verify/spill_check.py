@@ -8,10 +8,11 @@ table's own frequencies (or the check fails), plays the table's playback -- the 
 accelerations the drive holds per tick -- through :func:`msic.plant.model.simulate.simulate`
 at every tick of the move, and holds the largest |eta| and |theta| to the bounds
 (1e-9 relative): on every mode of the model, the wall (``--bound-modes all``, the
-default), or on the designed modes only where the header's options line records
-``--bound-modes designed`` (:func:`recorded_bound_modes`).  Both figures are reported,
-and the wall with one and two more sloshing modes than the model's (whether it has
-converged in the mode count).
+default, and ``model``), or on the designed modes only where the header's options line
+records ``--bound-modes designed`` (:func:`recorded_bound_modes`).  ``all`` holds the bound
+with two more sloshing modes too (``WALL_GUARD_MODES``): that is judged as well
+(``eta_max_guard``, to ``GUARD_TOL``).  Both figures are reported, and the wall with one
+to four more sloshing modes than the model's (whether it has converged in the mode count).
 """
 
 from __future__ import annotations
@@ -22,7 +23,12 @@ from typing import Any
 import numpy as np
 
 from msic.core.profile import Profile
-from msic_codegen.spec.choices import BOUND_MODES, DEFAULT_BOUND_MODES
+from msic_codegen.spec.choices import (
+    BOUND_MODES,
+    DEFAULT_BOUND_MODES,
+    GUARD_TOL,
+    WALL_GUARD_MODES,
+)
 from msic_codegen.spec.table import DriveTable
 
 __all__ = ["recorded_bound_modes", "spill_checks"]
@@ -68,7 +74,9 @@ def spill_checks(rep: Any, tab: DriveTable, prof: Profile,
         Its playback's accelerations.
     bound_modes : str
         The modes the bounds hold on (:data:`msic_codegen.spec.choices.BOUND_MODES`):
-        ``all`` judges the peak on every mode of the model, ``designed`` on the table's.
+        ``all`` judges the peak on every mode of the model and (``eta_max_guard``, to
+        ``GUARD_TOL``) with ``WALL_GUARD_MODES`` more sloshing modes, ``model`` on every
+        mode of the model, ``designed`` on the table's.
     """
     from msic.plant.model.crane import CraneParams
     from msic.plant.model.simulate import simulate
@@ -90,8 +98,9 @@ def spill_checks(rep: Any, tab: DriveTable, prof: Profile,
     t = np.arange(tab.ticks_total + 1) / tab.rate
     designed = simulate(full.first(nm), prof, t)
     every = simulate(full, prof, t)
+    extra = (1, 2, WALL_GUARD_MODES + 1, WALL_GUARD_MODES + 2)
     more = [simulate(modal_model(crane, n_slosh=PLANT_SLOSH_MODES + k), prof, t)
-            for k in (1, 2)]
+            for k in sorted(set(extra))]
     for name, bound, unit in (("eta", tab.eta_max, "m"), ("theta", tab.theta_max, "rad")):
         if bound <= 0:
             continue
@@ -99,12 +108,19 @@ def spill_checks(rep: Any, tab: DriveTable, prof: Profile,
         peak = float(np.max(np.abs(designed.output(key))))
         peak_all = float(np.max(np.abs(every.output(key))))
         plus = [float(np.max(np.abs(r.output(key)))) for r in more]
-        judged = peak_all if bound_modes == "all" else peak
+        judged = peak if bound_modes == "designed" else peak_all
         where = (f"on all {full.n_modes} modes (the wall; the {nm} designed modes "
-                 f"{peak:.6g})" if bound_modes == "all" else
+                 f"{peak:.6g})" if bound_modes != "designed" else
                  f"on its {nm} designed modes (--bound-modes designed; on all "
                  f"{full.n_modes} modes {peak_all:.6g})")
         rep.add(f"{name}_max", judged <= bound * (1 + 1e-9), judged, bound,
                 f"largest |{name}| ({unit}) at the {tab.ticks_total + 1} ticks of the move, "
                 f"the table played through the crane model (h/W={h:g}, l/H={ell:g}) {where}; "
-                f"with 1 and 2 more sloshing modes {plus[0]:.6g}, {plus[1]:.6g}")
+                f"with 1, 2, 3 and 4 more sloshing modes "
+                f"{', '.join(f'{x:.6g}' for x in plus)}")
+        if bound_modes == "all":
+            g = plus[WALL_GUARD_MODES - 1]
+            rep.add(f"{name}_max_guard", g <= bound * (1 + GUARD_TOL), g, bound,
+                    f"largest |{name}| ({unit}) with {WALL_GUARD_MODES} more sloshing modes "
+                    f"than the model's (the guard --bound-modes all holds the bound on too, "
+                    f"to {GUARD_TOL:g} relative)")

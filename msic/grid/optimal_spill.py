@@ -68,6 +68,12 @@ class WallBound(SpillBound):
     freqs: tuple[float, ...] = ()
     """rad/s, every mode of the model."""
     zetas: tuple[float, ...] = ()
+    guard_eta: tuple[float, ...] | None = None
+    """With guard modes (the last entries, beyond the model): the wall's coefficient per
+    mode on the model with them (relative to ``p``), bounded as the output ``eta_guard``;
+    ``eta`` is 0 on the guard modes."""
+    guard_theta: tuple[float, ...] | None = None
+    """The swing's, the same way (``theta_guard``)."""
     through_cruise: bool = False
     """A stage: bound ``|output| + A`` (module docstring) so that the bound holds through
     any cruise and the deceleration; False: the rows cover the whole move (or the stage
@@ -78,11 +84,36 @@ class WallBound(SpillBound):
         if len(self.freqs) != len(self.p) or len(self.zetas) != len(self.p):
             raise DesignError("freqs", list(self.freqs), "a frequency and damping for each "
                               f"of the {len(self.p)} modes of the bound")
+        for name, coef in (("guard_eta", self.guard_eta), ("guard_theta", self.guard_theta)):
+            if coef is not None and (len(coef) != len(self.p)
+                                     or not np.all(np.isfinite(coef))):
+                raise DesignError(name, list(coef), f"a finite coefficient for each of the "
+                                  f"{len(self.p)} modes of the bound")
+
+    def outputs(self) -> list[tuple[str, FloatArray, float]]:
+        """``eta`` and ``theta`` on the model's modes, then on the model with the guard
+        modes (``eta_guard``, ``theta_guard``), those with a bound.
+
+        Returns
+        -------
+        list of (str, FloatArray, float)
+        """
+        out = super().outputs()
+        for name, coef, bound in (("eta_guard", self.guard_eta, self.eta_max),
+                                  ("theta_guard", self.guard_theta, self.theta_max)):
+            if coef is not None and bound is not None:
+                out.append((name, np.asarray(coef, float), float(bound)))
+        return out
 
     @classmethod
     def of_model(cls, model: Any, eta_max: float | None = None,
-                 theta_max: float | None = None) -> WallBound:
+                 theta_max: float | None = None, guard: Any = None) -> WallBound:
         """The bounds on every mode of a modal model (its freqs, zetas, p, eta_rel, theta).
+
+        With ``guard`` (the same crane with more sloshing modes) the bounds hold on the
+        model and on the guard model too: its modes beyond the model are added (bounded,
+        never designed), and the guard outputs carry its own coefficients of every mode
+        on the model's frequencies (the truncation moves those by ~1e-6 relative).
 
         Parameters
         ----------
@@ -90,16 +121,36 @@ class WallBound(SpillBound):
             :mod:`msic.plant.model.slosh_model`'s model with all its modes.
         eta_max, theta_max : float or None
             Bounds, m and rad.
+        guard : ModalModel or None
+            The model with more sloshing modes than ``model``.
 
         Returns
         -------
         WallBound
+
+        Raises
+        ------
+        DesignError
+            A guard model with no more modes than ``model``.
         """
         def tup(x: Any) -> tuple[float, ...]:
             return tuple(float(v) for v in np.asarray(x, float))
 
-        return cls(tup(model.p), tup(model.eta_rel), tup(model.theta), eta_max, theta_max,
-                   freqs=tup(model.freqs), zetas=tup(model.zetas))
+        if guard is None:
+            return cls(tup(model.p), tup(model.eta_rel), tup(model.theta), eta_max,
+                       theta_max, freqs=tup(model.freqs), zetas=tup(model.zetas))
+        n, k = model.n_modes, guard.n_modes - model.n_modes
+        if k < 1:
+            raise DesignError("guard", guard.n_modes, f"a model with more than the "
+                              f"{n} modes of the bound's")
+        p = np.concatenate((model.p, guard.p[n:]))
+        zero = np.zeros(k)
+        return cls(tup(p), tup(np.concatenate((model.eta_rel, zero))),
+                   tup(np.concatenate((model.theta, zero))), eta_max, theta_max,
+                   freqs=tup(np.concatenate((model.freqs, guard.freqs[n:]))),
+                   zetas=tup(np.concatenate((model.zetas, guard.zetas[n:]))),
+                   guard_eta=tup(guard.p * guard.eta_rel / p),
+                   guard_theta=tup(guard.p * guard.theta / p))
 
 
 def bound_modes_of(w: FloatArray, z: FloatArray, spill: SpillBound

@@ -13,12 +13,15 @@ about linearly in ``n``, and the search (:func:`spill_smallest`) steps to
 bisection's dozen.  Every lambda is the exact peak of the LP's polished command
 (direct convolution), not the LP's own value.
 
-Where a feasible count ``hi`` is known, the LP at ``hi - 1`` only has to say yes
-or no (:func:`within`: the plain LP with the outputs bounded, no lambda rows,
-about 30 % quicker at 1 kHz; where HiGHS leaves it undecided, :func:`tightest`'s LP
-decides); and the answer at half the rate, each tick played
-twice, is the same continuous command, so when it passes the checks at this rate
-it is a known feasible count with no LP at all (:mod:`msic.grid.optimal`).
+Every count is asked for its lambda, also the one below a known feasible count where
+a yes or no would do: the plain feasibility LP (the outputs bounded, no lambda) is the
+same size, but near a count where the bounds are all but tight HiGHS's interior point
+leaves it undecided after many times the lambda LP's time (issue 24, 2000 Hz, 2403
+ticks: status 4 / 15; issue 27, 500 Hz, 717 ticks at 0.6 mm: status 4 after 8.4 s
+where the lambda LP takes 0.9 s), while minimizing the bounds' fraction is well posed
+everywhere.  The answer at half the rate, each tick played twice, is the same
+continuous command, so when it passes the checks at this rate it is a known feasible
+count with no LP at all (:mod:`msic.grid.optimal`).
 
 Any bound > 0 is met by a slow enough command, so the search stops at a tick
 count ``n_cap`` (``SpillBound.tick_factor`` times the unbounded optimum, or the
@@ -34,12 +37,12 @@ import numpy as np
 from scipy import sparse
 
 from msic.errors import DesignError
-from msic.grid.optimal_lp import SolverFailedError, accept_vertex, build_lp, polish, solve_lp
+from msic.grid.optimal_lp import accept_vertex, build_lp, polish, solve_lp
 from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import spill_peaks, tightest_program
 from msic.types import FloatArray
 
-__all__ = ["spill_smallest", "tightest", "within"]
+__all__ = ["spill_smallest", "tightest"]
 
 
 def tightest(search: TickSearch, n: int) -> tuple[float, FloatArray | None]:
@@ -90,55 +93,11 @@ def tightest(search: TickSearch, n: int) -> tuple[float, FloatArray | None]:
     return float(lam), a
 
 
-def within(search: TickSearch, n: int) -> FloatArray | None:
-    """A verified command of ``n`` ticks within the bounds, or None: the LP without lambda.
-
-    The output variables keep their bounds ``[-1, 1]`` (the bound less ``SPILL_MARGIN``):
-    an infeasible LP proves no command of ``n`` ticks meets them; a vertex passes the same
-    checks as :func:`tightest`'s.
-
-    Parameters
-    ----------
-    search : TickSearch
-        Modes, limits, rate and options (``opts.spill`` set).
-    n : int
-        Ticks.
-
-    Returns
-    -------
-    FloatArray or None
-        Accelerations per tick (m/s^2), or None.
-
-    Raises
-    ------
-    SolverTimeLimitError
-        The time limit ran out.
-    SolverFailedError
-        HiGHS failed numerically on this LP and on :func:`tightest`'s.
-    """
-    lp = build_lp(search.w, search.z, n, 1.0 / search.rate, search.a_max, search.v_ref,
-                  search.v_lim, search.opts, search.distance, True)
-    search.solves += 1
-    try:
-        x = solve_lp(lp, search.deadline, search.opts.time_limit, retry=False)
-    except SolverFailedError:
-        # one tick below a known count the bounds are often all but tight, and HiGHS can
-        # leave this feasibility LP undecided with every method (issue 24, 2000 Hz, 2403
-        # ticks: status 4 / 15, then out of time); minimizing the bounds' fraction is well
-        # posed there and decides it (2.3 s)
-        return tightest(search, n)[1]
-    if x is None:
-        return None
-    v_end = 0.0 if search.distance is not None else search.v_ref
-    return accept_vertex(lp, polish(lp, x), search.w, search.z, search.a_max, search.v_ref,
-                         search.v_lim, search.rate, v_end, search.distance, search.opts.spill)
-
-
 def _refuse(search: TickSearch, n_cap: int, lam: float, by_distance: bool) -> DesignError:
     spill = search.opts.spill
     assert spill is not None
     parts = [f"{name}_max >= {lam * bound:.6g} {'m' if name == 'eta' else 'rad'}"
-             for name, _, bound in spill.outputs()]
+             for name, _, bound in spill.outputs() if not name.endswith("_guard")]
     first = spill.outputs()[0]
     why = (f"the longest stage the distance allows ({n_cap} ticks, d / v_max; the "
            "whole-move variant or a lower v_max can go further)" if by_distance else
@@ -203,13 +162,8 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool 
     if hi_a is not None and n >= hi:
         n = hi - 1
     while hi_a is None or hi - lo > 1:
-        if hi_a is not None and n == hi - 1:
-            # yes or no ends this step: no lambda needed, and none is recorded (a feasible
-            # vertex's peak is no tightest lambda for the secant)
-            lam, a = np.inf, within(search, n)
-        else:
-            lam, a = tightest(search, n)
-            seen[n] = lam
+        lam, a = tightest(search, n)
+        seen[n] = lam
         if a is not None:
             hi, hi_a = n, a
         else:
@@ -240,7 +194,7 @@ def spill_smallest(search: TickSearch, n_lo: int, n_cap: int, by_distance: bool 
         width = hi - lo
         # regula falsi between the bracket's ends (lam is about linear in n near its
         # root), on its feasible side; bisect when it stalls (a curved lam)
-        hi_lam = seen.get(hi, np.inf)        # a count from within() has no lambda: bisect
+        hi_lam = seen.get(hi, np.inf)        # the half-rate answer has no lambda: bisect
         guess = (lo + (lo_lam - 1.0) * width / (lo_lam - hi_lam)
                  if np.isfinite(lo_lam) and lo_lam > hi_lam else (lo + hi) / 2)
         n = int(np.clip(np.ceil(guess - 1e-9), lo + 1, hi - 1))

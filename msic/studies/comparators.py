@@ -20,6 +20,8 @@ m/s, distance ``d`` in m, the drive's ``rate`` in Hz) into a rest-to-rest comman
 - ``optimal``: the optimal digital command at ``rate`` (:mod:`msic.grid.optimal`);
 - ``optimal-jerk``: the same with the S-curve's jerk limit, ``|a_(j+1) - a_j| <=
   j_max T_s`` (the smooth command that is also at rest, against "smooth it and hope");
+  where a stage would cover more than the distance (no cruise fits: v_max 1.4, d 4), these
+  rows are built as one LP over the whole move instead, and say so in their note;
 - ``optimal-ZVD`` (optional): the same with ZVD rows and a robustness band
   equal to MSIC-ZVD's insensitive ranges, capped at +100 % (so it is at least
   as robust over that band, see the docs);
@@ -50,7 +52,7 @@ from msic.baselines.torb import torb
 from msic.core.modal import check_modes
 from msic.core.profile import Profile
 from msic.core.robust import insensitive_range
-from msic.errors import MsicError, check_choice, check_positive
+from msic.errors import InfeasibleError, MsicError, check_choice, check_positive
 from msic.types import FloatArray
 
 __all__ = ["BAND_CAP", "COMPARATORS", "FIGURE10_ROWS", "FIRMWARE_ROWS", "FW_GRID", "FW_REFINE",
@@ -368,8 +370,18 @@ def _optimal(variant: str) -> Callable[[CompareSpec], Built]:
             capped = any(hi >= BAND_CAP for _, hi in band)
             note = ("ZVD rows + band = MSIC-ZVD's insensitive ranges"
                     + (f" (capped at +{100 * BAND_CAP:g} %)" if capped else "") + "; ")
-        mv = optimal_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.rate, spec.z,
-                          opts, whole=variant == "whole")
+        try:
+            mv = optimal_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.rate,
+                              spec.z, opts, whole=variant == "whole")
+        except InfeasibleError as e:
+            if e.parameter != "distance" or variant == "whole":
+                raise
+            # the stage covers more than the distance (no cruise fits): the same command
+            # as one LP over the whole move, which serves any distance
+            mv = optimal_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.rate,
+                              spec.z, opts, whole=True)
+            note += (f"whole-move variant (the optimal stage covers more than d = "
+                     f"{spec.distance:g} m); ")
         stage = None if mv.stage is None else mv.stage.profile
         note += f"{mv.lp_solves} LPs, the last at {spec.rate:g} Hz"
         switches = None
