@@ -376,6 +376,50 @@ def test_cli_judges_on_the_wall_and_names_who_beats_the_firmware():
     assert float(mzv.split()[3]) > 0.5                                 # mm left at the wall
 
 
+def test_compare_designs_from_the_modes_that_leave_the_load_still_by_default(plant):
+    """Issue 27 item 6: --design-modes auto (the default) designs every row from the plant's
+    lowest modes whose MSIC, as played, leaves at most 0.01 % of TORB's wall and swing
+    residual on all 7 modes (6 here); one mode fewer does not (the row's figures from the
+    plant simulator). The MSIC and the optimal command are shorter than every firmware
+    shaper row and leave less at the wall."""
+    rows_ = "TORB,MSIC-ZV,MSIC-ZV@rate,optimal,MZV-fw,EI-fw,2HUMP-EI-fw,3HUMP-EI-fw"
+    res = CliRunner().invoke(main, ["compare", "--rows", rows_, "--json"])
+    assert res.exit_code == 0, res.output
+    rows = {r["name"]: r for r in json.loads(res.output)}
+    mc = rows["TORB"]["mode_choice"]
+    assert all(r["design_modes"] == 6 and r["mode_choice"] == mc for r in rows.values())
+    assert mc["n_modes"] == 6 and mc["n_model"] == 7 and mc["met"]
+    assert [m["mode"] for m in mc["left_out"]] == [7]
+    torb_wall = rows["TORB"]["wall_residual_all_modes_m"]
+    torb_swing = rows["TORB"]["swing_residual_all_modes_rad"]
+    at_rate = rows["MSIC-ZV@rate"]
+    assert at_rate["wall_residual_all_modes_m"] <= 1e-4 * torb_wall
+    assert at_rate["swing_residual_all_modes_rad"] <= 1e-4 * torb_swing
+    assert at_rate["wall_residual_all_modes_m"] == pytest.approx(mc["wall_residual_m"],
+                                                                 rel=1e-6)
+    fewer = compare(CompareSpec(tuple(plant.freqs[:5]), tuple(plant.zetas[:5]), rate=RATE,
+                                model=plant, rows=("MSIC-ZV@rate",))).row("MSIC-ZV@rate")
+    assert fewer.wall_residual_all_modes_m > 1e-4 * torb_wall
+    fw = [rows[n] for n in ("MZV-fw", "EI-fw", "2HUMP-EI-fw", "3HUMP-EI-fw")]
+    for name in ("MSIC-ZV", "optimal"):
+        r = rows[name]
+        assert all(r["T"] < f["T"] for f in fw), name
+        assert all(r["wall_residual_all_modes_m"] < f["wall_residual_all_modes_m"]
+                   for f in fw), name
+    text = CliRunner().invoke(main, ["compare", "--rows", "TORB,MSIC-ZV", "--rate", "250"])
+    assert text.exit_code == 0, text.output
+    assert text.output.startswith("--design-modes auto: designed from the lowest 6 of the "
+                                  "plant's 7 modes")
+    assert "not designed from: 36.79" in text.output
+
+
+@pytest.mark.parametrize("cmd", [["simulate"], ["sweep", "--n", "3"]])
+def test_design_modes_auto_is_refused_where_nothing_chooses(cmd):
+    res = CliRunner().invoke(main, [*cmd, "--design-modes", "auto"])
+    assert res.exit_code == 2, res.output
+    assert "design_modes=auto" in res.output and "msic compare" in res.output
+
+
 def test_firmware_rows_without_a_model_are_tuned_on_the_designed_modes():
     res = CliRunner().invoke(main, ["compare", "--freqs", "4.707,6.275,10.98", "--no-sim",
                                     "--rows", "EI-fw,MSIC-ZV", "--json"])

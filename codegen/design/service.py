@@ -187,15 +187,7 @@ def mode_choice_notes(mc: ModeChoice) -> list[str]:
     list of str
         Comment lines.
     """
-    out = ["", "Modes (--plant-modes auto)",
-           f"  designed from the lowest {mc.n_modes} of the crane model's {mc.n_model} modes: "
-           f"{mc.rule()}" + ("" if mc.met else " (not met by this table)"),
-           f"  left after the move, all {mc.n_model} modes: wall {mc.wall_residual_m:.3g} m, "
-           f"swing {mc.swing_residual_rad:.3g} rad (the rigid-body move: "
-           f"{mc.reference_wall_m:.3g} m, {mc.reference_swing_rad:.3g} rad)"]
-    out += [f"  not designed from: {m.freq:.6g} rad/s, leaves wall {m.wall_m:.3g} m, swing "
-            f"{m.swing_rad:.3g} rad" for m in mc.left_out]
-    return out
+    return ["", "Modes (--plant-modes auto)", *("  " + line for line in mc.lines())]
 
 
 def as_played(spec: TableSpec, mc: ModeChoice, played: Profile) -> ModeChoice:

@@ -35,7 +35,6 @@ from msic_codegen.spec.table_bounds import check_bounds
 
 if TYPE_CHECKING:
     from msic.core.design import DesignModes
-    from msic.core.profile import Profile
     from msic.plant.model.slosh_model import ModalModel
     from msic.studies.still import ModeChoice
 
@@ -247,30 +246,18 @@ def _choose(spec: TableSpec) -> ModeChoice:
     chosen); what cannot be designed is skipped or ends the search as
     :func:`msic.studies.still.choose_modes` says.
     """
-    from msic.baselines.torb import torb
-    from msic.core.move import plan_move
-    from msic.grid.playback import sampled_profile
-    from msic.grid.quantize import quantize_exact
-    from msic.studies.still import choose_modes
+    from msic.studies.still import choose_on_grid
 
     model = spec.plant.plant_spec.model(PLANT_SLOSH_MODES + 1)
     f = tuple(float(w) for w in model.freqs)
     z = tuple(float(x) for x in model.zetas) if spec.zetas is None else None
 
-    def played_of(n: int) -> Profile:
+    def modes_of(n: int) -> DesignModes:
         zn = z[:n] if z is not None else spec.zetas
-        dm = DesignSpec(f[:n], zn, spec.robust, spec.zvd_modes, spec.band,
-                        spec.ei_modes).modes()
-        check_nyquist(spec.rate, dm.freqs)
-        # as generate does it, so a move it refuses is refused with the same error
-        ref = plan_move(dm, spec.a_max, spec.v_max, spec.distance)
-        return quantize_exact(dm, spec.rate, spec.a_max, spec.v_max, spec.distance,
-                              reference=ref).profile
+        return DesignSpec(f[:n], zn, spec.robust, spec.zvd_modes, spec.band,
+                          spec.ei_modes).modes()
 
-    def reference() -> Profile:
-        return sampled_profile(torb(spec.a_max, spec.v_max, spec.distance).profile, spec.rate)
-
-    return choose_modes(model, played_of, reference)
+    return choose_on_grid(model, spec.a_max, spec.v_max, spec.distance, spec.rate, modes_of)
 
 
 def option_number(x: float) -> str:

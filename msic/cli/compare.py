@@ -24,6 +24,7 @@ from msic.io.commandline import usage_errors
 from msic.io.spec import parse_floats
 from msic.studies.comparators import COMPARATORS, FIGURE10_ROWS, ROW_NAMES
 from msic.studies.options import float_list, move_options, plant_from_options, plant_options
+from msic.studies.still import STILL_FRACTION, STILL_RULE
 
 if TYPE_CHECKING:
     from msic.studies.comparators import CompareSpec
@@ -36,15 +37,16 @@ COMPARE_PLANT_HELP = {
     "h": "Plant: liquid depth h, m (h/W = 0.1).",
     "l_link": "Plant: link length l, m (l/H = 3).",
     "n_slosh": "Plant: sloshing modes in the model.",
-    "design_modes": "Lowest plant modes the commands are designed for (the paper's section "
-                    "4.3 used 4).",
+    "design_modes": "Lowest plant modes the commands are designed for, or auto: "
+                    + STILL_RULE.format(pct=100 * STILL_FRACTION)
+                    + " (the MSIC played at --rate; the paper's section 4.3 used 4).",
 }
 """``msic compare`` words the plant options as the plant (beside ``--freqs``)."""
 
 
 def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: float,
-               n_slosh: int, zeta: str | None, design_modes: int, a_max: float, v_max: float,
-               distance: float, rate: float, rows: str | None, whole_move: bool,
+               n_slosh: int, zeta: str | None, design_modes: int | None, a_max: float,
+               v_max: float, distance: float, rate: float, rows: str | None, whole_move: bool,
                time_limit: float, tol: float, simulate: bool,
                optimal_zvd: bool = False, spill: bool = False, eta_max: float | None = None,
                theta_max: float | None = None) -> CompareSpec:
@@ -55,7 +57,9 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
     freqs, design_zeta : str or None
         Design frequencies (rad/s) and their damping, instead of the plant's modes.
     h, l_link, n_slosh, zeta, design_modes
-        The plant options (:func:`msic.cli.options.plant_options`).
+        The plant options (:func:`msic.cli.options.plant_options`); ``design_modes`` None
+        (``auto``): chosen by :func:`msic.studies.still.choose_on_grid` on the plant,
+        recorded as the spec's ``mode_choice``.
     a_max, v_max, distance : float
         The move: m/s^2, m/s (v_f), m.
     rate : float
@@ -82,7 +86,7 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
     """
     from msic.studies.comparators import CompareSpec
 
-    model = None
+    model = choice = None
     if simulate or freqs is None:
         float_list("zeta", zeta)              # before the plant's checks, as ever
         model = plant_from_options(h, l_link, zeta, n_slosh)
@@ -94,6 +98,11 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
         zz = None if design_zeta is None else parse_floats("design_zeta", design_zeta)
     else:
         assert model is not None
+        if design_modes is None:
+            from msic.studies.still import choose_on_grid
+
+            choice = choose_on_grid(model, a_max, v_max, distance, rate)
+            design_modes = choice.n_modes
         if not (isinstance(design_modes, int) and 1 <= design_modes <= model.n_modes):
             raise InputError("design_modes", design_modes,
                              f"between 1 and the plant's {model.n_modes} modes")
@@ -119,7 +128,7 @@ def build_spec(freqs: str | None, design_zeta: str | None, h: float, l_link: flo
     return CompareSpec(tuple(w), None if zz is None else tuple(zz), a_max, v_max, distance,
                        rate, model if simulate else None, tol=tol, time_limit=time_limit,
                        whole_move=whole_move, optimal_zvd=optimal_zvd, rows=names,
-                       spill=spill, eta_max=eta_max, theta_max=theta_max)
+                       spill=spill, eta_max=eta_max, theta_max=theta_max, mode_choice=choice)
 
 
 def _f(x: float | None, fmt: str, scale: float = 1.0) -> str:
@@ -319,7 +328,7 @@ def plot_comparison(cmp: Comparison, path: str, names: tuple[str, ...] = FIGURE1
               help="Design from these frequencies (rad/s, comma-separated) instead of the "
                    "plant's lowest modes.")
 @click.option("--design-zeta", default=None, help="With --freqs: their damping ratio(s) [0].")
-@plant_options(COMPARE_PLANT_HELP)
+@plant_options(COMPARE_PLANT_HELP, defaults={"design_modes": "auto"})
 @move_options()
 @click.option("--rate", type=float, default=1000.0, show_default=True,
               help="Drive rate for playback and for the optimal digital command, Hz.")
@@ -385,14 +394,20 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
         curve = make_curve(design_model(spec), a_max, v_max, distance, rate,
                            time_limit=time_limit)
     result = compare(spec)
+    choice = spec.mode_choice
     failed: list[CompareRow] = [r for r in result.rows if not r.ok]
     for r in failed:
         click.echo(f"{'error' if strict else 'warning'}: {r.name}: {r.error}", err=True)
     if plot:
         plot_comparison(result, plot)
     if as_json:
-        click.echo(json.dumps([r.to_dict() for r in result.rows], indent=2))
+        extra = {"design_modes": len(spec.freqs)}
+        if choice is not None:
+            extra["mode_choice"] = choice.to_json()
+        click.echo(json.dumps([{**r.to_dict(), **extra} for r in result.rows], indent=2))
     else:
+        if choice is not None:
+            click.echo("--design-modes auto: " + "\n  ".join(choice.lines("the plant")) + "\n")
         click.echo(format_table(result))
         if plot:
             click.echo(f"\nplot: {plot}")

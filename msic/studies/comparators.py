@@ -93,6 +93,9 @@ class CompareSpec:
     theta_max: float | None = None
     """Its bound on |theta|, rad."""
     record_t_end: float = 8.0
+    mode_choice: Any = None
+    """How the designed modes were chosen (:class:`msic.studies.still.ModeChoice`), where
+    they were (``--design-modes auto``); None: given."""
     rows: tuple[str, ...] | None = None
     """Which rows to build (default: all but optimal-ZVD and optimal-whole, which
     ``optimal_zvd`` and ``whole_move`` add: they take seconds to minutes)."""

@@ -82,7 +82,7 @@ PLANT_OPTIONS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
                                      "help": "Simulate bare modes (rad/s, p = 1) instead of "
                                              "the crane."}),
     "design_modes": (("--design-modes", "design_modes"),
-                     {"type": int, "default": 3, "show_default": True,
+                     {"type": ModeCount(), "default": 3, "show_default": True,
                       "help": "Lowest plant modes the MSIC is designed from."}),
     "plant_modes": (("--plant-modes", "plant_modes"),
                     {"type": ModeCount(), "default": "auto", "show_default": True,

@@ -33,10 +33,12 @@ from typing import TYPE_CHECKING, Any
 from msic.errors import InputError
 
 if TYPE_CHECKING:
+    from msic.core.design import DesignModes
     from msic.core.profile import Profile
     from msic.plant.model.slosh_model import ModalModel
 
-__all__ = ["STILL_FRACTION", "STILL_RULE", "LeftOut", "ModeChoice", "choose_modes"]
+__all__ = ["STILL_FRACTION", "STILL_RULE", "LeftOut", "ModeChoice", "choose_modes",
+           "choose_on_grid"]
 
 STILL_FRACTION = 1e-4
 """The residual allowed on the whole model, as a fraction of the rigid-body time-optimal
@@ -83,6 +85,27 @@ class ModeChoice:
     def rule(self) -> str:
         """The rule, in words, with this choice's fraction."""
         return STILL_RULE.format(pct=100 * self.fraction)
+
+    def lines(self, owner: str = "the crane model") -> list[str]:
+        """The choice in words, one line each: the rule, what is left, each mode left out.
+
+        Parameters
+        ----------
+        owner : str
+            Whose modes (``the crane model``, ``the plant``).
+
+        Returns
+        -------
+        list of str
+        """
+        out = [f"designed from the lowest {self.n_modes} of {owner}'s {self.n_model} modes: "
+               f"{self.rule()}" + ("" if self.met else " (not met by this table)"),
+               f"left after the move, all {self.n_model} modes: wall "
+               f"{self.wall_residual_m:.3g} m, swing {self.swing_residual_rad:.3g} rad (the "
+               f"rigid-body move: {self.reference_wall_m:.3g} m, "
+               f"{self.reference_swing_rad:.3g} rad)"]
+        return out + [f"not designed from: {m.freq:.6g} rad/s, leaves wall {m.wall_m:.3g} m, "
+                      f"swing {m.swing_rad:.3g} rad" for m in self.left_out]
 
     def to_json(self) -> dict[str, Any]:
         """The ``mode_choice`` object of the ``--json`` summaries."""
@@ -165,3 +188,60 @@ def choose_modes(model: ModalModel, played_of: Callable[[int], Profile],
                  for i in range(n, model.n_modes))
     return ModeChoice(n, model.n_modes, met, fraction, float(eta.sum()), float(theta.sum()),
                       ref_wall, ref_swing, left, tuple(tried))
+
+
+def choose_on_grid(model: ModalModel, a_max: float, v_max: float, distance: float,
+                   rate: float, modes_of: Callable[[int], DesignModes] | None = None,
+                   fraction: float = STILL_FRACTION) -> ModeChoice:
+    """:func:`choose_modes` for the tick-exact MSIC move at ``rate`` (what a drive plays).
+
+    Each candidate is the MSIC of the model's lowest ``n`` modes
+    (:func:`msic.grid.quantize.quantize_exact`: whole-tick steps and cruise, ending at
+    ``distance``); the reference is TORB sampled at the same rate.  A mode above the
+    rate's Nyquist frequency cannot be designed from (it ends the search).
+
+    Parameters
+    ----------
+    model : ModalModel
+        The plant with every mode the residual is judged on.
+    a_max, v_max, distance : float
+        The move: m/s^2, m/s, m.
+    rate : float
+        Ticks per second.
+    modes_of : callable or None
+        ``n -> DesignModes`` of the lowest ``n`` modes (a robust variant's); default the
+        plain MSIC (the paper's Eq. 6-7) of the model's frequencies and damping.
+    fraction : float
+        The rule's fraction.
+
+    Returns
+    -------
+    ModeChoice
+
+    Raises
+    ------
+    MsicError
+        As :func:`choose_modes`, the designer's own errors for limits it refuses.
+    """
+    import numpy as np
+
+    from msic.baselines.torb import torb
+    from msic.core.design import design_modes
+    from msic.core.move import plan_move
+    from msic.grid.playback import sampled_profile
+    from msic.grid.quantize import quantize_exact
+    from msic.grid.tick_timing import check_nyquist
+
+    f, z = np.asarray(model.freqs, float), np.asarray(model.zetas, float)
+
+    def played_of(n: int) -> Profile:
+        dm = modes_of(n) if modes_of is not None else design_modes(f[:n], z[:n])
+        check_nyquist(rate, dm.freqs)
+        # as the tick-exact generator does it, so a move it refuses is refused the same way
+        ref = plan_move(dm, a_max, v_max, distance)
+        return quantize_exact(dm, rate, a_max, v_max, distance, reference=ref).profile
+
+    def reference() -> Profile:
+        return sampled_profile(torb(a_max, v_max, distance).profile, rate)
+
+    return choose_modes(model, played_of, reference, fraction)

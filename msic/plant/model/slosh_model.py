@@ -310,6 +310,9 @@ class ModalModel:
 
     def first(self, n: int) -> ModalModel:
         """The ``n`` lowest modes (what a designer models; the rest are 'unmodelled')."""
+        if n is None:          # --design-modes auto reaches only the commands that choose
+            raise DesignError("design_modes", "auto", "a whole number of modes here (auto: "
+                              "msic compare and msic-codegen choose the modes)")
         if not 1 <= n <= self.n_modes:
             raise DesignError("modes", n, f"between 1 and {self.n_modes}")
         sl = slice(0, n)
