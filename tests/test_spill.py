@@ -282,3 +282,39 @@ def test_curve_is_a_staircase_of_attainable_points(crane, tmp_path):
                                     "--spill-curve", str(tmp_path / "c.png")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "c.png").stat().st_size > 10_000 and "MSIC-ZVD" in res.output
+    assert "|eta| on all 7 modes of the crane model, the wall, and on the 9" in res.output
+
+
+def test_curve_on_the_wall(crane):
+    """Issue 27 item 5: the curve's bound and every point's peak on all the crane model's
+    modes (and on the crane with two more sloshing modes, the guard), the peaks from the
+    closed-form simulator on each model's own modes."""
+    from msic.grid.optimal_spill import WallBound
+    from msic.plant.model.slosh_model import modal_model
+    from msic.plant.model.wall import wall_figures
+    from msic.studies.spill import spill_curve
+
+    guard = modal_model(CraneParams(), n_slosh=8)
+    sub, rate = crane.first(N_MODES), 100.0
+    c = spill_curve(sub, 1.0, 0.4, 1.5, rate, points=4, plant=crane, guard=guard)
+    assert (c.n_modes, c.guard_modes) == (7, 9)
+    assert np.all(np.diff(c.eta_bound) < 0) and np.all(np.diff(c.T) > 0)
+
+    def wall(profile):
+        return max(wall_figures(m, profile, rate).wall_peak for m in (crane, guard))
+
+    free = optimal_move(sub.freqs, 1.0, 0.4, 1.5, rate, sub.zetas)
+    assert c.eta_bound[0] == pytest.approx(wall(free.profile), rel=1e-9)
+    k = 2
+    sb = WallBound.of_model(crane, c.eta_bound[k] * (1 + 1e-6), None, guard=guard)
+    mv = optimal_move(sub.freqs, 1.0, 0.4, 1.5, rate, sub.zetas, OptimalOptions(spill=sb))
+    assert mv.T <= c.T[k] + 1e-12 and mv.T > c.T[k - 1]
+    # the model itself to rounding, the guard as the LP holds it (its coefficients on the
+    # model's frequencies: msic_codegen.spec.choices.GUARD_TOL)
+    assert wall_figures(crane, mv.profile, rate).wall_peak <= c.eta_bound[k] * (1 + 1e-9)
+    assert wall(mv.profile) <= c.eta_bound[k] * (1 + 1e-3)
+    from msic.core.move import plan_move
+
+    msic = plan_move(sub.freqs, 1.0, 0.4, 1.5, sub.zetas).profile
+    peak = dict((name, p) for name, p, _ in c.others)["MSIC-ZV"]
+    assert peak == pytest.approx(wall(sampled_profile(msic, rate)), rel=1e-9)

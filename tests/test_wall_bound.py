@@ -12,7 +12,7 @@ import pytest
 from click.testing import CliRunner
 
 from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
-from msic.grid.optimal_spill import WallBound, spill_ok
+from msic.grid.optimal_spill import WallBound, spill_ok, spill_peaks
 from msic.plant.model.crane import CraneParams
 from msic.plant.model.slosh_model import modal_model
 from msic.plant.model.wall import wall_figures
@@ -65,6 +65,39 @@ def test_the_guard_holds_the_bound_with_two_more_sloshing_modes(full, whole):
     assert mv.n >= bare.n
 
 
+def test_the_stage_lp_bounds_the_free_swing_as_it_is(full):
+    """The stage's rows bound |output_k| + A, A the undesigned modes' free swing after it
+    (sum_i |kappa_i G_in|, by an inscribed polygon): the LP's lambda is the exact peak of its
+    own command (direct convolution plus the closed-form free swing) up to what the polygon
+    gives away (1 / cos(pi / 32) - 1 of A). It was A / rho_i, 5-60x too much, so bounded
+    tables were longer than their bound needed."""
+    from dataclasses import replace
+
+    from scipy import sparse
+    from scipy.optimize import linprog
+
+    from msic.grid.optimal_lp import build_lp
+    from msic.grid.optimal_spill import POLYGON_SIDES, free_swing, tightest_program
+
+    crane = CraneParams.from_ratios(0.1, 3.0)
+    w, z = full.freqs[:N_DESIGNED], full.zetas[:N_DESIGNED]
+    sp = replace(WallBound.of_model(full, 0.3e-3, guard=modal_model(crane, n_slosh=8)),
+                 through_cruise=True)
+    n, ts = 400, 1 / 250
+    lp = build_lp(w, z, n, ts, 1.0, 0.4, 0.4, OptimalOptions(spill=sp), None, True)
+    c, A_ub, b_ub, bounds = tightest_program(lp.c, lp.A_ub, lp.b_ub, lp.bounds, lp.outputs)
+    A_eq = sparse.hstack([lp.A_eq, sparse.csr_array((lp.A_eq.shape[0], 1))])
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=lp.b_eq, bounds=bounds,
+                  method="highs-ipm")
+    assert res.status == 0, res.message
+    a = res.x[:n]
+    exact = max(v / sp.eta_max for v in spill_peaks(w, z, sp, a, ts).values())
+    swing = max(free_swing(w, z, sp, a, ts).values()) / sp.eta_max
+    assert swing > 0.02                       # the free swing is a real part of the peak
+    assert exact <= res.x[-1] * (1 + 1e-6) + 1e-9
+    assert res.x[-1] - exact <= (1 / np.cos(np.pi / POLYGON_SIDES) - 1) * swing + 1e-6
+
+
 def test_a_guard_without_more_modes_is_refused(full):
     from msic.errors import DesignError
 
@@ -87,7 +120,6 @@ def test_wall_bound_check_sees_the_undesigned_modes(full):
     a = np.r_[np.ones(100), -np.ones(100)]
     wb = WallBound.of_model(full, 1e-3)
     sb = SpillBound.of(full, 1e-3, None, N_DESIGNED)
-    from msic.grid.optimal_spill import spill_peaks
     p_all = spill_peaks(w, z, wb, a, 0.01)["eta"]
     p_des = spill_peaks(w, z, sb, a, 0.01)["eta"]
     assert p_all != p_des

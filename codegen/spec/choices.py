@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from msic.grid.optimal_options import WALL_GUARD_MODES as _GUARD
+
 __all__ = ["BOUND_MODES", "DEFAULT_BOUND_MODES", "DEFAULT_TYPE", "GUARD_TOL", "QUANTIZE_MODES",
            "TABLE_FORMATS", "TABLE_TYPES", "UNITS", "UNKNOWN_QUANTIZE", "Choice", "QuantizeMode",
            "WALL_GUARD_MODES", "choice_help", "header_note", "quantize_mode"]
@@ -74,10 +76,9 @@ BOUND_MODES: dict[str, Choice] = {
 """The modes ``--eta-max`` / ``--theta-max`` hold on (``--bound-modes``; the header's options
 line records a value other than :data:`DEFAULT_BOUND_MODES`)."""
 
-WALL_GUARD_MODES = 2
-"""Sloshing modes beyond the crane model that ``--bound-modes all`` bounds too: the bound on a
-truncated model alone is met exactly there and exceeded with two more modes (the
-time-optimal command's switching pours into them: 10-30 % over at 0.3-0.7 mm)."""
+WALL_GUARD_MODES = _GUARD
+"""Sloshing modes beyond the crane model that ``--bound-modes all`` bounds too
+(:data:`msic.grid.optimal_options.WALL_GUARD_MODES`)."""
 GUARD_TOL = 1e-3
 """Relative tolerance of the guard check: the LP holds the guard model's coefficients on the
 model's frequencies, which the truncation moves by ~1e-6 (1e-5 of the peak seen)."""

@@ -388,11 +388,15 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
             check_output_path(path, name)
     curve = None
     if spill_curve:
+        from msic.grid.optimal_options import WALL_GUARD_MODES
         from msic.studies.comparators import design_model
         from msic.studies.spill import spill_curve as make_curve
 
+        wall = spec.model
+        guard = None if wall is None else plant_from_options(h, l_link, zeta, n_slosh,
+                                                             WALL_GUARD_MODES)
         curve = make_curve(design_model(spec), a_max, v_max, distance, rate,
-                           time_limit=time_limit)
+                           time_limit=time_limit, plant=wall, guard=guard)
     result = compare(spec)
     choice = spec.mode_choice
     failed: list[CompareRow] = [r for r in result.rows if not r.ok]
@@ -415,7 +419,8 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
         from msic.cli.spill_plot import format_curve, plot_spill_curve
 
         plot_spill_curve(curve, spill_curve, f"v_max={v_max:g} m/s, d={distance:g} m, "
-                         f"a_max={a_max:g} m/s^2, {len(spec.freqs)} modes, {rate:g} Hz")
+                         f"a_max={a_max:g} m/s^2, {len(spec.freqs)} designed modes, "
+                         f"{rate:g} Hz")
         if not as_json:
             click.echo("\n" + format_curve(curve) + f"\nspill curve: {spill_curve}")
     if strict and failed:

@@ -27,8 +27,12 @@ def format_curve(curve: SpillCurve) -> str:
     -------
     str
     """
+    where = (f"on all {curve.n_modes} modes of the crane model, the wall"
+             + (f", and on the {curve.guard_modes} of the crane with more sloshing modes"
+                if curve.guard_modes else "") if curve.n_modes else "on the designed modes")
     lines = [f"minimum T against the bound on |eta| during the move (optimal-spill, stage "
              f"variant, {curve.rate:g} Hz; {curve.lp_solves} LPs, {curve.seconds:.1f} s)",
+             f"  |eta| {where}",
              f"  {'stage ticks':>11} {'|eta| <= (mm)':>14} {'T (s)':>8}"]
     lines += [f"  {n:>11d} {1e3 * b:>14.4f} {t:>8.4f}"
               for n, b, t in zip(curve.ticks, curve.eta_bound, curve.T, strict=True)]
@@ -74,7 +78,8 @@ def plot_spill_curve(curve: SpillCurve, path: str, title: str = "") -> None:
     for (name, peak, t), mk in zip(curve.others, ("s", "^", "D"), strict=False):
         ax.plot(1e3 * peak, t, mk, ms=7, label=f"{name} ({1e3 * peak:.3g} mm, {t:.3f} s)")
     ax.set_xscale("log")
-    ax.set_xlabel("bound on |eta(W/2)| at every tick of the move (mm)")
+    ax.set_xlabel("bound on |eta(W/2)| at every tick of the move (mm)"
+                  + (f", all {curve.n_modes} modes" if curve.n_modes else ""))
     ax.set_ylabel("move time T (s)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)

@@ -20,11 +20,18 @@ import numpy as np
 from msic.errors import DesignError, InputError, check_positive
 from msic.types import FloatArray
 
-__all__ = ["SPILL_MARGIN", "SPILL_TICK_FACTOR", "OptimalOptions", "SpillBound"]
+__all__ = ["SPILL_MARGIN", "SPILL_TICK_FACTOR", "WALL_GUARD_MODES", "OptimalOptions",
+           "SpillBound"]
 
 SPILL_MARGIN = 1e-6
 """The LP's output rows impose bound (1 - SPILL_MARGIN); a command passes with its exact
 per-tick outputs (closed form) at most the bound itself."""
+WALL_GUARD_MODES = 2
+"""Sloshing modes beyond a crane model that a bound on the wall holds on too by default
+(``msic-codegen --bound-modes all``, ``msic compare --spill-curve``): a bound on a
+truncated model alone is met exactly there and exceeded with two more modes (the
+time-optimal command's switching pours into them: 10-30 % over at 0.3-0.7 mm)."""
+
 SPILL_TICK_FACTOR = 4.0
 """The bounded search looks up to this many times the unbounded optimum's ticks: any
 bound > 0 is met by a slow enough command (the outputs scale with the acceleration), so

@@ -295,8 +295,11 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
             m = max((kap[i] for kap in kaps), key=abs) / rho[j]     # |m| = 1
             rows = r0 + j * P + np.arange(P)
             gr, gi = width + 2 * i * n + n - 1, width + (2 * i + 1) * n + n - 1
-            # Re(m G e^(-i th)) = Gr Re(m e^(-i th)) - Gi Im(m e^(-i th))
-            me = m * np.exp(-1j * th)
+            # Re(rho m G e^(-i th)) = Gr Re(rho m e^(-i th)) - Gi Im(rho m e^(-i th)): u_j is
+            # rho_j |G_j| (A's alpha_j = |kap_j| / rho_j undoes it; without rho here A was
+            # over-stated 1 / rho_j times, 5-60x on the default crane: tables longer than
+            # the bound needs)
+            me = rho[j] * m * np.exp(-1j * th)
             add(rows, np.full(P, gr), me.real)
             add(rows, np.full(P, gi), -me.imag)
             add(rows, np.full(P, u0 + j), -np.cos(np.pi / P))

@@ -14,7 +14,7 @@ crane model (:func:`msic.plant.model.simulate.simulate`).  Pure: no I/O.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,6 +38,10 @@ class SpillCurve:
     rate: float
     lp_solves: int
     seconds: float
+    n_modes: int = 0
+    """Modes the bound and the peaks are on (the wall: every plant mode)."""
+    guard_modes: int = 0
+    """Modes of the guard model the bound also holds on (0: none)."""
 
 
 def move_peaks(model: object, profile: Profile, rate: float) -> tuple[float, float]:
@@ -63,8 +67,8 @@ def move_peaks(model: object, profile: Profile, rate: float) -> tuple[float, flo
 
 
 def spill_curve(model: object, a_max: float, v_max: float, distance: float,
-                rate: float = 1000.0, points: int = 10, time_limit: float = 120.0
-                ) -> SpillCurve:
+                rate: float = 1000.0, points: int = 10, time_limit: float = 120.0,
+                plant: object = None, guard: object = None) -> SpillCurve:
     """The staircase T(bound on |eta|) of the stage variant, and TORB, MSIC-ZV, MSIC-ZVD.
 
     Parameters
@@ -80,6 +84,11 @@ def spill_curve(model: object, a_max: float, v_max: float, distance: float,
         times it, or what the distance allows), spaced quadratically.
     time_limit : float
         Seconds for all the LPs together.
+    plant : ModalModel or None
+        The crane model with every mode (its lowest are ``model``'s): the bound and the
+        peaks on all of them, the wall; None: on ``model``'s modes.
+    guard : ModalModel or None
+        With ``plant``: the crane with more sloshing modes, bounded too.
 
     Returns
     -------
@@ -97,22 +106,29 @@ def spill_curve(model: object, a_max: float, v_max: float, distance: float,
     from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
     from msic.grid.optimal_options import SPILL_TICK_FACTOR
     from msic.grid.optimal_search import TickSearch
+    from msic.grid.optimal_spill import WallBound
     from msic.grid.optimal_spill_search import tightest
     from msic.grid.playback import sampled_profile
 
     t0 = time.perf_counter()
+    judged = model if plant is None else plant
     w, z = np.asarray(model.freqs), np.asarray(model.zetas)           # type: ignore[attr-defined]
     free = optimal_move(w, a_max, v_max, distance, rate, z,
                         OptimalOptions(time_limit=time_limit))
     assert free.stage is not None
-    eta0 = move_peaks(model, free.profile, rate)[0]
+    eta0 = move_peaks(judged, free.profile, rate)[0]
+    if guard is not None:
+        eta0 = max(eta0, move_peaks(guard, free.profile, rate)[0])
     n0 = free.stage.n
     cap = min(int(np.ceil(SPILL_TICK_FACTOR * n0)), int(np.floor(distance / v_max * rate
                                                                   + 1e-9)))
     # denser near the unbounded optimum, where the bound falls fastest
     frac = np.linspace(0.0, 1.0, max(points, 2)) ** 2
     ns = np.unique(np.round(n0 + frac * (max(cap, n0) - n0)).astype(int))
-    spill = SpillBound.of(model, eta0, None)
+    spill = (SpillBound.of(model, eta0, None) if plant is None else
+             WallBound.of_model(plant, eta0, None, guard=guard))
+    if plant is not None:       # the stage's bound then holds through any cruise
+        spill = replace(spill, through_cruise=True)
     search = TickSearch(w, z, a_max, v_max, v_max, rate,
                         OptimalOptions(time_limit=time_limit, spill=spill))
     ts = 1.0 / rate
@@ -129,7 +145,12 @@ def spill_curve(model: object, a_max: float, v_max: float, distance: float,
                        ("MSIC-ZVD", plan_move(w, a_max, v_max, distance, z,
                                               zvd_modes="all").profile)):
         played = sampled_profile(prof, rate)
-        others.append((name, move_peaks(model, played, rate)[0], float(prof.duration)))
+        peak = move_peaks(judged, played, rate)[0]
+        if guard is not None:
+            peak = max(peak, move_peaks(guard, played, rate)[0])
+        others.append((name, peak, float(prof.duration)))
     return SpillCurve(tuple(int(n) for n in ns), np.array(bounds), np.array(Ts),
                       tuple(others), float(rate),
-                      free.lp_solves + search.solves, time.perf_counter() - t0)
+                      free.lp_solves + search.solves, time.perf_counter() - t0,
+                      int(judged.n_modes),                        # type: ignore[attr-defined]
+                      0 if guard is None else int(guard.n_modes))  # type: ignore[attr-defined]
