@@ -158,3 +158,24 @@ def test_codegen_default_bounds_the_wall_and_reports_convergence(tmp_path):
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["bound_modes"] == "designed"
     assert "--bound-modes designed" in old.read_text()
+
+
+def test_compare_bounds_the_wall_in_its_optimal_spill_row(full):
+    """msic compare's optimal-spill row holds MSIC-ZV's own wall peak (every plant mode) on
+    every plant mode and on the plant with two more sloshing modes, as msic-codegen does."""
+    from msic.studies.comparators import CompareSpec
+    from msic.studies.compare import compare
+
+    rate = 100.0
+    cmp = compare(CompareSpec(tuple(full.freqs[:N_DESIGNED]), tuple(full.zetas[:N_DESIGNED]),
+                              rate=rate, model=full, rows=("MSIC-ZV", "optimal-spill"),
+                              spill=True))
+    sp, msic = cmp.row("optimal-spill"), cmp.row("MSIC-ZV")
+    assert sp.ok, sp.error
+    assert "on the wall (all 7 plant modes and the 9" in sp.note
+    bound = msic.wall_peak_all_modes_m
+    assert sp.wall_peak_all_modes_m <= bound * (1 + 1e-9)
+    guard = full.with_more_slosh(2)
+    assert guard.n_modes == 9
+    assert wall_figures(guard, sp.played, rate).wall_peak <= bound * (1 + GUARD_TOL)
+    assert sp.T < msic.T

@@ -31,9 +31,11 @@ m/s, distance ``d`` in m, the drive's ``rate`` in Hz) into a rest-to-rest comman
   single frequency for the load (:func:`firmware_frequency`: the one that leaves the least
   wall elevation on every mode of the crane model, a best case for them);
 - ``optimal-spill`` (optional): the optimal digital stage with |eta| <= eta_max and
-  |theta| <= theta_max at every tick of the move on the designed modes of the crane
-  model (:mod:`msic.grid.optimal_spill`); bounds not given are MSIC-ZV's peaks over its
-  move as played at ``rate`` (the fastest command as still as the MSIC during the move).
+  |theta| <= theta_max at every tick of the move on the wall: every mode of the crane
+  model and of the crane with two more sloshing modes (:mod:`msic.grid.optimal_spill`,
+  as ``msic-codegen --bound-modes all``); bounds not given are MSIC-ZV's peaks over its
+  move as played at ``rate``, on every plant mode (the fastest command as still as the
+  MSIC during the move).
 
 A new comparator is one builder and one :data:`COMPARATORS` entry.  Builders
 import their method on first use, so reading the registry (the CLI's help)
@@ -416,7 +418,8 @@ def spill_bounds(spec: CompareSpec) -> tuple[float | None, float | None]:
     MsicError
         No crane model for the designed modes, or MSIC-ZV cannot be designed.
     """
-    model = design_model(spec)
+    design_model(spec)
+    model = spec.model                      # MSIC-ZV's peaks on the wall: every plant mode
     if spec.eta_max is not None or spec.theta_max is not None:
         return spec.eta_max, spec.theta_max
     from msic.core.move import plan_move
@@ -459,11 +462,16 @@ def design_model(spec: CompareSpec) -> Any:
 
 
 def _spill(spec: CompareSpec) -> Built:
-    from msic.grid.optimal import OptimalOptions, SpillBound, optimal_move
+    from msic.grid.optimal import OptimalOptions, optimal_move
+    from msic.grid.optimal_options import WALL_GUARD_MODES
+    from msic.grid.optimal_spill import WallBound
 
     eta, theta = spill_bounds(spec)
-    model = design_model(spec)
-    opts = OptimalOptions(time_limit=spec.time_limit, spill=SpillBound.of(model, eta, theta))
+    design_model(spec)                      # the designed modes are the plant's lowest
+    plant = spec.model
+    guard = plant.with_more_slosh(WALL_GUARD_MODES)
+    opts = OptimalOptions(time_limit=spec.time_limit,
+                          spill=WallBound.of_model(plant, eta, theta, guard=guard))
     mv = optimal_move(spec.w, spec.a_max, spec.v_max, spec.distance, spec.rate, spec.z, opts)
     assert mv.stage is not None
     given = "" if spec.eta_max is not None or spec.theta_max is not None else " (MSIC-ZV's)"
@@ -471,8 +479,10 @@ def _spill(spec: CompareSpec) -> Built:
                                    f"|theta| <= {np.degrees(theta):.4g} deg" if theta else "")
                        if x)
     return Built(mv.profile, mv.T, mv.tau_a, mv.stage.profile,
-                 note=f"{bounds}{given} at every tick on the designed modes; "
-                      f"{mv.lp_solves} LPs at {spec.rate:g} Hz")
+                 note=f"{bounds}{given} at every tick on the wall (all {plant.n_modes} "
+                      f"plant modes and the {guard.n_modes} of the plant with "
+                      f"{WALL_GUARD_MODES} more sloshing modes); {mv.lp_solves} LPs at "
+                      f"{spec.rate:g} Hz")
 
 
 BAND_CAP = 1.0

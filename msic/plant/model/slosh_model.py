@@ -320,6 +320,32 @@ class ModalModel:
                        theta=self.theta[sl], eta_rel=self.eta_rel[sl],
                        eta_abs=self.eta_abs[sl], shapes=self.shapes[:, sl])
 
+    def with_more_slosh(self, k: int) -> ModalModel:
+        """The same crane with ``k`` more sloshing modes than this model has (a guard).
+
+        Every mode is solved again (the coupled modes move by ~1e-6 with the truncation);
+        the new modes take the damping of the highest one here.
+
+        Parameters
+        ----------
+        k : int
+            Extra sloshing modes, >= 1.
+
+        Returns
+        -------
+        ModalModel
+
+        Raises
+        ------
+        DesignError
+            ``k`` below 1, or the model with them out of range.
+        """
+        if not isinstance(k, int) or k < 1:
+            raise DesignError("k", k, "a whole number of extra sloshing modes >= 1")
+        n_slosh = self.n_modes - (0 if self.locked else 1)
+        z = np.concatenate((self.zetas, np.full(k, self.zetas[-1])))
+        return modal_model(self.params, n_slosh + k, z, self.locked)
+
     def with_damping(self, zetas: ArrayLike) -> ModalModel:
         _, z = check_modes(self.freqs, zetas)
         return replace(self, zetas=z)
