@@ -124,3 +124,39 @@ def test_schedule_needs_a_planner_and_the_plant(tmp_path: Path, extra: tuple[str
                                                needle: str) -> None:
     r = CliRunner().invoke(main, ["--rate", "1000", *extra, "-o", str(tmp_path / "x.h")])
     assert r.exit_code == 2 and "schedule" in r.output and needle in r.output, r.output
+
+
+def test_a_fill_outside_the_grid_is_refused_not_snapped(sched_header: Path,
+                                                        tmp_path: Path) -> None:
+    """Issue 28 item 5: a measured h/W (or l/H) outside the grid selects no point, so the plan
+    is refused with ERR_POINT and nothing is played; on the grid's own edges it plans. The
+    drive's calls, compiled by the host's C compiler against the header."""
+    import subprocess
+
+    sc = read_header(sched_header).schedule
+    h0, h1, lq = sc.h_q16[0], sc.h_q16[-1], sc.l_q16[0]
+    cases = [(h0 - 1, lq), (h0, lq), ((h0 + h1) // 2, lq), (h1, lq), (h1 + 1, lq),
+             (0, lq), (65536, lq), (h0, lq + 1), (h0, lq - 1)]
+    src = tmp_path / "fill.c"
+    src.write_text(
+        f'#include <stdio.h>\n#include "{sched_header.name}"\n'
+        "static const int32_t hs[] = {" + ", ".join(str(h) for h, _ in cases) + "};\n"
+        "static const int32_t ls[] = {" + ", ".join(str(x) for _, x in cases) + "};\n"
+        "int main(void) {\n"
+        f"    for (unsigned i = 0; i < {len(cases)}u; ++i) {{\n"
+        "        msic_move_t mv; msic_move_sp_t sp; unsigned k = 0;\n"
+        "        int rc = msic_plan_at(&mv, MSIC_DIST_MIN, msic_schedule_point(hs[i], ls[i]));\n"
+        "        while (msic_move_next(&mv, &sp) > 0) ++k;\n"
+        "        printf(\"%d %u\\n\", rc, k);\n    }\n    return 0;\n}\n", encoding="utf-8")
+    exe = tmp_path / "fill"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O1", "-I",
+                    str(sched_header.parent), str(src), "-o", str(exe)], check=True)
+    got = [tuple(int(x) for x in ln.split())
+           for ln in subprocess.run([str(exe)], check=True, capture_output=True,
+                                    text=True).stdout.splitlines()]
+    inside = {1, 2, 3}
+    for i, (rc, played) in enumerate(got):
+        if i in inside:
+            assert rc == 0 and played > 0, cases[i]
+        else:
+            assert rc == 2 and played == 0, cases[i]           # MSIC_ERR_POINT, no motion

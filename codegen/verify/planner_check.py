@@ -116,9 +116,12 @@ def schedule_probes(sc: ScheduleTables) -> list[tuple[int, int]]:
 
 
 def _point(sc: ScheduleTables | None, h: int, lq: int) -> int:
-    """The point the C selects (nearest per axis, the lower on a tie), in integers."""
+    """The point the C selects (nearest per axis, the lower on a tie), in integers; the
+    number of points (no such point) outside the grid on either axis."""
     if sc is None:
         return 0
+    if not (sc.h_q16[0] <= h <= sc.h_q16[-1] and sc.l_q16[0] <= lq <= sc.l_q16[-1]):
+        return len(sc.h_q16) * len(sc.l_q16)
     def near(axis: tuple[int, ...], x: int) -> int:
         return min(range(len(axis)), key=lambda i: (abs(x - axis[i]), i))
     return near(sc.h_q16, h) * len(sc.l_q16) + near(sc.l_q16, lq)

@@ -788,8 +788,12 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
 /* ---- gain schedule: MSIC_SCHED_POINTS operating points (h/W x l/H grid, h major), each
  * with its own stages SCHED_FIRST[p]..SCHED_FIRST[p+1]-1 designed for the plant's modes
  * there (SCHED_FREQS).  Measure h/W and l/H in 1/65536, pick the nearest grid value on each
- * axis (the lower on a tie), plan on that point: no move planned between grid points leaves
- * more than MSIC_SCHED_RESIDUAL of an unshaped move's residual on any plant mode. */
+ * axis (the lower on a tie), plan on that point: no move planned at a measured h/W, l/H
+ * inside the grid (its first to its last value, both included) leaves more than
+ * MSIC_SCHED_RESIDUAL of an unshaped move's residual on any plant mode.  Outside the grid
+ * nothing was designed or bounded: msic_schedule_point() returns MSIC_SCHED_POINTS (no
+ * such point), so msic_plan_at() refuses it with MSIC_ERR_POINT and plays nothing
+ * (never a silent snap to the edge). */
 static inline uint32_t msic_nearest_(const int32_t *axis, uint32_t n, int32_t x)
 {
     uint32_t i, best = 0u;
@@ -807,9 +811,14 @@ static inline uint32_t msic_nearest_(const int32_t *axis, uint32_t n, int32_t x)
     return best;
 }
 
-/* The operating point for a measured h/W and l/H (both in 1/65536). */
+/* The operating point for a measured h/W and l/H (both in 1/65536); MSIC_SCHED_POINTS
+ * (no such point) outside the grid on either axis. */
 static inline uint32_t msic_schedule_point(int32_t h_q16, int32_t l_q16)
 {
+    if (h_q16 < MSIC_SCHED_H_Q16[0] || h_q16 > MSIC_SCHED_H_Q16[MSIC_SCHED_NH - 1]
+        || l_q16 < MSIC_SCHED_L_Q16[0] || l_q16 > MSIC_SCHED_L_Q16[MSIC_SCHED_NL - 1]) {
+        return (uint32_t)MSIC_SCHED_POINTS;
+    }
     return msic_nearest_(MSIC_SCHED_H_Q16, (uint32_t)MSIC_SCHED_NH, h_q16)
                * (uint32_t)MSIC_SCHED_NL
            + msic_nearest_(MSIC_SCHED_L_Q16, (uint32_t)MSIC_SCHED_NL, l_q16);
