@@ -155,3 +155,38 @@ def test_bad_distance_range(tmp_path: Path, args: tuple[str, ...], needle: str) 
     assert r.exit_code == 2, r.output
     assert "distance_range" in r.output and needle in r.output, r.output
     assert not (tmp_path / "x.h").exists()
+
+
+def test_plan_min_ticks_ends_axes_together(planner_header: Path) -> None:
+    """Issue 28 item 6: ``<p>_plan_min_ticks(D, N)`` plans D in at least N ticks, the same
+    shape with a longer, slower cruise: two axes of very different distances planned with
+    N = the larger of their fewest end on the same tick, each on its target at rest, within
+    the limits, every designed mode at rest (the closed-form modal state of the played
+    accelerations, Eq. 3-4); a length no stage can take is refused.  The host C does the
+    same, bit for bit (validate --compile's min_ticks_moves)."""
+    from msic.core.modal import modal_state
+    from msic.core.profile import Profile
+    from msic.errors import InputError
+    from msic_codegen.verify.planner_check import min_ticks_cases
+
+    tab = read_header(planner_header)
+    st = tab.stages
+    d1, d2 = st.dist_min * 3, -(st.dist_max // 4)
+    n = max(plan_counts(st, d1).ticks, plan_counts(st, d2).ticks) + 11
+    w = np.asarray(tab.freqs)
+    for d in (d1, d2):
+        p = plan_counts(st, d, 0, n)
+        assert p.ticks == n
+        pb = play_counts(p)
+        assert pb.pos[-1] == d and pb.vi[-1] == 0 and pb.vf[-1] == 0
+        acc = pb.acc[:-1].astype(float) / p.q * tab.rate**2 / tab.counts_per_m   # m/s^2
+        assert np.max(np.abs(acc)) <= tab.a_max * (1 + 1e-12)
+        prof = Profile(np.arange(acc.size + 1) / tab.rate, acc)
+        v = abs(d) / (p.N / tab.rate) / tab.counts_per_m
+        assert np.max(modal_state(prof, w, np.asarray(tab.zetas)).amplitude * w / v) <= 1e-9
+    with pytest.raises(InputError, match="n_min"):
+        plan_counts(st, d1, 0, 2**32 - 1)
+    r = CliRunner().invoke(main, ["validate", str(planner_header), "--compile", "--json"])
+    assert r.exit_code == 0, r.output
+    fig = json.loads(r.stdout)["design"]["planner"]["compile"]
+    assert fig["ok"] and fig["min_ticks_moves"] == len(min_ticks_cases(st))

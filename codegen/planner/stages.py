@@ -227,8 +227,12 @@ def join_stages(parts: list[StageTables]) -> StageTables:
                        parts[0].dist_min, parts[0].dist_max, tuple(first))
 
 
-def plan_counts(t: StageTables, distance: int, point: int = 0) -> CountsPlan:
+def plan_counts(t: StageTables, distance: int, point: int = 0, n_min: int = 0) -> CountsPlan:
     """The move the C planner makes for ``distance`` counts (same integers, same tie-break).
+
+    With ``n_min`` (``<p>_plan_min_ticks``) the move takes at least that many ticks: each
+    stage's cruise is lengthened to end there, a stage whose unit ``Q = N n B`` would pass
+    the player's 2^60 (or whose ticks would pass 32 bits) is passed over.
 
     Parameters
     ----------
@@ -238,6 +242,8 @@ def plan_counts(t: StageTables, distance: int, point: int = 0) -> CountsPlan:
         D, counts (either sign).
     point : int
         The operating point (a schedule's; 0 without one).
+    n_min : int
+        Fewest ticks of the move (0: the fewest the limits allow).
 
     Returns
     -------
@@ -246,7 +252,8 @@ def plan_counts(t: StageTables, distance: int, point: int = 0) -> CountsPlan:
     Raises
     ------
     InputError
-        |D| outside ``dist_min..dist_max`` (the C planner returns ``ERR_RANGE``).
+        |D| outside ``dist_min..dist_max``, or ``n_min`` no stage can be stretched to (the
+        C planner returns ``ERR_RANGE``).
     """
     d = int(distance)
     if not t.dist_min <= abs(d) <= t.dist_max:
@@ -255,9 +262,16 @@ def plan_counts(t: StageTables, distance: int, point: int = 0) -> CountsPlan:
     for j in t.stage_range(point):
         n, vl = t.ns[j], t.vlim[j]
         N = max(t.m * n, -(-(abs(d) << VLIM_SHIFT) // vl))
+        if n_min:
+            N = max(N, n_min - t.m * n)
+            bs = sum(t.shape(j))
+            if bs <= 0 or N > (1 << 60) // (n * bs) or t.m * n + N > 2**32 - 1:
+                continue
         if best is None or t.m * n + N < best[0]:
             best = (t.m * n + N, j, N)
-    assert best is not None
+    if best is None:
+        raise InputError("n_min", n_min, "a move length the stages can be stretched to "
+                         "(their unit N n B within 2^60, ticks within 32 bits)")
     _, j, N = best
     return CountsPlan(d, j, t.ns[j], N, N * t.bsum(j), tuple(b * d for b in t.shape(j)))
 

@@ -39,10 +39,15 @@ def render_harness(tab: DriveTable, header_path: str) -> str:
     ctx["header_path"] = header_path.replace("\\", "/").replace('"', '\\"')
     if tab.stages is not None:
         from msic_codegen.planner import stages as pl
-        from msic_codegen.verify.planner_check import FULL_MOVES, planner_distances
+        from msic_codegen.verify.planner_check import (
+            FULL_MOVES,
+            min_ticks_cases,
+            planner_distances,
+        )
 
         inside, outside = planner_distances(tab.stages)
         ctx.update(planner_inside=inside, planner_outside=outside, full_moves=FULL_MOVES,
+                   min_ticks=min_ticks_cases(tab.stages),
                    hash_seed=pl.HASH_SEED, hash_mul=pl.HASH_MUL,
                    planner_lines=c_lines([f"(-{-d - 1} - 1)" if d == -2**31 else c_int(d)
                                          for d in inside + outside], 8))

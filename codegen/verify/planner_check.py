@@ -30,6 +30,7 @@ import numpy as np
 
 from msic.core.modal import modal_state
 from msic.core.profile import Profile
+from msic.errors import InputError
 from msic_codegen.encoding.counts import INT32_MAX
 from msic_codegen.planner.schedule import ScheduleTables
 from msic_codegen.planner.stages import (
@@ -46,7 +47,8 @@ if TYPE_CHECKING:
     from msic_codegen.verify.report import ValidationReport
 
 __all__ = ["FULL_MOVES", "PLANNER_MOVES", "PLANNER_RESIDUAL_LIMIT", "PlannerCheck",
-           "SafetyCheck", "check_planner", "check_safety", "planner_checks", "planner_distances",
+           "SafetyCheck", "check_planner", "check_safety", "min_ticks_cases", "planner_checks",
+           "planner_distances",
            "reference_output", "report_planner", "schedule_probes"]
 
 PLANNER_MOVES = 1000
@@ -89,6 +91,98 @@ def planner_distances(st: StageTables, count: int = PLANNER_MOVES,
     inside = [lo, -lo, hi, -hi, *(int(x) for x in mags * signs)]
     outside = [0, lo - 1, -(lo - 1), hi + 1, -(hi + 1), INT32_MAX, -INT32_MAX - 1]
     return inside, [d for d in outside if not lo <= abs(d) <= hi]
+
+
+def min_ticks_cases(st: StageTables) -> list[tuple[int, int, int]]:
+    """``(D, n_min, point)`` the harness plans with ``<p>_plan_min_ticks``: for distances at
+    both ends of the range and between, on every operating point in turn, ``n_min`` of 0,
+    one below, at and one above the fewest ticks, 37 above, three times it, and one no stage
+    can be stretched to (2^32 - 1: refused).
+
+    Parameters
+    ----------
+    st : StageTables
+        The stages.
+
+    Returns
+    -------
+    list of (int, int, int)
+    """
+    lo, hi = st.dist_min, st.dist_max
+    mid = int(round(np.sqrt(float(lo) * float(hi))))
+    out = []
+    for i, d in enumerate((lo, -hi, mid, -(lo + hi) // 2)):
+        point = i % st.points
+        fewest = plan_counts(st, d, point).ticks
+        for n_min in (0, fewest - 1, fewest, fewest + 1, fewest + 37, 3 * fewest, 2**32 - 1):
+            out.append((d, max(n_min, 0), point))
+    return out
+
+
+def _check_min_ticks(lines: list[str], tab: DriveTable, chk: PlannerCheck,
+                     a_lim: Fraction, v_lim: Fraction) -> None:
+    """The ``<p>_plan_min_ticks`` moves: each the Python plan's integers and setpoints, at
+    least ``max(n_min, the fewest)`` ticks, within the limits, at rest on the target with
+    every designed mode at rest (:func:`_judge`); a length no stage can take refused with
+    ``ERR_RANGE`` and nothing played."""
+    st = tab.stages
+    assert st is not None
+    sc = tab.schedule
+    cases = min_ticks_cases(st)
+    moves: list[dict[str, Any]] = []
+    for ln in lines:
+        tok = ln.split()
+        if tok and tok[0] in ("tm", "tx"):
+            moves.append({"head": tok, "runs": [], "end": None})
+        elif tok and tok[0] == "ta" and moves:
+            moves[-1]["runs"].append((_signed(tok[1]), int(tok[2])))
+        elif tok and tok[0] == "te" and moves:
+            moves[-1]["end"] = tok
+    if len(moves) != len(cases):
+        chk.reasons.append(f"the harness planned {len(moves)} moves with a fewest tick count, "
+                           f"expected {len(cases)}")
+        return
+    for (d, n_min, point), mv in zip(cases, moves, strict=True):
+        try:
+            ref = plan_counts(st, d, point, n_min)
+        except InputError:
+            ref = None
+        head = mv["head"]
+        if ref is None:
+            if head[0] != "tx" or int(head[3]) != ERR_RANGE or int(head[4]) != 0:
+                chk.reasons.append(f"D={d} in at least {n_min} ticks: expected ERR_RANGE and "
+                                   f"no motion, got {' '.join(head)}")
+                return
+            chk.min_ticks_moves += 1
+            continue
+        fewest = plan_counts(st, d, point).ticks
+        if head[0] != "tm":
+            chk.reasons.append(f"D={d} in at least {n_min} ticks: refused ({' '.join(head)})")
+            return
+        _, dd, nn, stage, n, ticks, qhex = head
+        got = (int(dd), int(nn), int(stage), int(n), int(ticks), int(qhex, 16))
+        if got != (d, n_min, ref.stage, ref.n, ref.ticks, ref.q):
+            chk.reasons.append(f"D={d} in at least {n_min} ticks: the C plan {got} differs from "
+                               "the Python plan")
+            return
+        if ref.ticks < max(n_min, fewest):
+            chk.reasons.append(f"D={d} in at least {n_min} ticks: {ref.ticks} ticks, fewer "
+                               f"than max(n_min, {fewest})")
+            return
+        end = mv["end"]
+        pb = play_counts(ref)
+        w, z = sc.modes(point) if sc is not None else (np.asarray(tab.freqs),
+                                                       np.asarray(tab.zetas))
+        v_move = Fraction(abs(d), ref.N)
+        problem = _judge(tab, d, ref.q, v_move, mv["runs"], chk, a_lim, v_lim, w, z)
+        if problem is None and (end is None or int(end[1]) != d
+                                or int(end[2]) != ref.ticks + 1
+                                or int(end[3], 16) != setpoint_hash(pb)):
+            problem = f"D={d} in at least {n_min} ticks: the setpoints differ from the Python's"
+        if problem is not None:
+            chk.reasons.append(problem)
+            return
+        chk.min_ticks_moves += 1
 
 
 def schedule_probes(sc: ScheduleTables) -> list[tuple[int, int]]:
@@ -142,6 +236,8 @@ class PlannerCheck:
     worst_velocity: float = 0.0
     """Largest |velocity| / v_max."""
     longest_move_ticks: int = 0
+    min_ticks_moves: int = 0
+    """``<p>_plan_min_ticks`` moves checked (:func:`min_ticks_cases`, refusals included)."""
 
     def figures(self) -> dict[str, Any]:
         """The JSON the validator reports under ``planner``."""
@@ -149,7 +245,8 @@ class PlannerCheck:
                 "setpoints": self.ticks, "worst_residual": self.worst_residual,
                 "worst_accel_fraction": self.worst_accel,
                 "worst_velocity_fraction": self.worst_velocity,
-                "longest_move_ticks": self.longest_move_ticks}
+                "longest_move_ticks": self.longest_move_ticks,
+                "min_ticks_moves": self.min_ticks_moves}
 
 
 def _signed(tok: str) -> int:
@@ -289,6 +386,8 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
         chk.moves += 1
         chk.ticks += ref.ticks + 1
         chk.longest_move_ticks = max(chk.longest_move_ticks, ref.ticks)
+    if not chk.reasons:
+        _check_min_ticks(lines, tab, chk, a_lim, v_lim)
     chk.ok = not chk.reasons
     return chk
 
@@ -328,6 +427,19 @@ def reference_output(tab: DriveTable) -> list[str]:
         out += [f"pa {_hex(int(acc[a]))} {b - a}" for a, b in zip(starts, ends, strict=True)]
         out.append(f"pe {pb.pos[-1]} {p.ticks + 1} {setpoint_hash(pb):08X}")
     out += [f"px {d} {ERR_RANGE} 0" for d in outside]
+    for d, n_min, point in min_ticks_cases(tab.stages):
+        try:
+            p = plan_counts(tab.stages, d, point, n_min)
+        except InputError:
+            out.append(f"tx {d} {n_min} {ERR_RANGE} 0")
+            continue
+        pb = play_counts(p)
+        out.append(f"tm {d} {n_min} {p.stage} {p.n} {p.ticks} {_hex(p.q)}")
+        acc = pb.acc
+        cut = np.flatnonzero(np.diff(acc) != 0) + 1
+        starts, ends = np.concatenate(([0], cut)), np.concatenate((cut, [acc.size]))
+        out += [f"ta {_hex(int(acc[a]))} {b - a}" for a, b in zip(starts, ends, strict=True)]
+        out.append(f"te {pb.pos[-1]} {p.ticks + 1} {setpoint_hash(pb):08X}")
     sc = tab.schedule
     if sc is not None:
         out.append(f"pp {ERR_POINT} 0")

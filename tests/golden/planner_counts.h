@@ -576,7 +576,8 @@ static inline int msic_move_state_(const msic_move_t *mv, uint32_t *sum)
 }
 
 /* Plan the move of d counts on stages j0..j1-1 into *mv. */
-static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uint32_t j1)
+static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uint32_t j1,
+                                      uint32_t n_min)
 {
     const int64_t ad = d < 0 ? -(int64_t)d : (int64_t)d;
     int64_t best_t = -1, best_n = 0, bsum = 0, acc[MSIC_M];
@@ -593,11 +594,30 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
         if (N < mn) {
             N = mn;
         }
+        if (n_min != 0u) {
+            /* stretched to end on tick n_min at the earliest: a lower cruise velocity, the same
+             * shape, still exact; q = N n B must stay within the player's 2^60, ticks in 32 bits */
+            int64_t bs = 0;
+            if (N < (int64_t)n_min - mn) {
+                N = (int64_t)n_min - mn;
+            }
+            for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
+                bs += MSIC_STAGE_B[j * (uint32_t)MSIC_M + k];
+            }
+            if (bs <= 0 || N > ((int64_t)1 << 60) / ((int64_t)MSIC_STAGE_N[j] * bs)
+                || mn + N > (int64_t)UINT32_MAX) {
+                continue;
+            }
+        }
         if (best_t < 0 || mn + N < best_t) {
             best_t = mn + N;
             best_n = N;
             best = j;
         }
+    }
+    if (best_t < 0) {
+        msic_seal_(mv);
+        return MSIC_ERR_RANGE;
     }
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
         const int64_t b = MSIC_STAGE_B[best * (uint32_t)MSIC_M + k];
@@ -624,7 +644,21 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
 /* Plan the move of d counts into *mv; returns MSIC_PLAN_OK or MSIC_ERR_RANGE. */
 static inline int msic_plan(msic_move_t *mv, int32_t d)
 {
-    return msic_plan_stages_(mv, d, 0u, (uint32_t)MSIC_STAGES);
+    return msic_plan_stages_(mv, d, 0u, (uint32_t)MSIC_STAGES, 0u);
+}
+
+/* Plan d counts so that the move takes at least n_min ticks (n_min 0 is msic_plan()): of the
+ * stages, the one whose move, its cruise lengthened to end on tick n_min at the earliest, takes
+ * the fewest ticks; the cruise velocity lowered to D / N: the same shape, every designed mode at
+ * rest, the target exactly, within a_max and v_max.  mv->ticks is max(n_min, the fewest
+ * msic_plan() takes) wherever a stage stretches that far with its unit Q = N n B within the
+ * player's 2^60 (short and middle moves; a long move near the top of the range may take a
+ * few % more: read mv->ticks).  Axes planned with n_min = the largest of their mv->ticks end on
+ * the same tick where each can take it exactly.  MSIC_PLAN_OK, or MSIC_ERR_RANGE (|d| out
+ * of range, or no stage stretches to n_min: a sealed move that plays nothing). */
+static inline int msic_plan_min_ticks(msic_move_t *mv, int32_t d, uint32_t n_min)
+{
+    return msic_plan_stages_(mv, d, 0u, (uint32_t)MSIC_STAGES, n_min);
 }
 
 /* Write setpoint k of the planned move to *sp and advance: 1; 0 (nothing written) after the

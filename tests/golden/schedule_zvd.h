@@ -740,7 +740,8 @@ static inline int msic_move_state_(const msic_move_t *mv, uint32_t *sum)
 }
 
 /* Plan the move of d counts on stages j0..j1-1 into *mv. */
-static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uint32_t j1)
+static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uint32_t j1,
+                                      uint32_t n_min)
 {
     const int64_t ad = d < 0 ? -(int64_t)d : (int64_t)d;
     int64_t best_t = -1, best_n = 0, bsum = 0, acc[MSIC_M];
@@ -757,11 +758,30 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
         if (N < mn) {
             N = mn;
         }
+        if (n_min != 0u) {
+            /* stretched to end on tick n_min at the earliest: a lower cruise velocity, the same
+             * shape, still exact; q = N n B must stay within the player's 2^60, ticks in 32 bits */
+            int64_t bs = 0;
+            if (N < (int64_t)n_min - mn) {
+                N = (int64_t)n_min - mn;
+            }
+            for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
+                bs += MSIC_STAGE_B[j * (uint32_t)MSIC_M + k];
+            }
+            if (bs <= 0 || N > ((int64_t)1 << 60) / ((int64_t)MSIC_STAGE_N[j] * bs)
+                || mn + N > (int64_t)UINT32_MAX) {
+                continue;
+            }
+        }
         if (best_t < 0 || mn + N < best_t) {
             best_t = mn + N;
             best_n = N;
             best = j;
         }
+    }
+    if (best_t < 0) {
+        msic_seal_(mv);
+        return MSIC_ERR_RANGE;
     }
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
         const int64_t b = MSIC_STAGE_B[best * (uint32_t)MSIC_M + k];
@@ -833,13 +853,32 @@ static inline int msic_plan_at(msic_move_t *mv, int32_t d, uint32_t point)
         return MSIC_ERR_POINT;
     }
     return msic_plan_stages_(mv, d, (uint32_t)MSIC_SCHED_FIRST[point],
-                                (uint32_t)MSIC_SCHED_FIRST[point + 1u]);
+                                (uint32_t)MSIC_SCHED_FIRST[point + 1u], 0u);
 }
 
 /* Plan d counts at the default point MSIC_SCHED_DEFAULT; MSIC_PLAN_OK or MSIC_ERR_RANGE. */
 static inline int msic_plan(msic_move_t *mv, int32_t d)
 {
     return msic_plan_at(mv, d, (uint32_t)MSIC_SCHED_DEFAULT);
+}
+
+/* As msic_plan_at(), the move taking at least n_min ticks (see msic_plan_min_ticks()). */
+static inline int msic_plan_at_min_ticks(msic_move_t *mv, int32_t d, uint32_t point,
+                                           uint32_t n_min)
+{
+    if (point >= (uint32_t)MSIC_SCHED_POINTS) {
+        msic_clear_(mv);
+        msic_seal_(mv);
+        return MSIC_ERR_POINT;
+    }
+    return msic_plan_stages_(mv, d, (uint32_t)MSIC_SCHED_FIRST[point],
+                                (uint32_t)MSIC_SCHED_FIRST[point + 1u], n_min);
+}
+
+/* msic_plan_min_ticks() at the default point MSIC_SCHED_DEFAULT. */
+static inline int msic_plan_min_ticks(msic_move_t *mv, int32_t d, uint32_t n_min)
+{
+    return msic_plan_at_min_ticks(mv, d, (uint32_t)MSIC_SCHED_DEFAULT, n_min);
 }
 
 /* Write setpoint k of the planned move to *sp and advance: 1; 0 (nothing written) after the
