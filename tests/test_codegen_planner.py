@@ -190,3 +190,39 @@ def test_plan_min_ticks_ends_axes_together(planner_header: Path) -> None:
     assert r.exit_code == 0, r.output
     fig = json.loads(r.stdout)["design"]["planner"]["compile"]
     assert fig["ok"] and fig["min_ticks_moves"] == len(min_ticks_cases(st))
+
+
+def test_the_header_states_what_rounding_to_counts_does(planner_header: Path) -> None:
+    """Issue 28 item 7: the header's rounding note, checked independently: the setpoints'
+    second difference from the played integers, and the residual the rounding error leaves on
+    the stated mode, through scipy's lsim of s^2 / (s^2 + w^2) with the input interpolated
+    linearly between the setpoints (what a position loop that follows them does)."""
+    from scipy import signal
+
+    from msic_codegen.planner.rounding import rounding_effects
+
+    tab = read_header(planner_header)
+    text = planner_header.read_text(encoding="utf-8")
+    r = rounding_effects(tab.stages, tab.freqs, tab.rate, tab.a_max, tab.counts_per_m)
+    assert " ".join(ln.strip() for ln in r.lines()) in " ".join(
+        ln.lstrip(" *").strip() for ln in text.splitlines())
+    p = plan_counts(tab.stages, r.residual_distance)
+    pb = play_counts(p)
+    pos = np.asarray(pb.pos, dtype=np.int64)
+    assert int(np.max(np.abs(np.diff(np.concatenate(([0], pos)), 2)))) <= r.second_diff_max
+    # the exact position from the integers: x_k = sum of the held velocities and accelerations
+    v = pb.vi.astype(object) * p.q + pb.vf.astype(object)
+    x2 = np.concatenate(([0], np.cumsum(2 * v[:-1] + pb.acc[:-1].astype(object))))
+    err = np.array([float(Fraction(2 * int(a) * p.q - int(b), 2 * p.q))
+                    for a, b in zip(pos, x2, strict=True)])
+    w = r.residual_freq
+    extra = 50
+    u = np.concatenate((err, np.zeros(extra)))
+    t = np.arange(u.size) / tab.rate
+    sys = signal.StateSpace([[0.0, 1.0], [-w**2, 0.0]], [[0.0], [1.0]], [[-w**2, 0.0]], [[1.0]])
+    _, _, x = signal.lsim(sys, u, t, interp=True)
+    # y = u - w^2 z for z'' + w^2 z = u: the mode q = u - w^2 z; after the move u = 0
+    q, qd = -w**2 * x[-1, 0], -w**2 * x[-1, 1]
+    v_move = abs(r.residual_distance) / p.N * tab.rate                 # count/s
+    seen = float(np.hypot(q, qd / w) * w / v_move)
+    assert seen == pytest.approx(r.residual_max, rel=1e-3)

@@ -155,6 +155,18 @@ def wall_summary(spec: TableSpec, tab: DriveTable) -> dict[str, Any]:
     return out
 
 
+def _rounding_lines(tab: DriveTable) -> list[str]:
+    """The planner's note on rounding its setpoints to whole counts (at the default point)."""
+    from msic_codegen.planner.rounding import rounding_effects
+
+    st, sc = tab.stages, tab.schedule
+    assert st is not None
+    point = 0 if sc is None else sc.default
+    freqs = tab.freqs if sc is None else sc.modes(point)[0]
+    return rounding_effects(st, freqs, tab.rate, tab.a_max, tab.counts_per_m,
+                            point).lines()
+
+
 def _notes(spec: TableSpec, tab: Any, enc: Any, count_res: float | None,
            jerk_peak: float) -> list[str]:
     """The header's resolution and jerk notes (empty when there is nothing to say)."""
@@ -379,7 +391,8 @@ def generate(spec: TableSpec, progress: Callable[[str], None] | None = None, *,
                   f"sign; {pl['stages']} stages of {min(tab.stages.ns)}..{max(tab.stages.ns)} "
                   "ticks per step",
                   f"  at most {pl['stage_loss_ticks']} ticks ({100 * pl['stage_loss']:.2g} %) over "
-                  f"the best stage length; {pl['plan_divisions']} 64-bit divisions per plan"]
+                  f"the best stage length; {pl['plan_divisions']} 64-bit divisions per plan",
+                  *_rounding_lines(tab)]
     if notes:
         record["notes"] = notes
     lines = [*mode.preamble, *comment_block(tab, record)]

@@ -44,6 +44,10 @@
  * Planner (<prefix>_plan, <prefix>_move_next)
  *   any |D| of 5000..1500000 counts, either sign; 3 stages of 94..109 ticks per step
  *   at most 31 ticks (1.1 %) over the best stage length; 16 64-bit divisions per plan
+ *   rounding to whole counts (the setpoints of 24 moves over the range): second difference up
+ *   to 2 count/tick^2 (2 x a_max) on up to 210 ticks a move; the rounding alone leaves up to
+ *   0.0032 of v/w at 33.21 rad/s (D = 10521 counts) on a position loop that follows the
+ *   setpoints (the move itself is exact in 1/q)
  *
  * Generator: msic-codegen 0.1.0 (Alshaya et al., MSIC, Eq. 2-8)
  */

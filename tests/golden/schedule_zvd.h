@@ -46,6 +46,10 @@
  * Planner (<prefix>_plan, <prefix>_move_next)
  *   any |D| of 10000..1000000 counts, either sign; 11 stages of 39..52 ticks per step
  *   at most 0 ticks (0 %) over the best stage length; 27 64-bit divisions per plan
+ *   rounding to whole counts (the setpoints of 24 moves over the range): second difference up
+ *   to 5 count/tick^2 (1.25 x a_max) on up to 34 ticks a move; the rounding alone leaves up to
+ *   0.013 of v/w at 33.21 rad/s (D = 12217 counts) on a position loop that follows the
+ *   setpoints (the move itself is exact in 1/q)
  *
  * Generator: msic-codegen 0.1.0 (Alshaya et al., MSIC, Eq. 2-8)
  */
