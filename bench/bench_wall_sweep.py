@@ -11,7 +11,9 @@ modes; the 3 lowest designed).  Every outcome is one of:
   wall within the bound at every tick (1e-9) on the model, within ``GUARD_TOL`` on the guard,
   every designed mode at rest (1e-9 of v/w);
 - ``refused``: a ``DesignError`` that names the tightest bound found (``eta_max >= X m``);
-  the case is then designed again at X (1 + 1e-3), which must succeed and hold X;
+  the case is then designed again at X (1 + 1e-3), which must succeed and hold X; or, for
+  the stage variant on a distance no stage fits, the error naming the distance and the
+  whole-move variant (then designed with it at up to 400 Hz, as ``msic compare`` does);
 - ``FAILED``: anything else (a solver failure, a time limit, a wrong check).
 
 Prints one line per case and the counts; exits 1 if any case FAILED.
@@ -27,7 +29,7 @@ import time
 
 import numpy as np
 
-from msic.errors import DesignError, MsicError
+from msic.errors import DesignError, InfeasibleError, MsicError
 from msic.grid.optimal import OptimalOptions, optimal_move
 from msic.grid.optimal_options import WALL_GUARD_MODES
 from msic.grid.optimal_spill import WallBound
@@ -93,6 +95,23 @@ def main() -> None:
             T = mv.T
             detail = _check(full, guard, mv, bound, rate)
             outcome = "FAILED" if detail else "ok"
+        except InfeasibleError as exc:
+            # the stage covers more than d (no cruise fits): the error says so and names the
+            # whole-move variant, which is then designed (where its LP is in reach)
+            if exc.parameter != "distance" or whole:
+                detail = f"{type(exc).__name__}: {exc}"
+            elif rate > 400.0:
+                outcome, detail = "refused", f"no stage fits d (named): {exc}"
+            else:
+                whole = True
+                try:
+                    mv = design(bound, whole=True)
+                    T = mv.T
+                    detail = _check(full, guard, mv, bound, rate)
+                    outcome = "FAILED" if detail else "ok"
+                    detail = detail or "no stage fits d: the whole-move variant"
+                except MsicError as again:
+                    detail = f"whole-move variant: {again}"
         except DesignError as exc:
             found = _TIGHTEST.search(str(exc))
             if found is None or "tightest bound found" not in str(exc):

@@ -179,3 +179,20 @@ def test_compare_bounds_the_wall_in_its_optimal_spill_row(full):
     assert guard.n_modes == 9
     assert wall_figures(guard, sp.played, rate).wall_peak <= bound * (1 + GUARD_TOL)
     assert sp.T < msic.T
+
+
+def test_a_distance_no_stage_fits_is_the_distance_error_not_a_bound(full):
+    """A move whose unbounded optimal stage alone covers more than d (v_max 1.47, d 1.03): no
+    bounded stage fits either, so the error names the distance and the whole-move variant
+    (it named a 'tightest bound' at a stage length that cannot cruise); the whole-move
+    variant then meets the bound."""
+    from msic.errors import InfeasibleError
+
+    w, z = full.freqs[:N_DESIGNED], full.zetas[:N_DESIGNED]
+    spill = WallBound.of_model(full, 0.8857e-3)
+    with pytest.raises(InfeasibleError) as exc:
+        optimal_move(w, 1.0, 1.47, 1.03, 110.0, z, OptimalOptions(spill=spill))
+    assert exc.value.parameter == "distance" and exc.value.value == 1.03
+    assert "whole-move variant" in str(exc.value)
+    mv = optimal_move(w, 1.0, 1.47, 1.03, 110.0, z, OptimalOptions(spill=spill), whole=True)
+    assert wall_figures(full, mv.profile, 110.0).wall_peak <= 0.8857e-3 * (1 + 1e-9)

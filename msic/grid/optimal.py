@@ -161,5 +161,5 @@ def optimal_move(freqs: ArrayLike, a_max: float, v_max: float, distance: float,
         return unbounded_whole(w, z, a_max, v_max, d, rate, opts, COARSE_TICKS)
     if opts.spill is not None:   # the stage may be at most d / v_max long (cruise >= 0)
         opts = replace(opts, spill=replace(opts.spill, max_ticks=int(np.floor(
-            d / v_max * rate + 1e-9))))
+            d / v_max * rate + 1e-9)), distance=d))
     return stage_move(optimal_stage(w, a_max, v_max, rate, z, opts), d, v_max, rate)

@@ -64,6 +64,9 @@ class SpillBound:
     tick_factor: float = SPILL_TICK_FACTOR
     max_ticks: int | None = None
     """At most this many ticks (a move's stage: d / v_max, so that it can cruise)."""
+    distance: float | None = None
+    """The move's distance (m) that set ``max_ticks``, for the error a stage too long for it
+    gets."""
 
     def __post_init__(self) -> None:
         if self.eta_max is None and self.theta_max is None:

@@ -18,7 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from msic.errors import DesignError, check_positive
+from msic.errors import DesignError, InfeasibleError, check_positive
 from msic.grid.optimal_options import OptimalOptions, SpillBound
 from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import WallBound, bound_modes_of, spill_ok
@@ -126,6 +126,13 @@ def spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: fl
     left = max(opts.time_limit - (time.perf_counter() - t0), 1e-3)
     v_lim = v_f if opts.v_max is None else opts.v_max
     search = TickSearch(w, z, a_max, v_f, v_lim, rate, replace(opts, time_limit=left))
+    if spill.max_ticks is not None and base.n > spill.max_ticks:
+        # no bounded stage is shorter than the unbounded one: none fits the distance (the
+        # unbounded move's own error, not a bound "tightest" at a length that cannot cruise)
+        raise InfeasibleError("distance", spill.distance if spill.distance is not None
+                              else spill.max_ticks * v_f / rate,
+                              f"at least v_max*tau_a = {v_f * base.n / rate:.6g} m for the "
+                              "optimal stage (or use the whole-move variant)")
     cap = int(np.ceil(spill.tick_factor * base.n))
     by_distance = spill.max_ticks is not None and spill.max_ticks < cap
     if by_distance:
