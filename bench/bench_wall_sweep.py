@@ -133,7 +133,8 @@ def main() -> None:
               f"{'whole' if whole else 'stage':>7} {outcome:>8} {T:7.3f} "
               f"{time.perf_counter() - t0:6.1f}  {detail[:150]}", flush=True)
     print(f"{args.cases} cases (seed {args.seed}): {counts['ok']} ok, {counts['refused']} "
-          f"refused with the tightest bound named (and met there), {counts['FAILED']} failed")
+          f"refused with a clear error (the tightest bound named and met there, or no stage "
+          f"fits the distance, named), {counts['FAILED']} failed")
     sys.exit(1 if counts["FAILED"] else 0)
 
 
