@@ -2,8 +2,9 @@
 method may take, an optimal table validated without solving it again, the stated schedule
 bound, empty mode lists.
 
-The 2000 Hz cases of the issue themselves take 30-60 s each (``bench/bench_optimal_issue24.py``
-prints them); here the same paths are driven by stubbed HiGHS answers on small LPs.
+The 2000 Hz cases of the issue themselves take 30-60 s each
+(``bench/bounded/bench_optimal_issue24.py`` prints them); here the same paths are driven by
+stubbed HiGHS answers on small LPs.
 """
 
 from __future__ import annotations

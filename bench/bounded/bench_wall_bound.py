@@ -8,7 +8,7 @@ with ``--whole`` the whole-move variant), its LP time, and its table played thro
 crane model with all its modes (swing + 6 sloshing) and with two, three and four more
 sloshing modes by :func:`msic.plant.model.wall.wall_figures` (the closed-form simulator on
 each model's own frequencies, not the LP's rows); the designed modes' residual after the
-move.  Run: ``.venv/bin/python bench/bench_wall_bound.py [--whole] [--rate HZ] [--move
+move.  Run: ``.venv/bin/python bench/bounded/bench_wall_bound.py [--whole] [--rate HZ] [--move
 nominal|fast|both] [--bare]`` (``--bare``: no guard, the model's modes alone).
 """
 

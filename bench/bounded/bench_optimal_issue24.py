@@ -18,7 +18,7 @@ solved the LPs again (64 s, then failed on the time limit); after (2 cores share
 Prints per case: exit code, wall and CPU seconds of ``msic-codegen``, its first line, then
 ``validate``'s verdict, its regenerated and eta/theta lines, wall and CPU seconds.  Cases
 run one at a time (the machine's load stretches the wall time, not the CPU time).
-Run: .venv/bin/python bench/bench_optimal_issue24.py [--keep DIR]
+Run: .venv/bin/python bench/bounded/bench_optimal_issue24.py [--keep DIR]
 """
 
 from __future__ import annotations

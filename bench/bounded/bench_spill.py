@@ -10,7 +10,7 @@ Target (issue 16): the stage variant under 5 s.
 Prints per case: the tick counts, T, the peaks against the bounds, the LPs, the
 wall time, its ratio to the unbounded optimum's and to the 5 s target (< 1 meets
 it); then the T-versus-bound curve of the nominal move (docs/compare.md).
-Run: .venv/bin/python bench/bench_spill.py [--quick]
+Run: .venv/bin/python bench/bounded/bench_spill.py [--quick]
 """
 
 from __future__ import annotations

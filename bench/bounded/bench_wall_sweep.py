@@ -17,7 +17,7 @@ modes; the 3 lowest designed).  Every outcome is one of:
 - ``FAILED``: anything else (a solver failure, a time limit, a wrong check).
 
 Prints one line per case and the counts; exits 1 if any case FAILED.
-Run: ``.venv/bin/python bench/bench_wall_sweep.py [--cases 60] [--seed 27]``.
+Run: ``.venv/bin/python bench/bounded/bench_wall_sweep.py [--cases 60] [--seed 27]``.
 """
 
 from __future__ import annotations
