@@ -396,6 +396,16 @@ def _hex(v: int) -> str:
     return f"{v & (2**64 - 1):016X}"
 
 
+def _played_lines(tag: str, pb: Any, ticks: int) -> list[str]:
+    """A played move as the harness prints it: its acceleration runs (``<tag>a``) and its end
+    (``<tag>e``: last position, setpoints, hash)."""
+    acc = pb.acc
+    cut = np.flatnonzero(np.diff(acc) != 0) + 1
+    starts, ends = np.concatenate(([0], cut)), np.concatenate((cut, [acc.size]))
+    return [*(f"{tag}a {_hex(int(acc[a]))} {b - a}" for a, b in zip(starts, ends, strict=True)),
+            f"{tag}e {pb.pos[-1]} {ticks + 1} {setpoint_hash(pb):08X}"]
+
+
 def reference_output(tab: DriveTable) -> list[str]:
     """The planner lines the harness would print, from the Python planner (same format).
 
@@ -420,12 +430,7 @@ def reference_output(tab: DriveTable) -> list[str]:
         if i < FULL_MOVES:
             out += [f"ps {a} {b} {_hex(int(c))} {_hex(int(e))}"
                     for a, b, c, e in zip(pb.pos, pb.vi, pb.vf, pb.acc, strict=True)]
-        acc = pb.acc
-        cut = np.flatnonzero(np.diff(acc) != 0) + 1
-        starts = np.concatenate(([0], cut))
-        ends = np.concatenate((cut, [acc.size]))
-        out += [f"pa {_hex(int(acc[a]))} {b - a}" for a, b in zip(starts, ends, strict=True)]
-        out.append(f"pe {pb.pos[-1]} {p.ticks + 1} {setpoint_hash(pb):08X}")
+        out += _played_lines("p", pb, p.ticks)
     out += [f"px {d} {ERR_RANGE} 0" for d in outside]
     for d, n_min, point in min_ticks_cases(tab.stages):
         try:
@@ -435,11 +440,7 @@ def reference_output(tab: DriveTable) -> list[str]:
             continue
         pb = play_counts(p)
         out.append(f"tm {d} {n_min} {p.stage} {p.n} {p.ticks} {_hex(p.q)}")
-        acc = pb.acc
-        cut = np.flatnonzero(np.diff(acc) != 0) + 1
-        starts, ends = np.concatenate(([0], cut)), np.concatenate((cut, [acc.size]))
-        out += [f"ta {_hex(int(acc[a]))} {b - a}" for a, b in zip(starts, ends, strict=True)]
-        out.append(f"te {pb.pos[-1]} {p.ticks + 1} {setpoint_hash(pb):08X}")
+        out += _played_lines("t", pb, p.ticks)
     sc = tab.schedule
     if sc is not None:
         out.append(f"pp {ERR_POINT} 0")

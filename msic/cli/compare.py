@@ -393,8 +393,7 @@ def compare_cmd(freqs: str | None, design_zeta: str | None, h: float, l_link: fl
         from msic.studies.spill import spill_curve as make_curve
 
         wall = spec.model
-        guard = None if wall is None else plant_from_options(h, l_link, zeta, n_slosh,
-                                                             WALL_GUARD_MODES)
+        guard = None if wall is None else wall.with_more_slosh(WALL_GUARD_MODES)
         curve = make_curve(design_model(spec), a_max, v_max, distance, rate,
                            time_limit=time_limit, plant=wall, guard=guard)
     result = compare(spec)

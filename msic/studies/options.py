@@ -196,8 +196,7 @@ def float_list(name: str, text: str | None) -> list[float] | None:
     return None if text is None else list(parse_floats(name, text))
 
 
-def plant_from_options(h: float, l_link: float, zeta: str | None, n_slosh: int,
-                       extra: int = 0) -> ModalModel:
+def plant_from_options(h: float, l_link: float, zeta: str | None, n_slosh: int) -> ModalModel:
     """The modal model the plant options describe.
 
     Parameters
@@ -208,9 +207,6 @@ def plant_from_options(h: float, l_link: float, zeta: str | None, n_slosh: int,
         Modal damping: one ratio for every mode or one per mode (None: undamped).
     n_slosh : int
         Sloshing modes in the model.
-    extra : int
-        More sloshing modes than ``n_slosh`` (a guard model, issue 27): a damping given per
-        mode is carried on to them by its last value.
 
     Returns
     -------
@@ -227,10 +223,7 @@ def plant_from_options(h: float, l_link: float, zeta: str | None, n_slosh: int,
 
     prm = CraneParams(h=h, l=l_link)
     z = float_list("zeta", zeta)
-    if z is not None and len(z) > 1 and extra:
-        z = [*z, *[z[-1]] * extra]
-    return modal_model(prm, n_slosh + extra,
-                       None if z is None else (z[0] if len(z) == 1 else z))
+    return modal_model(prm, n_slosh, None if z is None else (z[0] if len(z) == 1 else z))
 
 
 def crane_items(items: Sequence[str]) -> tuple[tuple[str, float], ...]:
