@@ -115,11 +115,46 @@ def test_a_left_out_mode_the_design_would_excite_is_designed_for():
     expect = _lsim_amplitude(without.move.profile, w[2]) / _lsim_amplitude(exc, w[2])
     assert ratio[2] == pytest.approx(expect, rel=2e-3) and ratio[2] > 5
     keep, choice, predicted = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5)
-    assert keep.tolist() == [0, 1, 2, 3] and np.all(predicted >= 0.95)
-    assert choice.freqs.tolist() == w.tolist()
+    assert keep.tolist() == [0, 1, 2, 3] and np.all(predicted.reduction >= 0.95)
+    assert choice.freqs.tolist() == w.tolist() and predicted.met
     # capped by max_modes: the three strongest stand, and the prediction says what is left
     keep, _, predicted = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5, max_modes=3)
-    assert keep.tolist() == [0, 1, 3] and predicted[1] < 0.9
+    assert keep.tolist() == [0, 1, 3] and predicted.reduction[1] < 0.9 and not predicted.met
+    assert predicted.left_out(keep) == [2]
+    assert predicted.residual[1] == pytest.approx(predicted.per_mode[1, 2], rel=1e-12)
+
+
+def test_the_modes_designed_are_those_the_still_rule_asks_for_on_the_crane():
+    """The built-in crane's 7 modes after the trapezoid excitation, as the closed-form modal
+    state gives them (amplitudes as the sensors see them: swing and wall, from the model's
+    output coefficients): the rule designs until the predicted residual of every signal is
+    at most STILL_FRACTION of what the rigid-body time-optimal move leaves, and a mode
+    left out is the weakest.  Checked against the model's own residual after the designed
+    move: the prediction is the closed form's, not a ratio's artefact.  A record whose noise
+    is above a mode's predicted share does not design for it."""
+    from msic.core.modal import modal_state
+    from msic.studies.calibration import design_for_modes
+    from msic.studies.excitation import excitation
+    from msic.studies.still import STILL_FRACTION
+
+    m = modal_model(CraneParams(), 6)
+    w, z = m.freqs, np.zeros(m.freqs.size)
+    exc = excitation("trapezoid", 1.0, 0.4, 1.5, 1000.0)
+    gains = np.abs(np.vstack([m.theta * m.p, m.eta_rel * m.p]))
+    amp = gains * modal_state(exc, w, z).amplitude[None, :]
+    u = np.full(w.size, 1e-6)
+    keep, choice, pred = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5)
+    assert pred.met and np.all(pred.residual <= STILL_FRACTION * pred.reference)
+    # fewer modes would not meet it: the first 3 (the paper's) leave 1-2 % of TORB's wall
+    three, _, p3 = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5, max_modes=3)
+    assert three.size == 3 and not p3.met and p3.residual[1] > 100 * STILL_FRACTION * \
+        p3.reference[1]
+    # the prediction is the modal state after the designed move itself
+    after = choice.move.state_after(w, z).amplitude * gains
+    assert pred.residual == pytest.approx(after.sum(axis=1), rel=1e-9, abs=1e-15)
+    # a noise floor above the left-out share: those modes are not asked for
+    noisy, _, pn = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5, noise=p3.residual * 2)
+    assert noisy.size <= 3 and pn.met
 
 
 def test_a_mode_that_is_not_credible_is_neither_designed_for_nor_predicted():
@@ -137,7 +172,7 @@ def test_a_mode_that_is_not_credible_is_neither_designed_for_nor_predicted():
     assert credible_modes(z, u).tolist() == [True, False, True, True, True]
     exc = excitation("chirp", 1.0, 0.4, 1.5, 100.0)
     keep, choice, predicted = design_for_modes(amp, w, z, u, exc, 1.0, 0.4, 1.5)
-    assert 1 not in keep.tolist() and np.all(predicted >= 0.95)
+    assert 1 not in keep.tolist() and np.all(predicted.reduction >= 0.95)
     alone = design_for_modes(np.delete(amp, 1, axis=1), np.delete(w, 1), np.delete(z, 1),
                              np.delete(u, 1), exc, 1.0, 0.4, 1.5)
     assert choice.freqs.tolist() == alone[1].freqs.tolist() and choice.robust == "zv"

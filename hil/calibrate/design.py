@@ -100,7 +100,7 @@ def design_from_record(t: np.ndarray, y: np.ndarray, o: CalibrateOptions,
     keep, choice, predicted = design_for_modes(
         ident.amplitudes, ident.freqs, z_all, u_all,
         excitation(o.excitation, o.a_max, o.v_max, o.distance, o.rate), o.a_max, o.v_max,
-        o.distance, o.tol, o.robust, o.min_share, o.max_modes)
+        o.distance, o.tol, o.robust, o.min_share, o.max_modes, ident.residual_rms)
     w, z = ident.freqs[keep], z_all[keep]
     gen = generate(TableSpec(rate=int(o.rate), freqs=tuple(w), zetas=tuple(z),
                              a_max=o.a_max, v_max=o.v_max, distance=o.distance,

@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from msic.studies.calibration import DesignChoice
+from msic.studies.calibration import CALIBRATE_RULE, DesignChoice, Prediction
+from msic.studies.still import STILL_FRACTION
 
 if TYPE_CHECKING:
     from msic.plant.identification.identify import Identification
@@ -40,7 +41,8 @@ class CalibrateOptions:
     fmax: float = 60.0
     robust: str | None = None
     tol: float = 0.05
-    max_modes: int = 4
+    max_modes: int | None = None
+    """Most modes designed for [None: as many as the rule asks for]."""
     min_share: float = 0.02
     table: str = "drive_table.h"
     min_reduction: float = MIN_REDUCTION
@@ -75,8 +77,8 @@ class Calibration:
     ignored: np.ndarray | None = None
     """Identified modes not credible (:func:`msic.studies.calibration.credible_modes`): left
     out of the design and the cancelling move."""
-    predicted: np.ndarray | None = None
-    """Each signal's reduction the design predicts (the identified modes' residual)."""
+    predicted: Prediction | None = None
+    """What the design predicts it leaves of the identified modes, per signal."""
     history: str | None = None
     """What the fits took as the axis' motion: ``position actual 0x6064`` or ``targets``."""
     worker_output: list[str] = field(default_factory=list)
@@ -124,6 +126,26 @@ class Calibration:
                            "figure to compare")
         return out
 
+    def _predicted_json(self) -> dict[str, Any]:
+        """The design's prediction: per signal the reduction, the residual left, the TORB
+        reference and what the rule allows, and each left-out mode's share."""
+        p, sig = self.predicted, self.options.signals
+        if p is None:
+            return {"predicted_reduction": None}
+
+        def per(a: np.ndarray) -> dict[str, float]:
+            return dict(zip(sig, np.asarray(a, dtype=float).tolist(), strict=True))
+
+        at = {int(m): k for k, m in enumerate(np.asarray(p.modes))}
+        ident = self.identification
+        left = [{"mode": i, "freq": None if ident is None else float(ident.freqs[i]),
+                 "predicted_residual": per(p.per_mode[:, at[i]])}
+                for i in p.left_out(self.designed if self.designed is not None else [])]
+        return {"predicted_reduction": per(p.reduction), "predicted_residual": per(p.residual),
+                "reference_residual": per(p.reference), "allowed_residual": per(p.allowed),
+                "mode_rule": CALIBRATE_RULE.format(pct=100 * STILL_FRACTION),
+                "mode_rule_met": p.met, "left_out": left}
+
     def to_json(self) -> dict[str, Any]:
         o = self.options
         ident, ch = self.identification, self.choice
@@ -163,9 +185,7 @@ class Calibration:
                              "insensitive_ranges": {k: [list(r) for r in v]
                                                     for k, v in ch.ranges.items()},
                              "times": ch.times, "cancel_ticks": self.cancel_ticks,
-                             "predicted_reduction": None if self.predicted is None else
-                             dict(zip(o.signals, np.asarray(self.predicted).tolist(),
-                                      strict=True)),
+                             **self._predicted_json(),
                              "state_observed_at_tick": self.observed_at}
         b, a = self.measured.get("before"), self.measured.get("after")
         if b and a:

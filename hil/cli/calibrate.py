@@ -12,7 +12,9 @@ import click
 from msic.core.robust import ROBUST_VARIANTS
 from msic.errors import InputError, MsicError, check_positive
 from msic.io.atomic import check_output_path
+from msic.studies.calibration import CALIBRATE_RULE
 from msic.studies.excitation import EXCITATIONS
+from msic.studies.still import STILL_FRACTION
 from msic_hil.calibrate.csv_tail import CsvTail
 from msic_hil.calibrate.result import CalibrateOptions
 from msic_hil.calibrate.signals import SIGNALS, check_signals
@@ -116,8 +118,9 @@ class _CalibrateCommand(click.Command):
               show_default=True,
               help="auto: the fastest whose 5 % insensitive range covers the modes' 90 % "
                    "uncertainty (ZV, then ZVD, then EI over it).")
-@click.option("--max-modes", type=int, default=4, show_default=True,
-              help="Most modes designed for (the strongest).")
+@click.option("--max-modes", type=int, default=None,
+              help="Most modes designed for (the strongest) [no cap: the rule decides].  The "
+                   "rule: " + CALIBRATE_RULE.format(pct=100 * STILL_FRACTION) + ".")
 @click.option("-o", "--output", "table", default="drive_table.h", show_default=True,
               type=click.Path(dir_okay=False), help="The drive table written.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
@@ -149,7 +152,7 @@ def calibrate_cmd(interface: str | None, channel: str | None, bitrate: int | Non
                   window_s: float | None, signals: tuple[str, ...], csv_path: str | None,
                   csv_time: str, csv_lag: float, fmin: float, fmax: float,
                   robust: str,
-                  max_modes: int, table: str, plot_path: str | None,
+                  max_modes: int | None, table: str, plot_path: str | None,
                   sync_period: float | None, velocity_ff: bool, response_timeout: float,
                   drive_a_max: float, drive_v_max: float, drive_bandwidth: float | None,
                   drive_sensor_noise: str | None,
@@ -363,7 +366,7 @@ def _check_bounds(v: dict[str, Any]) -> None:
     for name in ("window_s", "sync_period", "drive_bandwidth"):
         if v[name] is not None:
             check_positive(_flag(name), v[name])
-    if v["max_modes"] < 1:
+    if v["max_modes"] is not None and v["max_modes"] < 1:
         raise InputError("max-modes", v["max_modes"], "at least 1 mode to design for")
     fmin, fmax = v["fmin"], v["fmax"]
     if fmin >= fmax:
@@ -443,6 +446,14 @@ def _text(j: dict) -> str:
     if d:
         lines.append(f"design: {d['robust']} on {len(d['freqs'])} modes, tau_a "
                      f"{d['tau_a']:.3f} s, T {d['T']:.3f} s ({d['reason']})")
+        if d.get("left_out") is not None:
+            lines.append(f"modes: designed {d['modes_used']}, "
+                         + ("the rule met" if d["mode_rule_met"] else "the rule NOT met")
+                         + f" ({d['mode_rule']})")
+            for lo in d["left_out"]:
+                lines.append(f"  left out: mode {lo['mode']} ({lo['freq']:.4f} rad/s), predicted "
+                             "to keep " + ", ".join(f"{k} {v:.3g}" for k, v in
+                                                    lo["predicted_residual"].items()))
         lines.append(f"table: {j['table']}")
     b, a, r = j["residual_before"], j["residual_after"], j["reduction"]
     if b and a and r:
