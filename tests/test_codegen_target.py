@@ -95,6 +95,7 @@ def test_a_missing_toolchain_or_unknown_board_is_a_clear_error(
 @needs_toolchain
 def test_planner_moves_on_both_cores_end_on_target_at_rest(tmp_path: Path) -> None:
     from msic_codegen.verify.planner_check import PLANNER_RESIDUAL_LIMIT, planner_distances
+    from msic_codegen.verify.stop_check import STOP_CASES, stop_cases
 
     header = gen(tmp_path, "p.h", "--units", "counts", "--distance-range", "0.005,1.5")
     r = CliRunner().invoke(main, ["validate", str(header), "--json",
@@ -110,6 +111,9 @@ def test_planner_moves_on_both_cores_end_on_target_at_rest(tmp_path: Path) -> No
         assert fig["refused"] == len(outside)
         assert fig["worst_residual"] <= PLANNER_RESIDUAL_LIMIT
         assert fig["worst_accel_fraction"] <= 1 and fig["worst_velocity_fraction"] <= 1
+        # issue 28 item 2: the shaped stops (200 seeded random ticks and every branch's
+        # edges) bit for bit as the host's twin, at rest within the limits, modes at rest
+        assert fig["stops"] == len(stop_cases(read_header(header).stages)) > STOP_CASES
 
 
 @needs_toolchain

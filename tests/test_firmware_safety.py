@@ -1,7 +1,7 @@
 """The run-time planner's C never hangs and never jumps (issue 28 item 1).
 
 The safety harness (``templates/planner_safety.c.j2``, judged by
-:func:`msic_codegen.verify.planner_check.check_safety`) counts every loop iteration of
+:func:`msic_codegen.verify.safety_check.check_safety`) counts every loop iteration of
 the header against a budget per call, so a call that would spin forever is reported, not
 waited for.  It plays a zeroed move, 1000 moves of seeded random bytes, 1000 playing moves
 with one bit flipped, a zeroed axis and 1000 random axes: nothing may be written or played.
@@ -33,7 +33,7 @@ from msic_codegen.cli.main import main
 from msic_codegen.header.reader import read_header
 from msic_codegen.verify.compile import safety_check
 from msic_codegen.verify.harness import SAFETY_SPIN_CAP
-from msic_codegen.verify.planner_check import check_safety
+from msic_codegen.verify.safety_check import check_safety
 from msic_codegen.verify.target import TARGETS, TOOLS, safety_target
 
 HAVE = all(shutil.which(t) for t in TOOLS)
@@ -67,7 +67,8 @@ def assert_safe(fig: dict[str, dict[str, int]], random_n: int, race_n: int, m: i
     assert fig["sz"]["calls"] == 3 and fig["sa"]["calls"] == 3
     assert fig["sr"]["calls"] == fig["sf"]["calls"] == 3 * random_n
     assert fig["sx"]["calls"] == 6 * random_n
-    for tag in ("sz", "sr", "sf", "sa", "sx"):
+    assert fig["st"]["calls"] >= 4 * random_n        # a stop and a tick per zeroed/random/flipped
+    for tag in ("sz", "sr", "sf", "st", "sa", "sx"):
         assert fig[tag]["hung"] == fig[tag]["written"] == fig[tag]["played"] == 0, tag
     assert fig["rd"]["new_whole"] == race_n and fig["rd"]["bad"] == 0
     assert fig["ra"]["whole"] == race_n and fig["ra"]["bad"] == 0
@@ -124,12 +125,16 @@ def test_the_harness_fails_the_planner_without_its_checks(headers: dict[str, Pat
 def test_the_judge_reads_a_missing_or_failing_line() -> None:
     class Tab:
         v_max, a_max, counts_per_m, rate = 0.4, 1.0, 1e6, 1000
-    ok = ["sz 3 0 0 0 7", "sr 30 0 0 0 7", "sf 30 0 0 0 27", "rd 4 0 0 4 0 27",
-          "sa 3 0 0 0 7", "sx 60 0 0 0 27", "ra 4 0 0 4 400 2 18", "end"]
+    ok = ["sz 3 0 0 0 7", "sr 30 0 0 0 7", "sf 30 0 0 0 27", "st 62 0 0 0 40",
+          "rd 4 0 0 4 0 27", "sa 3 0 0 0 7", "sx 60 0 0 0 27", "ra 4 0 0 4 400 2 18", "end"]
     assert check_safety(ok, Tab()).ok  # type: ignore[arg-type]
     assert not check_safety(ok[:-1], Tab()).ok  # type: ignore[arg-type]
-    jump = [*ok[:6], "ra 4 0 0 4 402 2 18", "end"]
+    # a stop that accepted a corrupted move, or no stop line at all
+    bad_stop = [*ok[:3], "st 62 0 0 1 40", *ok[4:]]
+    assert "a stop" in " ".join(check_safety(bad_stop, Tab()).reasons)  # type: ignore[arg-type]
+    assert not check_safety([*ok[:3], *ok[4:]], Tab()).ok  # type: ignore[arg-type]
+    jump = [*ok[:7], "ra 4 0 0 4 402 2 18", "end"]
     assert "jumps" in " ".join(check_safety(jump, Tab()).reasons)  # type: ignore[arg-type]
-    no_axis = [*ok[:4], "end"]
+    no_axis = [*ok[:5], "end"]
     assert check_safety(no_axis, Tab(), has_axis=False).ok  # type: ignore[arg-type]
     assert not check_safety(no_axis, Tab()).ok  # type: ignore[arg-type]

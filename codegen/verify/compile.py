@@ -29,7 +29,7 @@ from msic_codegen.spec.table import DriveTable
 from msic_codegen.verify.harness import render_harness, render_safety_harness
 
 if TYPE_CHECKING:
-    from msic_codegen.verify.planner_check import SafetyCheck
+    from msic_codegen.verify.safety_check import SafetyCheck
 
 __all__ = ["C_FLAGS", "FLOAT_REL_TOL", "CompileResult", "check_output", "compile_check",
            "find_compiler", "safety_check"]
@@ -274,7 +274,7 @@ def safety_check(header: str | Path, tab: DriveTable, random_n: int = 1000,
     InputError
         No C compiler.
     """
-    from msic_codegen.verify.planner_check import SafetyCheck, check_safety
+    from msic_codegen.verify.safety_check import SafetyCheck, check_safety
 
     cc = find_compiler()
     hdr = Path(header).resolve()

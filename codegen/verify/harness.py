@@ -7,7 +7,7 @@ as :mod:`msic_codegen.verify.planner_check` reads them.
 
 ``templates/planner_safety.c.j2`` (:func:`render_safety_harness`): the planner on
 zeroed, random, corrupted and raced states under a loop budget per call
-(:func:`msic_codegen.verify.planner_check.check_safety` judges it; issue 28 item 1).
+(:func:`msic_codegen.verify.safety_check.check_safety` judges it; issue 28 item 1).
 
 Pure functions; nothing here does I/O.
 """
@@ -44,10 +44,11 @@ def render_harness(tab: DriveTable, header_path: str) -> str:
             min_ticks_cases,
             planner_distances,
         )
+        from msic_codegen.verify.stop_check import stop_cases
 
         inside, outside = planner_distances(tab.stages)
         ctx.update(planner_inside=inside, planner_outside=outside, full_moves=FULL_MOVES,
-                   min_ticks=min_ticks_cases(tab.stages),
+                   min_ticks=min_ticks_cases(tab.stages), stops=stop_cases(tab.stages),
                    hash_seed=pl.HASH_SEED, hash_mul=pl.HASH_MUL,
                    planner_lines=c_lines([f"(-{-d - 1} - 1)" if d == -2**31 else c_int(d)
                                          for d in inside + outside], 8))
@@ -69,7 +70,7 @@ def render_safety_harness(tab: DriveTable, header_path: str, random_n: int, flip
     ``templates/planner_safety.c.j2``: every loop of the header counts against
     :data:`SAFETY_SPIN_CAP` iterations per call (a call past it is reported hung,
     not waited for), and what it prints is judged by
-    :func:`msic_codegen.verify.planner_check.check_safety`.
+    :func:`msic_codegen.verify.safety_check.check_safety`.
 
     Parameters
     ----------

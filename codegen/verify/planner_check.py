@@ -14,22 +14,19 @@ within ``v_max`` (exact rationals), and every designed mode at rest after the
 move (residual amplitude * w / v from the printed accelerations,
 <= :data:`PLANNER_RESIDUAL_LIMIT`).  Against the Python planner
 (:mod:`msic_codegen.planner.stages`): the same plan, the same runs, and every setpoint
-bit for bit (the hash, and the full dumps).
+bit for bit (the hash, and the full dumps).  The ``<p>_plan_min_ticks`` moves and the
+shaped stops (:mod:`msic_codegen.verify.stop_check`) are judged the same way.
 
 Pure functions; nothing here does I/O.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from msic.core.modal import modal_state
-from msic.core.profile import Profile
 from msic.errors import InputError
 from msic_codegen.encoding.counts import INT32_MAX
 from msic_codegen.planner.schedule import ScheduleTables
@@ -42,21 +39,27 @@ from msic_codegen.planner.stages import (
     setpoint_hash,
 )
 from msic_codegen.spec.table import DriveTable
+from msic_codegen.verify.played_move import (
+    PLANNER_RESIDUAL_LIMIT,
+    PlannerCheck,
+    hex64,
+    judge_move,
+    played_lines,
+    signed_hex,
+)
+from msic_codegen.verify.stop_check import check_stops, stop_reference_lines
 
 if TYPE_CHECKING:
     from msic_codegen.verify.report import ValidationReport
 
 __all__ = ["FULL_MOVES", "PLANNER_MOVES", "PLANNER_RESIDUAL_LIMIT", "PlannerCheck",
-           "SafetyCheck", "check_planner", "check_safety", "min_ticks_cases", "planner_checks",
-           "planner_distances",
+           "check_planner", "min_ticks_cases", "planner_checks", "planner_distances",
            "reference_output", "report_planner", "schedule_probes"]
 
 PLANNER_MOVES = 1000
 """In-range distances each check plans (plus the range's ends and refusals)."""
 FULL_MOVES = 4
 """Moves whose every setpoint the harness prints (the rest: runs and a hash)."""
-PLANNER_RESIDUAL_LIMIT = 1e-9
-"""Largest residual (amplitude * w / v) a planned move may leave, any designed mode."""
 
 
 def planner_distances(st: StageTables, count: int = PLANNER_MOVES,
@@ -123,8 +126,8 @@ def _check_min_ticks(lines: list[str], tab: DriveTable, chk: PlannerCheck,
                      a_lim: Fraction, v_lim: Fraction) -> None:
     """The ``<p>_plan_min_ticks`` moves: each the Python plan's integers and setpoints, at
     least ``max(n_min, the fewest)`` ticks, within the limits, at rest on the target with
-    every designed mode at rest (:func:`_judge`); a length no stage can take refused with
-    ``ERR_RANGE`` and nothing played."""
+    every designed mode at rest (:func:`~msic_codegen.verify.played_move.judge_move`); a
+    length no stage can take refused with ``ERR_RANGE`` and nothing played."""
     st = tab.stages
     assert st is not None
     sc = tab.schedule
@@ -135,7 +138,7 @@ def _check_min_ticks(lines: list[str], tab: DriveTable, chk: PlannerCheck,
         if tok and tok[0] in ("tm", "tx"):
             moves.append({"head": tok, "runs": [], "end": None})
         elif tok and tok[0] == "ta" and moves:
-            moves[-1]["runs"].append((_signed(tok[1]), int(tok[2])))
+            moves[-1]["runs"].append((signed_hex(tok[1]), int(tok[2])))
         elif tok and tok[0] == "te" and moves:
             moves[-1]["end"] = tok
     if len(moves) != len(cases):
@@ -174,7 +177,7 @@ def _check_min_ticks(lines: list[str], tab: DriveTable, chk: PlannerCheck,
         w, z = sc.modes(point) if sc is not None else (np.asarray(tab.freqs),
                                                        np.asarray(tab.zetas))
         v_move = Fraction(abs(d), ref.N)
-        problem = _judge(tab, d, ref.q, v_move, mv["runs"], chk, a_lim, v_lim, w, z)
+        problem = judge_move(tab, d, ref.q, v_move, mv["runs"], chk, a_lim, v_lim, w, z)
         if problem is None and (end is None or int(end[1]) != d
                                 or int(end[2]) != ref.ticks + 1
                                 or int(end[3], 16) != setpoint_hash(pb)):
@@ -219,69 +222,6 @@ def _point(sc: ScheduleTables | None, h: int, lq: int) -> int:
     def near(axis: tuple[int, ...], x: int) -> int:
         return min(range(len(axis)), key=lambda i: (abs(x - axis[i]), i))
     return near(sc.h_q16, h) * len(sc.l_q16) + near(sc.l_q16, lq)
-
-
-@dataclass
-class PlannerCheck:
-    """The planner's moves, judged; figures are the worst over the moves."""
-
-    ok: bool = False
-    reasons: list[str] = field(default_factory=list)
-    moves: int = 0
-    refused: int = 0
-    ticks: int = 0
-    worst_residual: float = 0.0
-    worst_accel: float = 0.0
-    """Largest |acceleration| / a_max."""
-    worst_velocity: float = 0.0
-    """Largest |velocity| / v_max."""
-    longest_move_ticks: int = 0
-    min_ticks_moves: int = 0
-    """``<p>_plan_min_ticks`` moves checked (:func:`min_ticks_cases`, refusals included)."""
-
-    def figures(self) -> dict[str, Any]:
-        """The JSON the validator reports under ``planner``."""
-        return {"ok": self.ok, "moves": self.moves, "refused": self.refused,
-                "setpoints": self.ticks, "worst_residual": self.worst_residual,
-                "worst_accel_fraction": self.worst_accel,
-                "worst_velocity_fraction": self.worst_velocity,
-                "longest_move_ticks": self.longest_move_ticks,
-                "min_ticks_moves": self.min_ticks_moves}
-
-
-def _signed(tok: str) -> int:
-    v = int(tok, 16)
-    return v - (1 << 64) if v >= 1 << 63 else v
-
-
-def _judge(tab: DriveTable, d: int, q: int, v_move: Fraction, runs: list[tuple[int, int]],
-           chk: PlannerCheck, a_lim: Fraction, v_lim: Fraction, w: np.ndarray,
-           z: np.ndarray) -> str | None:
-    """The move's own checks from what was printed: limits and the residual of modes ``w``, ``z``
-    (``v_move``: D / N count/tick)."""
-    acc = np.array([a for a, _ in runs], dtype=object)
-    cnt = np.array([c for _, c in runs], dtype=np.int64)
-    peak_a = max(abs(int(a)) for a in acc)
-    vel = np.cumsum(acc * cnt.astype(object))                  # at the end of each run, 1/Q
-    peak_v = max(abs(int(v)) for v in vel)
-    chk.worst_accel = max(chk.worst_accel, float(Fraction(peak_a, q) / a_lim))
-    chk.worst_velocity = max(chk.worst_velocity, float(Fraction(peak_v, q) / v_lim))
-    if Fraction(peak_a, q) > a_lim or Fraction(peak_v, q) > v_lim:
-        return f"D={d}: exceeds a_max or v_max"
-    if vel[-1] != 0:
-        return f"D={d}: does not end at rest"
-    rate, c = tab.rate, tab.counts_per_m
-    held = cnt.copy()
-    held[-1] -= 1                     # the last setpoint is the rest after the move
-    keep = held > 0
-    si = np.array([float(Fraction(int(a), q)) for a in acc[keep]]) * (rate**2 / c)   # m/s^2
-    edges = np.concatenate(([0], np.cumsum(held[keep]))) / rate
-    amp = modal_state(Profile(edges, si), w, z).amplitude
-    res = float(np.max(amp * w / (float(v_move) * rate / c)))
-    chk.worst_residual = max(chk.worst_residual, res)
-    if res > PLANNER_RESIDUAL_LIMIT:
-        return f"D={d}: residual {res:.3g} of v/w (limit {PLANNER_RESIDUAL_LIMIT:g})"
-    return None
 
 
 def _check_selection(lines: list[str], sc: ScheduleTables, chk: PlannerCheck) -> None:
@@ -333,7 +273,7 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
         elif not moves:
             continue
         elif tok[0] == "a":
-            moves[-1]["runs"].append((_signed(tok[1]), int(tok[2])))
+            moves[-1]["runs"].append((signed_hex(tok[1]), int(tok[2])))
         elif tok[0] == "s":
             moves[-1]["full"].append(tok[1:])
         else:
@@ -367,7 +307,7 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
         v_move = Fraction(abs(d), int(ticks) - st.m * int(n))
         w, z = sc.modes(point) if sc is not None else (np.asarray(tab.freqs),
                                                         np.asarray(tab.zetas))
-        problem = _judge(tab, d, q, v_move, mv["runs"], chk, a_lim, v_lim, w, z) \
+        problem = judge_move(tab, d, q, v_move, mv["runs"], chk, a_lim, v_lim, w, z) \
             if mv["runs"] else f"D={d}: no setpoints printed"
         pb = play_counts(ref)
         if problem is None and int(end[2]) != ref.ticks + 1:
@@ -375,7 +315,7 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
         if problem is None and int(end[3], 16) != setpoint_hash(pb):
             problem = f"D={d}: the setpoints differ from the Python playback (hash)"
         if problem is None and i < FULL_MOVES:
-            full = np.array([[int(r[0]), int(r[1]), int(r[2], 16), _signed(r[3])]
+            full = np.array([[int(r[0]), int(r[1]), int(r[2], 16), signed_hex(r[3])]
                              for r in mv["full"]], dtype=object)
             refa = np.column_stack((pb.pos, pb.vi, pb.vf, pb.acc.astype(object)))
             if full.shape != refa.shape or np.any(full != refa):
@@ -388,22 +328,10 @@ def check_planner(lines: list[str], tab: DriveTable) -> PlannerCheck:
         chk.longest_move_ticks = max(chk.longest_move_ticks, ref.ticks)
     if not chk.reasons:
         _check_min_ticks(lines, tab, chk, a_lim, v_lim)
+    if not chk.reasons:
+        check_stops(lines, tab, chk, a_lim, v_lim)
     chk.ok = not chk.reasons
     return chk
-
-
-def _hex(v: int) -> str:
-    return f"{v & (2**64 - 1):016X}"
-
-
-def _played_lines(tag: str, pb: Any, ticks: int) -> list[str]:
-    """A played move as the harness prints it: its acceleration runs (``<tag>a``) and its end
-    (``<tag>e``: last position, setpoints, hash)."""
-    acc = pb.acc
-    cut = np.flatnonzero(np.diff(acc) != 0) + 1
-    starts, ends = np.concatenate(([0], cut)), np.concatenate((cut, [acc.size]))
-    return [*(f"{tag}a {_hex(int(acc[a]))} {b - a}" for a, b in zip(starts, ends, strict=True)),
-            f"{tag}e {pb.pos[-1]} {ticks + 1} {setpoint_hash(pb):08X}"]
 
 
 def reference_output(tab: DriveTable) -> list[str]:
@@ -426,11 +354,11 @@ def reference_output(tab: DriveTable) -> list[str]:
     for i, d in enumerate(inside):
         p = plan_counts(tab.stages, d, i % points)
         pb = play_counts(p)
-        out.append(f"pm {d} {p.stage} {p.n} {p.ticks} {_hex(p.q)}")
+        out.append(f"pm {d} {p.stage} {p.n} {p.ticks} {hex64(p.q)}")
         if i < FULL_MOVES:
-            out += [f"ps {a} {b} {_hex(int(c))} {_hex(int(e))}"
+            out += [f"ps {a} {b} {hex64(int(c))} {hex64(int(e))}"
                     for a, b, c, e in zip(pb.pos, pb.vi, pb.vf, pb.acc, strict=True)]
-        out += _played_lines("p", pb, p.ticks)
+        out += played_lines("p", pb, p.ticks)
     out += [f"px {d} {ERR_RANGE} 0" for d in outside]
     for d, n_min, point in min_ticks_cases(tab.stages):
         try:
@@ -439,8 +367,9 @@ def reference_output(tab: DriveTable) -> list[str]:
             out.append(f"tx {d} {n_min} {ERR_RANGE} 0")
             continue
         pb = play_counts(p)
-        out.append(f"tm {d} {n_min} {p.stage} {p.n} {p.ticks} {_hex(p.q)}")
-        out += _played_lines("t", pb, p.ticks)
+        out.append(f"tm {d} {n_min} {p.stage} {p.n} {p.ticks} {hex64(p.q)}")
+        out += played_lines("t", pb, p.ticks)
+    out += stop_reference_lines(tab.stages)
     sc = tab.schedule
     if sc is not None:
         out.append(f"pp {ERR_POINT} 0")
@@ -466,7 +395,8 @@ def report_planner(rep: ValidationReport, name: str, pc: PlannerCheck, where: st
         f"{pc.moves} planned moves ({where}) end on their target count, |a| <= "
         f"{pc.worst_accel:.9f} a_max, |v| <= {pc.worst_velocity:.9f} v_max, worst residual "
         f"{pc.worst_residual:.2e} of v/w; {pc.refused} distances out of range refused "
-        "with no motion"))
+        f"with no motion; {pc.stops} shaped stops at rest within the limits, every designed "
+        f"mode at rest (the longest wait for a step boundary {pc.stop_wait_ticks} ticks)"))
     rep.design.setdefault("planner", {})[name] = pc.figures()
 
 
@@ -496,83 +426,3 @@ def planner_checks(rep: ValidationReport, tab: DriveTable) -> None:
             f"at h/W={h:.4g}, l/H={lv:.4g}; the header states {sc.residual:g}")
     rep.design["schedule"] = {"points": sc.points, "residual_stated": sc.residual,
                               "residual_recomputed": worst, "worst_at": [h, lv]}
-
-
-_SAFETY_TALLIES = {"sz": "a zeroed move", "sr": "moves of random bytes",
-                   "sf": "a playing move with one bit flipped",
-                   "sa": "a zeroed axis", "sx": "axes of random bytes"}
-
-
-@dataclass
-class SafetyCheck:
-    """The safety harness's lines (``templates/planner_safety.c.j2``), judged."""
-
-    ok: bool = False
-    reasons: list[str] = field(default_factory=list)
-    figures: dict[str, dict[str, int]] = field(default_factory=dict)
-    """Per line tag, its numbers by name."""
-
-
-def check_safety(lines: list[str], tab: DriveTable, has_axis: bool = True) -> SafetyCheck:
-    """Judge what the safety harness printed: no call over its loop budget, nothing written or
-    played from a zeroed, random or corrupted state, raced plans played whole or not at all,
-    raced commits played as the old move whole then the new one whole, within the limits.
-
-    Parameters
-    ----------
-    lines : list of str
-        The harness's output lines.
-    tab : DriveTable
-        The table (its limits: a raced stream's |dpos| <= ceil(v_max) + 1 and
-        |d2pos| <= floor(a_max) + 2 counts per tick, the rounding of each setpoint to a count).
-    has_axis : bool
-        Whether the axis lines (``sa``, ``sx``, ``ra``) must be there.
-
-    Returns
-    -------
-    SafetyCheck
-    """
-    chk = SafetyCheck()
-    rows = {ln.split()[0]: [int(x) for x in ln.split()[1:]] for ln in lines if ln.split()}
-    if "end" not in rows:
-        chk.reasons.append("the safety harness did not finish (no 'end' line)")
-    for tag, what in _SAFETY_TALLIES.items():
-        if tag not in rows:
-            if has_axis or tag in ("sz", "sr", "sf"):
-                chk.reasons.append(f"no '{tag}' line ({what})")
-            continue
-        calls, hung, written, played, spin = rows[tag]
-        chk.figures[tag] = {"calls": calls, "hung": hung, "written": written, "played": played,
-                            "most_loop_iterations": spin}
-        if hung or written or played or not calls:
-            chk.reasons.append(f"{what}: {hung} of {calls} calls over the loop budget, "
-                               f"{written} wrote a setpoint, {played} played one")
-    if "rd" not in rows:
-        chk.reasons.append("no 'rd' line (a plan into the move being played)")
-    else:
-        seeds, hung, bad, whole, none, spin = rows["rd"]
-        chk.figures["rd"] = {"seeds": seeds, "hung": hung, "bad": bad, "new_whole": whole,
-                             "new_none": none, "most_loop_iterations": spin}
-        if hung or bad or whole + none != seeds or not seeds:
-            chk.reasons.append(f"a plan into the played move, raced byte by byte: {hung} calls "
-                               f"hung, {bad} of {seeds} seeds played a setpoint of neither move "
-                               "or the new one in part")
-    if "ra" not in rows:
-        if has_axis:
-            chk.reasons.append("no 'ra' line (plan_spare and commit raced against the tick)")
-    else:
-        seeds, hung, bad, whole, dpos, ddpos, spin = rows["ra"]
-        chk.figures["ra"] = {"seeds": seeds, "hung": hung, "bad": bad, "whole": whole,
-                             "max_dpos": dpos, "max_d2pos": ddpos, "most_loop_iterations": spin}
-        # the limits in counts, 1e-9 below the float's value: 0.4 m/s is not 400 counts/tick
-        v_lim = float(tab.v_max) * float(tab.counts_per_m) / tab.rate - 1e-9
-        a_lim = float(tab.a_max) * float(tab.counts_per_m) / tab.rate**2 + 1e-9
-        if hung or bad or whole != seeds or not seeds:
-            chk.reasons.append(f"plan_spare and commit raced against the tick: {hung} calls hung, "
-                               f"{bad} of {seeds} seeds did not play the old move whole and "
-                               "then the new one whole")
-        if dpos > math.ceil(v_lim) + 1 or ddpos > math.floor(a_lim) + 2:
-            chk.reasons.append(f"a raced stream jumps {dpos} counts/tick, {ddpos} counts/tick^2 "
-                               f"(limits {math.ceil(v_lim) + 1}, {math.floor(a_lim) + 2})")
-    chk.ok = not chk.reasons
-    return chk

@@ -33,8 +33,8 @@ from msic_codegen.verify.compile import C_FLAGS, CompileResult, check_output
 from msic_codegen.verify.harness import render_harness, render_safety_harness
 
 if TYPE_CHECKING:
-    from msic_codegen.verify.planner_check import SafetyCheck
     from msic_codegen.verify.report import ValidationReport
+    from msic_codegen.verify.safety_check import SafetyCheck
 
 __all__ = ["TARGETS", "TOOLS", "Target", "TargetResult", "check_target", "linker_script",
            "report_targets", "safety_target", "target_check"]
@@ -225,7 +225,7 @@ def safety_target(header: str | Path, tab: DriveTable, name: str, random_n: int 
     InputError
         As :func:`check_target`.
     """
-    from msic_codegen.verify.planner_check import SafetyCheck, check_safety
+    from msic_codegen.verify.safety_check import SafetyCheck, check_safety
 
     hdr = Path(header).resolve()
     has_axis = "_commit(" in hdr.read_text(encoding="utf-8")

@@ -430,7 +430,7 @@ static inline int msic_next(msic_player_t *pl, msic_setpoint_t *sp)
  * at msic_axis_init() or a zeroed axis); msic_move_next()'s are relative to its move's start.
  *
  * Interrupt rules (single-core Cortex-M; a zeroed static axis is ready to use):
- *   in the tick interrupt:  msic_tick() only, one interrupt level, for one axis;
+ *   in the tick interrupt:  msic_tick() and msic_stop(), one interrupt level, for one axis;
  *   in the background (one context, or one interrupt level below the tick's):
  *                           msic_axis_init() (before the tick is enabled), msic_plan_spare(),
  *                           msic_commit(), and msic_plan()/msic_move_next() on
@@ -460,7 +460,7 @@ static inline int msic_next(msic_player_t *pl, msic_setpoint_t *sp)
 
 typedef struct {
     uint32_t magic;     /* MSIC_MOVE_MAGIC once planned, else the move is invalid */
-    int32_t distance;   /* D, counts */
+    int32_t distance;   /* D, counts: where the move ends (a stopped move: where it rests) */
     uint32_t stage;     /* stored stage j */
     uint32_t n;         /* ticks per step */
     uint32_t cruise;    /* ticks at D / N count/tick */
@@ -470,6 +470,8 @@ typedef struct {
                                                as acc_i Q + acc_f, 0 <= acc_f < Q */
     /* player */
     uint32_t k, seg, left;
+    uint32_t stop, wait, seg2, left2;  /* a stop (msic_move_stop): 1, then the negated stage's
+                                          start (in wait ticks), its step and ticks left in it */
     uint32_t check;     /* CHECK_SEED + the sum of every other field's 32-bit words */
     int64_t p;          /* position setpoint, counts */
     int64_t r;          /* position remainder, 1/(2 Q) count: -Q <= r < Q */
@@ -484,6 +486,31 @@ typedef struct {
     int64_t acc_q;      /* acceleration held over this tick, 1/q count/tick^2 */
 } msic_move_sp_t;
 
+/* The acceleration held now: the segment's step, less the negated stage's step of a stop. */
+static inline void msic_move_acc_(msic_move_t *mv)
+{
+    const uint32_t M = (uint32_t)MSIC_M;
+    int64_t ai = 0, af = 0;
+    if (mv->seg < M) {
+        ai = mv->acc_i[mv->seg];
+        af = mv->acc_f[mv->seg];
+    } else if (mv->seg > M && mv->seg <= 2u * M) {
+        const uint32_t s = mv->seg - M - 1u;
+        msic_negate_(mv->acc_i[s], mv->acc_f[s], mv->q, &ai, &af);
+    }
+    if (mv->stop != 0u && mv->wait == 0u && mv->seg2 < M) {
+        ai -= mv->acc_i[mv->seg2];      /* (ai, af) - (ci, cf), borrowing one Q */
+        af -= mv->acc_f[mv->seg2];
+        if (af < 0) {
+            af += mv->q;
+            --ai;
+        }
+    }
+    mv->ai = ai;
+    mv->af = af;
+    mv->a = ai * mv->q + af;
+}
+
 static inline void msic_move_seg_(msic_move_t *mv)
 {
     const uint32_t M = (uint32_t)MSIC_M;
@@ -492,19 +519,7 @@ static inline void msic_move_seg_(msic_move_t *mv)
         mv->left = mv->seg < M ? mv->n : mv->seg == M ? mv->cruise
                  : mv->seg <= 2u * M ? mv->n : 0u;
     }
-    if (mv->seg < M) {
-        mv->a = mv->acc_i[mv->seg] * mv->q + mv->acc_f[mv->seg];
-        mv->ai = mv->acc_i[mv->seg];
-        mv->af = mv->acc_f[mv->seg];
-    } else if (mv->seg > M && mv->seg <= 2u * M) {
-        const uint32_t s = mv->seg - M - 1u;
-        mv->a = -(mv->acc_i[s] * mv->q + mv->acc_f[s]);
-        msic_negate_(mv->acc_i[s], mv->acc_f[s], mv->q, &mv->ai, &mv->af);
-    } else {
-        mv->a = 0;
-        mv->ai = 0;
-        mv->af = 0;
-    }
+    msic_move_acc_(mv);
 }
 
 /* The check word's sum: the 32-bit halves of the fields added (any one word changed, any
@@ -530,7 +545,7 @@ static inline uint32_t msic_plan_sum_(const msic_move_t *mv)
 /* The player's fields (changed each tick) */
 static inline uint32_t msic_play_sum_(const msic_move_t *mv)
 {
-    uint32_t s = mv->k + mv->seg + mv->left;
+    uint32_t s = mv->k + mv->seg + mv->left + mv->stop + mv->wait + mv->seg2 + mv->left2;
     s = msic_sum64_(s, mv->p);
     s = msic_sum64_(s, mv->r);
     s = msic_sum64_(s, mv->vi);
@@ -573,7 +588,8 @@ static inline int msic_move_state_(const msic_move_t *mv, uint32_t *sum)
     if (mv->q <= 0 || mv->q > ((int64_t)1 << 60) || mv->r < -mv->q || mv->r >= mv->q
             || mv->vf < 0 || mv->vf >= mv->q || mv->af < 0 || mv->af >= mv->q
             || mv->vi < -big || mv->vi > big || mv->ai < -big || mv->ai > big
-            || mv->seg > 2u * (uint32_t)MSIC_M + 1u) {
+            || mv->seg > 2u * (uint32_t)MSIC_M + 1u || mv->stop > 1u
+            || mv->seg2 > (uint32_t)MSIC_M) {
         return -MSIC_ERR_INVALID;
     }
     return 1;
@@ -681,6 +697,23 @@ static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
     sp->acc_q = mv->a;
     msic_advance_(mv->q, mv->ai, mv->af, &mv->p, &mv->r, &mv->vi, &mv->vf);
     mv->k++;
+    if (mv->stop != 0u) {               /* the negated stage of a stop: its start, its steps */
+        uint32_t changed = 0u;
+        if (mv->wait != 0u) {
+            mv->wait--;
+            changed = mv->wait == 0u;
+        } else if (mv->seg2 < (uint32_t)MSIC_M) {
+            mv->left2--;
+            if (mv->left2 == 0u) {
+                mv->seg2++;
+                mv->left2 = mv->n;
+                changed = 1u;
+            }
+        }
+        if (changed != 0u) {
+            msic_move_acc_(mv);
+        }
+    }
     if (mv->seg <= 2u * (uint32_t)MSIC_M) {
         mv->left--;
         if (mv->left == 0u) {
@@ -691,6 +724,116 @@ static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
     return 1;
 }
 
+/* ---- shaped stop (msic_codegen.planner.stop): the move is stopped by adding a negated copy of
+ * its own acceleration stage, started at tick s >= the next setpoint's k, to the move as if it
+ * cruised on after accelerating.  Both are whole zero-vibration stages, so every designed mode
+ * is at rest after the sum, exactly in these integers; the velocity is 0 from tick s + M n on,
+ * at D s / N counts (rounded half up).  s: in the cruise, k; in the acceleration, the first step
+ * boundary at or after k at which the sum keeps the move's own peak step and peak velocity
+ * (so a_max and v_max: a stage whose steps change sign can exceed them for the first few
+ * steps); in the deceleration the move's own end is the stop.  Bounded: at most M (M + 1)
+ * step comparisons and two 64-bit divisions, none per tick. */
+typedef struct {
+    uint32_t at;        /* the tick the stop was asked at (the next setpoint's k) */
+    uint32_t start;     /* the tick the deceleration starts (>= at) */
+    uint32_t ticks;     /* the last setpoint: at rest from there */
+    int32_t end;        /* where it rests, counts relative to the move's start */
+} msic_stop_t;
+
+/* 1 if the negated stage started j (1..M-1) steps into stage st keeps its peaks */
+static inline int msic_stop_fits_(uint32_t st, uint32_t j)
+{
+    const int64_t *b = &MSIC_STAGE_B[st * (uint32_t)MSIC_M];
+    int64_t b_peak = 0, v_peak = 0, v = 0, w = 0, c;
+    uint32_t i;
+    for (i = 0u; i < (uint32_t)MSIC_M; ++i) {
+        c = b[i] < 0 ? -b[i] : b[i];
+        b_peak = c > b_peak ? c : b_peak;
+        v += b[i];
+        c = v < 0 ? -v : v;
+        v_peak = c > v_peak ? c : v_peak;
+        if (i + 1u == j) {
+            w = v;                      /* the velocity where the copy starts */
+        }
+    }
+    for (i = j; i < j + (uint32_t)MSIC_M; ++i) {
+        c = (i < (uint32_t)MSIC_M ? b[i] : 0) - b[i - j];
+        w += c;
+        if (c > b_peak || -c > b_peak || w > v_peak || -w > v_peak) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Stop the move *mv plays, shaped (above), in place: MSIC_PLAN_OK with *info filled in (a move
+ * already ended, stopping or decelerating is left as it is and described), or MSIC_ERR_INVALID
+ * (*mv not a sealed move: untouched, *info not written).  Call it in the context that plays *mv
+ * (for an axis: msic_stop()). */
+static inline int msic_move_stop(msic_move_t *mv, msic_stop_t *info)
+{
+    const uint32_t M = (uint32_t)MSIC_M;
+    uint32_t sum, j, s;
+    const int st = msic_move_state_(mv, &sum);
+    if (st < 0) {
+        return MSIC_ERR_INVALID;
+    }
+    info->at = mv->k;
+    if (st == 0 || mv->stop != 0u || mv->seg > M) {
+        info->start = mv->ticks > M * mv->n ? mv->ticks - M * mv->n : 0u;
+        info->ticks = mv->ticks;
+        info->end = mv->distance;
+        return MSIC_PLAN_OK;
+    }
+    if (mv->k == 0u) {                  /* nothing played: nothing to play */
+        msic_clear_(mv);
+        msic_seal_(mv);
+        info->start = 0u;
+        info->ticks = 0u;
+        info->end = 0;
+        return MSIC_PLAN_OK;
+    }
+    {
+        const uint64_t N = (uint64_t)M * mv->n + mv->cruise;
+        const uint64_t ad = mv->distance < 0 ? (uint64_t)(-(int64_t)mv->distance)
+                                             : (uint64_t)mv->distance;
+        uint64_t g, rem, t, f, fr, whole;
+        *(volatile uint32_t *)&mv->magic = 0u;
+        MSIC_BARRIER();
+        if (mv->seg == M) {
+            s = mv->k;
+            mv->left = M * mv->n + 1u;  /* cruising through the copy, and its last tick */
+        } else {
+            j = mv->seg + (mv->left != mv->n ? 1u : 0u);
+            while (j < M && !msic_stop_fits_(mv->stage, j)) {
+                ++j;
+            }
+            s = j * mv->n;
+            mv->cruise = s + 1u;
+        }
+        /* D s / N, |D| = g N + rem: g s + (rem s) / N, rem s < 2^64 (s <= N < 2^32) */
+        g = ad / N;
+        rem = ad - g * N;
+        t = rem * s;
+        f = t / N;
+        fr = t - f * N;
+        whole = g * s + f;
+        mv->distance = mv->distance > 0 ? (int32_t)(whole + (2u * fr >= N ? 1u : 0u))
+                                        : -(int32_t)(whole + (2u * fr > N ? 1u : 0u));
+        mv->ticks = s + M * mv->n;
+        mv->stop = 1u;
+        mv->wait = s - mv->k;
+        mv->seg2 = 0u;
+        mv->left2 = mv->n;
+        msic_move_acc_(mv);
+        msic_seal_(mv);
+    }
+    info->start = s;
+    info->ticks = mv->ticks;
+    info->end = mv->distance;
+    return MSIC_PLAN_OK;
+}
+
 /* ---- double-buffered handover to the tick interrupt (the rules: top of this section). */
 typedef struct {
     msic_move_t buf[2];             /* buf[taken_seq & 1] plays, the other is the spare */
@@ -698,6 +841,7 @@ typedef struct {
     volatile uint32_t taken_seq;      /* written by the tick only: the move it plays */
     uint32_t ready;                   /* background only: taken_seq + 1 when the spare is planned */
     int32_t origin;                   /* tick only: where the move played started, counts */
+    uint32_t dropped;                 /* tick only: committed moves a stop dropped */
 } msic_axis_t;
 
 /* An axis at rest at position 0 with nothing to play (a zeroed axis is the same). */
@@ -765,6 +909,27 @@ static inline int msic_tick(msic_axis_t *ax, msic_move_sp_t *sp)
         sp->pos = (int32_t)((uint32_t)sp->pos + (uint32_t)ax->origin);
     }
     return rc;
+}
+
+/* Stop the axis, shaped (msic_move_stop() on the move it plays), in the tick's context (in the
+ * tick interrupt, before or after msic_tick(); a limit switch at a higher priority sets a flag
+ * the tick reads): a move committed and not yet taken up is dropped (ax->dropped counts them;
+ * the background sees its commit taken and may plan again), so the axis comes to rest at
+ * ax->origin + info->end, tick info->ticks of the move, and stays there.  MSIC_PLAN_OK, or
+ * MSIC_ERR_INVALID (the axis plays an invalid move: it stays at rest, nothing is started). */
+static inline int msic_stop(msic_axis_t *ax, msic_stop_t *info)
+{
+    const uint32_t c = ax->commit_seq;  /* read once */
+    uint32_t t = ax->taken_seq;
+    if (c != t) {
+        /* the playing move into the committed one's buffer, which the tick then plays: the
+         * other is the background's spare again */
+        memcpy(&ax->buf[c & 1u], &ax->buf[t & 1u], sizeof ax->buf[0]);
+        t = c;
+        ax->taken_seq = t;
+        ax->dropped++;
+    }
+    return msic_move_stop(&ax->buf[t & 1u], info);
 }
 #ifdef __cplusplus
 }
