@@ -21,7 +21,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from msic_codegen.header.reader import read_header
 from msic_codegen.header.render import template_text
+from msic_codegen.planner.stages import plan_counts
 from msic_codegen.verify.compile import C_FLAGS
 from msic_codegen.verify.target import TARGET_FLAGS, TARGETS, TOOLS, linker_script
 
@@ -53,36 +55,96 @@ int main(void)
     return 0;
 }}
 """
-PLAN = """#include "{header}"
-static uint32_t move(int32_t d, uint32_t *plan, uint32_t *n)
+AXIS = """#include "{header}"
+/* the drive's state in RAM, as the tick interrupt holds it; each call through a function the
+ * compiler may not inline into the measuring loop */
+static msic_axis_t ax;
+static msic_move_sp_t sp;
+static msic_stop_t info;
+static volatile int32_t sink;
+#define NOINLINE __attribute__((noinline))
+NOINLINE static int c_none(void) {{ return 0; }}
+NOINLINE static int c_plan(int32_t d) {{ return msic_plan_spare(&ax, d); }}
+NOINLINE static int c_commit(void) {{ return msic_commit(&ax); }}
+NOINLINE static int c_tick(void) {{ return msic_tick(&ax, &sp); }}
+NOINLINE static int c_stop(void) {{ return msic_stop(&ax, &info); }}
+#define TIME(dst, call) do {{ uint32_t t0_ = SYST_CVR; (void)(call); dst = since(t0_); }} while (0)
+/* tick until the move ends (or `until` ticks): ticks, sum and most counts of one tick */
+static void ticks(uint32_t until, uint32_t *n, uint32_t *sum, uint32_t *most)
 {{
-    msic_move_t mv;
-    msic_move_sp_t sp;
-    uint32_t t0 = SYST_CVR, loop;
-    volatile int32_t sink = 0;
-    if (msic_plan(&mv, d) != MSIC_PLAN_OK) {{
-        return 0u;
+    uint32_t dt;
+    int rc = 1;
+    *n = *sum = *most = 0u;
+    while (*n < until) {{
+        uint32_t t0 = SYST_CVR;
+        rc = c_tick();
+        dt = since(t0);
+        if (rc <= 0) {{
+            break;
+        }}
+        sink = sp.pos;
+        *sum += dt;
+        *most = dt > *most ? dt : *most;
+        ++*n;
     }}
-    *plan = since(t0);
-    *n = 0u;
-    t0 = SYST_CVR;
-    while (msic_move_next(&mv, &sp) > 0) {{ sink = sp.pos; ++*n; }}
-    loop = since(t0);
-    return loop + (uint32_t)(sink != 0) * 0u;
 }}
+static void out(const char *tag, uint32_t a, uint32_t b, uint32_t c, uint32_t d)
+{{
+    printf("%s %lu %lu %lu %lu\\n", tag, (unsigned long)a, (unsigned long)b, (unsigned long)c,
+           (unsigned long)d);
+}}
+#define REPS 64u
 int main(void)
 {{
-    uint32_t cal = 100000u, tc, n1, n2, p1, p2, l1, l2;
+    uint32_t cal = 100000u, tc, dt, o = 0u, p1 = 0u, p2 = 0u, c1 = 0u, sa = 0u, sc = 0u;
+    uint32_t n, sum, most, i, n1, s1, m1;
     start();
     tc = SYST_CVR;
     __asm volatile(".syntax unified\\n1: subs %0, %0, #1\\n\\tbne 1b" : "+l"(cal));
     tc = since(tc);
-    l1 = move(MSIC_DIST_MAX, &p1, &n1);
-    l2 = move(-MSIC_DIST_MIN, &p2, &n2);
-    printf("%lu %lu %lu %lu %lu %lu %lu\\n", (unsigned long)tc, (unsigned long)n1,
-           (unsigned long)l1, (unsigned long)p1, (unsigned long)n2, (unsigned long)l2,
-           (unsigned long)p2);
-    return 0;
+    /* each call REPS times, summed: a SysTick count is tens of instructions on these boards */
+    for (i = 0u; i < REPS; ++i) {{
+        TIME(dt, c_none());
+        o += dt;
+        TIME(dt, c_plan(-MSIC_DIST_MIN));
+        p2 += dt;
+        TIME(dt, c_plan(MSIC_DIST_MAX));
+        p1 += dt;
+        TIME(dt, c_commit());
+        c1 += dt;
+        ax.taken_seq = ax.commit_seq;    /* as the tick takes it up (the old move had ended) */
+    }}
+    out("cal", tc, o, REPS, 0u);
+    out("plan", p1, p2, c1, 0u);
+    /* the whole longest move, tick by tick (the last commit above, not yet played) */
+    ticks(0xFFFFFFFFu, &n1, &s1, &m1);
+    out("long", n1, s1, m1, 0u);
+    /* stops early in the acceleration (the longest search for a step boundary), then in the
+     * cruise, each from a fresh move; then one stopped move's ticks */
+    for (i = 0u; i < REPS; ++i) {{
+        ticks(0xFFFFFFFFu, &n, &sum, &most);        /* the last move played out */
+        (void)c_plan(MSIC_DIST_MAX);
+        (void)c_commit();
+        ticks(STOP_EARLY, &n, &sum, &most);
+        TIME(dt, c_stop());
+        sa += dt;
+        ticks(0xFFFFFFFFu, &n, &sum, &most);
+        (void)c_plan(MSIC_DIST_MAX);
+        (void)c_commit();
+        ticks(STOP_CRUISE, &n, &sum, &most);
+        TIME(dt, c_stop());
+        sc += dt;
+    }}
+    out("stop", sa, sc, 0u, 0u);
+    ticks(0xFFFFFFFFu, &n, &sum, &most);
+    (void)c_plan(MSIC_DIST_MAX);
+    (void)c_commit();
+    ticks(STOP_EARLY, &n, &sum, &most);
+    (void)c_stop();
+    ticks(0xFFFFFFFFu, &n, &sum, &most);
+    out("stopped", n, sum, most, 0u);
+    out("stopinfo", info.at, info.start, info.ticks, (uint32_t)info.end);
+    return (int)(sink & 0);
 }}
 """
 PLAN_RANGE = "0.005,1.5"
@@ -146,18 +208,49 @@ def main() -> None:
         subprocess.run([sys.executable, "-m", "msic_codegen", "--rate", "1000", "--units",
                         "counts", "--distance-range", PLAN_RANGE, "-o", str(header)], check=True,
                        capture_output=True)
+        st = read_header(header).stages
+        p = plan_counts(st, st.dist_max)
+        early, cruise = 50, len(p.accel) * p.n + (p.N - len(p.accel) * p.n) // 2
+        src = SYSTICK + f"#define STOP_EARLY {early}u\n#define STOP_CRUISE {cruise}u\n" + \
+            AXIS.format(header=header)
+        print(f"\nrun-time planner ({PLAN_RANGE} m, M = {st.m}, {len(st.ns)} stages): "
+              "instructions per call, the axis static in RAM, each call not inlined, an empty "
+              "call's cost taken off")
+        print(f"{'board':>10} {'tick mean':>9} {'tick max':>8} {'plan':>11} {'commit':>6} "
+              f"{'stop':>11} {'stopped tick':>12} {'flash B':>8} {'RAM B':>6}")
         for board in TARGETS:
             base = size(build(d, "empty", EMPTY, board))
-            elf = build(d, "planner", SYSTICK + PLAN.format(header=header), board)
-            cal, n1, l1, p1, n2, l2, p2 = run(elf, board)[:7]
-            per_count = 2 * 100000 / cal
+            elf = build(d, "planner", src, board)
+            rows = {ln.split()[0]: [int(x) for x in ln.split()[1:]]
+                    for ln in run_lines(elf, board)}
+            tc, o_sum, reps = rows["cal"][:3]
+            k = 2 * 100000 / tc                           # instructions per SysTick count
+            o = o_sum / reps                              # an empty call, counts
+
+            def per(c: float, times: float = 1.0) -> float:
+                return (c / times - o) * k                # noqa: B023 (this board's)
+            p1, p2, c1 = (per(x, reps) for x in rows["plan"][:3])
+            n1, s1, m1 = rows["long"][:3]
+            sa, sc = (per(x, reps) for x in rows["stop"][:2])
+            ns, ss, _ = rows["stopped"][:3]
+            at, start = rows["stopinfo"][:2]
             flash, ram = (a - b for a, b in zip(size(elf), base, strict=True))
-            note = (f"plan {p1 * per_count:.0f} insn (1.5 m), {p2 * per_count:.0f} (5 mm, "
-                    f"{l2 * per_count / n2:.1f}/tick); range {PLAN_RANGE} m")
-            if board == "cortex-m4":
-                note += f"; target < 150: {l1 * per_count / n1 / 150:.2f}x of it"
-            print(f"{'int32 planner':>12} {board:>10} {l1 * per_count / n1:>10.1f} {flash:>8d} "
-                  f"{ram:>6d}  {note}")
+            print(f"{board:>10} {per(s1, n1):>9.1f} {per(m1):>8.0f} {p1:>5.0f}/{p2:<5.0f} "
+                  f"{c1:>6.0f} {sa:>5.0f}/{sc:<5.0f} {per(ss, ns):>12.1f} {flash:>8d} "
+                  f"{ram:>6d}")
+        print(f"(plan: {PLAN_RANGE.split(',')[1]} m / {PLAN_RANGE.split(',')[0]} m; stop: at "
+              f"tick {early} of the acceleration (waits to tick {start}: the longest search) / "
+              f"at tick {cruise}, in the cruise; stopped tick: the mean over the stopped move "
+              f"from tick {at}; flash and RAM: the program less an empty one, i.e. the library, "
+              "its tables and the measuring code)")
+
+
+def run_lines(elf: Path, board: str) -> list[str]:
+    out = subprocess.run(["qemu-system-arm", "-M", TARGETS[board].machine, "-icount",
+                          "shift=0,align=off,sleep=off", "-nographic", "-monitor", "none",
+                          "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)],
+                         check=True, capture_output=True, text=True, timeout=120).stdout
+    return [ln for ln in out.splitlines() if ln.strip()]
 
 
 if __name__ == "__main__":

@@ -50,10 +50,10 @@ from msic_codegen.encoding.counts import (
     count_resolution,
 )
 
-__all__ = ["ERR_POINT", "ERR_RANGE", "HASH_MUL", "HASH_SEED", "PLAN_OK", "Q_LIMIT",
-           "SHAPE_BITS", "VLIM_SHIFT", "CountsPlan", "PlanPlayback", "StageTables",
-           "encode_stages", "join_stages", "plan_counts", "planner_summary", "play_counts",
-           "setpoint_hash"]
+__all__ = ["ERR_POINT", "ERR_RANGE", "FF_ACC_LIMIT", "FF_VEL_LIMIT", "HASH_MUL", "HASH_SEED",
+           "PLAN_OK", "Q_LIMIT", "SHAPE_BITS", "VLIM_SHIFT", "CountsPlan", "PlanPlayback",
+           "StageTables", "encode_stages", "join_stages", "plan_counts", "planner_summary",
+           "play_counts", "setpoint_hash"]
 
 VLIM_SHIFT = 16
 """Velocity limits are stored in 2^-16 count/tick."""
@@ -64,8 +64,11 @@ SHAPE_BITS = 52
 PLAN_OK, ERR_RANGE, ERR_POINT = 0, 1, 2
 """The C planner's return codes: planned, |D| outside DIST_MIN..DIST_MAX, no such operating
 point (nothing moves after either error)."""
+FF_ACC_LIMIT, FF_VEL_LIMIT = 2**30, 2**46
+"""The largest a_max (count/tick^2) and v_max (count/tick) a planner takes: the setpoint's
+``acc_q32`` (a 2^32) and ``vel_q16`` (v 2^16) stay inside int64."""
 HASH_SEED, HASH_MUL = 2166136261, 16777619
-"""The harness's setpoint hash: h = h * HASH_MUL + word (mod 2^32), six words per tick."""
+"""The harness's setpoint hash: h = h * HASH_MUL + word (mod 2^32), ten words per tick."""
 
 
 @dataclass(frozen=True)
@@ -119,12 +122,25 @@ class CountsPlan:
 
 @dataclass(frozen=True, eq=False)
 class PlanPlayback:
-    """Setpoint k = 0..ticks: position (counts), velocity ``vi + vf / Q`` count/tick, accel."""
+    """Setpoint k = 0..ticks: position (counts), velocity ``vi + vf / Q`` count/tick, accel
+    (1/Q count/tick^2), and the feed-forward the C writes: ``floor(v 2^16)`` and
+    ``floor(a 2^32)`` (``vel_q16``, ``acc_q32``)."""
 
     pos: NDArray[Any]
     vi: NDArray[Any]
     vf: NDArray[Any]
     acc: NDArray[Any]
+    q: int = 1
+
+    @property
+    def vel_q16(self) -> NDArray[Any]:
+        """Velocity in 2^-16 count/tick, floored (exact integers)."""
+        return ((self.vi.astype(object) * self.q + self.vf.astype(object)) * 2**16) // self.q
+
+    @property
+    def acc_q32(self) -> NDArray[Any]:
+        """Acceleration in 2^-32 count/tick^2, floored (exact integers)."""
+        return (self.acc.astype(object) * 2**32) // self.q
 
 
 def _stage_limit(b: list[int], n: int, v_max_t: Fraction, a_max_t: Fraction) -> Fraction:
@@ -170,6 +186,11 @@ def encode_stages(st: StageSet, counts_per_m: float, a_max: float, v_max: float)
                          f"({1 / c:.3g}..{INT32_MAX / c:.6g} m at {c:g} counts/m)")
     v_max_t = Fraction(v_max) * Fraction(c) / rate
     a_max_t = Fraction(a_max) * Fraction(c) / rate**2
+    if a_max_t >= FF_ACC_LIMIT or v_max_t >= FF_VEL_LIMIT:
+        raise InputError("counts_per_m", c, f"a scale at which a_max is under {FF_ACC_LIMIT:g} "
+                         f"count/tick^2 and v_max under {FF_VEL_LIMIT:g} count/tick (the "
+                         "feed-forward's Q32 and Q16 in 64 bits)",
+                         f"{float(a_max_t):.4g} count/tick^2, {float(v_max_t):.4g} count/tick")
     w = st.modes.freqs
     limit = min(2**SHAPE_BITS, 2**62 // d_max)
     ns, shapes, vlims = [], [], []
@@ -301,11 +322,12 @@ def play_counts(p: CountsPlan) -> PlanPlayback:
     v = np.concatenate(([0], np.cumsum(ao[:-1]))).astype(object)
     x2 = np.concatenate(([0], np.cumsum(2 * v[:-1] + ao[:-1]))).astype(object)
     q = p.q
-    return PlanPlayback((x2 + q) // (2 * q), v // q, v % q, a)
+    return PlanPlayback((x2 + q) // (2 * q), v // q, v % q, a, q)
 
 
 def setpoint_hash(pb: PlanPlayback) -> int:
-    """The harness's hash of every setpoint: words pos, vi, vf lo/hi, acc lo/hi per tick.
+    """The harness's hash of every setpoint: words pos, vi, vf lo/hi, acc lo/hi, vel_q16 lo/hi,
+    acc_q32 lo/hi per tick.
 
     Parameters
     ----------
@@ -320,8 +342,11 @@ def setpoint_hash(pb: PlanPlayback) -> int:
     mask = 0xFFFFFFFF
     vf = pb.vf.astype(object)
     acc = pb.acc.astype(np.int64).view(np.uint64)
+    v16 = pb.vel_q16 & (2**64 - 1)
+    a32 = pb.acc_q32 & (2**64 - 1)
     words = np.stack([pb.pos.astype(object) & mask, pb.vi.astype(object) & mask, vf & mask,
-                      vf >> 32, acc & np.uint64(mask), acc >> np.uint64(32)],
+                      vf >> 32, acc & np.uint64(mask), acc >> np.uint64(32), v16 & mask,
+                      v16 >> 32, a32 & mask, a32 >> 32],
                      axis=1).astype(np.uint64).ravel()
     L = words.size
     pw = np.cumprod(np.full(L, HASH_MUL, dtype=np.uint64))          # P^1..P^L mod 2^64

@@ -150,8 +150,8 @@ def play_stop(stop: StopPlan) -> PlanPlayback:
     ao = stop.accel
     if ao.size == 0:
         e = np.zeros(0, dtype=object)
-        return PlanPlayback(e, e, e, np.zeros(0, np.int64))
+        return PlanPlayback(e, e, e, np.zeros(0, np.int64), stop.plan.q)
     v = np.concatenate(([0], np.cumsum(ao[:-1]))).astype(object)
     x2 = np.concatenate(([0], np.cumsum(2 * v[:-1] + ao[:-1]))).astype(object)
     q = stop.plan.q
-    return PlanPlayback((x2 + q) // (2 * q), v // q, v % q, ao.astype(np.int64))
+    return PlanPlayback((x2 + q) // (2 * q), v // q, v % q, ao.astype(np.int64), q)

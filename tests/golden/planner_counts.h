@@ -477,6 +477,10 @@ typedef struct {
     int64_t r;          /* position remainder, 1/(2 Q) count: -Q <= r < Q */
     int64_t vi, vf;     /* velocity vi + vf / Q count/tick, 0 <= vf < Q */
     int64_t a, ai, af;  /* acceleration held now: a = ai Q + af, 0 <= af < Q */
+    /* feed-forward in Q formats, no division per tick: u16 = floor(vf 2^16 / Q) and its
+     * remainder e16 follow vf by the held step's d16 = floor(af 2^16 / Q) and r16 (a fixed
+     * 32-step shift-subtract at each step change); a32 = floor(a 2^32 / Q) */
+    int64_t u16, e16, d16, r16, a32;
 } msic_move_t;
 
 typedef struct {
@@ -484,7 +488,30 @@ typedef struct {
     int32_t vel_i;      /* velocity: vel_i + vel_f / q count/tick (floor and remainder) */
     int64_t vel_f;
     int64_t acc_q;      /* acceleration held over this tick, 1/q count/tick^2 */
+    int64_t vel_q16;    /* velocity feed-forward, 2^-16 count/tick: floor(v 2^16), exact */
+    int64_t acc_q32;    /* acceleration feed-forward, 2^-32 count/tick^2: floor(a 2^32), exact */
 } msic_move_sp_t;
+
+/* floor(af 2^16 / q) with its remainder, and floor(af 2^32 / q), 0 <= af < q <= 2^60: 32 steps
+ * of shift and subtract (no division; the remainder stays below 2^61) */
+static inline void msic_frac_(int64_t af, int64_t q, int64_t *d16, int64_t *r16, int64_t *f32)
+{
+    int64_t r = af, f = 0;
+    uint32_t i;
+    for (i = 0u; i < 32u; ++i) {
+        r *= 2;
+        f *= 2;
+        if (r >= q) {
+            r -= q;
+            f += 1;
+        }
+        if (i == 15u) {
+            *d16 = f;
+            *r16 = r;
+        }
+    }
+    *f32 = f;
+}
 
 /* The acceleration held now: the segment's step, less the negated stage's step of a stop. */
 static inline void msic_move_acc_(msic_move_t *mv)
@@ -509,6 +536,11 @@ static inline void msic_move_acc_(msic_move_t *mv)
     mv->ai = ai;
     mv->af = af;
     mv->a = ai * mv->q + af;
+    {
+        int64_t f32 = 0;
+        msic_frac_(af, mv->q, &mv->d16, &mv->r16, &f32);
+        mv->a32 = ai * ((int64_t)1 << 32) + f32;    /* |ai| < 2^30 (msic-codegen checks) */
+    }
 }
 
 static inline void msic_move_seg_(msic_move_t *mv)
@@ -552,7 +584,12 @@ static inline uint32_t msic_play_sum_(const msic_move_t *mv)
     s = msic_sum64_(s, mv->vf);
     s = msic_sum64_(s, mv->a);
     s = msic_sum64_(s, mv->ai);
-    return msic_sum64_(s, mv->af);
+    s = msic_sum64_(s, mv->af);
+    s = msic_sum64_(s, mv->u16);
+    s = msic_sum64_(s, mv->e16);
+    s = msic_sum64_(s, mv->d16);
+    s = msic_sum64_(s, mv->r16);
+    return msic_sum64_(s, mv->a32);
 }
 
 /* Seal a filled-in move: check word, then (last) the magic word. */
@@ -589,7 +626,9 @@ static inline int msic_move_state_(const msic_move_t *mv, uint32_t *sum)
             || mv->vf < 0 || mv->vf >= mv->q || mv->af < 0 || mv->af >= mv->q
             || mv->vi < -big || mv->vi > big || mv->ai < -big || mv->ai > big
             || mv->seg > 2u * (uint32_t)MSIC_M + 1u || mv->stop > 1u
-            || mv->seg2 > (uint32_t)MSIC_M) {
+            || mv->seg2 > (uint32_t)MSIC_M || mv->u16 < 0 || mv->u16 >= 65536
+            || mv->d16 < 0 || mv->d16 >= 65536 || mv->e16 < 0 || mv->e16 >= mv->q
+            || mv->r16 < 0 || mv->r16 >= mv->q) {
         return -MSIC_ERR_INVALID;
     }
     return 1;
@@ -695,7 +734,22 @@ static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
     sp->vel_i = (int32_t)mv->vi;
     sp->vel_f = mv->vf;
     sp->acc_q = mv->a;
-    msic_advance_(mv->q, mv->ai, mv->af, &mv->p, &mv->r, &mv->vi, &mv->vf);
+    sp->vel_q16 = mv->vi * 65536 + mv->u16;
+    sp->acc_q32 = mv->a32;
+    {
+        const int64_t vi0 = mv->vi;
+        msic_advance_(mv->q, mv->ai, mv->af, &mv->p, &mv->r, &mv->vi, &mv->vf);
+        /* vf 2^16 / Q grows by the step's d16 + r16 / Q; vf's carry into vi takes 2^16 off */
+        mv->u16 += mv->d16;
+        mv->e16 += mv->r16;
+        if (mv->e16 >= mv->q) {
+            mv->e16 -= mv->q;
+            mv->u16++;
+        }
+        if (mv->vi - vi0 != mv->ai) {
+            mv->u16 -= 65536;
+        }
+    }
     mv->k++;
     if (mv->stop != 0u) {               /* the negated stage of a stop: its start, its steps */
         uint32_t changed = 0u;
