@@ -47,8 +47,9 @@ KINDS = {"plain": ("--distance-range", "0.005,1.5"),
                       "--schedule", "0.1,0.4,10")}
 def loop_bound(m: int) -> int:
     """Most loop iterations any call may make: the header's loops run over its M steps (a
-    plan's three passes over them, 3 M + 1 seen) or the stages, never over state."""
-    return 4 * m
+    plan's three passes over them, 3 M + 1 seen) or the stages, never over state, and the
+    feed-forward's fixed 32-step shift-subtract at a step change (3 M + 35 seen)."""
+    return 4 * m + 32
 
 
 @pytest.fixture(scope="module")

@@ -68,7 +68,17 @@ class PlannerCheck:
 
 
 def signed_hex(tok: str) -> int:
-    """A printed 64-bit hex word as a signed integer."""
+    """A printed 64-bit hex word as a signed integer.
+
+    Parameters
+    ----------
+    tok : str
+        Up to 16 hex digits, two's complement.
+
+    Returns
+    -------
+    int
+    """
     v = int(tok, 16)
     return v - (1 << 64) if v >= 1 << 63 else v
 
@@ -127,12 +137,34 @@ def judge_move(tab: DriveTable, d: int, q: int, v_move: Fraction, runs: list[tup
 
 
 def hex64(v: int) -> str:
-    """A 64-bit word as the harness prints it (16 hex digits, two's complement)."""
+    """A 64-bit word as the harness prints it (16 hex digits, two's complement).
+
+    Parameters
+    ----------
+    v : int
+        A signed 64-bit value.
+
+    Returns
+    -------
+    str
+    """
     return f"{v & (2**64 - 1):016X}"
 
 
 def run_lines(tag: str, acc: np.ndarray) -> list[str]:
-    """Accelerations as the harness prints them, run by run (``<tag>a ACC COUNT``)."""
+    """Accelerations as the harness prints them, run by run (``<tag>a ACC COUNT``).
+
+    Parameters
+    ----------
+    tag : str
+        The lines' first letter.
+    acc : ndarray
+        One acceleration per setpoint, 1/Q count/tick^2.
+
+    Returns
+    -------
+    list of str
+    """
     if acc.size == 0:
         return []
     cut = np.flatnonzero(np.diff(acc) != 0) + 1
@@ -142,5 +174,19 @@ def run_lines(tag: str, acc: np.ndarray) -> list[str]:
 
 def played_lines(tag: str, pb: Any, ticks: int) -> list[str]:
     """A played move as the harness prints it: its acceleration runs (``<tag>a``) and its end
-    (``<tag>e``: last position, setpoints, hash)."""
+    (``<tag>e``: last position, setpoints, hash).
+
+    Parameters
+    ----------
+    tag : str
+        The lines' first letter.
+    pb : PlanPlayback
+        The setpoints.
+    ticks : int
+        The move's last setpoint's tick.
+
+    Returns
+    -------
+    list of str
+    """
     return [*run_lines(tag, pb.acc), f"{tag}e {pb.pos[-1]} {ticks + 1} {setpoint_hash(pb):08X}"]

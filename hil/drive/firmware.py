@@ -3,9 +3,10 @@
 :class:`Firmware` builds a header image into a shared object
 (:func:`msic_codegen.verify.sil.build_firmware`, the host's C compiler) and calls it
 through ``ctypes``: the table's CRC as the C computes it, ``plan(d)`` (the
-C ``<p>_plan``: 0, or the planner's error code) and ``next()`` (one setpoint of
-``<p>_move_next`` per drive cycle).  The Python planner
-(:mod:`msic_codegen.planner.stages`) is only the reference the tests compare with.
+C ``<p>_plan``: 0, or the planner's error code), ``next()`` (one setpoint of
+``<p>_move_next`` per drive cycle) and ``stop()`` (``<p>_move_stop``: the shaped stop).
+The Python planner (:mod:`msic_codegen.planner.stages`) is only the reference the tests
+compare with.
 """
 
 from __future__ import annotations
@@ -52,7 +53,9 @@ class Firmware:
                 ("fw_plan", ctypes.c_int, [i32]), ("fw_ticks", u32, []), ("fw_q", i64, []),
                 ("fw_next", ctypes.c_int, [ctypes.POINTER(i32), ctypes.POINTER(i32),
                                            ctypes.POINTER(i64), ctypes.POINTER(i64)]),
-                ("fw_play", i64, [i32, ctypes.POINTER(i32), u32])):
+                ("fw_play", i64, [i32, ctypes.POINTER(i32), u32]),
+                ("fw_stop", ctypes.c_int, [ctypes.POINTER(u32), ctypes.POINTER(u32),
+                                           ctypes.POINTER(i32)])):
             fn = getattr(lib, name)
             fn.restype, fn.argtypes = res, args
         self._lib = lib
@@ -97,6 +100,19 @@ class Firmware:
                                  ctypes.byref(a)):
             return None
         return int(p.value)
+
+    def stop(self) -> tuple[int, int, int] | None:
+        """Stop the planned move, shaped (the C ``<p>_move_stop``): its start tick, last tick
+        and rest position (counts from the move's start); None if it is not a sealed move.
+
+        Returns
+        -------
+        (int, int, int) or None
+        """
+        s, t, e = ctypes.c_uint32(), ctypes.c_uint32(), ctypes.c_int32()
+        if self._lib.fw_stop(ctypes.byref(s), ctypes.byref(t), ctypes.byref(e)) != 0:
+            return None
+        return int(s.value), int(t.value), int(e.value)
 
     def play(self, distance: int) -> IntArray:
         """Every position setpoint of the move of ``distance`` counts, in one C call.

@@ -17,6 +17,11 @@ target position 0x607A: the firmware plans ``D = target - position`` and each dr
 cycle takes the next setpoint of ``<p>_move_next``.  No table, or a distance the
 planner refuses, is EMCY 0xFF10 and no motion.  Every setpoint still passes the
 drive's own limits (its a_max guard, v_max, following error): the table is not trusted.
+Controlword bit 8 (halt) during a move stops it shaped: the firmware's ``<p>_move_stop``
+(a negated copy of the move's own stage, :mod:`msic_codegen.planner.stop`) brings the axis
+to rest within a_max with every designed mode at rest, and the move is then done where it
+rests (0x607A is not reached; 0x2108 becomes the stopped move's length); while halt is set
+no move starts.  The drive's own quick stop stays what it was: its ramp, then disabled.
 0x2104 tells the move's state (0 idle, 1 moving, 2 done, 3 refused, 4 settled).  The
 drive itself measures the residual over its own settle window, the 0x2105 ticks after
 the move's last setpoint (0x2106 swing, 0x2107 sloshing: max |.|), so the figure is
@@ -40,8 +45,8 @@ from msic_hil.protocol.reasons import Reason
 if TYPE_CHECKING:
     from msic_hil.drive.firmware import Firmware
 
-__all__ = ["ABORT_STATE", "ABORT_STORE", "CW_NEW_SETPOINT", "EMCY_MOVE_REFUSED", "EMCY_TABLE",
-           "ResidentMover", "ResidentState"]
+__all__ = ["ABORT_STATE", "ABORT_STORE", "CW_HALT", "CW_NEW_SETPOINT", "EMCY_MOVE_REFUSED",
+           "EMCY_TABLE", "ResidentMover", "ResidentState"]
 
 ABORT_STORE = 0x08000020
 """CiA 301: data cannot be transferred or stored to the application."""
@@ -53,6 +58,8 @@ EMCY_MOVE_REFUSED = 0xFF10
 """Manufacturer EMCY: a resident move refused (no table, or a distance out of its range)."""
 CW_NEW_SETPOINT = 0x10
 """Controlword bit 4: a rising edge starts a move (profile position's new set-point)."""
+CW_HALT = 0x100
+"""Controlword bit 8: halt, a playing move stopped shaped (``<p>_move_stop``)."""
 
 
 class ResidentState(IntEnum):
@@ -108,6 +115,8 @@ class ResidentMover:
         self.theta = self.eta = 0.0
         self._settled = 0
         self._prev_cw = 0
+        self.halts = 0
+        self.halted = False
 
     def load(self, image: bytes, declared: int) -> None:
         """Check and build an image; on any problem EMCY 0x6300 and an SDO abort.
@@ -190,11 +199,18 @@ class ResidentMover:
             if self.state is ResidentState.MOVING:
                 self.state = ResidentState.IDLE      # the axis ramps down on its own
             return float(round(demand))
-        if rising and self.state is not ResidentState.MOVING:
+        if rising and self.state is not ResidentState.MOVING and not controlword & CW_HALT:
             self.settle = max(int(settle), 1)
             self._start(round(target) - round(demand), round(demand))
         if self.state is ResidentState.MOVING:
             assert self.firmware is not None
+            if controlword & CW_HALT and not self.halted:
+                stop = self.firmware.stop()
+                if stop is not None:             # (a sealed move: always, while it plays)
+                    self.target = self.start + stop[2]
+                    self.ticks = stop[1]
+                    self.halted = True
+                    self.halts += 1
             p = self.firmware.next()
             if p is not None:
                 return float(self.start + p)
@@ -213,4 +229,5 @@ class ResidentMover:
         self.ticks = fw.ticks
         self.theta = self.eta = 0.0
         self._settled = 0
+        self.halted = False
         self.state = ResidentState.MOVING
