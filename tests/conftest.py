@@ -91,3 +91,18 @@ def zoh_residual():
     """Residual after a per-tick acceleration record by scipy's zero-order hold (independent of
     the project's jump sums): ``f(acc_si, rate, w, z, v) -> amplitude * w / v``, worst mode."""
     return _zoh_residual
+
+
+@pytest.fixture(scope="session")
+def planner_header(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The default crane's run-time planner header (``msic-codegen --rate 1000 --units counts
+    --distance-range 0.005,1.5``), written once; tests read it, never write beside it."""
+    from click.testing import CliRunner
+
+    from msic_codegen.cli.main import main
+
+    out = tmp_path_factory.mktemp("planner") / "p.h"
+    r = CliRunner().invoke(main, ["--rate", "1000", "--units", "counts", "--distance-range",
+                                  "0.005,1.5", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    return out

@@ -39,11 +39,6 @@ def gen(tmp_path: Path, *args: str, name: str = "p.h") -> tuple[Path, dict]:
     return out, json.loads(r.stdout)
 
 
-@pytest.fixture(scope="module")
-def planner_header(tmp_path_factory) -> Path:
-    return gen(tmp_path_factory.mktemp("planner"), "--distance-range", RANGE)[0]
-
-
 def test_stages_cover_the_range_within_their_stated_loss(planner_header: Path) -> None:
     tab = read_header(planner_header)
     st = choose_stages(tab.design_modes(), 1000, tab.a_max, tab.v_max, 0.005, 1.5)

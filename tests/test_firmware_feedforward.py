@@ -17,29 +17,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from msic.errors import InputError
-from msic_codegen.cli.main import main
 from msic_codegen.header.reader import read_header
 from msic_codegen.planner.stages import encode_stages, plan_counts, play_counts
 from msic_codegen.planner.stop import play_stop, stop_counts
 from msic_codegen.verify.compile import compile_check
 
 
-@pytest.fixture(scope="module")
-def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("ff") / "p.h"
-    r = CliRunner().invoke(main, ["--rate", "1000", "--units", "counts", "--distance-range",
-                                  "0.005,1.5", "-o", str(out)])
-    assert r.exit_code == 0, r.output
-    return out
-
-
-def test_the_feed_forward_is_the_exact_floor_of_v_and_a(header: Path) -> None:
+def test_the_feed_forward_is_the_exact_floor_of_v_and_a(planner_header: Path) -> None:
     """vel_q16 = floor(v 2^16) and acc_q32 = floor(a 2^32) at every setpoint of a long, a short
     and a stopped move (exact rationals); summed over the move, the distance."""
-    st = read_header(header).stages
+    st = read_header(planner_header).stages
     for pb, q in [(play_counts(p), p.q) for p in (plan_counts(st, st.dist_max),
                                                    plan_counts(st, -7 * st.dist_min))] + \
             [(play_stop(stop_counts(plan_counts(st, st.dist_max // 3), 400)),
@@ -57,15 +46,15 @@ def test_the_feed_forward_is_the_exact_floor_of_v_and_a(header: Path) -> None:
 
 
 def test_host_c_writes_the_twins_feed_forward_and_a_wrong_carry_fails(
-        header: Path, tmp_path: Path) -> None:
+        planner_header: Path, tmp_path: Path) -> None:
     """The host build of the harness hashes vel_q16 and acc_q32 with every setpoint: identical
     to the twin over every move; the same C with the carry's 2^16 correction left out (a
     velocity that drifts up by 1.0 count/tick at each carry) is caught."""
-    tab = read_header(header)
-    res = compile_check(header, tab)
+    tab = read_header(planner_header)
+    res = compile_check(planner_header, tab)
     assert res.ok, res.reason
     bad = tmp_path / "p.h"
-    text = header.read_text()
+    text = planner_header.read_text()
     needle = "            mv->u16 -= 65536;\n"
     assert text.count(needle) == 1
     bad.write_text(text.replace(needle, ""))

@@ -17,7 +17,6 @@ from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
-import pytest
 from click.testing import CliRunner
 
 from msic_codegen.cli.main import main
@@ -28,23 +27,14 @@ from msic_codegen.verify.planner_check import check_planner, reference_output
 from msic_codegen.verify.stop_check import STOP_CASES, stop_cases
 
 
-@pytest.fixture(scope="module")
-def header(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("stop") / "p.h"
-    r = CliRunner().invoke(main, ["--rate", "1000", "--units", "counts", "--distance-range",
-                                  "0.005,1.5", "-o", str(out)])
-    assert r.exit_code == 0, r.output
-    return out
-
-
 def test_a_stop_from_any_tick_rests_within_the_limits_with_the_modes_at_rest(
-        header: Path, zoh_residual) -> None:
+        planner_header: Path, zoh_residual) -> None:
     """Stops in every branch (each step of the acceleration, the cruise, the deceleration, the
     first and last tick) of a long and a short move: at rest on ``end`` (D s / N rounded),
     |a| <= a_max and |v| <= v_max exactly, every designed mode at rest (scipy's ZOH, residual
     of the move's cruise velocity); never longer than the move, and where the stage's first
     steps would pass the limits the stop waits for a step boundary that keeps them."""
-    tab = read_header(header)
+    tab = read_header(planner_header)
     st = tab.stages
     a_lim = Fraction(tab.a_max) * Fraction(tab.counts_per_m) / tab.rate**2
     v_lim = Fraction(tab.v_max) * Fraction(tab.counts_per_m) / tab.rate
@@ -75,10 +65,11 @@ def test_a_stop_from_any_tick_rests_within_the_limits_with_the_modes_at_rest(
     assert waited > 0
 
 
-def test_the_negated_stage_alone_would_pass_a_max_where_the_stop_waits(header: Path) -> None:
+def test_the_negated_stage_alone_would_pass_a_max_where_the_stop_waits(
+        planner_header: Path) -> None:
     """Why the stop waits: started where ``stop_fits`` refuses, the sum's steps pass the
     move's own peak (so a_max on the fastest move)."""
-    st = read_header(header).stages
+    st = read_header(planner_header).stages
     b = st.shape(0)
     j = next(k for k in range(1, st.m) if not stop_fits(b, k))
     c = [(b[i] if i < st.m else 0) - b[i - j] for i in range(j, j + st.m)]
@@ -88,12 +79,12 @@ def test_the_negated_stage_alone_would_pass_a_max_where_the_stop_waits(header: P
         max(abs(x) for x in w) > max(abs(x) for x in v)
 
 
-def test_host_c_stops_are_the_twins_and_a_wrong_stop_fails(header: Path) -> None:
+def test_host_c_stops_are_the_twins_and_a_wrong_stop_fails(planner_header: Path) -> None:
     """validate --compile: the host C stops the harness's cases (200 seeded random ticks and
     every branch's edges) bit for bit as the twin; a reference with one stop's rest moved by
     a count, or one acceleration run changed, fails the checker."""
-    tab = read_header(header)
-    r = CliRunner().invoke(main, ["validate", str(header), "--compile", "--json"])
+    tab = read_header(planner_header)
+    r = CliRunner().invoke(main, ["validate", str(planner_header), "--compile", "--json"])
     assert r.exit_code == 0, r.output
     fig = json.loads(r.stdout)["design"]["planner"]["compile"]
     assert fig["ok"] and fig["stops"] == len(stop_cases(tab.stages)) > STOP_CASES
@@ -146,22 +137,22 @@ int main(void)
 """
 
 
-def test_an_axis_stop_drops_the_pending_move_and_rests_where_it_says(header: Path,
+def test_an_axis_stop_drops_the_pending_move_and_rests_where_it_says(planner_header: Path,
                                                                      tmp_path: Path) -> None:
     """The drive's calls: a move playing, the next one committed, a stop in the tick's
     context: the committed move is dropped (``dropped`` 1), the axis comes to rest at the
     stop's ``end`` on its ``ticks``-th setpoint (the twin's figures), stays there, and the
     next move starts from there; an axis of random bytes refuses the stop and plays nothing."""
-    st = read_header(header).stages
+    st = read_header(planner_header).stages
     d1, d2, d3 = st.dist_max // 2, -st.dist_max // 3, 4 * st.dist_min
     p = plan_counts(st, d1)
     k1, k2 = 200, len(p.accel) * p.n + 777 - 200           # in the cruise
     src = tmp_path / "axis.c"
     src.write_text(f"#define D1 {d1}\n#define D2 ({d2})\n#define D3 {d3}\n#define K1 {k1}u\n"
-                   f"#define K2 {k2}u\n" + AXIS_C.replace('"p.h"', f'"{header.name}"'))
+                   f"#define K2 {k2}u\n" + AXIS_C.replace('"p.h"', f'"{planner_header.name}"'))
     exe = tmp_path / "axis"
     subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O1", "-I",
-                    str(header.parent), str(src), "-o", str(exe)], check=True)
+                    str(planner_header.parent), str(src), "-o", str(exe)], check=True)
     out = {ln.split()[0]: [int(x) for x in ln.split()[1:]] for ln in subprocess.run(
         [str(exe)], check=True, capture_output=True, text=True).stdout.splitlines()}
     sp = stop_counts(p, k1 + k2)

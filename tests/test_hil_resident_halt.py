@@ -31,16 +31,8 @@ SETTLE = 1000
 
 
 @pytest.fixture(scope="module")
-def planner_image(tmp_path_factory: pytest.TempPathFactory) -> tuple[bytes, Path]:
-    from click.testing import CliRunner
-
-    from msic_codegen.cli.main import main
-
-    out = tmp_path_factory.mktemp("halt") / "p.h"
-    r = CliRunner().invoke(main, ["--rate", "1000", "--units", "counts", "--distance-range",
-                                  "0.005,1.5", "-o", str(out)])
-    assert r.exit_code == 0, r.output
-    return out.read_bytes(), out
+def planner_image(planner_header: Path) -> tuple[bytes, Path]:
+    return planner_header.read_bytes(), planner_header
 
 
 def _started(image: bytes, d: int) -> tuple[CanopenDrive, int, int]:
