@@ -197,6 +197,10 @@ RATIO_PLANT = ("h_over_w", "l_over_h", "plant_modes")
 @click.option("--schedule-bound", type=float, default=0.05, show_default=True,
               help="With --schedule: the largest residual any planned move may leave between "
                    "grid points, as a fraction of an unshaped move's.")
+@click.option("--image", "image", default=None, type=click.Path(dir_okay=False),
+              help="With --distance-range: also the planner's stages as a binary table image "
+                   "(versioned, little-endian, CRC-32; docs/codegen.md), for a drive that "
+                   "loads tables without reflashing; written with the header, all or nothing.")
 @click.option("--json", "as_json", is_flag=True, help="Print the design written, as JSON.")
 @click.version_option(__version__, prog_name="msic-codegen")
 @click.pass_context
@@ -210,7 +214,7 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
          bound_modes: str, split: bool,
          distance_range: str | None, stage_gain: float,
          schedule: str | None, schedule_l: str | None, schedule_bound: float,
-         as_json: bool) -> None:
+         image: str | None, as_json: bool) -> None:
     """Write an MSIC drive table with sample-exact timing as a C header.
 
     The step length is a whole number of ticks (the smallest keeping |A_k| <=
@@ -222,12 +226,17 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     """
     if ctx.invoked_subcommand is not None:
         return
-    from msic.io.atomic import atomic_write_texts, check_output_path
+    from msic.io.atomic import atomic_write_contents, check_output_path
     from msic_codegen.design.service import generate
     from msic_codegen.spec.table_spec import TableSpec
 
     out = check_output_path(output, "output")
     source = check_output_path(str(Path(out).with_suffix(".c")), "output") if split else None
+    image_path = None if image is None else check_output_path(image, "image")
+    if image_path is not None and (distance_range is None or schedule is not None
+                                   or schedule_l is not None):
+        raise InputError("image", image, "with --distance-range and without --schedule (an "
+                         "image holds one operating point's planner stages)")
     if split and Path(out).suffix != ".h":
         raise InputError("output", output, "a .h file with --split (the tables go to the .c "
                          "of the same name)")
@@ -265,12 +274,27 @@ def main(ctx: click.Context, rate: str, output: str, freqs: str | None, from_fil
     summary.update(made.wall or {})
     for w in summary["warnings"]:
         _warn(w)
-    files = [(out, made.text)]
+    files: list[tuple[Path, str | bytes]] = [(out, made.text)]
     if source is not None and made.source is not None:
         files.append((source, made.source))
         summary["source"] = str(source)
         summary["source_bytes"] = len(made.source.encode("utf-8"))
-    atomic_write_texts(files, "output")      # the pair all or nothing, the old pair kept
+    if image_path is not None:
+        from msic_codegen.header.reader import merge_source, parse_header
+        from msic_codegen.planner.image import table_image
+
+        # from the header's own values, as a drive reading the header would have them
+        text = made.text if made.source is None else \
+            merge_source(made.text, made.source, Path(source or "").name)
+        tab = parse_header(text)[0]
+        assert tab.stages is not None                   # --distance-range (checked above)
+        data = table_image(tab.stages, tab.prefix, tab.rate, tab.counts_per_m, tab.a_max,
+                           tab.v_max, (*tab.freqs, *tab.virtual),
+                           (*tab.zetas, *tab.virtual_zetas))
+        files.append((image_path, data))
+        summary["image"] = str(image_path)
+        summary["image_bytes"] = len(data)
+    atomic_write_contents(files, "output")   # all or nothing, the old files kept
     summary["output"] = str(out)
     summary["bytes"] = len(made.text.encode("utf-8"))
     if as_json:

@@ -78,6 +78,8 @@ def validate_header(path: str | Path, spec: ValidateSpec) -> ValidationReport:
     from msic_codegen.verify.validate import validate_table
 
     p = Path(path)
+    if _is_image(p):
+        return validate_image(p, spec)
     if spec.compile:
         from msic_codegen.verify.compile import find_compiler
 
@@ -135,3 +137,63 @@ def _foreign(path: Path) -> str | None:
     body = src.read_text(encoding="utf-8") if src is not None else None
     return regenerated_problem(text, body, header_name=path.name,
                                source_name=src.name if src is not None else None)
+
+
+def _is_image(p: Path) -> bool:
+    from msic_codegen.planner.image import IMAGE_MAGIC
+
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(4)
+    except OSError as exc:
+        raise InputError("header", str(p), f"a readable file ({exc})") from None
+    return len(head) == 4 and int.from_bytes(head, "little") == IMAGE_MAGIC
+
+
+def validate_image(path: str | Path, spec: ValidateSpec) -> ValidationReport:
+    """Check a binary table image (``msic-codegen --image``): its layout, CRC and fields
+    (:func:`msic_codegen.planner.image.read_image`), then the planner's moves from its
+    stages (:func:`msic_codegen.verify.planner_check.planner_checks`: the Python planner's
+    plans, limits, targets, residual at the image's design frequencies, shaped stops).
+
+    Parameters
+    ----------
+    path : str or Path
+        The image.
+    spec : ValidateSpec
+        Only the default checks apply to an image.
+
+    Returns
+    -------
+    ValidationReport
+
+    Raises
+    ------
+    InputError
+        An option that needs a header (the compiler, a target, the crane, other frequencies).
+    """
+    from msic.errors import TableError
+    from msic_codegen.planner.image import read_image
+    from msic_codegen.verify.planner_check import planner_checks
+    from msic_codegen.verify.report import ValidationReport
+
+    for name, given in (("compile", spec.compile), ("target", bool(spec.targets)),
+                        ("plant", spec.plant is not None), ("freqs", spec.freqs is not None),
+                        ("band", spec.band is not None)):
+        if given:
+            raise InputError(name, f"an image ({path})", "a header (an image is data: it is "
+                             "checked by its layout, CRC and the Python planner's moves)")
+    p = Path(path)
+    rep = ValidationReport(str(p))
+    try:
+        img = read_image(p.read_bytes(), str(p))
+    except TableError as exc:
+        rep.add("image", False, str(exc.value), None, str(exc))
+        return rep
+    st = img.stages
+    rep.add("image", True, f"{p.stat().st_size} B", None,
+            f"version 1 layout, CRC-32 and every field checked: {len(st.ns)} stages of {st.m} "
+            f"steps, {st.dist_min}..{st.dist_max} counts at {img.rate} Hz, prefix hash "
+            f"0x{img.prefix_hash:08X}")
+    planner_checks(rep, img)  # type: ignore[arg-type]  # the fields the planner checks read
+    return rep

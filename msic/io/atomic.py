@@ -22,8 +22,9 @@ from numpy.typing import ArrayLike
 
 from msic.errors import InputError
 
-__all__ = ["PSEUDO_FS", "atomic_write", "atomic_write_csv", "atomic_write_files",
-           "atomic_write_text", "atomic_write_texts", "check_output_path", "os_error"]
+__all__ = ["PSEUDO_FS", "atomic_write", "atomic_write_contents", "atomic_write_csv",
+           "atomic_write_files", "atomic_write_text", "atomic_write_texts", "check_output_path",
+           "os_error"]
 
 PSEUDO_FS = ("/proc", "/sys", "/dev")
 
@@ -266,6 +267,41 @@ def atomic_write_texts(texts: Sequence[tuple[str | os.PathLike[str], str]],
         A path that cannot be written, or a write that failed (the old files kept).
     """
     return atomic_write_files([(p, _text_writer(t)) for p, t in texts], name)
+
+
+def atomic_write_contents(contents: Sequence[tuple[str | os.PathLike[str], str | bytes]],
+                          name: str = "output") -> list[Path]:
+    """:func:`atomic_write_files` of texts (as :func:`atomic_write_texts`) and binary contents
+    (bytes as they are, synced): all or none.
+
+    Parameters
+    ----------
+    contents : sequence of (path, str or bytes)
+        Each target and its content.
+    name : str
+        The option that named the files.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    InputError
+        A path that cannot be written, or a write that failed (the old files kept).
+    """
+    return atomic_write_files([(p, _text_writer(c) if isinstance(c, str) else _bytes_writer(c))
+                               for p, c in contents], name)
+
+
+def _bytes_writer(data: bytes) -> Callable[[str], None]:
+    def _w(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    return _w
 
 
 def atomic_write_csv(path: str | os.PathLike[str], columns: Mapping[str, ArrayLike],
