@@ -113,3 +113,28 @@ def test_image_options_and_all_or_nothing(tmp_path: Path) -> None:
     r = CliRunner().invoke(main, [*base, "--distance-range", "0.01,1", "--image",
                                   str(tmp_path / "no" / "such" / "t.bin")])
     assert r.exit_code == 2 and not (tmp_path / "t.h").exists()
+
+
+def test_the_c_loader_takes_valid_images_and_keeps_the_stages_on_a_refused_one(
+        planner_header: Path, tmp_path: Path) -> None:
+    """``<p>_load_image`` in the host build of the harness (``codegen/verify/image_check.py``):
+    an image of other stages is taken (the plans after it are the Python planner's on those
+    stages, bit for bit), a flipped bit, a truncated image, version 2, another prefix and a
+    stage of 0 ticks per step are refused with ERR_IMAGE and the stages in use kept, the
+    header's own image puts its stages back; a move planned before a load plays as planned.
+    A loader that skips the CRC takes the flipped image, and the check says so."""
+    from msic_codegen.verify.compile import compile_check
+    from msic_codegen.verify.image_check import image_cases
+
+    tab = read_header(planner_header)
+    res = compile_check(planner_header, tab)
+    assert res.ok, res.reason
+    assert res.planner["images"] == len(image_cases(tab)) == 7
+    text = planner_header.read_text()
+    needle = "            || {{ p }}_rd32_(b + len - 4u) != (crc ^ 0xFFFFFFFFu)) {".replace(
+        "{{ p }}", "msic")
+    assert text.count(needle) == 1
+    bad = tmp_path / "p.h"
+    bad.write_text(text.replace(needle, "            || 0) {"))
+    res = compile_check(bad, tab)
+    assert not res.ok and "image flipped" in res.reason

@@ -114,6 +114,9 @@ def test_planner_moves_on_both_cores_end_on_target_at_rest(tmp_path: Path) -> No
         # issue 28 item 2: the shaped stops (200 seeded random ticks and every branch's
         # edges) bit for bit as the host's twin, at rest within the limits, modes at rest
         assert fig["stops"] == len(stop_cases(read_header(header).stages)) > STOP_CASES
+        # issue 28 item 4: <p>_load_image takes the valid images, refuses the damaged ones
+        # (the stages in use kept), and the plans after each are the Python planner's
+        assert fig["images"] == 7
 
 
 @needs_toolchain

@@ -15,6 +15,7 @@ import numpy as np
 
 from msic.errors import TableError
 from msic_codegen.header.planner_render import schedule_entries, stage_entries
+from msic_codegen.planner.image import prefix_hash
 from msic_codegen.spec.choices import QUANTIZE_MODES, UNITS, header_note, quantize_mode
 from msic_codegen.spec.table import DriveTable, bound_items
 from msic_codegen.spec.version import __version__
@@ -260,6 +261,7 @@ def header_context(tab: DriveTable, comment_lines: list[str]) -> dict[str, Any]:
         "has_samples": tab.samples is not None,
         "has_planner": st is not None,
         "has_schedule": tab.schedule is not None,
+        "image_prefix_hash": f"0x{prefix_hash(tab.prefix):08X}",
         "accel_name": "ACCEL_Q" if is_int else "ACCEL",
         "acc_ctype": "int32_t" if is_int else "double",
         "acc_zero": "0" if is_int else "0.0",

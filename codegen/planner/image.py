@@ -31,7 +31,8 @@ total-4 u32 ``crc32``          CRC-32 (zlib's) of every byte before it
 No padding: every field at its offset.  A schedule's tables (``--schedule``) are not in
 version 1: such an image is refused by name.  :func:`table_image` writes it,
 :func:`read_image` reads one back with every field checked (the C loader
-``<p>_load_image`` makes the same checks).
+``<p>_load_image`` makes the same checks, and those of the build it loads into: its prefix,
+rate, counts per metre and steps per stage).
 
 Pure functions and frozen dataclasses; nothing here does I/O.
 """
@@ -190,9 +191,16 @@ def read_image(data: bytes, source: str = "image") -> ImageTable:
                   "positive")
     for j in range(k):
         b = shapes[j * m:(j + 1) * m]
-        if ns[j] < 1 or vlim[j] < 1 or sum(b) <= 0:
-            raise bad("stage", j, "ticks per step >= 1, a velocity limit >= 1 and a positive "
-                      "shape sum")
+        if not (1 <= ns[j] <= 2**24 and 1 <= vlim[j] <= 2**46 and sum(b) > 0
+                and max(abs(x) for x in b) <= min(2**52, 2**62 // d_max)):
+            raise bad("stage", j, "1..2^24 ticks per step, a velocity limit 1..2^46, steps "
+                      "within 2^52 (and b D within 2^62) and a positive shape sum")
+        n, bs = ns[j], sum(b)
+        n_max = max(m * n, -(-(d_max << 16) // vlim[j]))
+        ratio = -(-max(abs(x) for x in b) // (n * bs))
+        if n_max * n * bs > 2**60 or vlim[j] > 2**46 // max(ratio, 1):
+            raise bad("stage", j, "a longest move whose unit N n B is within 2^60 and an "
+                      "acceleration within 2^30 count/tick^2 (the planner's integers)")
     return ImageTable(phash, rate, cpm, a_max, v_max,
                       StageTables(m, tuple(ns), tuple(shapes), tuple(vlim), d_min, d_max),
                       tuple(freqs), tuple(zetas))

@@ -241,6 +241,12 @@ def check_output(out: str, tab: DriveTable, res: CompileResult) -> CompileResult
         from msic_codegen.verify.planner_check import check_planner
 
         pc = check_planner(lines, tab)
+        if tab.schedule is None:
+            from msic_codegen.verify.image_check import check_images, image_cases
+
+            pc.reasons += check_images(lines, tab)
+            pc.images = len(image_cases(tab))
+            pc.ok = not pc.reasons
         res.planner = pc.figures()
         reasons += pc.reasons
     res.ok = not reasons

@@ -56,6 +56,12 @@ def render_harness(tab: DriveTable, header_path: str) -> str:
             from msic_codegen.verify.planner_check import schedule_probes
 
             ctx["probes"] = schedule_probes(tab.schedule)
+        else:
+            from msic_codegen.verify.image_check import image_cases, image_distances
+
+            ctx["images"] = [{"size": len(data), "lines": c_lines(
+                [f"0x{x:02X}" for x in data], 16)} for _, data, _ in image_cases(tab)]
+            ctx["image_d"] = [c_int(d) for d in image_distances(tab.stages)]
     return jinja_template("harness.c.j2").render(ctx)
 
 

@@ -54,6 +54,8 @@ class PlannerCheck:
     keeps the limits)."""
     stop_ticks_saved: int = 0
     """The most ticks a stop took off its move."""
+    images: int = 0
+    """Table images the C loaded or refused as the Python planner expects (0: not run)."""
 
     def figures(self) -> dict[str, Any]:
         """The JSON the validator reports under ``planner``."""
@@ -64,7 +66,7 @@ class PlannerCheck:
                 "longest_move_ticks": self.longest_move_ticks,
                 "min_ticks_moves": self.min_ticks_moves, "stops": self.stops,
                 "stop_wait_ticks": self.stop_wait_ticks,
-                "stop_ticks_saved": self.stop_ticks_saved}
+                "stop_ticks_saved": self.stop_ticks_saved, "images": self.images}
 
 
 def signed_hex(tok: str) -> int:

@@ -447,6 +447,7 @@ static inline int msic_next(msic_player_t *pl, msic_setpoint_t *sp)
 #define MSIC_ERR_INVALID 3                   /* a move that is not a sealed plan: nothing played */
 #define MSIC_ERR_BUSY 4                      /* a commit is not yet taken up by the tick: spare untouched */
 #define MSIC_ERR_NO_PLAN 5                   /* commit without a plan in the spare: nothing committed */
+#define MSIC_ERR_IMAGE 6                     /* a table image refused: the stages in use are kept */
 #define MSIC_MOVE_MAGIC 0x4D4F5645u          /* "MOVE": a sealed move */
 #define MSIC_CHECK_SEED 0x6D736963u          /* the check word's start */
 
@@ -634,6 +635,123 @@ static inline int msic_move_state_(const msic_move_t *mv, uint32_t *sum)
     return 1;
 }
 
+/* ---- the stages a plan is made on: the header's own, or a loaded table image's
+ * (msic_load_image; msic_codegen.planner.image).  The image's stages are held in RAM, in this
+ * translation unit (load and plan in the same one); a move copies what it plays at its plan,
+ * so a load never changes a move planned before it. */
+#ifndef MSIC_STAGES_MAX
+#define MSIC_STAGES_MAX (MSIC_STAGES > 8 ? MSIC_STAGES : 8)   /* an image's stages, at most */
+#endif
+#define MSIC_IMAGE_MAGIC 0x4254534Du         /* "MSTB" */
+#define MSIC_IMAGE_VERSION 1u
+#define MSIC_IMAGE_PREFIX_HASH 0xDB1ABC11u   /* FNV-1a of "msic" */
+typedef struct {
+    uint32_t stages;
+    int32_t dist_min, dist_max;
+    int32_t stage_n[MSIC_STAGES_MAX];
+    int64_t stage_vlim[MSIC_STAGES_MAX];
+    int64_t stage_b[MSIC_STAGES_MAX * MSIC_M];
+} msic_image_stages_t;
+static msic_image_stages_t msic_img_;
+static uint32_t msic_img_ok_;      /* 1 once an image is loaded: plans use msic_img_ */
+
+static inline uint32_t msic_rd32_(const unsigned char *b)
+{
+    return (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
+}
+
+static inline uint64_t msic_rd64_(const unsigned char *b)
+{
+    return (uint64_t)msic_rd32_(b) | (uint64_t)msic_rd32_(b + 4) << 32;
+}
+
+/* Load a table image (msic-codegen --image): MSIC_PLAN_OK, the plans made from then on use its
+ * stages; or MSIC_ERR_IMAGE, nothing changed (the stages in use are kept).  Every field is
+ * checked: the magic word, version and sizes, the CRC-32 over its bytes, this build's prefix,
+ * rate, counts per metre and steps per stage, the distance range, and per stage what the
+ * planner's integers need (ticks per step, a velocity limit within 2^46 and its steps within
+ * 2^52, the move's unit N n B within 2^60 and b D within 2^62 at the longest distance, an
+ * acceleration within 2^30 count/tick^2).  Bounded: at most MSIC_IMAGE_MAX bytes are read.
+ * In the background, between plans (never while msic_plan_spare() runs). */
+#define MSIC_IMAGE_MAX (64u + 20u * MSIC_STAGES_MAX + 8u * MSIC_STAGES_MAX * MSIC_M \
+                          + 16u * 1024u + 4u)
+static inline int msic_load_image(const void *image, size_t len)
+{
+    const unsigned char *b = (const unsigned char *)image;
+    const uint32_t M = (uint32_t)MSIC_M;
+    const int64_t big = (int64_t)1 << 60;
+    uint32_t crc = 0xFFFFFFFFu, i, k, stages, nf, off;
+    int32_t dmin, dmax;
+    double cpm = MSIC_COUNTS_PER_M;
+    uint64_t cpm_bits;
+    if (b == NULL || len < 68u || len > (size_t)MSIC_IMAGE_MAX) {
+        return MSIC_ERR_IMAGE;
+    }
+    for (i = 0u; i + 4u < (uint32_t)len; ++i) {
+        crc = msic_crc32_bytes_(crc, (uint64_t)b[i], 1);
+    }
+    memcpy(&cpm_bits, &cpm, sizeof cpm_bits);
+    stages = msic_rd32_(b + 44);
+    nf = msic_rd32_(b + 56);
+    dmin = (int32_t)msic_rd32_(b + 48);
+    dmax = (int32_t)msic_rd32_(b + 52);
+    if (msic_rd32_(b) != MSIC_IMAGE_MAGIC
+            || ((uint32_t)b[4] | (uint32_t)b[5] << 8) != MSIC_IMAGE_VERSION
+            || ((uint32_t)b[6] | (uint32_t)b[7] << 8) != 64u
+            || msic_rd32_(b + 8) != MSIC_IMAGE_PREFIX_HASH
+            || msic_rd32_(b + 12) != (uint32_t)MSIC_RATE_HZ
+            || msic_rd64_(b + 16) != cpm_bits || msic_rd32_(b + 40) != M
+            || stages < 1u || stages > (uint32_t)MSIC_STAGES_MAX || nf > 1024u
+            || dmin < 1 || dmax < dmin || msic_rd32_(b + 60) != (uint32_t)len
+            || (uint32_t)len != 68u + 12u * stages + 8u * stages * M + 16u * nf
+            || msic_rd32_(b + len - 4u) != (crc ^ 0xFFFFFFFFu)) {
+        return MSIC_ERR_IMAGE;
+    }
+    for (k = 0u; k < stages; ++k) {
+        const int64_t n = (int64_t)msic_rd32_(b + 64u + 4u * k);
+        const int64_t vl = (int64_t)msic_rd64_(b + 64u + 4u * stages + 8u * k);
+        int64_t bs = 0, bmax = 0, nmax, ratio;
+        off = 64u + 12u * stages + 8u * M * k;
+        if (n < 1 || n > ((int64_t)1 << 24) || vl < 1 || vl > ((int64_t)1 << 46)) {
+            return MSIC_ERR_IMAGE;
+        }
+        for (i = 0u; i < M; ++i) {
+            const int64_t x = (int64_t)msic_rd64_(b + off + 8u * i);
+            const int64_t ax = x < 0 ? -x : x;
+            if (ax > ((int64_t)1 << 52) || ax > (((int64_t)1 << 62) / dmax)) {
+                return MSIC_ERR_IMAGE;
+            }
+            bs += x;
+            bmax = ax > bmax ? ax : bmax;
+        }
+        /* the longest move's N, its unit N n B and the stage's peak acceleration */
+        nmax = ((((int64_t)dmax) << MSIC_VLIM_SHIFT) + vl - 1) / vl;
+        nmax = nmax > (int64_t)M * n ? nmax : (int64_t)M * n;
+        if (bs <= 0 || bs > big / n || nmax > big / (n * bs)) {
+            return MSIC_ERR_IMAGE;
+        }
+        ratio = (bmax + n * bs - 1) / (n * bs);
+        if (vl > ((int64_t)1 << 46) / (ratio > 0 ? ratio : 1)) {
+            return MSIC_ERR_IMAGE;
+        }
+    }
+    /* all checked: copy, then (last) mark it in use */
+    msic_img_ok_ = 0u;
+    msic_img_.stages = stages;
+    msic_img_.dist_min = dmin;
+    msic_img_.dist_max = dmax;
+    for (k = 0u; k < stages; ++k) {
+        msic_img_.stage_n[k] = (int32_t)msic_rd32_(b + 64u + 4u * k);
+        msic_img_.stage_vlim[k] = (int64_t)msic_rd64_(b + 64u + 4u * stages + 8u * k);
+        for (i = 0u; i < M; ++i) {
+            msic_img_.stage_b[k * M + i] =
+                (int64_t)msic_rd64_(b + 64u + 12u * stages + 8u * (M * k + i));
+        }
+    }
+    MSIC_BARRIER();
+    msic_img_ok_ = 1u;
+    return MSIC_PLAN_OK;
+}
 /* Plan the move of d counts on stages j0..j1-1 into *mv. */
 static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uint32_t j1,
                                       uint32_t n_min)
@@ -641,14 +759,23 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
     const int64_t ad = d < 0 ? -(int64_t)d : (int64_t)d;
     int64_t best_t = -1, best_n = 0, bsum = 0, acc[MSIC_M];
     uint32_t j, k, best = 0u;
+    const uint32_t img = msic_img_ok_;
+    const int32_t *stage_n = img ? msic_img_.stage_n : MSIC_STAGE_N;
+    const int64_t *stage_b = img ? msic_img_.stage_b : MSIC_STAGE_B;
+    const int64_t *stage_vlim = img ? msic_img_.stage_vlim : MSIC_STAGE_VLIM;
+    const int64_t dist_min = img ? (int64_t)msic_img_.dist_min : (int64_t)MSIC_DIST_MIN;
+    const int64_t dist_max = img ? (int64_t)msic_img_.dist_max : (int64_t)MSIC_DIST_MAX;
+    if (j1 > (img ? msic_img_.stages : (uint32_t)MSIC_STAGES)) {
+        j1 = img ? msic_img_.stages : (uint32_t)MSIC_STAGES;
+    }
     msic_clear_(mv);
-    if (ad < (int64_t)MSIC_DIST_MIN || ad > (int64_t)MSIC_DIST_MAX) {
+    if (ad < dist_min || ad > dist_max) {
         msic_seal_(mv);
         return MSIC_ERR_RANGE;
     }
     for (j = j0; j < j1; ++j) {
-        const int64_t mn = (int64_t)MSIC_M * (int64_t)MSIC_STAGE_N[j];
-        const int64_t vl = MSIC_STAGE_VLIM[j];
+        const int64_t mn = (int64_t)MSIC_M * (int64_t)stage_n[j];
+        const int64_t vl = stage_vlim[j];
         int64_t N = ((ad << MSIC_VLIM_SHIFT) + vl - 1) / vl;
         if (N < mn) {
             N = mn;
@@ -661,9 +788,9 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
                 N = (int64_t)n_min - mn;
             }
             for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
-                bs += MSIC_STAGE_B[j * (uint32_t)MSIC_M + k];
+                bs += stage_b[j * (uint32_t)MSIC_M + k];
             }
-            if (bs <= 0 || N > ((int64_t)1 << 60) / ((int64_t)MSIC_STAGE_N[j] * bs)
+            if (bs <= 0 || N > ((int64_t)1 << 60) / ((int64_t)stage_n[j] * bs)
                 || mn + N > (int64_t)UINT32_MAX) {
                 continue;
             }
@@ -679,13 +806,13 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
         return MSIC_ERR_RANGE;
     }
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
-        const int64_t b = MSIC_STAGE_B[best * (uint32_t)MSIC_M + k];
+        const int64_t b = stage_b[best * (uint32_t)MSIC_M + k];
         bsum += b;
         acc[k] = b * (int64_t)d;
     }
     mv->distance = d;
     mv->stage = best;
-    mv->n = (uint32_t)MSIC_STAGE_N[best];
+    mv->n = (uint32_t)stage_n[best];
     mv->cruise = (uint32_t)(best_n - (int64_t)MSIC_M * (int64_t)mv->n);
     mv->ticks = (uint32_t)best_t;
     mv->q = best_n * (int64_t)mv->n * bsum;
@@ -703,7 +830,7 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
 /* Plan the move of d counts into *mv; returns MSIC_PLAN_OK or MSIC_ERR_RANGE. */
 static inline int msic_plan(msic_move_t *mv, int32_t d)
 {
-    return msic_plan_stages_(mv, d, 0u, (uint32_t)MSIC_STAGES, 0u);
+    return msic_plan_stages_(mv, d, 0u, (uint32_t)MSIC_STAGES_MAX, 0u);
 }
 
 /* Plan d counts so that the move takes at least n_min ticks (n_min 0 is msic_plan()): of the
@@ -717,7 +844,7 @@ static inline int msic_plan(msic_move_t *mv, int32_t d)
  * of range, or no stage stretches to n_min: a sealed move that plays nothing). */
 static inline int msic_plan_min_ticks(msic_move_t *mv, int32_t d, uint32_t n_min)
 {
-    return msic_plan_stages_(mv, d, 0u, (uint32_t)MSIC_STAGES, n_min);
+    return msic_plan_stages_(mv, d, 0u, (uint32_t)MSIC_STAGES_MAX, n_min);
 }
 
 /* Write setpoint k of the planned move to *sp and advance: 1; 0 (nothing written) after the
@@ -786,7 +913,7 @@ static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
  * boundary at or after k at which the sum keeps the move's own peak step and peak velocity
  * (so a_max and v_max: a stage whose steps change sign can exceed them for the first few
  * steps); in the deceleration the move's own end is the stop.  Bounded: at most M (M + 1)
- * step comparisons and two 64-bit divisions, none per tick. */
+ * step comparisons and M + 2 64-bit divisions, none per tick. */
 typedef struct {
     uint32_t at;        /* the tick the stop was asked at (the next setpoint's k) */
     uint32_t start;     /* the tick the deceleration starts (>= at) */
@@ -794,10 +921,9 @@ typedef struct {
     int32_t end;        /* where it rests, counts relative to the move's start */
 } msic_stop_t;
 
-/* 1 if the negated stage started j (1..M-1) steps into stage st keeps its peaks */
-static inline int msic_stop_fits_(uint32_t st, uint32_t j)
+/* 1 if the negated stage started j (1..M-1) steps into a stage of steps b keeps its peaks */
+static inline int msic_stop_fits_(const int64_t *b, uint32_t j)
 {
-    const int64_t *b = &MSIC_STAGE_B[st * (uint32_t)MSIC_M];
     int64_t b_peak = 0, v_peak = 0, v = 0, w = 0, c;
     uint32_t i;
     for (i = 0u; i < (uint32_t)MSIC_M; ++i) {
@@ -858,8 +984,14 @@ static inline int msic_move_stop(msic_move_t *mv, msic_stop_t *info)
             s = mv->k;
             mv->left = M * mv->n + 1u;  /* cruising through the copy, and its last tick */
         } else {
+            /* the stage's steps from the move's own, b_k D = acc_i Q + acc_f (exact): no table
+             * is read, so a table loaded since the plan changes nothing */
+            int64_t b[MSIC_M];
+            for (j = 0u; j < M; ++j) {
+                b[j] = (mv->acc_i[j] * mv->q + mv->acc_f[j]) / (int64_t)mv->distance;
+            }
             j = mv->seg + (mv->left != mv->n ? 1u : 0u);
-            while (j < M && !msic_stop_fits_(mv->stage, j)) {
+            while (j < M && !msic_stop_fits_(b, j)) {
                 ++j;
             }
             s = j * mv->n;

@@ -611,6 +611,7 @@ static inline int msic_next(msic_player_t *pl, msic_setpoint_t *sp)
 #define MSIC_ERR_INVALID 3                   /* a move that is not a sealed plan: nothing played */
 #define MSIC_ERR_BUSY 4                      /* a commit is not yet taken up by the tick: spare untouched */
 #define MSIC_ERR_NO_PLAN 5                   /* commit without a plan in the spare: nothing committed */
+#define MSIC_ERR_IMAGE 6                     /* a table image refused: the stages in use are kept */
 #define MSIC_MOVE_MAGIC 0x4D4F5645u          /* "MOVE": a sealed move */
 #define MSIC_CHECK_SEED 0x6D736963u          /* the check word's start */
 
@@ -805,14 +806,17 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
     const int64_t ad = d < 0 ? -(int64_t)d : (int64_t)d;
     int64_t best_t = -1, best_n = 0, bsum = 0, acc[MSIC_M];
     uint32_t j, k, best = 0u;
+    const int32_t *stage_n = MSIC_STAGE_N;
+    const int64_t *stage_b = MSIC_STAGE_B, *stage_vlim = MSIC_STAGE_VLIM;
+    const int64_t dist_min = (int64_t)MSIC_DIST_MIN, dist_max = (int64_t)MSIC_DIST_MAX;
     msic_clear_(mv);
-    if (ad < (int64_t)MSIC_DIST_MIN || ad > (int64_t)MSIC_DIST_MAX) {
+    if (ad < dist_min || ad > dist_max) {
         msic_seal_(mv);
         return MSIC_ERR_RANGE;
     }
     for (j = j0; j < j1; ++j) {
-        const int64_t mn = (int64_t)MSIC_M * (int64_t)MSIC_STAGE_N[j];
-        const int64_t vl = MSIC_STAGE_VLIM[j];
+        const int64_t mn = (int64_t)MSIC_M * (int64_t)stage_n[j];
+        const int64_t vl = stage_vlim[j];
         int64_t N = ((ad << MSIC_VLIM_SHIFT) + vl - 1) / vl;
         if (N < mn) {
             N = mn;
@@ -825,9 +829,9 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
                 N = (int64_t)n_min - mn;
             }
             for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
-                bs += MSIC_STAGE_B[j * (uint32_t)MSIC_M + k];
+                bs += stage_b[j * (uint32_t)MSIC_M + k];
             }
-            if (bs <= 0 || N > ((int64_t)1 << 60) / ((int64_t)MSIC_STAGE_N[j] * bs)
+            if (bs <= 0 || N > ((int64_t)1 << 60) / ((int64_t)stage_n[j] * bs)
                 || mn + N > (int64_t)UINT32_MAX) {
                 continue;
             }
@@ -843,13 +847,13 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
         return MSIC_ERR_RANGE;
     }
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
-        const int64_t b = MSIC_STAGE_B[best * (uint32_t)MSIC_M + k];
+        const int64_t b = stage_b[best * (uint32_t)MSIC_M + k];
         bsum += b;
         acc[k] = b * (int64_t)d;
     }
     mv->distance = d;
     mv->stage = best;
-    mv->n = (uint32_t)MSIC_STAGE_N[best];
+    mv->n = (uint32_t)stage_n[best];
     mv->cruise = (uint32_t)(best_n - (int64_t)MSIC_M * (int64_t)mv->n);
     mv->ticks = (uint32_t)best_t;
     mv->q = best_n * (int64_t)mv->n * bsum;
@@ -1006,7 +1010,7 @@ static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
  * boundary at or after k at which the sum keeps the move's own peak step and peak velocity
  * (so a_max and v_max: a stage whose steps change sign can exceed them for the first few
  * steps); in the deceleration the move's own end is the stop.  Bounded: at most M (M + 1)
- * step comparisons and two 64-bit divisions, none per tick. */
+ * step comparisons and M + 2 64-bit divisions, none per tick. */
 typedef struct {
     uint32_t at;        /* the tick the stop was asked at (the next setpoint's k) */
     uint32_t start;     /* the tick the deceleration starts (>= at) */
@@ -1014,10 +1018,9 @@ typedef struct {
     int32_t end;        /* where it rests, counts relative to the move's start */
 } msic_stop_t;
 
-/* 1 if the negated stage started j (1..M-1) steps into stage st keeps its peaks */
-static inline int msic_stop_fits_(uint32_t st, uint32_t j)
+/* 1 if the negated stage started j (1..M-1) steps into a stage of steps b keeps its peaks */
+static inline int msic_stop_fits_(const int64_t *b, uint32_t j)
 {
-    const int64_t *b = &MSIC_STAGE_B[st * (uint32_t)MSIC_M];
     int64_t b_peak = 0, v_peak = 0, v = 0, w = 0, c;
     uint32_t i;
     for (i = 0u; i < (uint32_t)MSIC_M; ++i) {
@@ -1078,8 +1081,14 @@ static inline int msic_move_stop(msic_move_t *mv, msic_stop_t *info)
             s = mv->k;
             mv->left = M * mv->n + 1u;  /* cruising through the copy, and its last tick */
         } else {
+            /* the stage's steps from the move's own, b_k D = acc_i Q + acc_f (exact): no table
+             * is read, so a table loaded since the plan changes nothing */
+            int64_t b[MSIC_M];
+            for (j = 0u; j < M; ++j) {
+                b[j] = (mv->acc_i[j] * mv->q + mv->acc_f[j]) / (int64_t)mv->distance;
+            }
             j = mv->seg + (mv->left != mv->n ? 1u : 0u);
-            while (j < M && !msic_stop_fits_(mv->stage, j)) {
+            while (j < M && !msic_stop_fits_(b, j)) {
                 ++j;
             }
             s = j * mv->n;
