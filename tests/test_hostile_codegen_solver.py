@@ -110,7 +110,13 @@ def test_the_search_asks_every_count_for_the_tightest_bound(
         widths.append((lp.n_a, lp.bounds.shape[0]))
         return real_solve(lp, *args, **kw)
 
+    class Model(ss.ShiftedModel):      # the LPs kept in HiGHS between counts, the same way
+        def __init__(self, lp: Any) -> None:
+            widths.append((lp.n_a, lp.bounds.shape[0]))
+            super().__init__(lp)
+
     monkeypatch.setattr(ss, "solve_lp", solve_lp)
+    monkeypatch.setattr(ss, "ShiftedModel", Model)
     got = optimal_move(w, 1.0, 1.4, 4.0, 500.0, z, opts)
     plain = {n: ss.build_lp(w, z, n, 1 / 500.0, 1.0, 1.4, 1.4, opts, None, True).bounds.shape[0]
              for n, _ in widths}

@@ -196,3 +196,62 @@ def test_a_distance_no_stage_fits_is_the_distance_error_not_a_bound(full):
     assert "whole-move variant" in str(exc.value)
     mv = optimal_move(w, 1.0, 1.47, 1.03, 110.0, z, OptimalOptions(spill=spill), whole=True)
     assert wall_figures(full, mv.profile, 110.0).wall_peak <= 0.8857e-3 * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("n", [37, 48, 50])
+def test_the_lp_outputs_from_the_knots_are_the_convolution(full, n):
+    """The LP keeps the modal states every STATE_STRIDE ticks only (and at the end): its
+    output rows (the knot's states carried on, plus the pulse response since) give the
+    same outputs at every tick as the direct convolution of the check."""
+    from scipy import sparse
+
+    from msic.grid.optimal_spill import STATE_STRIDE, output_kernels, spill_rows, state_ticks
+
+    crane = CraneParams.from_ratios(0.1, 3.0)
+    sp = WallBound.of_model(full, 0.5e-3, guard=modal_model(crane, n_slosh=8))
+    w, z = full.freqs[:N_DESIGNED], full.zetas[:N_DESIGNED]
+    ts = 1 / 200
+    x = np.random.default_rng(n).uniform(-1.0, 1.0, n)
+    S, _, outputs = spill_rows(w, z, sp, n, ts, 1.0, n)
+    knots = state_ticks(n)
+    assert knots[-1] == n and np.all(np.diff(knots) <= STATE_STRIDE)
+    n_s = 2 * len(sp.freqs) * knots.size
+    # the states solve their rows given x; the outputs then follow from theirs
+    A = sparse.csr_array(S)
+    states = sparse.linalg.spsolve(A[:n_s, n: n + n_s].tocsc(), -(A[:n_s, :n] @ x))
+    e = A[n_s: n_s + 2 * n, :n] @ x + A[n_s: n_s + 2 * n, n: n + n_s] @ states
+    assert outputs.stop - outputs.start == 2 * n
+    for o, (_, kern, bound) in enumerate(output_kernels(w, z, sp, n, ts)):
+        want = np.convolve(x, kern)[:n] / (bound * (1 - 1e-6))
+        np.testing.assert_allclose(e[o * n:(o + 1) * n], want, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("whole,n0", [(False, 130), (True, 520)])
+def test_a_kept_model_with_idle_first_ticks_is_the_lp_of_fewer_ticks(full, whole, n0):
+    """The search keeps one LP in HiGHS and asks it for fewer ticks by fixing its first
+    ticks to zero (the same command, delayed): down and back up, its vertex's peak is that
+    of the LP built for the count (the optimum: the smallest peak any command of n ticks
+    has), by the dual simplex from the last basis."""
+    from dataclasses import replace
+
+    from msic.grid.lp_warm import ShiftedModel
+    from msic.grid.optimal_lp import polish, solve_lp
+    from msic.grid.optimal_search import TickSearch
+    from msic.grid.optimal_spill_search import lambda_program
+
+    w, z = full.freqs[:N_DESIGNED], full.zetas[:N_DESIGNED]
+    rate = 100.0
+    sp = replace(WallBound.of_model(full, 0.6e-3), through_cruise=not whole)
+    search = TickSearch(w, z, 1.0, 0.4, 0.4, rate, OptimalOptions(spill=sp),
+                        1.5 if whole else None)
+
+    def peak(lp, x):
+        a = polish(lp, x)
+        return max(v / sp.eta_max for v in spill_peaks(w, z, sp, a, 1 / rate).values())
+
+    model = ShiftedModel(lambda_program(search, n0))
+    for n in (n0 - 1, n0 - 6, n0, n0 - 2):
+        lp = lambda_program(search, n)
+        x, ref = model.solve(n, search.deadline), solve_lp(lp, search.deadline)
+        assert x is not None and ref is not None and x.size == n
+        assert peak(lp, x) == pytest.approx(peak(lp, ref), rel=1e-7)

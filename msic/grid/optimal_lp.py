@@ -9,7 +9,8 @@ Eq. 3-4 at the end, Eq. 12 for ZVD), the end velocity ``T_s sum a_j = v_end``
 jerk rows.  ``scipy.optimize.linprog`` (HiGHS) finds a vertex, which is then
 polished (bounds clipped, the equalities re-solved for the free ticks by least
 squares) and verified with the closed-form modal response
-(:func:`msic.core.modal.modal_state`) before it is accepted.
+(:func:`msic.core.modal.modal_state`) before it is accepted.  The bounded search keeps its
+LP in HiGHS between tick counts instead (:class:`msic.grid.lp_warm.ShiftedModel`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from msic.types import FloatArray
 __all__ = ["ATTEMPT_SHARE", "LOOSE_TOL", "LP_TOL", "PRESOLVE_OFF_MARGIN", "LinearProgram",
            "SolverFailedError", "SolverTimeLimitError", "accept_vertex", "build_lp", "lp_attempts",
            "polish", "solve_lp"]
+
 
 PRESOLVE_OFF_MARGIN = 1.0
 """Seconds left before the deadline below which the IPM keeps HiGHS's presolve (see solve_lp)."""

@@ -24,6 +24,7 @@ import numpy as np
 from msic.core.design import design_modes, design_steps
 from msic.core.fastest import fastest_tau_a
 from msic.errors import InfeasibleError, MsicError
+from msic.grid.lp_warm import ShiftedModel
 from msic.grid.optimal_lp import accept_vertex, build_lp, polish, solve_lp
 from msic.grid.optimal_options import OptimalOptions
 from msic.grid.optimal_rows import band_excess, band_rows, initial_cuts
@@ -98,7 +99,9 @@ class TickSearch:
     ``v_ref`` is the stage's end velocity (the normalizing velocity of the
     residual), ``v_lim`` the velocity limit; with ``distance`` the LPs are of a
     whole rest-to-rest move over it.  ``solves`` counts the LPs, ``n_lo`` is the
-    largest tick count the last bisection proved infeasible.
+    largest tick count the last bisection proved infeasible; ``model`` is the bounded
+    search's last LP kept in HiGHS for the next counts
+    (:func:`msic.grid.optimal_spill_search.tightest`).
     """
 
     w: FloatArray
@@ -119,6 +122,7 @@ class TickSearch:
         self.cuts = (initial_cuts(self.w, self.z, self.opts) if self.opts.band is not None
                      else np.zeros((0, 3)))
         self._n_initial = self.cuts.shape[0]
+        self.model: ShiftedModel | None = None
 
     def attempt(self, n: int, velocity: bool) -> tuple[bool, FloatArray | None]:
         """Solve (cached) the LP at ``n`` ticks, with or without the velocity limit.

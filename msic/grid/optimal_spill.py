@@ -8,11 +8,16 @@ the tick edges ``t_k`` (the paper's Eq. 3-4 summed over the ticks so far, damped
     q_i(t_k) = -(p_i / w_i^2) Re(g_i G_ik),   g_i = 1 - i zeta_i / beta_i,
     G_ik = sum_{j < k} a_j (E_i^(k - j) - E_i^(k - j - 1)),   E_i = exp(lambda_i T_s)
 
-so ``G_i(k+1) = E_i G_ik + a_k (E_i - 1)``: two real states per mode and tick,
-tied by sparse equality rows (the LP's size grows as ticks x modes, not
-ticks^2 as dense convolution rows would), and the outputs ``eta(t_k) = sum_i
-eta_i q_i(t_k)``, ``theta(t_k) = sum_i theta_i q_i(t_k)`` are one more variable
-per tick and output, bounded by ``+-bound (1 - SPILL_MARGIN)``.  The check
+so ``G_i(k+1) = E_i G_ik + a_k (E_i - 1)``: two real states per mode, kept at every
+:data:`STATE_STRIDE`-th tick and the last (the knots, :func:`state_ticks`) and tied by
+sparse equality rows, ``G_i(k+L) = E_i^L G_ik + sum_{j<L} a_(k+j) (E_i - 1) E_i^(L-1-j)``
+(the LP's size grows as ticks x modes, not ticks^2 as dense convolution rows would; a
+state at every tick doubles its rows, triples its columns and makes HiGHS's interior point
+2-4 times slower), and the outputs ``eta(t_k) = sum_i eta_i q_i(t_k)``, ``theta(t_k) = sum_i
+theta_i q_i(t_k)`` are one more variable per tick and output, bounded by ``+-bound (1 -
+SPILL_MARGIN)``: each is the last knot's states carried on to ``t_k`` plus the output's
+pulse response to the fewer than ``STATE_STRIDE`` ticks since (exact, the same
+feasible set in ``a_j`` as states at every tick).  The check
 (:func:`spill_peaks`) is independent of those rows: the per-tick outputs as a
 direct convolution of the accelerations with each output's pulse response.
 
@@ -47,12 +52,35 @@ from msic.errors import DesignError
 from msic.grid.optimal_options import SPILL_MARGIN, SpillBound
 from msic.types import FloatArray
 
-__all__ = ["POLYGON_SIDES", "WallBound", "bound_modes_of", "free_swing", "output_kernels",
-           "spill_ok", "spill_peaks", "spill_rows", "tightest_program"]
+__all__ = ["POLYGON_SIDES", "STATE_STRIDE", "WallBound", "bound_modes_of", "free_swing",
+           "output_kernels", "spill_ok", "spill_peaks", "spill_rows", "state_ticks",
+           "tightest_program"]
 
 POLYGON_SIDES = 32
 """Sides of the polygon bounding an undesigned mode's free swing after a stage (inside the
 circle: ``|c| <= u`` holds exactly; ``1 - cos(pi / 32)``, 0.5 %, is what it gives away)."""
+
+STATE_STRIDE = 16
+"""Ticks between the knots at which the LP keeps the modal states (:func:`spill_rows`): an
+output row holds the ``2 x modes`` states of its knot and at most ``STATE_STRIDE - 1``
+taps of the pulse response (16 at 1 kHz: half the rows, a third of the columns and 15 %
+fewer nonzeros than a state per tick; 8 to 32 solve alike)."""
+
+
+def state_ticks(n: int) -> np.ndarray:
+    """The knots of :func:`spill_rows`: every ``STATE_STRIDE``-th tick edge and the last.
+
+    Parameters
+    ----------
+    n : int
+        Ticks.
+
+    Returns
+    -------
+    ndarray of int
+        Increasing tick-edge indices in ``1..n``, ending with ``n``.
+    """
+    return np.unique(np.append(np.arange(STATE_STRIDE, n, STATE_STRIDE), n))
 
 
 @dataclass(frozen=True)
@@ -207,9 +235,10 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
     """The state recursion and output rows of ``n`` ticks, after ``width`` columns.
 
     Columns: the first ``n`` of the existing ``width`` are the ticks x = a / a_max;
-    appended are the states (Re, Im of G / a_max per mode at t_1..t_n) and one
-    output variable per bounded output and tick, ``e_k = output(t_k) / (bound (1 -
-    SPILL_MARGIN))`` in [-1, 1].
+    appended are the states (Re, Im of G / a_max per mode at the knots
+    :func:`state_ticks`) and one output variable per bounded output and tick, ``e_k =
+    output(t_k) / (bound (1 - SPILL_MARGIN))`` in [-1, 1], each from the last knot and
+    the ticks since (module docstring).
 
     Parameters
     ----------
@@ -240,9 +269,11 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
     nd = np.asarray(w).size
     w, z = bound_modes_of(w, z, spill)
     F = w.size
-    E = np.exp(mode_poles(w, z) * ts)
-    d = E - 1.0
-    n_s = 2 * F * n
+    lam = mode_poles(w, z)
+    d = np.exp(lam * ts) - 1.0
+    knots = state_ticks(n)
+    K = knots.size
+    n_s = 2 * F * K
     outs = spill.outputs()
     n_e = len(outs) * n
     cruise = [i for i in _cruise_modes(spill, nd)
@@ -258,27 +289,49 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
         blocks_c.append(c)
         blocks_v.append(np.broadcast_to(np.asarray(v, float), r.shape))
 
+    # the states at the knots: G(t_q) = E^L G(t_p) + sum_{t_p <= j < t_q} a_j d E^(t_q - 1 - j),
+    # t_p the knot before (0: at rest), L = t_q - t_p
+    q = np.arange(K)
+    span = np.diff(knots, prepend=0)
+    qj = np.repeat(q, span)                         # the knot each tick's a_j is summed into
+    lag = knots[qj] - 1 - k
     for i in range(F):                      # a loop over modes only; ticks are vectorized
-        re_row, im_row = 2 * i * n + k, (2 * i + 1) * n + k
+        re_row, im_row = 2 * i * K + q, (2 * i + 1) * K + q
         re_col, im_col = width + re_row, width + im_row
         add(re_row, re_col, 1.0)
         add(im_row, im_col, 1.0)
-        add(re_row, k, -d[i].real)
-        add(im_row, k, -d[i].imag)
-        p = k[1:]
-        # G_k - E G_(k-1): Re -(c Re - s Im), Im -(s Re + c Im)
-        add(re_row[1:], re_col[p - 1], -E[i].real)
-        add(re_row[1:], im_col[p - 1], E[i].imag)
-        add(im_row[1:], re_col[p - 1], -E[i].imag)
-        add(im_row[1:], im_col[p - 1], -E[i].real)
+        tap = d[i] * np.exp(lam[i] * ts * lag)
+        add(2 * i * K + qj, k, -tap.real)
+        add((2 * i + 1) * K + qj, k, -tap.imag)
+        EL = np.exp(lam[i] * ts * span[1:])
+        # G_q - E^L G_(q-1): Re -(c Re - s Im), Im -(s Re + c Im)
+        add(re_row[1:], re_col[:-1], -EL.real)
+        add(re_row[1:], im_col[:-1], EL.imag)
+        add(im_row[1:], re_col[:-1], -EL.imag)
+        add(im_row[1:], im_col[:-1], -EL.real)
+    # the output at t_(k+1) from the last knot t_b <= t_(k+1) and the r = k + 1 - b ticks
+    # since: sum_i Re(kappa_i E_i^r G_i(t_b)) + sum_{b <= j <= k} h(k + 1 - j) a_j, h the
+    # output's pulse response (output_kernels)
+    t = k + 1
+    base = np.where(t == n, n, t // STATE_STRIDE * STATE_STRIDE)
+    r = t - base
+    has = base > 0
+    qb = np.searchsorted(knots, base[has])
+    tj = np.repeat(k, r)                            # (output tick, tick j) pairs, j >= b
+    jj = np.repeat(base, r) + np.arange(r.sum()) - np.repeat(np.cumsum(r) - r, r)
+    Er = np.exp(lam[:, None] * (ts * r[has])[None, :])
+    Eh = np.exp(lam[:, None] * (ts * np.arange(STATE_STRIDE))[None, :]) * d[:, None]
     kaps = []
     for o, (_, coef, bound) in enumerate(outs):
         kap = _coefficients(w, z, spill, coef) * a_max / (bound * (1.0 - SPILL_MARGIN))
         kaps.append(kap)
         row = n_s + o * n + k
-        for i in range(F):
-            add(row, width + 2 * i * n + k, kap[i].real)
-            add(row, width + (2 * i + 1) * n + k, -kap[i].imag)
+        ke = kap[:, None] * Er
+        for i in np.flatnonzero(kap):          # a mode not in this output has no entries
+            add(row[has], width + 2 * i * K + qb, ke[i].real)
+            add(row[has], width + (2 * i + 1) * K + qb, -ke[i].imag)
+        h = (kap[:, None] * Eh).real.sum(axis=0)    # h(s) at s - 1 = 0 .. STATE_STRIDE - 1
+        add(n_s + o * n + tj, jj, h[tj - jj])
         add(row, width + row, -1.0)
     bounds = np.vstack((np.tile([-np.inf, np.inf], (n_s, 1)),
                         np.tile([-1.0, 1.0], (n_e, 1))))
@@ -294,7 +347,7 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
         for j, i in enumerate(cruise):
             m = max((kap[i] for kap in kaps), key=abs) / rho[j]     # |m| = 1
             rows = r0 + j * P + np.arange(P)
-            gr, gi = width + 2 * i * n + n - 1, width + (2 * i + 1) * n + n - 1
+            gr, gi = width + 2 * i * K + K - 1, width + (2 * i + 1) * K + K - 1
             # Re(rho m G e^(-i th)) = Gr Re(rho m e^(-i th)) - Gi Im(rho m e^(-i th)): u_j is
             # rho_j |G_j| (A's alpha_j = |kap_j| / rho_j undoes it; without rho here A was
             # over-stated 1 / rho_j times, 5-60x on the default crane: tables longer than
@@ -318,11 +371,13 @@ def spill_rows(w: FloatArray, z: FloatArray, spill: SpillBound, n: int, ts: floa
         bounds = np.vstack((bounds, np.tile([0.0, np.inf], (nu * (1 + P), 1)),
                             np.tile([-1.0, 1.0], (2 * n_e, 1))))
         outputs = slice(f0, f0 + 2 * n_e)
-    rows = sparse.csr_array((np.concatenate(blocks_v),
-                             (np.concatenate(blocks_r), np.concatenate(blocks_c))),
+    vals = np.concatenate(blocks_v)
+    nz = vals != 0.0                   # e.g. Im(kappa E^0) of an undamped mode at a knot
+    rows = sparse.csr_array((vals[nz], (np.concatenate(blocks_r)[nz],
+                                        np.concatenate(blocks_c)[nz])),
                             shape=(n_rows, width + n_new))
     if rest:
-        bounds[n - 1: 2 * nd * n: n] = 0.0        # the designed modes at rest
+        bounds[K - 1: 2 * nd * K: K] = 0.0        # the designed modes at rest
     return rows, bounds, outputs
 
 

@@ -2,11 +2,11 @@
 
 Both start from the unbounded optimum (:mod:`msic.grid.optimal_unbounded`): if its peaks
 pass the bounds it is the answer; else the fewest ticks above it are searched
-(:func:`msic.grid.optimal_spill_search.spill_smallest`).  Above ``2 COARSE_TICKS``
-ticks the same search runs at half the rate first (LPs of half the ticks, a few
-times cheaper; recursively): its count doubled less one is the likeliest answer
-here, and its command with each tick played twice is the same continuous command,
-so where it passes this rate's checks (the bounds at every tick in between too)
+(:func:`msic.grid.optimal_spill_search.spill_smallest`).  Above ``2 SPILL_COARSE_TICKS``
+ticks the same search runs at half the rate first (LPs of half the ticks, a few times
+cheaper; recursively, down to 60-120 Hz from 1 kHz): its count doubled less one is the
+likeliest answer here, and its command with each tick played twice is the same continuous
+command, so where it passes this rate's checks (the bounds at every tick in between too)
 it is a feasible count with no LP, and one yes-or-no LP below it ends the search.
 """
 
@@ -24,7 +24,6 @@ from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import WallBound, bound_modes_of, spill_ok
 from msic.grid.optimal_spill_search import spill_smallest
 from msic.grid.optimal_unbounded import (
-    COARSE_TICKS,
     DigitalCommand,
     DigitalMove,
     unbounded_stage,
@@ -32,7 +31,14 @@ from msic.grid.optimal_unbounded import (
 )
 from msic.types import FloatArray
 
-__all__ = ["HINT_SHARE", "hint_budget", "spill_stage", "spill_whole"]
+__all__ = ["HINT_SHARE", "SPILL_COARSE_TICKS", "hint_budget", "spill_stage", "spill_whole"]
+
+SPILL_COARSE_TICKS = 64
+"""The bounded search starts from its own answer at half the rate while the unbounded
+optimum there takes at least this many ticks: the search from the unbounded optimum up
+takes 6-10 LPs, one from the half-rate answer 1-2, each of them a few times the time of
+the half rate's (250, as the unbounded whole move's ``COARSE_TICKS``, left that search
+at 250 Hz for a 1 kHz stage: 1.5-3 s of a 5-9 s design)."""
 
 
 def check_spill(w: FloatArray, opts: OptimalOptions) -> SpillBound:
@@ -138,7 +144,7 @@ def spill_stage(w: FloatArray, z: FloatArray, a_max: float, v_f: float, rate: fl
     if by_distance:
         cap = max(int(spill.max_ticks or 0), base.n)
     hint, known = None, None
-    if base.n >= 2 * COARSE_TICKS:
+    if base.n >= 2 * SPILL_COARSE_TICKS:
         half_spill = replace(spill, max_ticks=None if spill.max_ticks is None
                              else spill.max_ticks // 2)
         hint, known = _from_half_rate(search, lambda: spill_stage(
@@ -183,7 +189,7 @@ def spill_whole(w: FloatArray, z: FloatArray, a_max: float, v_max: float, d: flo
                         replace(opts, time_limit=left), d)
     cap = int(np.ceil(spill.tick_factor * base.n))
     hint, known = None, None
-    if base.n >= 2 * COARSE_TICKS:
+    if base.n >= 2 * SPILL_COARSE_TICKS:
         hint, known = _from_half_rate(search, lambda: spill_whole(
             w, z, a_max, v_max, d, rate / 2, replace(opts, time_limit=hint_budget(left))), cap)
     n, a = spill_smallest(search, base.n - 1, cap, False, hint, known)

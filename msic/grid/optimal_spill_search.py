@@ -23,6 +23,13 @@ everywhere.  The answer at half the rate, each tick played twice, is the same
 continuous command, so when it passes the checks at this rate it is a known feasible
 count with no LP at all (:mod:`msic.grid.optimal`).
 
+The LPs of one search share a model: a command whose first ticks are idle is the command
+of fewer ticks delayed, so the LP of ``n`` ticks with its first ``k`` fixed to zero is the
+LP of ``n - k`` (:class:`~msic.grid.lp_warm.ShiftedModel`).  A count up to
+:data:`~msic.grid.lp_warm.WARM_SHIFT` below the kept model's (or back up to it) is HiGHS's
+dual simplex from the last optimal basis, some 0.05 s at 1 kHz where a new model's interior
+point takes 2-4 s; a new model is built :data:`WARM_HEADROOM` tick above the count asked.
+
 Any bound > 0 is met by a slow enough command, so the search stops at a tick
 count ``n_cap`` (``SpillBound.tick_factor`` times the unbounded optimum, or the
 longest stage the distance allows) and a tighter bound is refused with the
@@ -37,12 +44,24 @@ import numpy as np
 from scipy import sparse
 
 from msic.errors import DesignError
-from msic.grid.optimal_lp import accept_vertex, build_lp, polish, solve_lp
+from msic.grid.lp_warm import ShiftedModel
+from msic.grid.optimal_lp import (
+    LinearProgram,
+    SolverFailedError,
+    accept_vertex,
+    build_lp,
+    polish,
+    solve_lp,
+)
 from msic.grid.optimal_search import TickSearch
 from msic.grid.optimal_spill import spill_peaks, tightest_program
 from msic.types import FloatArray
 
-__all__ = ["spill_smallest", "tightest"]
+__all__ = ["WARM_HEADROOM", "lambda_program", "spill_smallest", "tightest"]
+
+WARM_HEADROOM = 1
+"""Ticks a new kept model is built beyond the count asked (its first ticks fixed to zero):
+the search's next count is often one above (a hint one short)."""
 
 
 def tightest(search: TickSearch, n: int) -> tuple[float, FloatArray | None]:
@@ -73,15 +92,9 @@ def tightest(search: TickSearch, n: int) -> tuple[float, FloatArray | None]:
     spill = search.opts.spill
     assert spill is not None
     ts = 1.0 / search.rate
-    lp = build_lp(search.w, search.z, n, ts, search.a_max, search.v_ref, search.v_lim,
-                  search.opts, search.distance, True)
-    assert lp.outputs is not None
-    c, A_ub, b_ub, bounds = tightest_program(lp.c, lp.A_ub, lp.b_ub, lp.bounds, lp.outputs)
-    A_eq = sparse.hstack([sparse.csr_array(lp.A_eq),
-                          sparse.csr_array((lp.A_eq.shape[0], 1))]).tocsr()
-    lp2 = replace(lp, c=c, A_eq=A_eq, A_ub=A_ub, b_ub=b_ub, bounds=bounds)
+    lp2 = lambda_program(search, n)
     search.solves += 1
-    x = solve_lp(lp2, search.deadline, search.opts.time_limit)
+    x = _warm_solve(search, n, lp2)
     if x is None:
         return np.inf, None
     xp = polish(lp2, x)
@@ -91,6 +104,46 @@ def tightest(search: TickSearch, n: int) -> tuple[float, FloatArray | None]:
     a = accept_vertex(lp2, xp, search.w, search.z, search.a_max, search.v_ref, search.v_lim,
                       search.rate, v_end, search.distance, spill)
     return float(lam), a
+
+
+def lambda_program(search: TickSearch, n: int) -> LinearProgram:
+    """The LP of :func:`tightest` at ``n`` ticks: the bounded LP minimizing lambda.
+
+    Parameters
+    ----------
+    search : TickSearch
+        Modes, limits, rate and options (``opts.spill`` set).
+    n : int
+        Ticks.
+
+    Returns
+    -------
+    LinearProgram
+        Lambda its last column.
+    """
+    lp = build_lp(search.w, search.z, n, 1.0 / search.rate, search.a_max, search.v_ref,
+                  search.v_lim, search.opts, search.distance, True)
+    assert lp.outputs is not None
+    c, A_ub, b_ub, bounds = tightest_program(lp.c, lp.A_ub, lp.b_ub, lp.bounds, lp.outputs)
+    A_eq = sparse.hstack([sparse.csr_array(lp.A_eq),
+                          sparse.csr_array((lp.A_eq.shape[0], 1))]).tocsr()
+    return replace(lp, c=c, A_eq=A_eq, A_ub=A_ub, b_ub=b_ub, bounds=bounds)
+
+
+def _warm_solve(search: TickSearch, n: int, lp: LinearProgram) -> FloatArray | None:
+    """HiGHS's vertex of ``lp`` (:func:`lambda_program` at ``n``), from the search's kept
+    model where it covers ``n`` (:class:`~msic.grid.lp_warm.ShiftedModel`), else from a
+    new one built :data:`WARM_HEADROOM` ticks longer (so the count above is warm too); where
+    HiGHS fails there, :func:`~msic.grid.optimal_lp.solve_lp` on ``lp`` afresh."""
+    try:
+        if search.model is None or not search.model.covers(n):
+            search.model = None
+            search.model = ShiftedModel(lambda_program(search, n + WARM_HEADROOM))
+        return search.model.solve(n, search.deadline, search.opts.time_limit)
+    except (SolverFailedError, AttributeError, TypeError):
+        # (HiGHS's object is scipy's own: another scipy's may differ; afresh is the same LP)
+        search.model = None
+        return solve_lp(lp, search.deadline, search.opts.time_limit)
 
 
 def _refuse(search: TickSearch, n_cap: int, lam: float, by_distance: bool) -> DesignError:
