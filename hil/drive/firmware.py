@@ -12,6 +12,7 @@ compare with.
 from __future__ import annotations
 
 import ctypes
+import functools
 import tempfile
 import zlib
 
@@ -19,7 +20,27 @@ import numpy as np
 
 from msic.types import IntArray
 
-__all__ = ["Firmware"]
+__all__ = ["FACTORY_RANGE", "Firmware", "factory_header"]
+
+FACTORY_RANGE = (0.005, 1.5)
+"""The distance range, m, of the firmware a virtual drive is built with before any table is
+downloaded (its "flash": msic-codegen's planner for the built-in crane at 1 kHz)."""
+
+
+@functools.lru_cache(maxsize=1)
+def factory_header() -> str:
+    """The header the virtual drive's own firmware is built from when an image arrives before
+    any header: ``msic-codegen --rate 1000 --units counts --distance-range 0.005,1.5`` (the
+    built-in crane).  An image for another rate, scale or number of steps is refused by it.
+
+    Returns
+    -------
+    str
+    """
+    from msic_codegen.design.service import generate
+    from msic_codegen.spec.table_spec import TableSpec
+
+    return generate(TableSpec(rate=1000, units="counts", distance_range=FACTORY_RANGE)).text
 
 
 class Firmware:
@@ -59,6 +80,11 @@ class Firmware:
             fn = getattr(lib, name)
             fn.restype, fn.argtypes = res, args
         self._lib = lib
+        self._loader = getattr(lib, "fw_load_image", None)     # (a header without a schedule)
+        if self._loader is not None:
+            self._loader.restype = ctypes.c_int
+            self._loader.argtypes = [ctypes.c_char_p, u32]
+        self.loaded_image: bytes | None = None
         self._sp = (i32(), i32(), i64(), i64())
         self.crc = int(lib.fw_crc_declared())
         self.dist_min, self.dist_max = int(lib.fw_dist_min()), int(lib.fw_dist_max())
@@ -100,6 +126,26 @@ class Firmware:
                                  ctypes.byref(a)):
             return None
         return int(p.value)
+
+    def load_image(self, image: bytes) -> bool:
+        """Load a binary table image into the firmware (the C ``<p>_load_image``): True, its
+        stages planned on from now; False, refused, the stages in use kept.
+
+        Parameters
+        ----------
+        image : bytes
+            An image of ``msic-codegen --image``.
+
+        Returns
+        -------
+        bool
+        """
+        if self._loader is None or len(image) >= 2**32:
+            return False
+        ok = int(self._loader(bytes(image), len(image))) == 0
+        if ok:
+            self.loaded_image = bytes(image)
+        return ok
 
     def stop(self) -> tuple[int, int, int] | None:
         """Stop the planned move, shaped (the C ``<p>_move_stop``): its start tick, last tick

@@ -1,13 +1,15 @@
 """Drive-resident moves: a table downloaded by SDO, moves planned and played by the drive itself.
 
 The master downloads a generated header with a planner (``msic-codegen --units counts
---distance-range ...``) into 0x2100 (a DOMAIN, segmented SDO), having written its
-CRC-32 (zlib, of the bytes) to 0x2101.  At the end of the transfer the drive checks
-that CRC, then that the image is byte for byte what msic-codegen writes for the values it
-holds (:mod:`msic_codegen.design.regenerate`: nothing the generator did not write is compiled,
-whatever its CRCs), and builds the image into its firmware
-(:class:`msic_hil.drive.firmware.Firmware`:
-the C that msic-codegen wrote, compiled on the host, called through ctypes), which
+--distance-range ...``), or a binary table image of one (``--image``: its stages, loaded
+by the firmware's own C ``<p>_load_image`` into the firmware the drive runs, its factory
+firmware if none was downloaded: nothing is compiled), into 0x2100 (a DOMAIN, segmented
+SDO), having written its CRC-32 (zlib, of the bytes) to 0x2101.  At the end of a
+header's transfer the drive checks that CRC, then that the header is byte for byte what
+msic-codegen writes for the values it holds (:mod:`msic_codegen.design.regenerate`:
+nothing the generator did not write is compiled, whatever its CRCs), and builds it into
+its firmware (:class:`msic_hil.drive.firmware.Firmware`: the C that msic-codegen wrote,
+compiled on the host, called through ctypes), which
 checks the table's own CRC (``<PREFIX>_CRC32``).  A bad image is refused with SDO
 abort 0x08000020 and EMCY 0x6300, and the drive keeps the table it had.
 
@@ -58,6 +60,8 @@ EMCY_MOVE_REFUSED = 0xFF10
 """Manufacturer EMCY: a resident move refused (no table, or a distance out of its range)."""
 CW_NEW_SETPOINT = 0x10
 """Controlword bit 4: a rising edge starts a move (profile position's new set-point)."""
+IMAGE_MAGIC = b"MSTB"
+"""The first bytes of a binary table image (``msic-codegen --image``), not a header's."""
 CW_HALT = 0x100
 """Controlword bit 8: halt, a playing move stopped shaped (``<p>_move_stop``)."""
 
@@ -138,6 +142,9 @@ class ResidentMover:
 
         if self.state is ResidentState.MOVING:     # never swap the firmware under a move
             raise SdoAbortedError(ABORT_STATE)
+        if image[:4] == IMAGE_MAGIC:
+            self._load_image(image, declared)
+            return
         fw = None
         if zlib.crc32(image) == declared and _generated(image):  # else a byte changed on
             try:                                                 # the way, or not ours
@@ -157,6 +164,26 @@ class ResidentMover:
         self.state = ResidentState.IDLE
         if old is not None:
             old.close()
+
+    def _load_image(self, image: bytes, declared: int) -> None:
+        """A binary table image into the firmware the drive runs (its own factory firmware
+        first if none was downloaded): the C loader checks every field; refused, the drive
+        keeps the table it had."""
+        from msic_hil.drive.firmware import Firmware, factory_header
+
+        fw, built = self.firmware, False
+        if fw is None and zlib.crc32(image) == declared:
+            fw, built = Firmware(factory_header().encode("utf-8")), True
+        if fw is None or zlib.crc32(image) != declared or not fw.load_image(image):
+            if built and fw is not None:
+                fw.close()
+            self.refusals += 1
+            self.send_emcy(EMCY_TABLE, Reason.TABLE)
+            raise SdoAbortedError(ABORT_STORE)
+        self.firmware = fw
+        self.loads += 1
+        self.on_built()
+        self.state = ResidentState.IDLE
 
     def observe(self, theta: float, eta: float) -> None:
         """After each cycle: the crane's outputs, for the settle window after a move.

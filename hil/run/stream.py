@@ -122,13 +122,24 @@ def stream_spec(p: dict[str, Any],
                          "(the resident move runs in the msic drive's own mode)")
     if plays_image:
         from msic_codegen.header.reader import header_text, parse_header
+        from msic_codegen.planner.image import IMAGE_MAGIC
         from msic_hil.master.commission.table import table_plant
         from msic_hil.master.stream.resident import resident_table
 
-        text = header_text(table)
-        image = text.encode("utf-8")
-        tab = resident_table(image, p["distance_counts"], name=table)[0]
-        tab = replace(tab, plant=table_plant(parse_header(text)[0], text))
+        try:
+            with open(table, "rb") as fh:
+                raw = fh.read()
+        except OSError as exc:
+            raise InputError("table", table, f"a readable header or table image ({exc.strerror})"
+                             ) from None
+        if int.from_bytes(raw[:4], "little") == IMAGE_MAGIC:     # an image: the default crane
+            image = raw
+            tab = resident_table(image, p["distance_counts"], name=table)[0]
+        else:
+            text = header_text(table)
+            image = text.encode("utf-8")
+            tab = resident_table(image, p["distance_counts"], name=table)[0]
+            tab = replace(tab, plant=table_plant(parse_header(text)[0], text))
     elif p["distance_counts"] is not None:
         raise InputError("distance", p["distance_counts"], "a distance only with --mode "
                          "resident (a CSP stream plays the table's own move)")

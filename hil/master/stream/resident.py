@@ -44,9 +44,10 @@ def resident_table(image: bytes, distance: int | None = None,
     Parameters
     ----------
     image : bytes
-        A generated header with a planner.
+        A generated header with a planner, or a binary table image of one
+        (``msic-codegen --image``).
     distance : int, optional
-        Counts [the header's own TARGET_COUNTS].
+        Counts [the header's own TARGET_COUNTS; an image's longest distance].
     name : str
         What an error names as the table (its file).
 
@@ -64,8 +65,15 @@ def resident_table(image: bytes, distance: int | None = None,
     """
     from msic.errors import TableError
     from msic_codegen.header.reader import parse_header
+    from msic_codegen.planner.image import IMAGE_MAGIC, read_image
     from msic_codegen.planner.stages import plan_counts, play_counts
 
+    if int.from_bytes(image[:4], "little") == IMAGE_MAGIC:
+        img = read_image(image, name)
+        d = img.stages.dist_max if distance is None else int(distance)
+        pb = play_counts(plan_counts(img.stages, d))
+        return StreamTable(float(img.rate), img.counts_per_m, pb.pos.astype("int64"), img.a_max,
+                           img.v_max, img.freqs, f"resident move of {d} counts"), d
     tab, _, problems = parse_header(image.decode("utf-8", errors="replace"))
     if tab.stages is None or problems:
         raise TableError("table", name, "a header with a run-time planner (msic-codegen "
