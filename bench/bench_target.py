@@ -62,12 +62,14 @@ static msic_axis_t ax;
 static msic_move_sp_t sp;
 static msic_stop_t info;
 static volatile int32_t sink;
+static const unsigned char image_[] = {{ {image} }};   /* the header's own table image */
 #define NOINLINE __attribute__((noinline))
 NOINLINE static int c_none(void) {{ return 0; }}
 NOINLINE static int c_plan(int32_t d) {{ return msic_plan_spare(&ax, d); }}
 NOINLINE static int c_commit(void) {{ return msic_commit(&ax); }}
 NOINLINE static int c_tick(void) {{ return msic_tick(&ax, &sp); }}
 NOINLINE static int c_stop(void) {{ return msic_stop(&ax, &info); }}
+NOINLINE static int c_load(void) {{ return msic_load_image(image_, sizeof image_); }}
 #define TIME(dst, call) do {{ uint32_t t0_ = SYST_CVR; (void)(call); dst = since(t0_); }} while (0)
 /* tick until the move ends (or `until` ticks): ticks, sum and most counts of one tick */
 static void ticks(uint32_t until, uint32_t *n, uint32_t *sum, uint32_t *most)
@@ -143,6 +145,8 @@ int main(void)
     (void)c_stop();
     ticks(0xFFFFFFFFu, &n, &sum, &most);
     out("stopped", n, sum, most, 0u);
+    TIME(dt, c_load());
+    out("load", dt, (uint32_t)c_load(), (uint32_t)sizeof image_, 0u);
     out("stopinfo", info.at, info.start, info.ticks, (uint32_t)info.end);
     return (int)(sink & 0);
 }}
@@ -206,18 +210,19 @@ def main() -> None:
                 print(f"{label:>12} {board:>10} {ipt:>10.1f} {flash:>8d} {ram:>6d}  {note}")
         header = d / "planner.h"
         subprocess.run([sys.executable, "-m", "msic_codegen", "--rate", "1000", "--units",
-                        "counts", "--distance-range", PLAN_RANGE, "-o", str(header)], check=True,
-                       capture_output=True)
+                        "counts", "--distance-range", PLAN_RANGE, "-o", str(header), "--image",
+                        str(d / "planner.bin")], check=True, capture_output=True)
         st = read_header(header).stages
+        image = (d / "planner.bin").read_bytes()
         p = plan_counts(st, st.dist_max)
         early, cruise = 50, len(p.accel) * p.n + (p.N - len(p.accel) * p.n) // 2
         src = SYSTICK + f"#define STOP_EARLY {early}u\n#define STOP_CRUISE {cruise}u\n" + \
-            AXIS.format(header=header)
+            AXIS.format(header=header, image=", ".join(str(b) for b in image))
         print(f"\nrun-time planner ({PLAN_RANGE} m, M = {st.m}, {len(st.ns)} stages): "
               "instructions per call, the axis static in RAM, each call not inlined, an empty "
               "call's cost taken off")
         print(f"{'board':>10} {'tick mean':>9} {'tick max':>8} {'plan':>11} {'commit':>6} "
-              f"{'stop':>11} {'stopped tick':>12} {'flash B':>8} {'RAM B':>6}")
+              f"{'stop':>11} {'stopped tick':>12} {'load':>7} {'flash B':>8} {'RAM B':>6}")
         for board in TARGETS:
             base = size(build(d, "empty", EMPTY, board))
             elf = build(d, "planner", src, board)
@@ -234,15 +239,20 @@ def main() -> None:
             sa, sc = (per(x, reps) for x in rows["stop"][:2])
             ns, ss, _ = rows["stopped"][:3]
             at, start = rows["stopinfo"][:2]
+            load, load_rc, image_bytes = rows["load"][:3]
+            if load_rc != 0:
+                sys.exit(f"bench_target: the image did not load on {board} ({load_rc})")
             flash, ram = (a - b for a, b in zip(size(elf), base, strict=True))
             print(f"{board:>10} {per(s1, n1):>9.1f} {per(m1):>8.0f} {p1:>5.0f}/{p2:<5.0f} "
-                  f"{c1:>6.0f} {sa:>5.0f}/{sc:<5.0f} {per(ss, ns):>12.1f} {flash:>8d} "
-                  f"{ram:>6d}")
+                  f"{c1:>6.0f} {sa:>5.0f}/{sc:<5.0f} {per(ss, ns):>12.1f} {per(load):>7.0f} "
+                  f"{flash:>8d} {ram:>6d}")
         print(f"(plan: {PLAN_RANGE.split(',')[1]} m / {PLAN_RANGE.split(',')[0]} m; stop: at "
               f"tick {early} of the acceleration (waits to tick {start}: the longest search) / "
               f"at tick {cruise}, in the cruise; stopped tick: the mean over the stopped move "
-              f"from tick {at}; flash and RAM: the program less an empty one, i.e. the library, "
-              "its tables and the measuring code)")
+              f"from tick {at}; load: <p>_load_image of the header's own {len(image)}-byte "
+              "image, once; flash and RAM: the program less an empty one, i.e. the library "
+              "with the image loader, its tables, the image's RAM copy of the stages, the "
+              "image itself and the measuring code)")
 
 
 def run_lines(elf: Path, board: str) -> list[str]:

@@ -48,8 +48,9 @@ KINDS = {"plain": ("--distance-range", "0.005,1.5"),
 def loop_bound(m: int) -> int:
     """Most loop iterations any call may make: the header's loops run over its M steps (a
     plan's three passes over them, 3 M + 1 seen) or the stages, never over state, and the
-    feed-forward's fixed 32-step shift-subtract at a step change (3 M + 35 seen)."""
-    return 4 * m + 32
+    feed-forward's fixed 32-step shift-subtract at a step change (3 M + 35 seen), and a
+    plan's mask of the shaped stop's starts (M^2 + M)."""
+    return 5 * m + 33 + m * m
 
 
 @pytest.fixture(scope="module")

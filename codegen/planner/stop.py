@@ -23,8 +23,10 @@ The start ``s``:
   whose steps change sign (multi-mode stages do) can exceed them for some ``J``;
   ``J = m`` (the cruise's first tick) always qualifies.
 
-The stop is bounded: ``m`` candidates of ``m`` steps (``<p>_move_stop`` does at most
-``m (m + 1)`` step comparisons and two 64-bit divisions), none per tick.
+The stop is bounded: the starts that keep the peaks are found at the plan (``m^2`` step
+comparisons, a 64-bit mask in the move: a stage of more than 64 steps waits for the cruise
+past its 63rd), so ``<p>_move_stop`` looks up at most ``m`` bits and makes two 64-bit
+divisions, none per tick; a table loaded after the plan changes nothing.
 
 Vocabulary: ``k_s`` the tick the stop is asked at, ``s`` (``start``) the tick the copy
 starts, ``ticks`` the stopped move's last setpoint, ``end`` its rest position (counts,
@@ -81,6 +83,8 @@ def stop_fits(shape: tuple[int, ...], j: int) -> bool:
     m = len(b)
     if j >= m:
         return True
+    if j >= 64:                         # the C's mask has 64 bits: past them, the cruise
+        return False
     b_peak = max(abs(x) for x in b)
     v = np.cumsum([0, *b]).tolist()
     v_peak = max(abs(x) for x in v)

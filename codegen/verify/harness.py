@@ -37,6 +37,7 @@ def render_harness(tab: DriveTable, header_path: str) -> str:
     """
     ctx = header_context(tab, [])
     ctx["header_path"] = header_path.replace("\\", "/").replace('"', '\\"')
+    ctx["images"] = []                   # (a planner without a schedule: below)
     if tab.stages is not None:
         from msic_codegen.planner import stages as pl
         from msic_codegen.verify.planner_check import (

@@ -469,6 +469,8 @@ typedef struct {
     int64_t q;          /* Q = N B_j, the move's unit */
     int64_t acc_i[MSIC_M], acc_f[MSIC_M];  /* step accelerations b_jk D in 1/Q count/tick^2,
                                                as acc_i Q + acc_f, 0 <= acc_f < Q */
+    uint64_t fits;      /* bit j (j < 64): a stop j steps into the acceleration keeps the
+                           move's peaks (msic_move_stop) */
     /* player */
     uint32_t k, seg, left;
     uint32_t stop, wait, seg2, left2;  /* a stop (msic_move_stop): 1, then the negated stage's
@@ -568,6 +570,7 @@ static inline uint32_t msic_plan_sum_(const msic_move_t *mv)
     uint32_t s = MSIC_CHECK_SEED + (uint32_t)mv->distance + mv->stage + mv->n + mv->cruise
                  + mv->ticks, k;
     s = msic_sum64_(s, mv->q);
+    s = msic_sum64_(s, (int64_t)mv->fits);
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
         s = msic_sum64_(s, mv->acc_i[k]);
         s = msic_sum64_(s, mv->acc_f[k]);
@@ -752,6 +755,37 @@ static inline int msic_load_image(const void *image, size_t len)
     msic_img_ok_ = 1u;
     return MSIC_PLAN_OK;
 }
+/* The shaped stop's starts (see msic_move_stop): bit j (1 <= j < min(M, 64)) set if a negated
+ * copy of stage b started j steps into its acceleration keeps the stage's own peak step and
+ * peak velocity; at the plan (M^2 step comparisons), so that a stop reads no table. */
+static inline uint64_t msic_stop_mask_(const int64_t *b)
+{
+    int64_t b_peak = 0, v_peak = 0, v = 0, w, c, at[MSIC_M];
+    uint64_t mask = 0u;
+    uint32_t i, j;
+    for (i = 0u; i < (uint32_t)MSIC_M; ++i) {
+        c = b[i] < 0 ? -b[i] : b[i];
+        b_peak = c > b_peak ? c : b_peak;
+        at[i] = v;                      /* the velocity at step boundary i */
+        v += b[i];
+        c = v < 0 ? -v : v;
+        v_peak = c > v_peak ? c : v_peak;
+    }
+    for (j = 1u; j < (uint32_t)MSIC_M && j < 64u; ++j) {
+        uint32_t ok = 1u;
+        w = at[j];
+        for (i = j; i < j + (uint32_t)MSIC_M; ++i) {
+            c = (i < (uint32_t)MSIC_M ? b[i] : 0) - b[i - j];
+            w += c;
+            if (c > b_peak || -c > b_peak || w > v_peak || -w > v_peak) {
+                ok = 0u;
+            }
+        }
+        mask |= (uint64_t)ok << j;
+    }
+    return mask;
+}
+
 /* Plan the move of d counts on stages j0..j1-1 into *mv. */
 static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uint32_t j1,
                                       uint32_t n_min)
@@ -816,6 +850,7 @@ static inline int msic_plan_stages_(msic_move_t *mv, int32_t d, uint32_t j0, uin
     mv->cruise = (uint32_t)(best_n - (int64_t)MSIC_M * (int64_t)mv->n);
     mv->ticks = (uint32_t)best_t;
     mv->q = best_n * (int64_t)mv->n * bsum;
+    mv->fits = msic_stop_mask_(&stage_b[best * (uint32_t)MSIC_M]);
     for (k = 0u; k < (uint32_t)MSIC_M; ++k) {
         msic_divmod_(acc[k], mv->q, &mv->acc_i[k], &mv->acc_f[k]);
     }
@@ -912,39 +947,15 @@ static inline int msic_move_next(msic_move_t *mv, msic_move_sp_t *sp)
  * at D s / N counts (rounded half up).  s: in the cruise, k; in the acceleration, the first step
  * boundary at or after k at which the sum keeps the move's own peak step and peak velocity
  * (so a_max and v_max: a stage whose steps change sign can exceed them for the first few
- * steps); in the deceleration the move's own end is the stop.  Bounded: at most M (M + 1)
- * step comparisons and M + 2 64-bit divisions, none per tick. */
+ * steps; a stage of more than 64 steps waits for the cruise past its 63rd); in the
+ * deceleration the move's own end is the stop.  Bounded: at most M steps looked up and two
+ * 64-bit divisions (the starts that keep the peaks are found at the plan), none per tick. */
 typedef struct {
     uint32_t at;        /* the tick the stop was asked at (the next setpoint's k) */
     uint32_t start;     /* the tick the deceleration starts (>= at) */
     uint32_t ticks;     /* the last setpoint: at rest from there */
     int32_t end;        /* where it rests, counts relative to the move's start */
 } msic_stop_t;
-
-/* 1 if the negated stage started j (1..M-1) steps into a stage of steps b keeps its peaks */
-static inline int msic_stop_fits_(const int64_t *b, uint32_t j)
-{
-    int64_t b_peak = 0, v_peak = 0, v = 0, w = 0, c;
-    uint32_t i;
-    for (i = 0u; i < (uint32_t)MSIC_M; ++i) {
-        c = b[i] < 0 ? -b[i] : b[i];
-        b_peak = c > b_peak ? c : b_peak;
-        v += b[i];
-        c = v < 0 ? -v : v;
-        v_peak = c > v_peak ? c : v_peak;
-        if (i + 1u == j) {
-            w = v;                      /* the velocity where the copy starts */
-        }
-    }
-    for (i = j; i < j + (uint32_t)MSIC_M; ++i) {
-        c = (i < (uint32_t)MSIC_M ? b[i] : 0) - b[i - j];
-        w += c;
-        if (c > b_peak || -c > b_peak || w > v_peak || -w > v_peak) {
-            return 0;
-        }
-    }
-    return 1;
-}
 
 /* Stop the move *mv plays, shaped (above), in place: MSIC_PLAN_OK with *info filled in (a move
  * already ended, stopping or decelerating is left as it is and described), or MSIC_ERR_INVALID
@@ -984,14 +995,10 @@ static inline int msic_move_stop(msic_move_t *mv, msic_stop_t *info)
             s = mv->k;
             mv->left = M * mv->n + 1u;  /* cruising through the copy, and its last tick */
         } else {
-            /* the stage's steps from the move's own, b_k D = acc_i Q + acc_f (exact): no table
-             * is read, so a table loaded since the plan changes nothing */
-            int64_t b[MSIC_M];
-            for (j = 0u; j < M; ++j) {
-                b[j] = (mv->acc_i[j] * mv->q + mv->acc_f[j]) / (int64_t)mv->distance;
-            }
+            /* the first step boundary whose start keeps the peaks (the plan's mask: no table
+             * is read, so a table loaded since the plan changes nothing) */
             j = mv->seg + (mv->left != mv->n ? 1u : 0u);
-            while (j < M && !msic_stop_fits_(b, j)) {
+            while (j < M && (j >= 64u || ((mv->fits >> j) & 1u) == 0u)) {
                 ++j;
             }
             s = j * mv->n;
