@@ -106,3 +106,18 @@ def planner_header(tmp_path_factory: pytest.TempPathFactory) -> Path:
                                   "0.005,1.5", "-o", str(out)])
     assert r.exit_code == 0, r.output
     return out
+
+
+@pytest.fixture
+def drive_master():
+    """The virtual drive in this process, its CANopen master (the ``canopen`` library's) and
+    the EMCYs the master receives: ``(RemoteNode, CanopenDrive, list)``."""
+    from msic_hil.drive.axis import DriveConfig
+    from msic_hil.drive.node import CanopenDrive
+    from msic_hil.run.testing import canopen_master, default_plant
+
+    drive = CanopenDrive(DriveConfig(), default_plant())
+    with canopen_master(drive) as (_, node, _bus):
+        emcys: list = []
+        node.emcy.add_callback(emcys.append)
+        yield node, drive, emcys

@@ -9,10 +9,8 @@ from __future__ import annotations
 
 import threading
 import zlib
-from collections.abc import Iterator
 from pathlib import Path
 
-import canopen
 import numpy as np
 import pytest
 from canopen.sdo import SdoAbortedError
@@ -115,17 +113,8 @@ def test_refused_moves_send_emcy_and_do_not_move(planner_image, loaded: bool,
     assert all(p == start for _, _, p in drive.axis.trace)
 
 
-@pytest.fixture
-def master() -> Iterator[tuple[canopen.RemoteNode, CanopenDrive, list]]:
-    drive = CanopenDrive(DriveConfig(), default_plant())
-    with canopen_master(drive) as (_, node, _bus):
-        emcys: list = []
-        node.emcy.add_callback(emcys.append)
-        yield node, drive, emcys
-
-
-def test_table_download_by_sdo_and_a_corrupted_one_refused(master, planner_image) -> None:
-    node, drive, emcys = master
+def test_table_download_by_sdo_and_a_corrupted_one_refused(drive_master, planner_image) -> None:
+    node, drive, emcys = drive_master
     image, _ = planner_image
     assert node.sdo[O.TABLE_LOADED].raw == 0
     node.sdo[O.TABLE_IMAGE_CRC].raw = zlib.crc32(image)

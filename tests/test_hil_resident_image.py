@@ -15,7 +15,6 @@ import json
 import struct
 import threading
 import zlib
-from collections.abc import Iterator
 from pathlib import Path
 
 import canopen
@@ -26,11 +25,8 @@ from click.testing import CliRunner
 from msic_codegen.header.reader import read_header
 from msic_codegen.planner.stages import plan_counts
 from msic_codegen.verify.image_check import image_cases
-from msic_hil.drive.axis import DriveConfig
-from msic_hil.drive.node import CanopenDrive
 from msic_hil.drive.resident import ABORT_STORE, EMCY_TABLE
 from msic_hil.protocol import od as O
-from msic_hil.run.testing import canopen_master, default_plant
 
 
 @pytest.fixture(scope="module")
@@ -48,23 +44,14 @@ def images(planner_header: Path, tmp_path_factory: pytest.TempPathFactory) -> di
             "path": str(out / "t.bin").encode()}
 
 
-@pytest.fixture
-def master() -> Iterator[tuple[canopen.RemoteNode, CanopenDrive, list]]:
-    drive = CanopenDrive(DriveConfig(), default_plant())
-    with canopen_master(drive) as (_, node, _bus):
-        emcys: list = []
-        node.emcy.add_callback(emcys.append)
-        yield node, drive, emcys
-
-
 def _download(node: canopen.RemoteNode, data: bytes) -> None:
     node.sdo[O.TABLE_IMAGE_CRC].raw = zlib.crc32(data)
     node.sdo[O.TABLE_IMAGE].raw = data
 
 
 def test_an_image_by_sdo_is_loaded_and_a_damaged_one_refused_with_the_stages_kept(
-        master, images, planner_header: Path) -> None:
-    node, drive, emcys = master
+        drive_master, images, planner_header: Path) -> None:
+    node, drive, emcys = drive_master
     st = read_header(planner_header).stages
     assert node.sdo[O.TABLE_LOADED].raw == 0
     _download(node, images["other"])                     # into the factory firmware

@@ -266,7 +266,7 @@ def atomic_write_texts(texts: Sequence[tuple[str | os.PathLike[str], str]],
     InputError
         A path that cannot be written, or a write that failed (the old files kept).
     """
-    return atomic_write_files([(p, _text_writer(t)) for p, t in texts], name)
+    return atomic_write_contents(texts, name)
 
 
 def atomic_write_contents(contents: Sequence[tuple[str | os.PathLike[str], str | bytes]],
