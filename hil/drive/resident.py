@@ -169,11 +169,15 @@ class ResidentMover:
         """A binary table image into the firmware the drive runs (its own factory firmware
         first if none was downloaded): the C loader checks every field; refused, the drive
         keeps the table it had."""
+        from msic.errors import MsicError
         from msic_hil.drive.firmware import Firmware, factory_header
 
         fw, built = self.firmware, False
         if fw is None and zlib.crc32(image) == declared:
-            fw, built = Firmware(factory_header().encode("utf-8")), True
+            try:
+                fw, built = Firmware(factory_header().encode("utf-8")), True
+            except MsicError:                    # no compiler for the factory firmware
+                fw = None
         if fw is None or zlib.crc32(image) != declared or not fw.load_image(image):
             if built and fw is not None:
                 fw.close()
