@@ -24,9 +24,11 @@ from msic_codegen.planner.stages import ERR_RANGE, plan_counts, play_counts, set
 from msic_codegen.verify.planner_check import (
     PLANNER_RESIDUAL_LIMIT,
     check_planner,
+    min_ticks_cases,
     planner_distances,
     reference_output,
 )
+from msic_codegen.verify.stop_check import STOP_CASES, stop_cases
 
 RANGE = "0.005,1.5"
 
@@ -119,6 +121,14 @@ def test_host_c_planner_is_bitwise_the_python_planner(planner_header: Path) -> N
         assert fig["ok"] and fig["moves"] == len(inside) and fig["refused"] == len(outside)
         assert fig["worst_residual"] <= PLANNER_RESIDUAL_LIMIT
         assert fig["worst_accel_fraction"] <= 1 and fig["worst_velocity_fraction"] <= 1
+        # issue 28: the shaped stops (200 seeded random ticks and every branch's edges), in C
+        # bit for bit as the Python twin (tests/test_firmware_stop.py)
+        assert fig["stops"] == len(stop_cases(read_header(planner_header).stages)) > STOP_CASES
+    # and the table images the C loads or refuses (tests/test_codegen_image.py), and the
+    # <p>_plan_min_ticks moves (test_plan_min_ticks_ends_axes_together)
+    fig = rep["design"]["planner"]["compile"]
+    assert fig["images"] == 7
+    assert fig["min_ticks_moves"] == len(min_ticks_cases(read_header(planner_header).stages))
 
 
 @pytest.mark.parametrize("robust", ["zvd", "ei"])
@@ -162,7 +172,6 @@ def test_plan_min_ticks_ends_axes_together(planner_header: Path) -> None:
     from msic.core.modal import modal_state
     from msic.core.profile import Profile
     from msic.errors import InputError
-    from msic_codegen.verify.planner_check import min_ticks_cases
 
     tab = read_header(planner_header)
     st = tab.stages
@@ -181,10 +190,7 @@ def test_plan_min_ticks_ends_axes_together(planner_header: Path) -> None:
         assert np.max(modal_state(prof, w, np.asarray(tab.zetas)).amplitude * w / v) <= 1e-9
     with pytest.raises(InputError, match="n_min"):
         plan_counts(st, d1, 0, 2**32 - 1)
-    r = CliRunner().invoke(main, ["validate", str(planner_header), "--compile", "--json"])
-    assert r.exit_code == 0, r.output
-    fig = json.loads(r.stdout)["design"]["planner"]["compile"]
-    assert fig["ok"] and fig["min_ticks_moves"] == len(min_ticks_cases(st))
+    # the host C's min-ticks moves: test_host_c_planner_is_bitwise_the_python_planner
 
 
 def test_the_header_states_what_rounding_to_counts_does(planner_header: Path) -> None:

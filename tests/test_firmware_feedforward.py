@@ -51,8 +51,7 @@ def test_host_c_writes_the_twins_feed_forward_and_a_wrong_carry_fails(
     to the twin over every move; the same C with the carry's 2^16 correction left out (a
     velocity that drifts up by 1.0 count/tick at each carry) is caught."""
     tab = read_header(planner_header)
-    res = compile_check(planner_header, tab)
-    assert res.ok, res.reason
+    # (the good header's host build: test_codegen_planner.py, its hash over every setpoint)
     bad = tmp_path / "p.h"
     text = planner_header.read_text()
     needle = "            mv->u16 -= 65536;\n"

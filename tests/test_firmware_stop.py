@@ -3,28 +3,30 @@
 Python: the twin's stopped moves (:mod:`msic_codegen.planner.stop`) keep a_max and v_max
 exactly, rest where the stop says, and leave every designed mode at rest, checked by
 scipy's zero-order hold (not the project's modal sums).  C: the host build plays the
-harness's stops bit for bit (the Cortex-M runs are in ``test_codegen_target.py``); the
-axis-level stop drops a pending commit and the axis rests where it says; a checker fed a
-wrong stop fails.
+harness's stops bit for bit (``test_codegen_planner.py``; the Cortex-M runs in
+``test_codegen_target.py``); the axis-level stop drops a pending commit and the axis rests
+where it says; a checker fed a wrong stop fails.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import subprocess
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
-from click.testing import CliRunner
 
-from msic_codegen.cli.main import main
 from msic_codegen.header.reader import read_header
 from msic_codegen.planner.stages import plan_counts
 from msic_codegen.planner.stop import play_stop, stop_counts, stop_fits
-from msic_codegen.verify.planner_check import check_planner, reference_output
-from msic_codegen.verify.stop_check import STOP_CASES, stop_cases
+from msic_codegen.verify.played_move import PlannerCheck
+from msic_codegen.verify.stop_check import (
+    STOP_CASES,
+    check_stops,
+    stop_cases,
+    stop_reference_lines,
+)
 
 
 def test_a_stop_from_any_tick_rests_within_the_limits_with_the_modes_at_rest(
@@ -79,26 +81,32 @@ def test_the_negated_stage_alone_would_pass_a_max_where_the_stop_waits(
         max(abs(x) for x in w) > max(abs(x) for x in v)
 
 
-def test_host_c_stops_are_the_twins_and_a_wrong_stop_fails(planner_header: Path) -> None:
-    """validate --compile: the host C stops the harness's cases (200 seeded random ticks and
-    every branch's edges) bit for bit as the twin; a reference with one stop's rest moved by
-    a count, or one acceleration run changed, fails the checker."""
+def test_a_wrong_stop_fails_the_checker(planner_header: Path) -> None:
+    """The stop lines as the harness prints them (the twin's: the host C's are checked equal
+    to them by validate --compile, ``test_codegen_planner.py``, and on both boards,
+    ``test_codegen_target.py``) pass the checker, every case counted; one stop's rest moved
+    by a count, or one acceleration run changed, fails it."""
     tab = read_header(planner_header)
-    r = CliRunner().invoke(main, ["validate", str(planner_header), "--compile", "--json"])
-    assert r.exit_code == 0, r.output
-    fig = json.loads(r.stdout)["design"]["planner"]["compile"]
-    assert fig["ok"] and fig["stops"] == len(stop_cases(tab.stages)) > STOP_CASES
-    assert fig["worst_accel_fraction"] <= 1 and fig["worst_velocity_fraction"] <= 1
-    good = reference_output(tab)
-    assert check_planner(good, tab).ok
+    a_lim = Fraction(tab.a_max) * Fraction(tab.counts_per_m) / tab.rate**2
+    v_lim = Fraction(tab.v_max) * Fraction(tab.counts_per_m) / tab.rate
+
+    def check(lines: list[str]) -> PlannerCheck:
+        chk = PlannerCheck()
+        check_stops(lines, tab, chk, a_lim, v_lim)
+        return chk
+
+    good = stop_reference_lines(tab.stages)
+    chk = check(good)
+    assert not chk.reasons and chk.stops == len(stop_cases(tab.stages)) > STOP_CASES
+    assert chk.worst_accel <= 1 and chk.worst_velocity <= 1 and chk.stop_wait_ticks > 0
     i = next(k for k, ln in enumerate(good) if ln.startswith("qs ") and ln.split()[4] != "0")
     qs = good[i].split()
     moved = [*good[:i], " ".join([*qs[:4], str(int(qs[4]) + 1)]), *good[i + 1:]]
-    assert "differ" in " ".join(check_planner(moved, tab).reasons)
+    assert "differ" in " ".join(check(moved).reasons)
     j = next(k for k in range(i, len(good)) if good[k].startswith("qa "))
     qa = good[j].split()
     bent = [*good[:j], f"qa {int(qa[1], 16) ^ 1:016X} {qa[2]}", *good[j + 1:]]
-    assert not check_planner(bent, tab).ok
+    assert check(bent).reasons
 
 
 AXIS_C = r"""
