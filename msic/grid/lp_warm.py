@@ -11,12 +11,16 @@ imported or used, the search solves each LP afresh (:func:`msic.grid.optimal_lp.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from scipy import sparse
 
-from msic.grid.optimal_lp import LP_TOL, LinearProgram, SolverFailedError, SolverTimeLimitError
+from msic.grid.optimal_lp import (
+    LP_TOL,
+    LinearProgram,
+    SolverFailedError,
+    SolverTimeLimitError,
+    time_left,
+)
 from msic.types import FloatArray
 
 try:                       # HiGHS's own object, the one linprog drives (scipy >= 1.15)
@@ -128,12 +132,7 @@ class ShiftedModel:
             Any other outcome (the caller solves the LP afresh: :func:`solve_lp`).
         """
         k = self.size - n
-        remaining = deadline - time.perf_counter()
-        shown = remaining if limit is None else limit
-        if remaining <= 0:
-            raise SolverTimeLimitError("time_limit", shown, "enough time for the LP search",
-                                       f"the time limit ran out before the LP at {n} ticks "
-                                       "could start; raise --time-limit or lower --rate")
+        remaining, shown = time_left(deadline, limit, n)
         span = max(k, self._fixed)
         if span:
             idx = np.arange(span)

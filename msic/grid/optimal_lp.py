@@ -38,7 +38,7 @@ from msic.types import FloatArray
 
 __all__ = ["ATTEMPT_SHARE", "LOOSE_TOL", "LP_TOL", "PRESOLVE_OFF_MARGIN", "LinearProgram",
            "SolverFailedError", "SolverTimeLimitError", "accept_vertex", "build_lp", "lp_attempts",
-           "polish", "solve_lp"]
+           "polish", "solve_lp", "time_left"]
 
 
 PRESOLVE_OFF_MARGIN = 1.0
@@ -217,12 +217,7 @@ def solve_lp(lp: LinearProgram, deadline: float, limit: float | None = None,
     SolverFailedError
         HiGHS failed numerically with every method (:func:`lp_attempts`).
     """
-    remaining = deadline - time.perf_counter()
-    shown = remaining if limit is None else limit
-    if remaining <= 0:
-        raise SolverTimeLimitError("time_limit", shown, "enough time for the LP bisection",
-                                   f"the time limit ran out before the LP at {lp.n_a} ticks "
-                                   "could start; raise --time-limit or lower --rate")
+    remaining, shown = time_left(deadline, limit, lp.n_a)
     # With velocities the IPM goes without presolve: it removes nothing here and its
     # dependent-equations search is a large part of the LP's time.  Near the deadline it
     # stays on: without presolve HiGHS (1.12) takes a limit spent before the IPM starts
@@ -274,6 +269,37 @@ def solve_lp(lp: LinearProgram, deadline: float, limit: float | None = None,
     raise SolverFailedError("ticks", lp.n_a, "an LP HiGHS can solve",
                             f"HiGHS failed numerically with every method ({', '.join(tried)}; "
                             f"last: {message}): no proof either way; try another --rate")
+
+
+def time_left(deadline: float, limit: float | None, n: int) -> tuple[float, float]:
+    """Seconds left before an LP of ``n`` ticks starts, and the figure an error shows.
+
+    Parameters
+    ----------
+    deadline : float
+        ``time.perf_counter()`` by which the search must be done.
+    limit : float or None
+        The configured budget, s (shown instead of what is left when given).
+    n : int
+        The LP's ticks (for the message).
+
+    Returns
+    -------
+    (float, float)
+        Seconds left, and the value an error names.
+
+    Raises
+    ------
+    SolverTimeLimitError
+        No time left.
+    """
+    remaining = deadline - time.perf_counter()
+    shown = remaining if limit is None else limit
+    if remaining <= 0:
+        raise SolverTimeLimitError("time_limit", shown, "enough time for the LP search",
+                                   f"the time limit ran out before the LP at {n} ticks could "
+                                   "start; raise --time-limit or lower --rate")
+    return remaining, shown
 
 
 def lp_attempts(first: list[tuple[str, bool]]) -> list[tuple[str, bool, bool, float]]:
